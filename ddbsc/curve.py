@@ -1,0 +1,312 @@
+"""The disk B-spline curve (DBSC): skeleton, radius, region (eq. 4) and its Jacobian.
+
+The formulas here are written so that they also accept complex control disks: that lets
+tests and the inertia term differentiate them with the complex step, to round-off.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .bspline import basis_derivatives, clamped_uniform_knots, validate_knots
+from .errors import CurveError
+
+#: Sample points per knot span used to check that the envelope exists everywhere.
+CHECK_POINTS_PER_SPAN = 33
+
+
+def region_point(c, dc, r, dr, v):
+    """Point of the region, eq. (4).
+
+    Parameters
+    ----------
+    c, dc : ndarray, shape (..., 2)
+        Skeleton point and its u-derivative.
+    r, dr : ndarray, shape (...)
+        Radius and its u-derivative.
+    v : ndarray, shape (...)
+        Cross parameter in [-1, 1].
+
+    Returns
+    -------
+    ndarray, shape (..., 2)
+    """
+    a = np.sqrt(dc[..., 0] ** 2 + dc[..., 1] ** 2)
+    t = dc / a[..., None]
+    n = np.stack([-t[..., 1], t[..., 0]], axis=-1)
+    w = v * dr / a
+    root = np.sqrt(1.0 - w**2)
+    return c + (-(v**2) * r * dr / a)[..., None] * t + (v * r * root)[..., None] * n
+
+
+def jacobian_coefficients(dc, r, dr, v):
+    """Per-disk Jacobian coefficients ``A0, A1`` with ``J_i = A0 N_i(u) + A1 N_i'(u)``.
+
+    The closed form is the one recorded in ``shared/notes/math.md``.
+
+    Parameters
+    ----------
+    dc : ndarray, shape (..., 2)
+        Skeleton tangent ``c'(u)``.
+    r, dr : ndarray, shape (...)
+        Radius and its u-derivative.
+    v : ndarray, shape (...)
+
+    Returns
+    -------
+    A0, A1 : ndarray, shape (..., 2, 3)
+        Column ``k`` multiplies coordinate ``k`` (x, y, r) of a disk.
+    """
+    a = np.sqrt(dc[..., 0] ** 2 + dc[..., 1] ** 2)
+    t = dc / a[..., None]
+    n = np.stack([-t[..., 1], t[..., 0]], axis=-1)
+    w = v * dr / a
+    root = np.sqrt(1.0 - w**2)
+    nn = n[..., :, None] * n[..., None, :]
+    tt = t[..., :, None] * t[..., None, :]
+    nt = n[..., :, None] * t[..., None, :]
+    tn = t[..., :, None] * n[..., None, :]
+    ds_ddc = (-(v**2) * r * dr / a**2)[..., None, None] * (nn - tt) + (v * r / a)[
+        ..., None, None
+    ] * ((w**2 / root)[..., None, None] * nt - root[..., None, None] * tn)
+    ds_dr = (-(v**2) * dr / a)[..., None] * t + (v * root)[..., None] * n
+    ds_ddr = (-(v**2) * r / a)[..., None] * t - (v**2 * r * w / (a * root))[..., None] * n
+    shape = ds_dr.shape[:-1]
+    a0 = np.zeros(shape + (2, 3), dtype=ds_dr.dtype)
+    a0[..., 0, 0] = 1.0
+    a0[..., 1, 1] = 1.0
+    a0[..., :, 2] = ds_dr
+    a1 = np.concatenate([ds_ddc, ds_ddr[..., :, None]], axis=-1)
+    return a0, a1
+
+
+def local_jacobian(basis, dbasis, a0, a1):
+    """Assemble the compact Jacobian block from basis values and coefficients.
+
+    Parameters
+    ----------
+    basis, dbasis : ndarray, shape (..., m)
+        Values and u-derivatives of ``m`` basis functions.
+    a0, a1 : ndarray, shape (..., 2, 3)
+
+    Returns
+    -------
+    ndarray, shape (..., 2, 3 m)
+        Columns ordered ``x, y, r`` per disk.
+    """
+    block = (
+        basis[..., None, :, None] * a0[..., :, None, :]
+        + dbasis[..., None, :, None] * a1[..., :, None, :]
+    )
+    return block.reshape(block.shape[:-3] + (2, -1))
+
+
+class DiskBSpline:
+    """A disk B-spline curve: control disks ``[x, y, r]`` on a clamped B-spline basis.
+
+    Parameters
+    ----------
+    disks : array_like, shape (N, 3)
+        Control disks, one ``[x, y, r]`` row each, with ``r > 0``.
+    degree : int, default 3
+        Polynomial degree of the basis, ``1 <= degree < N``.
+    knots : array_like, shape (N + degree + 1,), optional
+        Clamped, non-decreasing knot vector. Default: clamped uniform on [0, 1].
+
+    Raises
+    ------
+    CurveError
+        For wrong shapes, non-finite values, radii ``<= 0``, too few disks, bad knots, or a
+        curve whose envelope does not exist somewhere (``|r'(u)| >= |c'(u)|``).
+
+    Notes
+    -----
+    The region is eq. (4) of the paper,
+
+    .. math:: s(u, v) = c - v^2 \\frac{r r'}{|c'|} T + v r \\sqrt{1 - (v r' / |c'|)^2} N,
+
+    whose sides ``v = +-1`` are the envelope of the disk family. Generalized coordinates
+    are ordered ``p = [x0, y0, r0, x1, y1, r1, ...]``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddbsc import DiskBSpline
+    >>> curve = DiskBSpline([[0, 0, 0.1], [1, 1, 0.2], [2, 0, 0.2], [3, 1, 0.1]])
+    >>> curve.evaluate(0.5, 1.0).shape
+    (2,)
+    >>> J = curve.jacobian(0.5, 1.0)
+    >>> bool(np.allclose(J @ curve.p, curve.evaluate(0.5, 1.0)))
+    True
+    """
+
+    def __init__(self, disks, degree: int = 3, knots=None):
+        disks = np.array(disks, dtype=float)
+        if disks.ndim != 2 or disks.shape[1] != 3:
+            raise CurveError(f"disks must be an (N, 3) array of [x, y, r], got shape {disks.shape}")
+        if isinstance(degree, bool) or int(degree) != degree or degree < 1:
+            raise CurveError(f"degree must be a positive integer, got {degree!r}")
+        degree = int(degree)
+        n = disks.shape[0]
+        if n < degree + 1:
+            raise CurveError(f"a degree-{degree} curve needs at least {degree + 1} disks, got {n}")
+        bad = np.flatnonzero(~np.all(np.isfinite(disks), axis=1))
+        if bad.size:
+            raise CurveError(f"disk {bad[0]} has non-finite values {disks[bad[0]].tolist()}")
+        bad = np.flatnonzero(disks[:, 2] <= 0)
+        if bad.size:
+            raise CurveError(f"radius must be > 0, but disk {bad[0]} has r = {disks[bad[0], 2]}")
+        if knots is None:
+            knots = clamped_uniform_knots(n, degree)
+        knots = validate_knots(knots, n, degree)
+        disks.setflags(write=False)
+        knots.setflags(write=False)
+        self._disks = disks
+        self._knots = knots
+        self._degree = degree
+        self.check_region()
+
+    # -- construction -------------------------------------------------------------------
+    @property
+    def disks(self) -> np.ndarray:
+        """Control disks, read-only array of shape (N, 3)."""
+        return self._disks
+
+    @property
+    def degree(self) -> int:
+        return self._degree
+
+    @property
+    def knots(self) -> np.ndarray:
+        """Knot vector, read-only array of shape (N + degree + 1,)."""
+        return self._knots
+
+    @property
+    def n_disks(self) -> int:
+        return self._disks.shape[0]
+
+    @property
+    def domain(self) -> tuple[float, float]:
+        """Parameter interval ``(u_min, u_max)``."""
+        return float(self._knots[0]), float(self._knots[-1])
+
+    @property
+    def p(self) -> np.ndarray:
+        """Generalized coordinates ``[x0, y0, r0, x1, ...]``, a new array of shape (3N,)."""
+        return self._disks.ravel().copy()
+
+    def with_p(self, p) -> DiskBSpline:
+        """The same basis with new coordinates ``p`` of shape (3N,); validated like ``__init__``."""
+        p = np.asarray(p, dtype=float)
+        if p.shape != (3 * self.n_disks,):
+            raise CurveError(f"p must have shape ({3 * self.n_disks},), got {p.shape}")
+        return DiskBSpline(p.reshape(-1, 3), self._degree, self._knots)
+
+    def __repr__(self) -> str:
+        return f"DiskBSpline(n_disks={self.n_disks}, degree={self.degree}, domain={self.domain})"
+
+    # -- evaluation ---------------------------------------------------------------------
+    def _check_u(self, u) -> np.ndarray:
+        u = np.asarray(u, dtype=float)
+        lo, hi = self.domain
+        tol = 1e-12 * (hi - lo)
+        if np.any(~np.isfinite(u)) or np.any(u < lo - tol) or np.any(u > hi + tol):
+            raise CurveError(f"u must lie in the domain [{lo}, {hi}]")
+        return np.clip(u, lo, hi)
+
+    def basis(self, u, nderiv: int = 1):
+        """Active basis functions at ``u``.
+
+        Returns
+        -------
+        first : ndarray of int, shape (...)
+            Index of the first active disk; disks ``first .. first + degree`` are active.
+        ders : ndarray, shape (..., nderiv + 1, degree + 1)
+            Basis values (``ders[..., 0, :]``) and u-derivatives.
+        """
+        span, ders = basis_derivatives(self._knots, self._degree, self._check_u(u), nderiv)
+        return span - self._degree, ders
+
+    def _derivatives(self, u, nderiv: int, disks=None):
+        """Values and u-derivatives of ``[x, y, r](u)``, shape (..., nderiv + 1, 3)."""
+        first, ders = self.basis(u, nderiv)
+        disks = self._disks if disks is None else disks
+        local = disks[first[..., None] + np.arange(self._degree + 1)]
+        return np.einsum("...dj,...jk->...dk", ders, local)
+
+    def skeleton(self, u, nu: int = 0) -> np.ndarray:
+        """Skeleton ``c(u)`` or its ``nu``-th u-derivative, shape (..., 2)."""
+        return self._derivatives(u, nu)[..., nu, :2]
+
+    def radius(self, u, nu: int = 0) -> np.ndarray:
+        """Radius ``r(u)`` or its ``nu``-th u-derivative, shape (...)."""
+        return self._derivatives(u, nu)[..., nu, 2]
+
+    def evaluate(self, u, v, disks=None) -> np.ndarray:
+        """Region point ``s(u, v)`` of eq. (4), shape ``broadcast(u, v).shape + (2,)``.
+
+        ``disks`` (shape (N, 3), possibly complex) replaces the control disks without
+        validation; it exists for differentiation.
+        """
+        u, v = np.broadcast_arrays(np.asarray(u, dtype=float), np.asarray(v, dtype=float))
+        d = self._derivatives(u, 1, disks)
+        return region_point(d[..., 0, :2], d[..., 1, :2], d[..., 0, 2], d[..., 1, 2], v)
+
+    def jacobian_local(self, u, v, disks=None):
+        """Compact Jacobian: only the ``degree + 1`` active disks.
+
+        Returns
+        -------
+        first : ndarray of int, shape (...)
+            First active disk; the block's columns ``3j .. 3j + 2`` belong to disk
+            ``first + j``.
+        block : ndarray, shape (..., 2, 3 (degree + 1))
+        """
+        u, v = np.broadcast_arrays(np.asarray(u, dtype=float), np.asarray(v, dtype=float))
+        first, ders = self.basis(u, 1)
+        disks = self._disks if disks is None else disks
+        local = disks[first[..., None] + np.arange(self._degree + 1)]
+        d = np.einsum("...dj,...jk->...dk", ders, local)
+        a0, a1 = jacobian_coefficients(d[..., 1, :2], d[..., 0, 2], d[..., 1, 2], v)
+        return first, local_jacobian(ders[..., 0, :], ders[..., 1, :], a0, a1)
+
+    def jacobian(self, u, v) -> np.ndarray:
+        """Jacobian ``J = ds/dp`` of eq. (8), dense, shape (..., 2, 3N)."""
+        first, block = self.jacobian_local(u, v)
+        m = 3 * (self._degree + 1)
+        out = np.zeros(block.shape[:-1] + (3 * self.n_disks,))
+        cols = 3 * first[..., None] + np.arange(m)
+        np.put_along_axis(out, np.broadcast_to(cols[..., None, :], block.shape), block, axis=-1)
+        return out
+
+    # -- validity -----------------------------------------------------------------------
+    def check_points(self) -> np.ndarray:
+        """Parameters at which :meth:`check_region` tests the envelope, shape (n,)."""
+        breaks = np.unique(self._knots)
+        t = np.linspace(0.0, 1.0, CHECK_POINTS_PER_SPAN)
+        u = breaks[:-1, None] + (breaks[1:] - breaks[:-1])[:, None] * t
+        return np.unique(u.ravel())
+
+    def check_region(self, u=None) -> None:
+        """Raise :class:`CurveError` where the envelope of eq. (4) does not exist.
+
+        Parameters
+        ----------
+        u : array_like, optional
+            Parameters to test; default :meth:`check_points`, a dense sample of every knot
+            span including its ends.
+        """
+        u = self.check_points() if u is None else np.ravel(u)
+        d = self._derivatives(u, 1)
+        speed = np.hypot(d[:, 1, 0], d[:, 1, 1])
+        scale = max(np.ptp(self._disks[:, :2], axis=0).max(), self._disks[:, 2].max())
+        flat = np.flatnonzero(speed <= 1e-12 * scale)
+        if flat.size:
+            raise CurveError(f"zero-length tangent |c'(u)| = 0 at u = {u[flat[0]]:.6g}")
+        lost = np.flatnonzero(np.abs(d[:, 1, 2]) >= speed)
+        if lost.size:
+            i = lost[0]
+            raise CurveError(
+                f"the envelope does not exist at u = {u[i]:.6g}: |r'(u)| = {abs(d[i, 1, 2]):.6g} "
+                f">= |c'(u)| = {speed[i]:.6g} (the radius changes faster than the skeleton moves)"
+            )

@@ -1,0 +1,44 @@
+"""Exception types raised by ddbsc.
+
+Every error a user can cause derives from :class:`DDBSCError`, so an application (or the
+command-line tool) can catch the project's errors without hiding programming mistakes.
+"""
+
+from __future__ import annotations
+
+
+class DDBSCError(Exception):
+    """Base class of every error raised deliberately by ddbsc."""
+
+
+class CurveError(DDBSCError, ValueError):
+    """A disk B-spline curve that cannot exist: bad shapes, radii, knots or envelope."""
+
+
+class MaterialError(DDBSCError, ValueError):
+    """Material densities of the wrong shape, sign or type."""
+
+
+class ConstraintError(DDBSCError, ValueError):
+    """Linear constraints that contradict each other, repeat each other or fix everything."""
+
+
+class SimulationError(DDBSCError, RuntimeError):
+    """A simulation that cannot go on: non-finite state, lost region or non-positive radius.
+
+    Attributes
+    ----------
+    step : int or None
+        Index of the step that failed.
+    time : float or None
+        Simulated time of the failed step.
+    """
+
+    def __init__(self, message: str, *, step: int | None = None, time: float | None = None):
+        super().__init__(message)
+        self.step = step
+        self.time = time
+
+
+class SceneError(DDBSCError, ValueError):
+    """A scene file that cannot be loaded: syntax, unknown keys, wrong types or values."""
