@@ -1,0 +1,409 @@
+"""Finite-difference assembly of the mass, damping and stiffness matrices (section 6.1).
+
+J is evaluated analytically at the nodes of a uniform grid over ``[u_min, u_max] x [-1, 1]``;
+its derivatives ``J_u, J_v, J_uu, J_uv, J_vv`` are central differences inside and
+second-order one-sided differences on the boundary, with the *correct* mixed stencil
+(``shared/notes/math.md``, erratum 1), and the integrals use trapezoid weights on the nodes,
+which keeps the scheme second order.
+
+Local support does the work: at a node only ``degree + 1`` disks are active, so each node
+contributes one small dense block over a window of disks, and the blocks are summed into a
+sparse matrix whose pattern is computed once per (knot vector, grid).
+
+Notes
+-----
+Since ``J = A0 N_i(u) + A1 N_i'(u)`` per disk (``curve.jacobian_coefficients``), a
+difference in v acts on the coefficients ``A0, A1`` only, and a difference in u mixes the
+neighbouring nodes' basis values, which are fixed for the whole simulation. Both are
+precomputed by :class:`AssemblyPlan`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from .bspline import basis_derivatives
+from .curve import DiskBSpline, jacobian_coefficients, local_jacobian
+from .errors import CurveError
+from .material import DENSITIES, Material
+
+#: Minimum nodes along u and the default nodes along v of :func:`default_grid`.
+MIN_NU, DEFAULT_NV = 81, 21
+#: Grid nodes per knot span along u used by :func:`default_grid`.
+NODES_PER_SPAN = 8
+
+
+def default_grid(curve: DiskBSpline) -> tuple[int, int]:
+    """Default ``(nu, nv)``: at least ``NODES_PER_SPAN`` u-intervals per knot span.
+
+    The choice comes from the convergence study in ``validation/`` (the relative error of
+    K against the exact-integrand reference); see the validation report.
+    """
+    n_spans = np.unique(curve.knots).size - 1
+    return max(MIN_NU, NODES_PER_SPAN * n_spans + 1), DEFAULT_NV
+
+
+def difference_stencil(n: int, h: float, order: int):
+    """Finite-difference stencil for the ``order``-th derivative on ``n`` uniform nodes.
+
+    Central differences inside; second-order one-sided differences at the two ends.
+
+    Returns
+    -------
+    offsets : ndarray of int, shape (n, 4)
+        Node offsets of the stencil of each node (unused slots carry coefficient 0).
+    coef : ndarray, shape (n, 4)
+    """
+    if order not in (0, 1, 2):
+        raise ValueError(f"order must be 0, 1 or 2, got {order}")
+    if n < 4:
+        raise ValueError(f"difference stencils need at least 4 nodes, got {n}")
+    # Every order uses the same nodes, so that one window of disks serves all of them.
+    offsets = np.tile(np.array([-1, 0, 1, 0]), (n, 1))  # the last slot is unused inside
+    offsets[0], offsets[-1] = [0, 1, 2, 3], [0, -1, -2, -3]
+    inner, end = {
+        0: ([0.0, 1.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]),
+        1: ([-0.5, 0.0, 0.5, 0.0], [-1.5, 2.0, -0.5, 0.0]),
+        2: ([1.0, -2.0, 1.0, 0.0], [2.0, -5.0, 4.0, -1.0]),
+    }[order]
+    coef = np.tile(np.array(inner), (n, 1))
+    coef[0] = end
+    coef[-1] = np.array(end) * (-1) ** order
+    return offsets, coef / h**order
+
+
+def difference_matrix(n: int, h: float, order: int) -> np.ndarray:
+    """Dense ``(n, n)`` matrix of :func:`difference_stencil`."""
+    offsets, coef = difference_stencil(n, h, order)
+    out = np.zeros((n, n))
+    rows = np.repeat(np.arange(n), 4)
+    cols = np.clip((np.arange(n)[:, None] + offsets).ravel(), 0, n - 1)
+    np.add.at(out, (rows, cols), coef.ravel())
+    return out
+
+
+def trapezoid_weights(n: int, h: float) -> np.ndarray:
+    """Trapezoid weights on ``n`` uniform nodes of spacing ``h``, shape (n,)."""
+    w = np.full(n, h)
+    w[[0, -1]] = 0.5 * h
+    return w
+
+
+@dataclass(frozen=True)
+class Grid:
+    """Uniform node grid over the parameter rectangle.
+
+    Attributes
+    ----------
+    u : ndarray, shape (nu,)
+    v : ndarray, shape (nv,)
+    weights : ndarray, shape (nu, nv)
+        Tensor-product trapezoid weights.
+    """
+
+    u: np.ndarray
+    v: np.ndarray
+    weights: np.ndarray
+
+    @classmethod
+    def uniform(cls, domain: tuple[float, float], nu: int, nv: int) -> Grid:
+        if int(nu) != nu or int(nv) != nv or nu < 5 or nv < 5:
+            raise ValueError(
+                f"the grid needs at least 5 x 5 nodes for its difference stencils, got "
+                f"({nu}, {nv})"
+            )
+        u = np.linspace(domain[0], domain[1], int(nu))
+        v = np.linspace(-1.0, 1.0, int(nv))
+        w = np.outer(trapezoid_weights(u.size, u[1] - u[0]), trapezoid_weights(v.size, v[1] - v[0]))
+        return cls(u, v, w)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.u.size, self.v.size
+
+    @property
+    def du(self) -> float:
+        return float(self.u[1] - self.u[0])
+
+    @property
+    def dv(self) -> float:
+        return float(self.v[1] - self.v[0])
+
+
+# (u-derivative order, v-derivative order, density) of the stiffness terms of eq. (17).
+STIFFNESS_TERMS = (
+    (1, 0, "alpha11"),
+    (0, 1, "alpha22"),
+    (2, 0, "beta11"),
+    (1, 1, "beta12"),
+    (0, 2, "beta22"),
+)
+
+
+class AssemblyPlan:
+    """Everything about an assembly that does not depend on the control disks.
+
+    Built once per (knot vector, degree, grid, material) and reused at every time step.
+
+    Parameters
+    ----------
+    curve : DiskBSpline
+        Supplies the knot vector and degree (its disks are not used).
+    material : Material
+    grid : (int, int) or Grid, optional
+        Default :func:`default_grid`.
+    """
+
+    def __init__(self, curve: DiskBSpline, material: Material, grid=None):
+        if grid is None:
+            grid = default_grid(curve)
+        if not isinstance(grid, Grid):
+            nu, nv = grid
+            grid = Grid.uniform(curve.domain, nu, nv)
+        self.grid = grid
+        self.degree = k = curve.degree
+        self.knots = curve.knots
+        self.n_disks = n = curve.n_disks
+        self.material = material
+        nu, nv = grid.shape
+        span, ders = basis_derivatives(curve.knots, k, grid.u, 1)
+        self.first = span - k  # (nu,) first active disk at each node
+        self.basis = ders  # (nu, 2, k + 1)
+
+        # One window of disks per node, wide enough for every u-stencil at that node.
+        offsets = [difference_stencil(nu, grid.du, order) for order in (0, 1, 2)]
+        stencil_nodes = np.clip(np.arange(nu)[:, None] + offsets[0][0], 0, nu - 1)  # (nu, 4)
+        firsts = self.first[stencil_nodes]
+        width = int((firsts.max(1) - firsts.min(1)).max()) + k + 1
+        lo = np.minimum(firsts.min(1), n - width)
+        self.window, self.lo, self.stencil_nodes = width, lo, stencil_nodes
+
+        # Basis values of the window's disks at the stencil nodes, times the coefficients.
+        pos = firsts - lo[:, None]  # (nu, 4) offset of each stencil node's first disk
+        b = np.zeros((nu, 4, 2, width))
+        rows = np.arange(nu)[:, None, None]
+        cols = pos[:, :, None] + np.arange(k + 1)
+        for d in (0, 1):
+            b[rows, np.arange(4)[None, :, None], d, cols] = ders[stencil_nodes][:, :, d, :]
+        self._ubasis = []
+        for _, coef in offsets:
+            self._ubasis.append(coef[:, :, None, None] * b)  # (nu, 4, 2, W)
+        self._vdiff = [difference_matrix(nv, grid.dv, order) for order in (0, 1, 2)]
+
+        uu, vv = np.meshgrid(grid.u, grid.v, indexing="ij")
+        self.densities = {
+            name: np.broadcast_to(material.density(name, uu, vv), (nu, nv)) * grid.weights
+            for name in DENSITIES
+        }
+        self._terms = [t for t in STIFFNESS_TERMS if not material.is_zero(t[2])]
+        self._pattern = self._sparsity(3 * n, 3 * lo, 3 * width)
+        local_first = 3 * self.first
+        self._local_pattern = self._sparsity(3 * n, local_first, 3 * (k + 1))
+
+    @staticmethod
+    def _sparsity(size: int, starts: np.ndarray, width: int):
+        """CSR pattern and scatter map for dense blocks ``[s, s + width)^2`` at each start."""
+        idx = starts[:, None] + np.arange(width)
+        rows = np.broadcast_to(idx[:, :, None], (starts.size, width, width)).ravel()
+        cols = np.broadcast_to(idx[:, None, :], (starts.size, width, width)).ravel()
+        keys, inverse = np.unique(rows * size + cols, return_inverse=True)
+        indptr = np.searchsorted(keys // size, np.arange(size + 1))
+        return keys % size, indptr, inverse, keys.size
+
+    def _to_csr(self, blocks: np.ndarray, pattern) -> sp.csr_array:
+        indices, indptr, inverse, nnz = pattern
+        size = indptr.size - 1
+        data = np.bincount(inverse, weights=blocks.ravel(), minlength=nnz)
+        return sp.csr_array((data, indices, indptr), shape=(size, size))
+
+    # -- per-step kernels -------------------------------------------------------------
+    def local_disks(self, p: np.ndarray) -> np.ndarray:
+        """Active disks at each node, shape (nu, degree + 1, 3)."""
+        disks = np.asarray(p).reshape(-1, 3)
+        return disks[self.first[:, None] + np.arange(self.degree + 1)]
+
+    def fields(self, p: np.ndarray):
+        """``c, c', r, r'`` at the u-nodes, shapes (nu, 2), (nu, 2), (nu,), (nu,)."""
+        d = np.einsum("ndj,njk->ndk", self.basis, self.local_disks(p))
+        return d[:, 0, :2], d[:, 1, :2], d[:, 0, 2], d[:, 1, 2]
+
+    def check(self, p: np.ndarray) -> None:
+        """Raise :class:`CurveError` if the envelope is lost at a grid node."""
+        _, dc, r, dr = self.fields(p)
+        speed = np.hypot(dc[:, 0], dc[:, 1])
+        bad = np.flatnonzero(~(np.abs(dr) < speed))
+        if bad.size:
+            i = bad[0]
+            raise CurveError(
+                f"the envelope does not exist at u = {self.grid.u[i]:.6g}: "
+                f"|r'| = {abs(dr[i]):.6g} >= |c'| = {speed[i]:.6g}"
+            )
+
+    def coefficients(self, p: np.ndarray):
+        """Jacobian coefficients ``A0, A1`` at every node, each shape (nu, nv, 2, 3)."""
+        _, dc, r, dr = self.fields(p)
+        v = self.grid.v[None, :]
+        return jacobian_coefficients(dc[:, None, :], r[:, None], dr[:, None], v)
+
+    def windowed(self, a0, a1, u_order: int, v_order: int) -> np.ndarray:
+        """A derivative of J on each node's window of disks, shape (nu, nv, 2, 3 W)."""
+        nu, nv = self.grid.shape
+        dv = self._vdiff[v_order]
+        if v_order:
+            a0, a1 = np.einsum("vw,nwik->nvik", dv, a0), np.einsum("vw,nwik->nvik", dv, a1)
+        ub = self._ubasis[u_order]  # (nu, 4, 2, W)
+        g0 = a0[self.stencil_nodes].reshape(nu, 4, nv * 6)
+        g1 = a1[self.stencil_nodes].reshape(nu, 4, nv * 6)
+        out = np.matmul(ub[:, :, 0, :].transpose(0, 2, 1), g0)
+        out += np.matmul(ub[:, :, 1, :].transpose(0, 2, 1), g1)  # (nu, W, nv*6)
+        out = out.reshape(nu, self.window, nv, 2, 3).transpose(0, 2, 3, 1, 4)
+        return out.reshape(nu, nv, 2, 3 * self.window)
+
+    @staticmethod
+    def _gram(blocks: np.ndarray, weights: np.ndarray) -> np.ndarray:
+        """``sum_v w J^T J`` per node: (nu, nv, 2, m), (nu, nv) -> (nu, m, m)."""
+        x = blocks * np.sqrt(weights)[:, :, None, None]
+        x = x.reshape(x.shape[0], -1, x.shape[-1])
+        return np.matmul(x.transpose(0, 2, 1), x)
+
+    def matrices(self, p: np.ndarray):
+        """Assemble ``M, D, K`` at coordinates ``p`` (3N,)."""
+        a0, a1 = self.coefficients(p)
+        j0 = self.windowed(a0, a1, 0, 0)
+        m = self._to_csr(self._gram(j0, self.densities["mu"]), self._pattern)
+        d = self._to_csr(self._gram(j0, self.densities["gamma"]), self._pattern)
+        kloc = np.zeros((self.grid.shape[0], 3 * self.window, 3 * self.window))
+        for u_order, v_order, name in self._terms:
+            kloc += self._gram(self.windowed(a0, a1, u_order, v_order), self.densities[name])
+        return m, d, self._to_csr(kloc, self._pattern), (a0, a1)
+
+    def local_jacobian(self, a0, a1) -> np.ndarray:
+        """J at every node over its own active disks, shape (nu, nv, 2, 3 (degree + 1))."""
+        b = self.basis[:, None, :, :]
+        return local_jacobian(b[:, :, 0, :], b[:, :, 1, :], a0, a1)
+
+    def integrate_jt(self, jloc: np.ndarray, values: np.ndarray, weights: np.ndarray):
+        """``sum w J^T f`` over the nodes: generalized vector of shape (3N,).
+
+        Parameters
+        ----------
+        jloc : ndarray, shape (nu, nv, 2, 3 (degree + 1))
+        values : ndarray, shape (nu, nv, 2)
+        weights : ndarray, shape (nu, nv)
+        """
+        per_node = np.einsum("nvim,nvi,nv->nm", jloc, values, weights)
+        cols = 3 * self.first[:, None] + np.arange(jloc.shape[-1])
+        return np.bincount(cols.ravel(), weights=per_node.ravel(), minlength=3 * self.n_disks)
+
+    def region_points(self, p: np.ndarray) -> np.ndarray:
+        """``s(u, v)`` at every node, shape (nu, nv, 2)."""
+        from .curve import region_point
+
+        c, dc, r, dr = self.fields(p)
+        v = self.grid.v[None, :]
+        return region_point(c[:, None, :], dc[:, None, :], r[:, None], dr[:, None], v)
+
+    def jdot_pdot(self, p: np.ndarray, pdot: np.ndarray, step: float = 1e-20) -> np.ndarray:
+        """``J' p'`` at every node (the second directional derivative of s along p').
+
+        Uses the complex step: ``J' p' = d/de [J(p + e p') p']`` at ``e = 0``, exact to
+        round-off because the geometry formulas are analytic in ``p``.
+
+        Returns
+        -------
+        ndarray, shape (nu, nv, 2)
+        """
+        pc = np.asarray(p, dtype=complex) + 1j * step * np.asarray(pdot)
+        a0, a1 = self.coefficients(pc)
+        jloc = self.local_jacobian(a0, a1)
+        local = self.local_disks(pdot).reshape(self.grid.shape[0], 1, -1)
+        return np.einsum("nvim,nxm->nvi", jloc, local).imag / step
+
+
+class Assembly:
+    """Matrices and generalized vectors of one curve at one instant.
+
+    Attributes
+    ----------
+    M, D, K : scipy.sparse.csr_array, shape (3N, 3N)
+        Mass, damping and stiffness matrices (symmetric, positive semi-definite).
+    grid : Grid
+    p : ndarray, shape (3N,)
+        Coordinates the matrices were assembled at.
+    """
+
+    def __init__(self, plan: AssemblyPlan, p: np.ndarray):
+        self.plan = plan
+        self.grid = plan.grid
+        self.p = np.array(p, dtype=float)
+        self.M, self.D, self.K, coefficients = plan.matrices(self.p)
+        self._jloc = plan.local_jacobian(*coefficients)
+
+    def inertia(self, pdot: np.ndarray) -> np.ndarray:
+        """The inertia term ``I p'`` of eq. (19), ``I = int mu J^T J'``; shape (3N,)."""
+        jdp = self.plan.jdot_pdot(self.p, pdot)
+        return self.plan.integrate_jt(self._jloc, jdp, self.plan.densities["mu"])
+
+    def mass_projection(self, s: np.ndarray) -> np.ndarray:
+        """``int mu J^T s`` for region points ``s`` of shape (nu, nv, 2) on the grid; (3N,).
+
+        This is the literal last term of eqs. (22)-(25) when ``s`` is ``s(t - dt)``.
+        """
+        return self.plan.integrate_jt(self._jloc, s, self.plan.densities["mu"])
+
+    def distributed_force(self, f, t: float = 0.0) -> np.ndarray:
+        """Generalized force ``int J^T f`` of a distributed force field; shape (3N,).
+
+        Parameters
+        ----------
+        f : array_like, shape (2,), or callable ``f(u, v, t) -> (..., 2)``
+            Force per unit parameter area.
+        t : float
+            Time passed to a callable ``f``.
+        """
+        nu, nv = self.grid.shape
+        if callable(f):
+            uu, vv = np.meshgrid(self.grid.u, self.grid.v, indexing="ij")
+            values = np.broadcast_to(np.asarray(f(uu, vv, t), dtype=float), (nu, nv, 2))
+        else:
+            values = np.broadcast_to(np.asarray(f, dtype=float), (nu, nv, 2))
+        return self.plan.integrate_jt(self._jloc, values, self.grid.weights)
+
+    def kinetic_energy(self, pdot: np.ndarray) -> float:
+        """``1/2 p'^T M p'``."""
+        return 0.5 * float(pdot @ (self.M @ pdot))
+
+    def potential_energy(self) -> float:
+        """``U = 1/2 p^T K p`` (exact for the discrete functional, see math.md)."""
+        return 0.5 * float(self.p @ (self.K @ self.p))
+
+
+def assemble(curve: DiskBSpline, material: Material, grid=None) -> Assembly:
+    """Assemble mass, damping and stiffness matrices of ``curve`` (section 6.1).
+
+    Parameters
+    ----------
+    curve : DiskBSpline
+    material : Material
+    grid : (int, int) or Grid, optional
+        Nodes ``(nu, nv)`` of the uniform grid; default :func:`default_grid`.
+
+    Returns
+    -------
+    Assembly
+        With ``.M``, ``.D``, ``.K`` (sparse, 3N x 3N), ``.inertia(pdot)`` and
+        ``.distributed_force(f, t)``.
+
+    Examples
+    --------
+    >>> from ddbsc import DiskBSpline, Material, assemble
+    >>> curve = DiskBSpline([[0, 0, 0.1], [1, 0.5, 0.1], [2, 0, 0.1], [3, 0.5, 0.1]])
+    >>> asm = assemble(curve, Material(mu=1, alpha=1, beta=0.1), grid=(41, 11))
+    >>> asm.K.shape
+    (12, 12)
+    """
+    plan = AssemblyPlan(curve, material, grid)
+    return Assembly(plan, curve.p)
