@@ -112,8 +112,7 @@ class Grid:
     def uniform(cls, domain: tuple[float, float], nu: int, nv: int) -> Grid:
         if int(nu) != nu or int(nv) != nv or nu < 5 or nv < 5:
             raise ValueError(
-                f"the grid needs at least 5 x 5 nodes for its difference stencils, got "
-                f"({nu}, {nv})"
+                f"the grid needs at least 5 x 5 nodes for its difference stencils, got ({nu}, {nv})"
             )
         u = np.linspace(domain[0], domain[1], int(nu))
         v = np.linspace(-1.0, 1.0, int(nv))
