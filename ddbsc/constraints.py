@@ -1,0 +1,669 @@
+"""Linear geometric constraints ``A p + b = 0`` and their reduction ``p = G q + q0`` (sec. 5.3).
+
+Coordinates are ordered ``p = [x0, y0, r0, x1, y1, r1, ...]`` (3N entries). A constraint is
+either a *coordinate fix* (some entries of ``p`` held at given values) or a set of general
+linear equations. :func:`reduce` turns a list of them into the affine parametrisation
+
+.. math:: p = G q + q_0,
+
+whose columns span exactly the feasible directions, so that the constrained equations of
+motion are ``G^T M G``, ``G^T D G``, ``G^T K G`` (eq. 20).
+
+Policy on conflicts and repetitions
+-----------------------------------
+* Coordinate fixes are merged: a coordinate fixed by several constraints with the same value
+  is fixed once (``FixEnds(coords="xyr")`` together with ``ConstantRadii()`` is fine). Two
+  different values for one coordinate are contradictory (:class:`ConstraintError`).
+* A coordinate constraint that adds nothing (every coordinate it fixes is already fixed by
+  earlier ones, e.g. ``FixEnds()`` given twice) is redundant: :class:`ConstraintError`.
+* A general equation that is a linear combination of the others (after substituting the fixed
+  coordinates) is redundant if consistent and contradictory otherwise; both are
+  :class:`ConstraintError`, naming the constraint and the constraints it depends on. The
+  constraint reported is the later one in the list (coordinate fixes are applied first).
+* Constraints that leave no free coordinate are an error too.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from .errors import ConstraintError, CurveError
+
+#: Relative size below which a reduced equation counts as zero (linearly dependent).
+RANK_TOL = 1e-10
+
+#: Relative tolerance for agreeing values of a coordinate fixed twice, and for consistency.
+VALUE_TOL = 1e-9
+
+_COORD = {"x": 0, "y": 1, "r": 2}
+
+
+def _parse_coords(coords, who: str) -> tuple[int, ...]:
+    """Offsets (0, 1, 2 for x, y, r) of a coordinate string such as ``"xy"``."""
+    if not isinstance(coords, str) or not coords:
+        raise ConstraintError(f"{who}: coords must be a non-empty string of 'x', 'y', 'r'")
+    bad = sorted(set(coords) - set(_COORD))
+    if bad:
+        raise ConstraintError(f"{who}: unknown coordinate(s) {bad} in coords={coords!r}")
+    if len(set(coords)) != len(coords):
+        raise ConstraintError(f"{who}: coords={coords!r} repeats a coordinate")
+    return tuple(_COORD[c] for c in coords)
+
+
+def _disk_indices(disks, n: int, who: str) -> np.ndarray:
+    """Normalise disk indices (negative ones count from the end) and check their range."""
+    idx = np.asarray(disks)
+    if idx.ndim == 0:
+        idx = idx[None]
+    if idx.ndim != 1 or idx.size == 0:
+        raise ConstraintError(f"{who}: disks must be a non-empty list of indices")
+    if idx.dtype.kind not in "iu":
+        raise ConstraintError(f"{who}: disk indices must be integers, got {idx.tolist()}")
+    out = np.where(idx < 0, idx + n, idx).astype(int)
+    bad = np.flatnonzero((out < 0) | (out >= n))
+    if bad.size:
+        raise ConstraintError(
+            f"{who}: disk index {int(idx[bad[0]])} is out of range for a curve of {n} disks"
+        )
+    if np.unique(out).size != out.size:
+        raise ConstraintError(f"{who}: disk indices {idx.tolist()} repeat a disk")
+    return out
+
+
+class Constraint:
+    """Base class: a set of linear equations ``A p + b = 0`` on the coordinates of a curve.
+
+    Subclasses implement :meth:`equations`; coordinate fixes implement :meth:`fixed` as well
+    (its result defines :meth:`equations`), which lets :func:`reduce` eliminate them by a
+    plain column selection.
+    """
+
+    def fixed(self, curve) -> tuple[np.ndarray, np.ndarray] | None:
+        """Fixed coordinates, or ``None`` if this is not a pure coordinate fix.
+
+        Returns
+        -------
+        indices : ndarray of int, shape (k,)
+            Indices into ``p`` (3N entries).
+        values : ndarray, shape (k,)
+            Values those coordinates are held at.
+        """
+        return None
+
+    def equations(self, curve) -> tuple[sp.csr_array, np.ndarray]:
+        """The equations ``A p + b = 0``.
+
+        Returns
+        -------
+        A : scipy.sparse.csr_array, shape (m, 3N)
+        b : ndarray, shape (m,)
+        """
+        fixed = self.fixed(curve)
+        if fixed is None:
+            raise NotImplementedError
+        idx, val = fixed
+        n = 3 * curve.n_disks
+        a = sp.csr_array((np.ones(idx.size), (np.arange(idx.size), idx)), shape=(idx.size, n))
+        return a, -np.asarray(val, dtype=float)
+
+
+class FixDisks(Constraint):
+    """Hold chosen coordinates of chosen control disks.
+
+    Parameters
+    ----------
+    disks : int or sequence of int
+        Disk indices; negative ones count from the end (``-1`` is the last disk).
+    coords : str, default "xyr"
+        Which coordinates of each disk to fix, any of ``"x"``, ``"y"``, ``"r"``.
+    values : array_like, shape (len(disks), len(coords)), optional
+        Values to hold them at. Default: their values on the curve given to :func:`reduce`.
+    """
+
+    def __init__(self, disks, coords: str = "xyr", values=None):
+        self._offsets = _parse_coords(coords, "FixDisks")
+        self.coords = coords
+        self.disks = disks
+        if values is not None:
+            values = np.array(values, dtype=float)
+            n_disks = np.asarray(disks).size
+            if values.shape != (n_disks, len(coords)):
+                raise ConstraintError(
+                    f"FixDisks: values must have shape ({n_disks}, {len(coords)}) "
+                    f"(disks x coords), got {values.shape}"
+                )
+            if not np.all(np.isfinite(values)):
+                raise ConstraintError(f"FixDisks: values must be finite, got {values.tolist()}")
+        self.values = values
+
+    def fixed(self, curve):
+        idx = _disk_indices(self.disks, curve.n_disks, repr(self))
+        cols = (3 * idx[:, None] + np.array(self._offsets)).ravel()
+        if self.values is None:
+            return cols, curve.p[cols]
+        return cols, self.values.ravel()
+
+    def __repr__(self) -> str:
+        disks = np.asarray(self.disks).tolist()
+        extra = "" if self.values is None else f", values={self.values.tolist()}"
+        return f"FixDisks({disks}, coords={self.coords!r}{extra})"
+
+
+class FixEnds(Constraint):
+    """Hold chosen coordinates of the first and the last control disk at their current values.
+
+    For a clamped basis these are the two end points (and end radii) of the curve.
+
+    Parameters
+    ----------
+    coords : str, default "xy"
+        Any of ``"x"``, ``"y"``, ``"r"``.
+    """
+
+    def __init__(self, coords: str = "xy"):
+        self._offsets = _parse_coords(coords, "FixEnds")
+        self.coords = coords
+
+    def fixed(self, curve):
+        return FixDisks([0, curve.n_disks - 1], self.coords).fixed(curve)
+
+    def __repr__(self) -> str:
+        return f"FixEnds(coords={self.coords!r})"
+
+
+class ConstantRadii(Constraint):
+    """Hold every control radius at its current value (Experiment 2 of the paper)."""
+
+    def fixed(self, curve):
+        return FixDisks(list(range(curve.n_disks)), "r").fixed(curve)
+
+    def __repr__(self) -> str:
+        return "ConstantRadii()"
+
+
+class PinPoint(Constraint):
+    """Pin the skeleton point ``c(u0) = sum_i N_i(u0) [x_i, y_i]`` (linear in ``p``).
+
+    The equation involves only the ``degree + 1`` disks active at ``u0``, so the reduction
+    stays sparse.
+
+    Parameters
+    ----------
+    u0 : float
+        Parameter in the curve's domain.
+    position : array_like, shape (2,), optional
+        Where to hold ``c(u0)``. Default: its current position.
+    """
+
+    def __init__(self, u0: float, position=None):
+        try:
+            self.u0 = float(u0)
+        except (TypeError, ValueError):
+            raise ConstraintError(f"PinPoint: u0 must be a number, got {u0!r}") from None
+        if not np.isfinite(self.u0):
+            raise ConstraintError(f"PinPoint: u0 must be finite, got {u0!r}")
+        if position is not None:
+            position = np.array(position, dtype=float)
+            if position.shape != (2,):
+                raise ConstraintError(
+                    f"PinPoint: position must have shape (2,), got {position.shape}"
+                )
+            if not np.all(np.isfinite(position)):
+                raise ConstraintError(f"PinPoint: position must be finite, got {position}")
+        self.position = position
+
+    def equations(self, curve):
+        return _point_equations(curve, self.u0, (0, 1), self.position, repr(self))
+
+    def __repr__(self) -> str:
+        pos = "" if self.position is None else f", position={self.position.tolist()}"
+        return f"PinPoint({self.u0!r}{pos})"
+
+
+class FixMiddle(Constraint):
+    """Hold the middle of the curve (Figs. 4 and 6 of the paper fix the centre of a pole).
+
+    For an odd number of disks N this fixes the chosen coordinates of the middle disk
+    ``N // 2``, a pure coordinate fix. For even N there is no middle disk, so it holds the
+    skeleton point ``c(u_mid)`` (and the radius ``r(u_mid)`` if ``"r"`` is in ``coords``) at
+    the middle ``u_mid`` of the parameter domain at its current value: a general equation on
+    the ``degree + 1`` disks active there.
+
+    Parameters
+    ----------
+    coords : str, default "xy"
+        Any of ``"x"``, ``"y"``, ``"r"``.
+    """
+
+    def __init__(self, coords: str = "xy"):
+        self._offsets = _parse_coords(coords, "FixMiddle")
+        self.coords = coords
+
+    def fixed(self, curve):
+        if curve.n_disks % 2 == 0:
+            return None
+        return FixDisks([curve.n_disks // 2], self.coords).fixed(curve)
+
+    def equations(self, curve):
+        if curve.n_disks % 2:
+            return super().equations(curve)
+        lo, hi = curve.domain
+        return _point_equations(curve, 0.5 * (lo + hi), self._offsets, None, repr(self))
+
+    def __repr__(self) -> str:
+        return f"FixMiddle(coords={self.coords!r})"
+
+
+class LinearConstraint(Constraint):
+    """General linear equations ``A p + b = 0``.
+
+    Parameters
+    ----------
+    A : array_like or scipy.sparse matrix, shape (m, 3N)
+    b : array_like, shape (m,), optional
+        Default: zeros.
+    name : str, optional
+        Shown in error messages instead of a generic description.
+    """
+
+    def __init__(self, A, b=None, name: str | None = None):
+        if sp.issparse(A):
+            a = sp.csr_array(A, dtype=float)
+        else:
+            a = np.asarray(A, dtype=float)
+            if a.ndim == 1:
+                a = a[None, :]
+            if a.ndim != 2:
+                raise ConstraintError(f"LinearConstraint: A must be 2-D (m, 3N), got {a.shape}")
+            a = sp.csr_array(a)
+        m = a.shape[0]
+        if m == 0:
+            raise ConstraintError("LinearConstraint: A has no rows")
+        b = np.zeros(m) if b is None else np.array(b, dtype=float).reshape(-1)
+        if b.shape != (m,):
+            raise ConstraintError(
+                f"LinearConstraint: b must have shape ({m},) to match A {a.shape}, got {b.shape}"
+            )
+        if not (np.all(np.isfinite(a.data)) and np.all(np.isfinite(b))):
+            raise ConstraintError("LinearConstraint: A and b must be finite")
+        a.eliminate_zeros()
+        self.A = a
+        self.b = b
+        self.name = name
+
+    def equations(self, curve):
+        n = 3 * curve.n_disks
+        if self.A.shape[1] != n:
+            raise ConstraintError(
+                f"{self!r}: A has {self.A.shape[1]} columns but the curve has 3N = {n} coordinates"
+            )
+        return self.A, self.b
+
+    def __repr__(self) -> str:
+        if self.name is not None:
+            return f"LinearConstraint({self.name!r})"
+        return f"LinearConstraint(m={self.A.shape[0]})"
+
+
+def _point_equations(curve, u0, offsets, position, who):
+    """Rows ``sum_i N_i(u0) p[3 i + k] = value_k`` for the offsets ``k`` (x, y, r)."""
+    try:
+        first, ders = curve.basis(u0, 0)
+    except CurveError as exc:
+        raise ConstraintError(f"{who}: {exc}") from None
+    basis = ders[0]
+    first = int(first)
+    keep = np.flatnonzero(basis != 0.0)
+    n = 3 * curve.n_disks
+    rows, cols, vals = [], [], []
+    for row, k in enumerate(offsets):
+        rows.extend([row] * keep.size)
+        cols.extend(3 * (first + keep) + k)
+        vals.extend(basis[keep])
+    a = sp.csr_array((vals, (rows, cols)), shape=(len(offsets), n))
+    if position is None:
+        target = a @ curve.p
+    else:
+        target = np.asarray(position, dtype=float)
+    return a, -target
+
+
+class Reduction:
+    """The affine parametrisation ``p = G q + q0`` of the coordinates allowed by constraints.
+
+    Built by :func:`reduce`; not meant to be constructed directly.
+
+    Attributes
+    ----------
+    G : scipy.sparse.csr_array, shape (3N, free)
+        Full column rank, ``A G = 0``. Column ``k`` belongs to the free coordinate
+        ``free_indices[k]`` (``G[free_indices[k], k] = 1``). For coordinate fixes only it is a
+        column selection of the identity.
+    q0 : ndarray, shape (3N,)
+        A feasible point: ``A q0 + b = 0``, zero at the free coordinates.
+    A : scipy.sparse.csr_array, shape (m, 3N)
+        All the equations, coordinate fixes included, stacked in the order given.
+    b : ndarray, shape (m,)
+    free_indices : ndarray of int, shape (free,)
+        Coordinates kept as generalized coordinates ``q``.
+    fixed_indices : ndarray of int
+        Coordinates held at a value by a coordinate fix.
+    pivot_indices : ndarray of int
+        Coordinates eliminated by general equations (expressed through the free ones).
+    constraints : tuple of Constraint
+    """
+
+    def __init__(self, G, q0, A, b, free_indices, fixed_indices, pivot_indices, constraints):
+        self.G = G
+        self.q0 = q0
+        self.A = A
+        self.b = b
+        self.free_indices = free_indices
+        self.fixed_indices = fixed_indices
+        self.pivot_indices = pivot_indices
+        self.constraints = constraints
+        self._gram_solve = None
+
+    @property
+    def free(self) -> int:
+        """Number of free generalized coordinates ``q``."""
+        return self.G.shape[1]
+
+    @property
+    def n(self) -> int:
+        """Number of full coordinates ``3N``."""
+        return self.G.shape[0]
+
+    @property
+    def is_selection(self) -> bool:
+        """True if ``G`` is a column selection of the identity (no general equation)."""
+        return self.pivot_indices.size == 0
+
+    def _check(self, x, size: int, what: str) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        if x.shape != (size,):
+            raise ConstraintError(f"{what} must have shape ({size},), got {x.shape}")
+        return x
+
+    def expand(self, q) -> np.ndarray:
+        """Full coordinates ``p = G q + q0``, shape (3N,), from ``q`` of shape (free,)."""
+        return self.G @ self._check(q, self.free, "q") + self.q0
+
+    def expand_velocity(self, qdot) -> np.ndarray:
+        """Full velocity ``G qdot``, shape (3N,)."""
+        return self.G @ self._check(qdot, self.free, "qdot")
+
+    def _least_squares(self, rhs: np.ndarray) -> np.ndarray:
+        if self.is_selection:
+            return rhs[self.free_indices].copy()
+        if self._gram_solve is None:
+            self._gram_solve = spla.factorized(sp.csc_matrix(self.G.T @ self.G))
+        return self._gram_solve(self.G.T @ rhs)
+
+    def project(self, p) -> np.ndarray:
+        """Generalized coordinates ``q`` of ``p``, shape (free,).
+
+        The least-squares solution of ``G q + q0 = p``: exact (``expand(project(p)) == p``)
+        when ``p`` satisfies the constraints, the nearest feasible point otherwise.
+        """
+        return self._least_squares(self._check(p, self.n, "p") - self.q0)
+
+    def project_velocity(self, pdot) -> np.ndarray:
+        """Least-squares ``qdot`` with ``G qdot = pdot``, shape (free,)."""
+        return self._least_squares(self._check(pdot, self.n, "pdot"))
+
+    def residual(self, p) -> np.ndarray:
+        """Constraint residual ``A p + b``, shape (m,)."""
+        return self.A @ self._check(p, self.n, "p") + self.b
+
+    def reduce_matrix(self, M) -> sp.csr_array:
+        """``G^T M G`` for a (3N, 3N) matrix ``M`` (sparse or dense), as csr_array."""
+        return sp.csr_array(self.G.T @ sp.csr_array(M) @ self.G)
+
+    def reduce_vector(self, f) -> np.ndarray:
+        """``G^T f``, shape (free,), for a generalized force ``f`` of shape (3N,)."""
+        return self.G.T @ self._check(f, self.n, "f")
+
+    def __repr__(self) -> str:
+        return (
+            f"Reduction(n={self.n}, free={self.free}, fixed={self.fixed_indices.size}, "
+            f"eliminated={self.pivot_indices.size})"
+        )
+
+
+def _label(i: int, c: Constraint) -> str:
+    return f"#{i} {c!r}"
+
+
+def _coord_name(j: int) -> str:
+    return f"{'xyr'[j % 3]}{j // 3}"
+
+
+def reduce(constraints: Constraint | Iterable[Constraint], curve) -> Reduction:
+    """Eliminate linear constraints: ``p = G q + q0``.
+
+    Coordinate fixes are removed first (their columns are dropped from ``G`` and their
+    values go into ``q0``). The remaining general equations, with the fixed values
+    substituted, are eliminated one by one in the order given: each picks as pivot the
+    not-yet-eliminated coordinate with the largest coefficient and expresses it through the
+    others (Gauss-Jordan restricted to the coordinates the equations touch). An equation on
+    ``degree + 1`` disks therefore adds only ``O(degree)`` entries to ``G``.
+
+    Parameters
+    ----------
+    constraints : Constraint or iterable of Constraint
+    curve : DiskBSpline
+        Supplies N, the basis and the current values that default constraints hold.
+
+    Returns
+    -------
+    Reduction
+
+    Raises
+    ------
+    ConstraintError
+        For contradictory or redundant constraints (the message names them), constraints
+        that leave nothing free, out-of-range indices, wrong shapes or non-finite values.
+    """
+    if isinstance(constraints, Constraint):
+        constraints = (constraints,)
+    constraints = tuple(constraints)
+    for i, c in enumerate(constraints):
+        if not isinstance(c, Constraint):
+            raise ConstraintError(f"constraint #{i} is not a Constraint: {c!r}")
+    n = 3 * curve.n_disks
+    p_now = curve.p
+    scale = max(1.0, float(np.max(np.abs(p_now))))
+
+    # Coordinate fixes: merge equal values, reject conflicts and constraints adding nothing.
+    fixed_value: dict[int, float] = {}
+    fixed_by: dict[int, int] = {}
+    general: list[tuple[int, sp.csr_array, np.ndarray]] = []
+    all_a, all_b = [], []
+    for i, c in enumerate(constraints):
+        fix = c.fixed(curve)
+        if fix is None:
+            a, b = c.equations(curve)
+            a = sp.csr_array(a, dtype=float)
+            b = np.asarray(b, dtype=float).reshape(-1)
+            if a.shape[1] != n or b.shape != (a.shape[0],):
+                raise ConstraintError(
+                    f"{_label(i, c)} gives equations of shapes {a.shape}, {b.shape}; "
+                    f"expected (m, {n}) and (m,)"
+                )
+            if not (np.all(np.isfinite(a.data)) and np.all(np.isfinite(b))):
+                raise ConstraintError(f"{_label(i, c)} has non-finite coefficients")
+            general.append((i, a, b))
+        else:
+            idx, val = (np.asarray(x) for x in fix)
+            if not np.all(np.isfinite(val)):
+                raise ConstraintError(f"{_label(i, c)} fixes coordinates at non-finite values")
+            new = 0
+            for j, v in zip(idx.tolist(), val.tolist(), strict=True):
+                if j in fixed_value:
+                    if abs(fixed_value[j] - v) > VALUE_TOL * max(scale, abs(v)):
+                        k = fixed_by[j]
+                        raise ConstraintError(
+                            f"contradictory constraints: {_label(i, c)} fixes {_coord_name(j)} "
+                            f"= {v:.6g} but {_label(k, constraints[k])} fixes it at "
+                            f"{fixed_value[j]:.6g}"
+                        )
+                else:
+                    fixed_value[j] = float(v)
+                    fixed_by[j] = i
+                    new += 1
+            if new == 0:
+                earlier = sorted({fixed_by[j] for j in idx.tolist()})
+                names = ", ".join(_label(k, constraints[k]) for k in earlier)
+                raise ConstraintError(
+                    f"redundant constraint: {_label(i, c)} fixes nothing new; every "
+                    f"coordinate it fixes is already fixed by {names}"
+                )
+            a, b = c.equations(curve)
+            a, b = sp.csr_array(a, dtype=float), np.asarray(b, dtype=float)
+        all_a.append(a)
+        all_b.append(b)
+
+    fixed_idx = np.array(sorted(fixed_value), dtype=int)
+    fixed_val = np.array([fixed_value[j] for j in fixed_idx.tolist()], dtype=float)
+    is_fixed = np.zeros(n, dtype=bool)
+    is_fixed[fixed_idx] = True
+    q0 = np.zeros(n)
+    q0[fixed_idx] = fixed_val
+
+    pivots, pivot_rows, touched = _eliminate(general, constraints, is_fixed, q0, fixed_by, scale)
+
+    is_free = ~is_fixed
+    is_free[pivots] = False
+    free_idx = np.flatnonzero(is_free)
+    if free_idx.size == 0:
+        names = ", ".join(_label(i, c) for i, c in enumerate(constraints))
+        raise ConstraintError(f"the constraints leave no free coordinate: {names}")
+
+    column = np.full(n, -1, dtype=int)
+    column[free_idx] = np.arange(free_idx.size)
+    rows = [free_idx]
+    cols = [np.arange(free_idx.size)]
+    vals = [np.ones(free_idx.size)]
+    if pivots:
+        # pivot_rows[k] is the reduced equation p_piv + sum_j R[k, j] p_j + d_k = 0 over
+        # `touched`, with zeros at every pivot and fixed coordinate.
+        coeff, d = pivot_rows[:, :-1], pivot_rows[:, -1]
+        for k, piv in enumerate(pivots):
+            nz = np.flatnonzero(coeff[k])
+            nz = nz[touched[nz] != piv]
+            rows.append(np.full(nz.size, piv))
+            cols.append(column[touched[nz]])
+            vals.append(-coeff[k, nz])
+            q0[piv] = -d[k]
+    G = sp.csr_array(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+        shape=(n, free_idx.size),
+    )
+    A = sp.csr_array(sp.vstack(all_a)) if all_a else sp.csr_array((0, n))
+    b = np.concatenate(all_b) if all_b else np.zeros(0)
+    return Reduction(
+        G, q0, A, b, free_idx, fixed_idx, np.array(sorted(pivots), dtype=int), constraints
+    )
+
+
+def _eliminate(general, constraints, is_fixed, q0, fixed_by, scale):
+    """Gauss-Jordan elimination of the general equations after substituting fixed values.
+
+    Returns
+    -------
+    pivots : list of int
+        Eliminated coordinate of each kept equation.
+    rows : ndarray, shape (len(pivots), len(touched) + 1)
+        Reduced equations over ``touched`` plus the constant; 1 at the own pivot, 0 at the
+        other pivots.
+    touched : ndarray of int
+        Coordinates the general equations involve, fixed ones excluded.
+    """
+    if not general:
+        return [], np.zeros((0, 1)), np.zeros(0, dtype=int)
+    blocks, consts, origin = [], [], []
+    for i, a, b in general:
+        blocks.append(a)
+        consts.append(b)
+        origin.extend((i, r) for r in range(a.shape[0]))
+    a_all = sp.csr_array(sp.vstack(blocks))
+    b_all = np.concatenate(consts)
+    # The coordinate constraints whose values each equation uses (for error messages).
+    uses_fixed = [
+        {fixed_by[j] for j in a_all.indices[a_all.indptr[r] : a_all.indptr[r + 1]] if is_fixed[j]}
+        for r in range(a_all.shape[0])
+    ]
+    b_all = b_all + a_all @ q0
+    touched = np.unique(a_all.indices[~is_fixed[a_all.indices]])
+    m = a_all.shape[0]
+    work = np.zeros((m, touched.size + 1))
+    work[:, :-1] = a_all[:, touched].toarray()
+    work[:, -1] = b_all
+    # Track which original equations each working row combines, to name them on failure.
+    mix = np.eye(m)
+    kept: list[int] = []
+    pivots: list[int] = []
+    pivot_cols: list[int] = []
+    for r in range(m):
+        row = work[r]
+        size = np.max(np.abs(row[:-1])) if touched.size else 0.0
+        if size > 0:
+            row /= size
+            mix[r] /= size
+        for k, pc in zip(kept, pivot_cols, strict=True):
+            f = row[pc]
+            if f != 0.0:
+                row -= f * work[k]
+                mix[r] -= f * mix[k]
+        mags = np.abs(row[:-1])
+        best = int(np.argmax(mags)) if touched.size else -1
+        if best < 0 or mags[best] <= RANK_TOL * max(1.0, np.max(np.abs(mix[r]))):
+            growth = max(1.0, float(np.max(np.abs(mix[r]))))
+            _dependent(r, row[-1], mix[r], origin, uses_fixed, constraints, scale * growth)
+        pivot = row[best]
+        row /= pivot
+        mix[r] /= pivot
+        # Round-off left by cancellation would only add fill-in to G.
+        coeffs = row[:-1]
+        coeffs[np.abs(coeffs) <= RANK_TOL * 1e-3] = 0.0
+        row[best] = 1.0
+        for k in kept:
+            f = work[k, best]
+            if f != 0.0:
+                work[k] -= f * row
+                work[k, best] = 0.0
+                mix[k] -= f * mix[r]
+        kept.append(r)
+        pivot_cols.append(best)
+        pivots.append(int(touched[best]))
+    return pivots, work[kept], touched
+
+
+def _dependent(r, residual, mix, origin, uses_fixed, constraints, scale):
+    """Raise the error for equation ``r``, a combination of earlier ones (and fixed values)."""
+    i, eq = origin[r]
+    parts = np.flatnonzero(np.abs(mix) > RANK_TOL * np.max(np.abs(mix)))
+    others = sorted(
+        {origin[k][0] for k in parts if k != r} | set().union(*(uses_fixed[k] for k in parts))
+    )
+    others = [k for k in others if k != i] or []
+    within = sorted(origin[k][1] for k in parts if k != r and origin[k][0] == i)
+    what = f"{_label(i, constraints[i])} (equation {eq})"
+    deps = []
+    if within:
+        deps.append(f"its own equations {within}")
+    deps.extend(_label(k, constraints[k]) for k in others)
+    dep_text = ", ".join(deps) if deps else "nothing (the equation is 0 = 0)"
+    if abs(residual) > VALUE_TOL * scale:
+        raise ConstraintError(
+            f"contradictory constraints: {what} cannot hold together with {dep_text} "
+            f"(after eliminating them the equation reads 0 = {-residual:.6g})"
+        )
+    raise ConstraintError(
+        f"redundant constraint: {what} is implied by {dep_text}; remove it or the others"
+    )
