@@ -195,6 +195,13 @@ class DiskBSpline:
         """Generalized coordinates ``[x0, y0, r0, x1, ...]``, a new array of shape (3N,)."""
         return self._disks.ravel().copy()
 
+    @classmethod
+    def _trusted(cls, disks: np.ndarray, degree: int, knots: np.ndarray) -> DiskBSpline:
+        """A curve from arrays already known to be valid (the time loop checks its own)."""
+        curve = object.__new__(cls)
+        curve._disks, curve._degree, curve._knots = disks, degree, knots
+        return curve
+
     def with_p(self, p) -> DiskBSpline:
         """The same basis with new coordinates ``p`` of shape (3N,); validated like ``__init__``."""
         p = np.asarray(p, dtype=float)
