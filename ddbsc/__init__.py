@@ -5,6 +5,18 @@ makes it a Lagrangian system with mass, damping, tension and rigidity, and defor
 under forces and linear constraints.
 """
 
+from .analysis import Equilibrium, Modes, modes, static_solve
+from .assembly import Assembly, assemble
+from .constraints import (
+    ConstantRadii,
+    FixDisks,
+    FixEnds,
+    FixMiddle,
+    LinearConstraint,
+    PinPoint,
+    Reduction,
+    reduce,
+)
 from .curve import DiskBSpline
 from .errors import (
     ConstraintError,
@@ -14,20 +26,44 @@ from .errors import (
     SceneError,
     SimulationError,
 )
+from .forces import DiskForce, Distributed, Gravity, PointForce, ramp, sinusoid
 from .material import Material
 from .region import outline, region_mesh
+from .simulation import Simulation, State
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "Assembly",
+    "ConstantRadii",
     "ConstraintError",
     "CurveError",
     "DDBSCError",
     "DiskBSpline",
+    "DiskForce",
+    "Distributed",
+    "Equilibrium",
+    "FixDisks",
+    "FixEnds",
+    "FixMiddle",
+    "Gravity",
+    "LinearConstraint",
     "Material",
     "MaterialError",
+    "Modes",
+    "PinPoint",
+    "PointForce",
+    "Reduction",
     "SceneError",
+    "Simulation",
     "SimulationError",
+    "State",
+    "assemble",
+    "modes",
     "outline",
+    "ramp",
+    "reduce",
     "region_mesh",
+    "sinusoid",
+    "static_solve",
 ]

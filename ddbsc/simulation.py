@@ -1,0 +1,257 @@
+"""The time loop: assemble, step, check, account for energy."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from .assembly import Assembly, AssemblyPlan
+from .constraints import Constraint, reduce
+from .curve import DiskBSpline
+from .errors import CurveError, SimulationError
+from .forces import total_force
+from .integrators import INERTIA, MASS, SCHEMES, Matrices, linear_system, solve, velocity_estimate
+from .material import Material
+
+HINT = "try a smaller dt, the implicit scheme, or ConstantRadii()"
+
+
+@dataclass(frozen=True)
+class State:
+    """The curve at one instant of a simulation.
+
+    Attributes
+    ----------
+    step : int
+        Steps taken since the start (0 for the initial state).
+    time : float
+    p : ndarray, shape (3N,)
+        Coordinates ``[x0, y0, r0, ...]``.
+    velocity : ndarray, shape (3N,)
+    kinetic : float
+        ``1/2 p'^T M p'``.
+    potential : float
+        ``1/2 p^T K p``.
+    dissipated : float
+        Energy removed by damping since the start.
+    work : float
+        Work done by the external forces since the start.
+    """
+
+    step: int
+    time: float
+    p: np.ndarray
+    velocity: np.ndarray
+    kinetic: float
+    potential: float
+    dissipated: float
+    work: float
+    degree: int = field(repr=False)
+    knots: np.ndarray = field(repr=False)
+
+    @property
+    def energy(self) -> float:
+        """Mechanical energy ``T + U``."""
+        return self.kinetic + self.potential
+
+    @cached_property
+    def curve(self) -> DiskBSpline:
+        """The curve at this instant (validated when first asked for)."""
+        return DiskBSpline(self.p.reshape(-1, 3), self.degree, self.knots)
+
+
+class Simulation:
+    """A D-DBSC simulation of one curve.
+
+    Parameters
+    ----------
+    curve : DiskBSpline
+        Initial shape; its knots and degree stay fixed.
+    material : Material
+    constraints : iterable of Constraint
+        Linear constraints, reduced once to ``p = G q + q0`` (section 5.3).
+    forces : iterable of force objects
+        See :mod:`ddbsc.forces`.
+    scheme : {"implicit", "explicit"}
+        Eq. (22)/(23) or eq. (24)/(25).
+    dt : float
+        Time step, > 0.
+    grid : (int, int), optional
+        Assembly grid; default :func:`ddbsc.assembly.default_grid`.
+    inertia : {"consistent", "paper"}
+        ``I p'`` in full (default) or the paper's literal ``int mu J^T s(t - dt)``.
+    mass : {"current", "extrapolate"}
+        Implicit scheme only: matrices at ``t + dt`` taken as ``M(t)`` or
+        ``2 M(t) - M(t - dt)``.
+    velocity : array_like, shape (3N,), optional
+        Initial velocity (projected onto the constraints). Default zero.
+
+    Raises
+    ------
+    SimulationError
+        From :meth:`step` when the state becomes non-finite, a radius reaches zero or the
+        envelope is lost; the message names the step, the time and where on the curve.
+
+    Examples
+    --------
+    >>> from ddbsc import DiskBSpline, Material, Simulation
+    >>> from ddbsc.constraints import FixEnds
+    >>> from ddbsc.forces import Gravity
+    >>> curve = DiskBSpline([[0, 0, 0.05], [1, 0, 0.05], [2, 0, 0.05], [3, 0, 0.05]])
+    >>> sim = Simulation(curve, Material(mu=1, gamma=1, alpha=1), constraints=[FixEnds()],
+    ...                  forces=[Gravity([0, -1])], dt=0.01, grid=(41, 11))
+    >>> final = list(sim.run(10))[-1]
+    >>> final.step, round(final.time, 3)
+    (10, 0.1)
+    """
+
+    def __init__(
+        self,
+        curve: DiskBSpline,
+        material: Material,
+        *,
+        constraints: Iterable[Constraint] = (),
+        forces: Iterable = (),
+        scheme: str = "implicit",
+        dt: float = 0.008,
+        grid=None,
+        inertia: str = "consistent",
+        mass: str = "current",
+        velocity=None,
+        t0: float = 0.0,
+    ):
+        for name, value, allowed in (
+            ("scheme", scheme, SCHEMES),
+            ("inertia", inertia, INERTIA),
+            ("mass", mass, MASS),
+        ):
+            if value not in allowed:
+                raise ValueError(f"{name} must be one of {allowed}, got {value!r}")
+        if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be a finite number > 0, got {dt!r}")
+        self.scheme, self.inertia, self.mass, self.dt = scheme, inertia, mass, float(dt)
+        self.material = material
+        self.forces = tuple(forces)
+        self.constraints = tuple(constraints)
+        self.reduction = reduce(self.constraints, curve)
+        self.plan = AssemblyPlan(curve, material, grid)
+        self._degree, self._knots = curve.degree, curve.knots
+        p = self.reduction.expand(self.reduction.project(curve.p))
+        v = np.zeros_like(p) if velocity is None else np.asarray(velocity, dtype=float)
+        if v.shape != p.shape or not np.all(np.isfinite(v)):
+            raise ValueError(f"velocity must be {p.size} finite numbers, got shape {v.shape}")
+        v = self.reduction.expand_velocity(self.reduction.project_velocity(v))
+        self._start(p, v, float(t0))
+
+    # -- internals --------------------------------------------------------------------
+    def _assemble(self, p: np.ndarray, t: float) -> tuple[Assembly, np.ndarray]:
+        asm = Assembly(self.plan, p)
+        curve = DiskBSpline._trusted(p.reshape(-1, 3), self._degree, self._knots)
+        return asm, total_force(self.forces, curve, asm, t)
+
+    def _start(self, p, v, t0):
+        self._asm, self._f = self._assemble(p, t0)
+        self._prev_matrices = None
+        dt = self.dt
+        self._p = p
+        if self.scheme == "explicit":
+            red = self.reduction
+            rhs = self._f - self._asm.K @ p - self._asm.D @ v - self._asm.inertia(v)
+            a = red.expand_velocity(solve(red.reduce_matrix(self._asm.M), red.reduce_vector(rhs)))
+            self._p_prev = p - dt * v + 0.5 * dt**2 * a
+        else:
+            self._p_prev = p - dt * v
+        # Chosen so that the three-point velocity estimate at the start equals v.
+        self._p_prev2 = 2.0 * dt * v - 3.0 * p + 4.0 * self._p_prev
+        self.state = self._make_state(0, t0, p, v, 0.0, 0.0)
+
+    def _make_state(self, step, t, p, v, dissipated, work) -> State:
+        return State(
+            step=step,
+            time=t,
+            p=p,
+            velocity=v,
+            kinetic=self._asm.kinetic_energy(v),
+            potential=self._asm.potential_energy(),
+            dissipated=dissipated,
+            work=work,
+            degree=self._degree,
+            knots=self._knots,
+        )
+
+    def _matrices_at_next(self) -> Matrices:
+        asm = self._asm
+        now = Matrices(asm.M, asm.D, asm.K, self._f)
+        if self.scheme == "implicit" and self.mass == "extrapolate" and self._prev_matrices:
+            old = self._prev_matrices
+            return Matrices(2 * now.M - old.M, 2 * now.D - old.D, 2 * now.K - old.K, now.f)
+        return now
+
+    def _fail(self, step: int, t: float, what: str) -> SimulationError:
+        return SimulationError(
+            f"simulation failed at step {step} (t = {t:.6g}): {what}; {HINT}", step=step, time=t
+        )
+
+    def _check(self, p: np.ndarray, step: int, t: float) -> None:
+        if not np.all(np.isfinite(p)):
+            bad = np.flatnonzero(~np.isfinite(p))[0]
+            raise self._fail(step, t, f"non-finite coordinate {bad} (disk {bad // 3})")
+        radii = p[2::3]
+        if np.any(radii <= 0):
+            i = int(np.argmin(radii))
+            raise self._fail(step, t, f"radius of disk {i} reached {radii[i]:.3g} <= 0")
+        try:
+            self.plan.check(p)
+        except CurveError as exc:
+            raise self._fail(step, t, f"region lost: {exc}") from None
+
+    # -- public -----------------------------------------------------------------------
+    def step(self) -> State:
+        """Advance one time step and return the new :class:`State`."""
+        s, dt, red = self.state, self.dt, self.reduction
+        p, p_prev = self._p, self._p_prev
+        step, t = s.step + 1, s.time + dt
+        now = self._matrices_at_next()
+        if self.inertia == "paper":
+            paper = self._asm.mass_projection(self.plan.region_points(p_prev))
+            inertia_force = None
+        else:
+            paper = None
+            v = velocity_estimate(self.scheme, self.inertia, p, p_prev, self._p_prev2, dt)
+            inertia_force = self._asm.inertia(v)
+        A, b = linear_system(self.scheme, dt, now, p, p_prev, inertia_force, paper)
+        q = solve(red.reduce_matrix(A), red.reduce_vector(b - A @ red.q0))
+        p_new = red.expand(q)
+        self._check(p_new, step, t)
+        f_old = self._f
+        self._prev_matrices = Matrices(self._asm.M, self._asm.D, self._asm.K, f_old)
+        try:
+            self._asm, self._f = self._assemble(p_new, t)
+        except FloatingPointError as exc:  # pragma: no cover - guarded by _check
+            raise self._fail(step, t, str(exc)) from None
+        v_new = velocity_estimate(self.scheme, self.inertia, p_new, p, p_prev, dt)
+        dp = p_new - p
+        dissipated = s.dissipated + float(dp @ (now.D @ dp)) / dt
+        work = s.work + 0.5 * float((f_old + self._f) @ dp)
+        self._p_prev2, self._p_prev, self._p = p_prev, p, p_new
+        self.state = self._make_state(step, t, p_new, v_new, dissipated, work)
+        if not (math.isfinite(self.state.kinetic) and math.isfinite(self.state.potential)):
+            raise self._fail(step, t, "non-finite energy")
+        return self.state
+
+    def run(
+        self, n_steps: int, callback: Callable[[State], object] | None = None
+    ) -> Iterator[State]:
+        """Take ``n_steps`` steps, yielding each new state (the initial state is not yielded).
+
+        ``callback(state)``, if given, is called with every new state before it is yielded.
+        """
+        for _ in range(int(n_steps)):
+            state = self.step()
+            if callback is not None:
+                callback(state)
+            yield state
