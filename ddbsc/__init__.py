@@ -9,6 +9,7 @@ from .analysis import Equilibrium, Modes, modes, static_solve
 from .assembly import Assembly, assemble
 from .constraints import (
     ConstantRadii,
+    Constraint,
     FixDisks,
     FixEnds,
     FixMiddle,
@@ -36,6 +37,7 @@ __version__ = "0.1.0"
 __all__ = [
     "Assembly",
     "ConstantRadii",
+    "Constraint",
     "ConstraintError",
     "CurveError",
     "DDBSCError",
