@@ -468,6 +468,23 @@ def reduce(constraints: Constraint | Iterable[Constraint], curve) -> Reduction:
     ConstraintError
         For contradictory or redundant constraints (the message names them), constraints
         that leave nothing free, out-of-range indices, wrong shapes or non-finite values.
+
+    Examples
+    --------
+    >>> from ddbsc import DiskBSpline
+    >>> from ddbsc.constraints import ConstantRadii, FixEnds, PinPoint, reduce
+    >>> curve = DiskBSpline([[0, 0, 0.1], [1, 1, 0.1], [2, 1, 0.1], [3, 0, 0.1], [4, 0, 0.1]])
+    >>> red = reduce([FixEnds(), ConstantRadii(), PinPoint(0.5)], curve)
+    >>> red.G.shape, red.free
+    ((15, 4), 4)
+    >>> p = red.expand(red.project(curve.p))
+    >>> bool(abs(red.residual(p)).max() < 1e-12)
+    True
+    >>> reduce([FixEnds(), FixEnds()], curve)
+    Traceback (most recent call last):
+    ...
+    ddbsc.errors.ConstraintError: redundant constraint: #1 FixEnds(coords='xy') fixes nothing new; \
+every coordinate it fixes is already fixed by #0 FixEnds(coords='xy')
     """
     if isinstance(constraints, Constraint):
         constraints = (constraints,)
@@ -476,8 +493,8 @@ def reduce(constraints: Constraint | Iterable[Constraint], curve) -> Reduction:
         if not isinstance(c, Constraint):
             raise ConstraintError(f"constraint #{i} is not a Constraint: {c!r}")
     n = 3 * curve.n_disks
-    p_now = curve.p
-    scale = max(1.0, float(np.max(np.abs(p_now))))
+    # Magnitude of the coordinates, for tolerances on values and residuals.
+    scale = max(1.0, float(np.max(np.abs(curve.p))))
 
     # Coordinate fixes: merge equal values, reject conflicts and constraints adding nothing.
     fixed_value: dict[int, float] = {}
@@ -498,8 +515,19 @@ def reduce(constraints: Constraint | Iterable[Constraint], curve) -> Reduction:
             if not (np.all(np.isfinite(a.data)) and np.all(np.isfinite(b))):
                 raise ConstraintError(f"{_label(i, c)} has non-finite coefficients")
             general.append((i, a, b))
+            if b.size:
+                scale = max(scale, float(np.max(np.abs(b))))
         else:
-            idx, val = (np.asarray(x) for x in fix)
+            idx, val = np.asarray(fix[0]), np.asarray(fix[1], dtype=float)
+            if idx.ndim != 1 or idx.dtype.kind not in "iu" or val.shape != idx.shape:
+                raise ConstraintError(
+                    f"{_label(i, c)} must fix a 1-D array of integer indices with one value "
+                    f"each, got shapes {idx.shape} and {val.shape}"
+                )
+            if idx.size and (idx.min() < 0 or idx.max() >= n):
+                raise ConstraintError(
+                    f"{_label(i, c)} fixes coordinate indices outside [0, {n}): {idx.tolist()}"
+                )
             if not np.all(np.isfinite(val)):
                 raise ConstraintError(f"{_label(i, c)} fixes coordinates at non-finite values")
             new = 0

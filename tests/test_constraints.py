@@ -423,3 +423,15 @@ def test_a_custom_constraint_with_wrong_shapes_is_rejected():
 def test_constraint_error_is_a_value_error():
     with pytest.raises(ValueError):
         reduce([FixEnds(), FixEnds()], wavy(5))
+
+
+def test_a_custom_coordinate_fix_out_of_range_is_rejected():
+    class Outside(Constraint):
+        def fixed(self, curve):
+            return np.array([0, 3 * curve.n_disks]), np.zeros(2)
+
+        def __repr__(self):
+            return "Outside()"
+
+    with pytest.raises(ConstraintError, match=r"#0 Outside\(\) fixes coordinate indices outside"):
+        reduce([Outside()], wavy(5))
