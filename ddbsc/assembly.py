@@ -247,12 +247,19 @@ class AssemblyPlan:
         v = self.grid.v[None, :]
         return jacobian_coefficients(dc[:, None, :], r[:, None], dr[:, None], v)
 
-    def windowed(self, a0, a1, u_order: int, v_order: int) -> np.ndarray:
-        """A derivative of J on each node's window of disks, shape (nu, nv, 2, 3 W)."""
+    def v_derivative(self, a: np.ndarray, order: int) -> np.ndarray:
+        """Difference of node coefficients along v, shape (nu, nv, 2, 3) kept."""
+        if order == 0:
+            return a
         nu, nv = self.grid.shape
-        dv = self._vdiff[v_order]
-        if v_order:
-            a0, a1 = np.einsum("vw,nwik->nvik", dv, a0), np.einsum("vw,nwik->nvik", dv, a1)
+        return np.matmul(self._vdiff[order], a.reshape(nu, nv, 6)).reshape(a.shape)
+
+    def windowed(self, a0, a1, u_order: int) -> np.ndarray:
+        """A u-difference of J on each node's window of disks, shape (nu, nv, 2, 3 W).
+
+        ``a0, a1`` are the node coefficients, already differenced along v if wanted.
+        """
+        nu, nv = self.grid.shape
         ub = self._ubasis[u_order]  # (nu, 4, 2, W)
         g0 = a0[self.stencil_nodes].reshape(nu, 4, nv * 6)
         g1 = a1[self.stencil_nodes].reshape(nu, 4, nv * 6)
@@ -271,12 +278,15 @@ class AssemblyPlan:
     def matrices(self, p: np.ndarray):
         """Assemble ``M, D, K`` at coordinates ``p`` (3N,)."""
         a0, a1 = self.coefficients(p)
-        j0 = self.windowed(a0, a1, 0, 0)
+        j0 = self.windowed(a0, a1, 0)
         m = self._to_csr(self._gram(j0, self.densities["mu"]), self._pattern)
         d = self._to_csr(self._gram(j0, self.densities["gamma"]), self._pattern)
         kloc = np.zeros((self.grid.shape[0], 3 * self.window, 3 * self.window))
+        dv = {}
         for u_order, v_order, name in self._terms:
-            kloc += self._gram(self.windowed(a0, a1, u_order, v_order), self.densities[name])
+            if v_order not in dv:
+                dv[v_order] = (self.v_derivative(a0, v_order), self.v_derivative(a1, v_order))
+            kloc += self._gram(self.windowed(*dv[v_order], u_order), self.densities[name])
         return m, d, self._to_csr(kloc, self._pattern), (a0, a1)
 
     def local_jacobian(self, a0, a1) -> np.ndarray:
