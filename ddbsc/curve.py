@@ -6,6 +6,8 @@ tests and the inertia term differentiate them with the complex step, to round-of
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .bspline import basis_derivatives, clamped_uniform_knots, validate_knots
@@ -13,6 +15,32 @@ from .errors import CurveError
 
 #: Sample points per knot span used to check that the envelope exists everywhere.
 CHECK_POINTS_PER_SPAN = 33
+
+#: Halvings of a knot span after which a margin that neither stays positive nor turns
+#: negative counts as touching zero (a piece ``2**-40`` of the span wide).
+ENVELOPE_MAX_DEPTH = 40
+
+
+def _bernstein_from_values(g):
+    """Bernstein coefficients, shape (n, m + 1), of the degree-``m`` polynomials on [0, 1]
+    whose values at the nodes ``(j + 1/2) / (m + 1)`` are the rows of ``g`` (n, m + 1)."""
+    m = g.shape[-1] - 1
+    tau = (np.arange(m + 1) + 0.5) / (m + 1)
+    k = np.arange(m + 1)
+    binom = np.array([math.comb(m, i) for i in k], dtype=float)
+    matrix = binom * tau[:, None] ** k * (1.0 - tau[:, None]) ** (m - k)
+    return np.linalg.solve(matrix, g.T).T
+
+
+def _halve(coef):
+    """De Casteljau split at 1/2 of Bernstein coefficients (..., m + 1) into two halves."""
+    left, right = [coef[..., 0]], [coef[..., -1]]
+    c = coef
+    for _ in range(coef.shape[-1] - 1):
+        c = 0.5 * (c[..., :-1] + c[..., 1:])
+        left.append(c[..., 0])
+        right.append(c[..., -1])
+    return np.stack(left, axis=-1), np.stack(right[::-1], axis=-1)
 
 
 def region_point(c, dc, r, dr, v):
@@ -303,6 +331,7 @@ class DiskBSpline:
             Parameters to test; default :meth:`check_points`, a dense sample of every knot
             span including its ends.
         """
+        exact = u is None
         u = self.check_points() if u is None else np.ravel(u)
         d = self._derivatives(u, 1)
         speed = np.hypot(d[:, 1, 0], d[:, 1, 1])
@@ -317,3 +346,54 @@ class DiskBSpline:
                 f"the envelope does not exist at u = {u[i]:.6g}: |r'(u)| = {abs(d[i, 1, 2]):.6g} "
                 f">= |c'(u)| = {speed[i]:.6g} (the radius changes faster than the skeleton moves)"
             )
+        if exact:
+            self._check_envelope_between_samples()
+
+    def _check_envelope_between_samples(self) -> None:
+        """Prove ``g = |c'|^2 - r'^2 > 0`` on every knot span, not only at samples.
+
+        On a span ``g`` is a polynomial of degree ``2 (degree - 1)``; it is positive where all
+        its Bernstein coefficients are. Pieces whose coefficients are not all positive are
+        halved (de Casteljau) until they are, or until a piece end has ``g <= 0`` (the
+        envelope is lost there), or until :data:`ENVELOPE_MAX_DEPTH` halvings (``g`` touches
+        zero, as at a cusp where ``c'`` and ``r'`` both vanish between two samples).
+        """
+        m = 2 * (self._degree - 1)
+        breaks = np.unique(self._knots)
+        lo, width = breaks[:-1], np.diff(breaks)
+        tau = (np.arange(m + 1) + 0.5) / (m + 1)
+        d = self._derivatives(lo[:, None] + width[:, None] * tau, 1)[..., 1, :]
+        coef = _bernstein_from_values(d[..., 0] ** 2 + d[..., 1] ** 2 - d[..., 2] ** 2)
+        typical = np.sqrt(np.max(d[..., 0] ** 2 + d[..., 1] ** 2))
+        u_bad = None
+        for _ in range(ENVELOPE_MAX_DEPTH):
+            keep = coef.min(axis=-1) <= 0
+            if not keep.any():
+                return
+            lo, width, coef = lo[keep], width[keep], coef[keep]
+            ends = coef[:, [0, -1]] <= 0
+            if ends.any():
+                at = lo[:, None] + width[:, None] * np.array([0.0, 1.0])
+                u_bad = at[ends].min()
+                break
+            if lo.size > 4096:  # g is round-off noise around zero on a long stretch
+                break
+            left, right = _halve(coef)
+            lo = np.concatenate([lo, lo + 0.5 * width])
+            width = np.concatenate([0.5 * width, 0.5 * width])
+            coef = np.concatenate([left, right])
+        if u_bad is None:
+            i = np.argmin(lo)
+            u_bad = lo[i] + 0.5 * width[i]
+        dc = self.skeleton(u_bad, 1)
+        speed, slope = float(np.hypot(*dc)), abs(float(self.radius(u_bad, 1)))
+        if speed <= 1e-6 * typical:  # the round-off floor of g is about 1e-8 typical
+            raise CurveError(
+                f"zero-length tangent: |c'(u)| = {speed:.3g} nearly vanishes at u = {u_bad:.6g} "
+                "(a cusp of the skeleton)"
+            )
+        raise CurveError(
+            f"the envelope does not exist at u = {u_bad:.6g}: |r'(u)| = {slope:.6g} "
+            f"is not below |c'(u)| = {speed:.6g} (the radius changes faster than the skeleton "
+            "moves)"
+        )

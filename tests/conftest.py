@@ -46,7 +46,7 @@ def clamped_knots(draw, n_ctrl: int, degree: int, domain=(0.0, 1.0), repeats: bo
             draw(st.lists(st.floats(1.0, 4.0), min_size=n_inner + 1, max_size=n_inner + 1))
         )
         inner = lo + (hi - lo) * np.cumsum(gaps)[:-1] / gaps.sum()
-        if repeats and n_inner >= 2 and draw(st.booleans()):
+        if repeats and degree >= 2 and n_inner >= 2 and draw(st.booleans()):
             i = draw(st.integers(0, n_inner - 2))
             mult = draw(st.integers(2, min(degree, n_inner - i)))
             inner[i : i + mult] = inner[i]
