@@ -1,0 +1,60 @@
+"""Independent scikit-fem quadrature of the D-DBSC energy functional (issue 4).
+
+This package re-derives the mass, damping and stiffness matrices of the paper,
+
+    M = int mu J^T J,  D = int gamma J^T J,
+    K = int a11 Ju^T Ju + a22 Jv^T Jv + b11 Juu^T Juu + b12 Juv^T Juv + b22 Jvv^T Jvv,
+
+over ``[u_min, u_max] x [-1, 1]``, without any of the engine's discretisation: the region and
+the exact derivatives of its Jacobian are derived symbolically (:mod:`fem_reference.symbolic`),
+the B-spline basis comes from scipy, and the integrals use scikit-fem's Gauss quadrature on a
+knot-aligned quad mesh (:mod:`fem_reference.assembly`). It exists to check the engine's
+finite-difference matrices.
+
+Examples
+--------
+>>> from ddbsc import DiskBSpline, Material
+>>> import fem_reference
+>>> curve = DiskBSpline([[0, 0, 0.1], [1, 0.5, 0.15], [2, 0, 0.15], [3, 0.5, 0.1]])
+>>> asm = fem_reference.assemble(curve, Material(mu=1, alpha=1, beta=0.1))
+>>> asm.K.shape
+(12, 12)
+"""
+
+from .assembly import (
+    DEFAULT_ORDER,
+    DEFAULT_REFINE,
+    DEFAULT_V_ELEMENTS,
+    STIFFNESS_TERMS,
+    FEMAssembly,
+    Quadrature,
+    assemble,
+    basis_derivatives,
+    convergence,
+    density_values,
+    distributed_force,
+    energy,
+    jacobian,
+    order_study,
+    quadrature,
+    region_derivatives,
+)
+
+__all__ = [
+    "DEFAULT_ORDER",
+    "DEFAULT_REFINE",
+    "DEFAULT_V_ELEMENTS",
+    "STIFFNESS_TERMS",
+    "FEMAssembly",
+    "Quadrature",
+    "assemble",
+    "basis_derivatives",
+    "convergence",
+    "density_values",
+    "distributed_force",
+    "energy",
+    "jacobian",
+    "order_study",
+    "quadrature",
+    "region_derivatives",
+]

@@ -1,0 +1,173 @@
+"""Symbolic derivation of the region, its Jacobian and their exact parameter derivatives.
+
+Everything here is derived with sympy from eq. (4) of the paper alone,
+
+.. math:: s(u, v) = c - v^2 \\frac{r r'}{|c'|} T + v r \\sqrt{1 - (v r' / |c'|)^2} N,
+
+and turned into vectorised numpy functions with :func:`sympy.lambdify`. Nothing is taken
+from the engine (``ddbsc``); no finite differences are used.
+
+Write ``s = c + f(c', r, r', v)``. Because the skeleton and the radius are linear in the
+control disks, the Jacobian column of disk ``i`` is
+
+.. math:: J_i = A_0 N_i(u) + A_1 N_i'(u),
+
+with ``A_0 = ds/d(c, r)`` and ``A_1 = ds/d(c', r')`` (2 x 3 each, columns x, y, r).
+A parameter derivative of ``J_i`` keeps this form with more terms,
+``d^a/du^a d^b/dv^b J_i = sum_m B_m N_i^(m)(u)``: the total u-derivative of a term
+``B N_i^(m)`` is ``(D_u B) N_i^(m) + B N_i^(m+1)``, where ``D_u`` differentiates through the
+chain ``c' -> c'', c'' -> c''', r -> r', r' -> r'', r'' -> r'''``; the v-derivative only
+acts on ``B``. This gives ``J_u``, ``J_uu``, ``J_uv``, ... in closed form.
+
+The numeric functions take the arguments :data:`ARGUMENTS`, each an array (broadcast
+together), and return arrays of shape ``broadcast_shape + (...)``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from functools import cache
+
+import numpy as np
+import sympy as sp
+
+#: Names of the arguments of every lambdified function, in order.
+ARGUMENTS = ("c1x", "c1y", "c2x", "c2y", "c3x", "c3y", "r0", "r1", "r2", "r3", "v")
+
+#: Parameter derivatives of J available, as sequences of the directions differentiated.
+DERIVATIVES = {
+    "J": (),
+    "Ju": ("u",),
+    "Jv": ("v",),
+    "Juu": ("u", "u"),
+    "Juv": ("u", "v"),
+    "Jvv": ("v", "v"),
+}
+
+_SYM = sp.symbols(ARGUMENTS, real=True)
+c1x, c1y, c2x, c2y, c3x, c3y, r0, r1, r2, r3, v = _SYM
+# Total u-derivative: d/du of each symbol. c3 and r3 have no successor, so D_u may only be
+# applied to expressions that do not contain them (checked in _du).
+_CHAIN = {c1x: c2x, c1y: c2y, c2x: c3x, c2y: c3y, r0: r1, r1: r2, r2: r3}
+
+
+def _offset() -> sp.Matrix:
+    """``f = s - c`` of eq. (4) as a 2-vector in ``(c', r, r', v)``."""
+    a = sp.sqrt(c1x**2 + c1y**2)  # no Abs: keeps complex-step differentiation possible
+    t = sp.Matrix([c1x, c1y]) / a
+    n = sp.Matrix([-t[1], t[0]])
+    root = sp.sqrt(1 - (v * r1 / a) ** 2)
+    return -(v**2) * r0 * r1 / a * t + v * r0 * root * n
+
+
+def _du(expr):
+    """Total u-derivative of a sympy expression or matrix (see module docstring)."""
+    if isinstance(expr, sp.MatrixBase):
+        return expr.applyfunc(_du)
+    expr = sp.sympify(expr)
+    if expr.has(c3x) or expr.has(c3y) or expr.has(r3):
+        raise ValueError("D_u of an expression with third derivatives needs fourth ones")
+    return sum((expr.diff(s) * ds for s, ds in _CHAIN.items()), sp.Integer(0))
+
+
+def _dv(expr):
+    return expr.diff(v)
+
+
+def _jacobian_terms() -> list[sp.Matrix]:
+    """Coefficients ``[A0, A1]`` of ``J_i = A0 N_i + A1 N_i'``."""
+    f = _offset()
+    a0 = sp.Matrix([[1, 0, sp.diff(f[0], r0)], [0, 1, sp.diff(f[1], r0)]])
+    a1 = sp.Matrix([[sp.diff(f[k], c1x), sp.diff(f[k], c1y), sp.diff(f[k], r1)] for k in range(2)])
+    return [a0, a1]
+
+
+def _apply(terms: list[sp.Matrix], direction: str) -> list[sp.Matrix]:
+    """Differentiate ``sum_m B_m N^(m)`` once in ``direction`` ('u' or 'v')."""
+    if direction == "v":
+        return [b.applyfunc(_dv) for b in terms]
+    out = [sp.zeros(2, 3) for _ in range(len(terms) + 1)]
+    for m, b in enumerate(terms):
+        out[m] += _du(b)
+        out[m + 1] += b
+    return out
+
+
+def _lambdify(exprs: list) -> Callable:
+    """Vectorised numpy function of :data:`ARGUMENTS` returning ``(..., len(exprs))``."""
+    raw = sp.lambdify(_SYM, exprs, modules="numpy", cse=True)
+
+    def func(*args):
+        args = np.broadcast_arrays(*args)
+        shape = args[0].shape
+        dtype = np.result_type(*args, float)
+        values = raw(*args)
+        out = np.empty(shape + (len(exprs),), dtype=dtype)
+        for k, value in enumerate(values):
+            out[..., k] = value
+        return out
+
+    return func
+
+
+@cache
+def jacobian_coefficients(name: str):
+    """Numeric coefficients of a parameter derivative of the Jacobian.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`DERIVATIVES` ("J", "Ju", "Jv", "Juu", "Juv", "Jvv").
+
+    Returns
+    -------
+    callable
+        ``func(c1x, c1y, c2x, c2y, c3x, c3y, r0, r1, r2, r3, v)`` returning an array of shape
+        ``(..., m, 2, 3)``: ``B_m`` with ``d J_i = sum_m B_m N_i^(m)(u)``, column ``k`` of
+        ``B_m`` multiplying coordinate ``k`` (x, y, r) of disk ``i``.
+    int
+        The number ``m`` of terms (highest basis derivative used plus one).
+    """
+    terms = _jacobian_terms()
+    for direction in DERIVATIVES[name]:
+        terms = _apply(terms, direction)
+    flat = [b[i, k] for b in terms for i in range(2) for k in range(3)]
+    func = _lambdify(flat)
+    nterms = len(terms)
+
+    def coefficients(*args):
+        out = func(*args)
+        return out.reshape(out.shape[:-1] + (nterms, 2, 3))
+
+    return coefficients, nterms
+
+
+#: Parameter derivatives of the region itself available from :func:`offset_derivatives`.
+REGION_DERIVATIVES = ("s", "su", "sv", "suu", "suv", "svv")
+
+
+@cache
+def offset_derivatives():
+    """Numeric ``f = s - c`` and its u/v derivatives up to second order.
+
+    Returns
+    -------
+    callable
+        ``func(*ARGUMENTS)`` returning ``(..., 6, 2)``: ``f, f_u, f_v, f_uu, f_uv, f_vv`` in
+        the order of :data:`REGION_DERIVATIVES`. Add ``c, c', 0, c'', 0, 0`` to get the
+        derivatives of ``s``.
+    """
+    f = _offset()
+    fu = _du(f)
+    fv = f.applyfunc(_dv)
+    fuu = _du(fu)
+    fuv = fu.applyfunc(_dv)
+    fvv = fv.applyfunc(_dv)
+    flat = [g[k] for g in (f, fu, fv, fuu, fuv, fvv) for k in range(2)]
+    func = _lambdify(flat)
+
+    def derivatives(*args):
+        out = func(*args)
+        return out.reshape(out.shape[:-1] + (6, 2))
+
+    return derivatives
