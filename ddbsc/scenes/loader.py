@@ -1,0 +1,331 @@
+"""Load scene files: TOML -> validated document -> curves, materials and simulation settings.
+
+Loading checks everything a file can get wrong (syntax, unknown keys, types, values, curves
+that cannot exist) and raises one :class:`~ddbsc.SceneError` whose message names the file and
+the key path. The engine objects (forces, constraints, :class:`Simulation`) are built by
+:meth:`Run.simulations`, fresh for each run.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..curve import DiskBSpline
+from ..errors import DDBSCError, SceneError
+from ..material import Material
+from .schema import SCENE, SchemaError, validate
+
+BUILTIN_DIR = Path(__file__).resolve().parent
+DEFAULT_STEPS = 100
+
+
+# -- finding scenes -------------------------------------------------------------------------
+def builtin_scenes() -> dict[str, str]:
+    """Built-in scene names and their one-line descriptions, sorted by name."""
+    out = {}
+    for path in sorted(BUILTIN_DIR.glob("*.toml")):
+        with path.open("rb") as fh:
+            doc = tomllib.load(fh)
+        out[path.stem] = doc.get("scene", {}).get("description", "")
+    return out
+
+
+def scene_path(source: str | Path) -> Path:
+    """The file of a scene given as a path or a built-in name.
+
+    Raises
+    ------
+    SceneError
+        If it is neither an existing file nor a built-in scene.
+    """
+    path = Path(source)
+    if path.is_file():
+        return path
+    builtin = BUILTIN_DIR / f"{source}.toml"
+    if not str(source).endswith(".toml") and builtin.is_file():
+        return builtin
+    names = ", ".join(builtin_scenes())
+    raise SceneError(f"{source}: no such scene file, and no built-in scene of that name ({names})")
+
+
+# -- the loaded scene -----------------------------------------------------------------------
+@dataclass
+class Body:
+    """One curve of a run with its material, constraint and force specifications."""
+
+    name: str
+    curve: DiskBSpline
+    material: Material
+    constraints: list[dict]
+    forces: list[dict]
+    path: str
+
+    def __post_init__(self):
+        self.tracker = CurveTracker(self.curve)
+
+
+@dataclass
+class Run:
+    """One simulation of a scene (a sweep has several)."""
+
+    label: str
+    values: dict
+    document: dict
+    bodies: list[Body]
+    dt: float
+    steps: int
+    every: int
+    scheme: str
+    inertia: str
+    mass: str
+    grid: tuple[int, int] | None
+    export_grid: tuple[int, int] | None
+    source: str = ""
+
+    def simulations(self) -> list:
+        """Fresh :class:`ddbsc.simulation.Simulation` objects, one per body.
+
+        Raises
+        ------
+        SceneError
+            If the engine rejects a constraint or force of the scene.
+        """
+        from ..simulation import Simulation
+        from .build import build_constraint, build_force
+
+        sims = []
+        for body in self.bodies:
+            body.tracker.curve = body.curve
+            try:
+                constraints = [build_constraint(c, body) for c in body.constraints]
+                forces = [build_force(f, body) for f in body.forces]
+                sims.append(
+                    Simulation(
+                        body.curve,
+                        body.material,
+                        constraints=constraints,
+                        forces=forces,
+                        scheme=self.scheme,
+                        dt=self.dt,
+                        inertia=self.inertia,
+                        mass=self.mass,
+                        grid=self.grid,
+                    )
+                )
+            except SceneError:
+                raise
+            except (DDBSCError, ValueError) as err:
+                raise SceneError(f"{self.source}: {body.path}: {err}") from None
+        return sims
+
+
+@dataclass
+class Scene:
+    """A loaded scene: its runs (one, or one per sweep value) and where it came from."""
+
+    name: str
+    description: str
+    source: Path
+    runs: list[Run]
+    sweep: dict = field(default_factory=dict)
+
+    @property
+    def is_sweep(self) -> bool:
+        return bool(self.sweep)
+
+
+class CurveTracker:
+    """Holds the current curve of a body, for forces that follow the deformation."""
+
+    def __init__(self, curve: DiskBSpline):
+        self.curve = curve
+
+
+# -- loading --------------------------------------------------------------------------------
+def load_scene(source: str | Path, overrides: dict | None = None) -> Scene:
+    """Load, validate and build a scene.
+
+    Parameters
+    ----------
+    source : str or Path
+        A scene file or the name of a built-in scene (see :func:`builtin_scenes`).
+    overrides : dict, optional
+        Key paths and values applied before validation, e.g. ``{"simulation.dt": 0.01,
+        "simulation.steps": 5, "output.every": 1}``. Setting ``simulation.steps`` drops
+        ``simulation.duration``.
+
+    Returns
+    -------
+    Scene
+
+    Raises
+    ------
+    SceneError
+        With the file name and the key path of the first problem.
+    """
+    path = scene_path(source)
+    label = str(path) if path.parent != BUILTIN_DIR else path.name
+    try:
+        with path.open("rb") as fh:
+            raw = tomllib.load(fh)
+    except tomllib.TOMLDecodeError as err:
+        raise SceneError(f"{label}: invalid TOML: {err}") from None
+    except OSError as err:
+        raise SceneError(f"{label}: cannot read: {err.strerror}") from None
+    overrides = dict(overrides or {})
+    if "simulation.steps" in overrides:
+        raw.get("simulation", {}).pop("duration", None)
+    for key, value in overrides.items():
+        _set_path(raw, key, value, label)
+    sweep = raw.pop("sweep", {})
+    sweep = _check_sweep(sweep, label)
+    n_runs = len(next(iter(sweep.values()))) if sweep else 1
+    runs = []
+    for i in range(n_runs):
+        doc = copy.deepcopy(raw)
+        values = {key: vals[i] for key, vals in sweep.items()}
+        for key, value in values.items():
+            _set_path(doc, key, value, label)
+        where = f" (sweep value {i}: {values})" if sweep else ""
+        runs.append(_build_run(doc, values, label, where))
+    meta = raw.get("scene", {})
+    return Scene(
+        name=meta.get("name", path.stem),
+        description=meta.get("description", ""),
+        source=path,
+        runs=runs,
+        sweep=sweep,
+    )
+
+
+def _set_path(doc: dict, key: str, value, label: str) -> None:
+    parts = [int(p) if p.isdigit() else p for p in key.split(".")]
+    node = doc
+    for i, part in enumerate(parts[:-1]):
+        try:
+            node = node.setdefault(part, {}) if isinstance(node, dict) else node[part]
+        except (IndexError, TypeError, KeyError):
+            raise SceneError(
+                f"{label}: {key}: no such key ({'.'.join(map(str, parts[: i + 1]))})"
+            ) from None
+    try:
+        node[parts[-1]] = value
+    except (IndexError, TypeError):
+        raise SceneError(f"{label}: {key}: no such key") from None
+
+
+def _check_sweep(sweep, label: str) -> dict:
+    if not isinstance(sweep, dict):
+        raise SceneError(f"{label}: sweep: must be a table of key path = [values]")
+    lengths = set()
+    for key, values in sweep.items():
+        if not isinstance(values, list) or not values:
+            raise SceneError(f"{label}: sweep.{key}: must be a non-empty array of values")
+        lengths.add(len(values))
+    if len(lengths) > 1:
+        raise SceneError(f"{label}: sweep: all value lists must have the same length")
+    return sweep
+
+
+def _build_run(doc: dict, values: dict, label: str, where: str) -> Run:
+    try:
+        doc = validate(doc, SCENE)
+    except SchemaError as err:
+        raise SceneError(f"{label}: {err}{where}") from None
+    sim, out = doc["simulation"], doc["output"]
+    dt = sim["dt"]
+    if "steps" in sim and "duration" in sim:
+        raise SceneError(f"{label}: simulation: give steps or duration, not both{where}")
+    steps = sim.get("steps") or (
+        max(1, math.ceil(sim["duration"] / dt - 1e-9)) if "duration" in sim else DEFAULT_STEPS
+    )
+    bodies = [
+        _build_body(doc, c, f"curves[{i}]", label, where) for i, c in enumerate(doc["curves"])
+    ]
+    return Run(
+        label=_run_label(values),
+        values=values,
+        document=doc,
+        bodies=bodies,
+        dt=dt,
+        steps=steps,
+        every=out["every"],
+        scheme=sim["scheme"],
+        inertia=sim["inertia"],
+        mass=sim["mass"],
+        grid=tuple(sim["grid"]) if "grid" in sim else None,
+        export_grid=tuple(out["grid"]) if "grid" in out else None,
+        source=label,
+    )
+
+
+def _run_label(values: dict) -> str:
+    text = ",".join(f"{k.split('.')[-1]}={_fmt(v)}" for k, v in values.items())
+    return re.sub(r"[^A-Za-z0-9_.,=+-]", "_", text)
+
+
+def _fmt(value) -> str:
+    if isinstance(value, float) and value.is_integer():
+        return str(int(value))
+    return str(value)
+
+
+def _build_body(doc: dict, spec: dict, path: str, label: str, where: str) -> Body:
+    try:
+        curve = DiskBSpline(spec["disks"], spec["degree"], spec.get("knots"))
+    except DDBSCError as err:
+        raise SceneError(f"{label}: {path}: {err}{where}") from None
+    material_spec = dict(doc.get("material", {})) | spec.get("material", {})
+    try:
+        material = build_material(material_spec, curve.domain)
+    except DDBSCError as err:
+        raise SceneError(f"{label}: {path}.material: {err}{where}") from None
+    constraints = list(doc.get("constraints", [])) + list(spec.get("constraints", []))
+    forces = list(doc.get("forces", [])) + list(spec.get("forces", []))
+    body = Body(spec.get("name", path), curve, material, constraints, forces, path)
+    from .build import check_references
+
+    try:
+        check_references(body)
+    except SchemaError as err:
+        raise SceneError(f"{label}: {path}: {err}{where}") from None
+    return body
+
+
+def density_function(spec, domain: tuple[float, float]):
+    """A scene density as a :class:`Material` density: a float or a callable ``f(u, v)``.
+
+    ``{along_u = [a, b, c]}`` is interpolated linearly at evenly spaced parameters over the
+    curve's domain (or at ``u = [...]`` if given).
+    """
+    if not isinstance(spec, dict):
+        return float(spec)
+    vals = np.asarray(spec["along_u"], dtype=float)
+    if "u" in spec:
+        us = np.asarray(spec["u"], dtype=float)
+    else:
+        us = np.linspace(*domain, len(vals)) if len(vals) > 1 else np.array([domain[0]])
+
+    def density(u, v):
+        return np.interp(np.asarray(u, dtype=float), us, vals) + 0.0 * np.asarray(v)
+
+    density.spec = spec
+    return density
+
+
+def build_material(spec: dict, domain: tuple[float, float]) -> Material:
+    """A :class:`Material` from a validated ``[material]`` table (unset densities: defaults)."""
+    kwargs = {}
+    for key, value in spec.items():
+        if isinstance(value, list):
+            kwargs[key] = tuple(density_function(x, domain) for x in value)
+        else:
+            kwargs[key] = density_function(value, domain)
+    return Material(**kwargs)
