@@ -243,6 +243,42 @@ class Simulation:
             raise self._fail(step, t, "non-finite energy")
         return self.state
 
+    def checkpoint(self) -> dict[str, np.ndarray]:
+        """Everything needed to continue this run exactly: a dict of numpy arrays.
+
+        Save it with ``np.savez`` and give it to :meth:`restore` on a Simulation built from
+        the same scene; matrices are re-assembled from the saved coordinates, which is
+        deterministic, so a resumed run equals an uninterrupted one to round-off.
+        """
+        s = self.state
+        return {
+            "p": self._p.copy(),
+            "p_prev": self._p_prev.copy(),
+            "p_prev2": self._p_prev2.copy(),
+            "velocity": s.velocity.copy(),
+            "scalars": np.array([s.step, s.time, s.dissipated, s.work], dtype=float),
+        }
+
+    def restore(self, checkpoint) -> State:
+        """Continue from a :meth:`checkpoint`; returns the restored state."""
+        try:
+            p, p_prev, p_prev2, v = (
+                np.array(checkpoint[k], dtype=float) for k in ("p", "p_prev", "p_prev2", "velocity")
+            )
+            step, t, dissipated, work = np.asarray(checkpoint["scalars"], dtype=float)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise SimulationError(f"not a ddbsc checkpoint: {exc}") from None
+        if any(a.shape != self._p.shape for a in (p, p_prev, p_prev2, v)):
+            raise SimulationError(
+                f"checkpoint is for {p.size // 3} disks, this simulation has {self._p.size // 3}"
+            )
+        self._asm, f_prev = self._assemble(p_prev, t - self.dt)
+        self._prev_matrices = Matrices(self._asm.M, self._asm.D, self._asm.K, f_prev)
+        self._asm, self._f = self._assemble(p, t)
+        self._p, self._p_prev, self._p_prev2 = p, p_prev, p_prev2
+        self.state = self._make_state(int(step), float(t), p, v, float(dissipated), float(work))
+        return self.state
+
     def run(
         self, n_steps: int, callback: Callable[[State], object] | None = None
     ) -> Iterator[State]:
