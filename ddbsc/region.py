@@ -116,7 +116,10 @@ def region_mesh(curve: DiskBSpline, nu: int = 81, nv: int = 21, caps: bool = Tru
             col = column + np.arange(nv)
             arc = np.concatenate([[col[0]], n + np.arange(nv - 2), [col[-1]]])
             quads = np.stack([col[:-1], col[1:], arc[1:], arc[:-1]], axis=-1)
-            if sign < 0:
+            # In the (T, N) frame the column runs along +N; the end arc lies ahead of it (+T),
+            # which makes these quads clockwise, the start arc behind it (counter-clockwise).
+            # Reverse the end's so that every triangle is counter-clockwise like the grid's.
+            if sign > 0:
                 quads = quads[:, ::-1]
             tri = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
             area_ok = (tri[:, 0] != tri[:, 2]) & (tri[:, 1] != tri[:, 2]) & (tri[:, 0] != tri[:, 1])
