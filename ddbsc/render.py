@@ -1,0 +1,285 @@
+"""Pictures of a run's output folder: PNG frames, an animated GIF, an energy plot and SVGs.
+
+Style of the paper's figures: pink region, green outline, white skeleton and red control
+circles on a dark background. A sweep (a folder with ``sweep.json``) is drawn as side-by-side
+panels, one per run. Frames are drawn with pyvista off-screen; where that is impossible (no
+OpenGL) matplotlib draws them instead, with a warning.
+
+Everything goes to ``DIR/render/``: ``frame_0000.png`` ..., ``animation.gif``,
+``energy.png`` and ``svg/[run/]frame_0000.svg`` (the outline of each frame).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import DDBSCError
+from .export import SERIES, read_pvd, svg_outline
+
+BACKGROUND = "#1b1b1f"
+REGION = "#f4a6c0"
+OUTLINE = "#35d04f"
+SKELETON = "#ffffff"
+DISKS = "#ff3030"
+PANEL_PIXELS = 640
+
+
+class RenderError(DDBSCError):
+    """An output folder that cannot be rendered (missing or unreadable files)."""
+
+
+@dataclass
+class Series:
+    """The frames of one run: per frame, one meshio mesh per series."""
+
+    label: str
+    folder: Path
+    times: list[float]
+    frames: list[dict]
+    summary: dict
+
+
+def load_run(folder: Path, label: str = "") -> Series:
+    """Read the completed frames of one run folder (as listed by its ``.pvd`` files)."""
+    import meshio
+
+    lists = {}
+    for name in SERIES:
+        pvd = folder / f"{name}.pvd"
+        if not pvd.is_file():
+            raise RenderError(f"{folder}: no {pvd.name}; is this the output folder of `ddbsc run`?")
+        lists[name] = read_pvd(pvd)
+    n = min(len(v) for v in lists.values())
+    if n == 0:
+        raise RenderError(f"{folder}: the run has no completed frame")
+    frames = [{name: meshio.read(folder / lists[name][k][1]) for name in SERIES} for k in range(n)]
+    times = [t for t, _ in lists["region"][:n]]
+    summary_path = folder / "summary.json"
+    summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
+    return Series(label, folder, times, frames, summary)
+
+
+def load_output(folder: str | os.PathLike) -> list[Series]:
+    """All runs of an output folder: one, or one per sweep value (``sweep.json``)."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise RenderError(f"{folder}: no such folder")
+    sweep = folder / "sweep.json"
+    if sweep.is_file():
+        runs = json.loads(sweep.read_text())["runs"]
+        return [load_run(folder / r["dir"], r["label"]) for r in runs]
+    return [load_run(folder)]
+
+
+def bounds(runs: list[Series], margin: float = 0.06) -> tuple[float, float, float, float]:
+    """``(xmin, xmax, ymin, ymax)`` enclosing every frame of every run, with a margin."""
+    pts = np.concatenate(
+        [f[s].points[:, :2] for r in runs for f in r.frames for s in ("region", "disks")]
+    )
+    (x0, y0), (x1, y1) = pts.min(axis=0), pts.max(axis=0)
+    pad = margin * max(x1 - x0, y1 - y0, 1e-12)
+    return x0 - pad, x1 + pad, y0 - pad, y1 + pad
+
+
+def _frame(run: Series, k: int) -> dict:
+    """Frame ``k`` of a run, holding its last frame if it has fewer."""
+    return run.frames[min(k, len(run.frames) - 1)]
+
+
+def _outlines(mesh) -> list[np.ndarray]:
+    """The closed outline polygons of a frame's outline mesh, one per curve."""
+    curve = mesh.point_data["curve"]
+    return [mesh.points[curve == c, :2] for c in np.unique(curve)]
+
+
+def _window(box) -> tuple[int, int]:
+    x0, x1, y0, y1 = box
+    aspect = (y1 - y0) / (x1 - x0)
+    height = int(np.clip(PANEL_PIXELS * aspect, 240, 1200)) // 2 * 2
+    return PANEL_PIXELS, height
+
+
+# -- pyvista --------------------------------------------------------------------------------
+def _quiet_vtk() -> None:
+    try:
+        from vtkmodules.vtkCommonCore import vtkLogger
+
+        vtkLogger.SetStderrVerbosity(vtkLogger.VERBOSITY_OFF)
+    except Exception:  # pragma: no cover - cosmetic only
+        pass
+
+
+def _draw_pyvista(runs: list[Series], box, pngs: list[Path]) -> list[np.ndarray]:
+    import pyvista as pv
+
+    pv.OFF_SCREEN = True
+    _quiet_vtk()
+    w, h = _window(box)
+    plotter = pv.Plotter(off_screen=True, shape=(1, len(runs)), window_size=(w * len(runs), h))
+    plotter.set_background(BACKGROUND)
+    x0, x1, y0, y1 = box
+    centre = ((x0 + x1) / 2, (y0 + y1) / 2, 0.0)
+    images = []
+    try:
+        for k, png in enumerate(pngs):
+            for i, run in enumerate(runs):
+                plotter.subplot(0, i)
+                plotter.clear_actors()
+                frame = _frame(run, k)
+                meshes = {s: pv.from_meshio(frame[s]) for s in SERIES}
+                plotter.add_mesh(meshes["region"], color=REGION, show_scalar_bar=False)
+                plotter.add_mesh(meshes["outline"], color=OUTLINE, line_width=3)
+                plotter.add_mesh(meshes["skeleton"], color=SKELETON, line_width=2)
+                plotter.add_mesh(meshes["disks"], color=DISKS, line_width=1.5)
+                title = f"{run.label}  t = {run.times[min(k, len(run.times) - 1)]:.3f} s"
+                plotter.add_text(title.strip(), font_size=9, color="white", name="title")
+                plotter.camera.focal_point = centre
+                plotter.camera.position = (centre[0], centre[1], 10.0 * (x1 - x0))
+                plotter.camera.up = (0.0, 1.0, 0.0)
+                plotter.enable_parallel_projection()
+                plotter.camera.parallel_scale = max((y1 - y0) / 2, (x1 - x0) / 2 * h / w)
+            images.append(plotter.screenshot(str(png), return_img=True))
+    finally:
+        plotter.close()
+    return images
+
+
+# -- matplotlib -------------------------------------------------------------------------------
+def _draw_matplotlib(runs: list[Series], box, pngs: list[Path]) -> list[np.ndarray]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import LineCollection
+
+    w, h = _window(box)
+    x0, x1, y0, y1 = box
+    images = []
+    for k, png in enumerate(pngs):
+        fig, axes = plt.subplots(1, len(runs), figsize=(w * len(runs) / 100, h / 100), dpi=100)
+        fig.patch.set_facecolor(BACKGROUND)
+        for ax, run in zip(np.atleast_1d(axes), runs, strict=True):
+            frame = _frame(run, k)
+            ax.set_facecolor(BACKGROUND)
+            for poly in _outlines(frame["outline"]):
+                ax.fill(poly[:, 0], poly[:, 1], color=REGION, zorder=1)
+                closed = np.vstack([poly, poly[:1]])
+                ax.plot(closed[:, 0], closed[:, 1], color=OUTLINE, lw=2, zorder=2)
+            for name, colour, lw in (("skeleton", SKELETON, 1.5), ("disks", DISKS, 1.0)):
+                mesh = frame[name]
+                segs = mesh.points[mesh.cells[0].data][:, :, :2]
+                ax.add_collection(LineCollection(segs, colors=colour, linewidths=lw, zorder=3))
+            ax.set_xlim(x0, x1)
+            ax.set_ylim(y0, y1)
+            ax.set_aspect("equal")
+            ax.axis("off")
+            t = run.times[min(k, len(run.times) - 1)]
+            ax.set_title(f"{run.label}  t = {t:.3f} s".strip(), color="white", fontsize=9)
+        fig.savefig(png, facecolor=BACKGROUND)
+        fig.canvas.draw()
+        images.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
+        plt.close(fig)
+    return images
+
+
+# -- plots and files --------------------------------------------------------------------------
+def energy_plot(runs: list[Series], path: Path) -> Path | None:
+    """Energies against time from each run's ``summary.json`` (one panel per run)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    runs = [r for r in runs if r.summary.get("energies", {}).get("time")]
+    if not runs:
+        return None
+    fig, axes = plt.subplots(1, len(runs), figsize=(5 * len(runs), 3.6), squeeze=False)
+    for ax, run in zip(axes[0], runs, strict=True):
+        e = run.summary["energies"]
+        for key in ("kinetic", "potential", "total", "dissipated", "work"):
+            ax.plot(e["time"], e[key], label=key, lw=2 if key == "total" else 1)
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("energy")
+        ax.set_title(f"{run.summary.get('scene', '')} {run.label}".strip())
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def write_gif(path: Path, images: list[np.ndarray], fps: float) -> Path:
+    """Animated GIF of equally sized RGB frames, looping."""
+    import imageio.v3 as iio
+
+    iio.imwrite(path, np.stack(images), extension=".gif", duration=1000.0 / fps, loop=0)
+    return path
+
+
+def render(
+    folder: str | os.PathLike, backend: str = "auto", fps: float = 10.0
+) -> dict[str, list[Path]]:
+    """Render an output folder of ``ddbsc run``.
+
+    Parameters
+    ----------
+    folder : path-like
+        A run folder, or a sweep folder with ``sweep.json``.
+    backend : {"auto", "pyvista", "matplotlib"}
+        ``"auto"`` tries pyvista and falls back to matplotlib with a warning.
+    fps : float
+        Frame rate of the GIF.
+
+    Returns
+    -------
+    dict
+        Written files by kind: ``"png"``, ``"gif"``, ``"energy"``, ``"svg"``.
+
+    Raises
+    ------
+    RenderError
+        If the folder holds no completed frames.
+    """
+    if backend not in ("auto", "pyvista", "matplotlib"):
+        raise ValueError(f"backend must be auto, pyvista or matplotlib, got {backend!r}")
+    runs = load_output(folder)
+    out = Path(folder) / "render"
+    out.mkdir(exist_ok=True)
+    for old in out.glob("frame_*.png"):
+        old.unlink()
+    box = bounds(runs)
+    n = max(len(r.frames) for r in runs)
+    pngs = [out / f"frame_{k:04d}.png" for k in range(n)]
+    images = None
+    if backend in ("auto", "pyvista"):
+        try:
+            images = _draw_pyvista(runs, box, pngs)
+        except Exception as err:
+            if backend == "pyvista":
+                raise
+            warnings.warn(
+                f"pyvista cannot render here ({type(err).__name__}: {err}); "
+                "drawing the frames with matplotlib instead",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+    if images is None:
+        images = _draw_matplotlib(runs, box, pngs)
+    written = {"png": pngs, "gif": [write_gif(out / "animation.gif", images, fps)]}
+    energy = energy_plot(runs, out / "energy.png")
+    written["energy"] = [energy] if energy else []
+    written["svg"] = []
+    for run in runs:
+        svg_dir = out / "svg" / run.label if run.label else out / "svg"
+        svg_dir.mkdir(parents=True, exist_ok=True)
+        for k, frame in enumerate(run.frames):
+            path = svg_dir / f"frame_{k:04d}.svg"
+            written["svg"].append(svg_outline(path, _outlines(frame["outline"]), box))
+    return written
