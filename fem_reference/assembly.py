@@ -83,7 +83,8 @@ def basis_derivatives(curve, u, nmax: int = _MAX_BASIS_DERIVATIVE) -> np.ndarray
     out = np.zeros((nmax + 1,) + u.shape + (n,))
     flat = u.ravel()
     for m in range(min(nmax, k) + 1):
-        out[m] = (spline.derivative(m) if m else spline)(flat).reshape(u.shape + (n,))
+        # spline(x, nu=m) rather than spline.derivative(m): the latter refuses repeated knots
+        out[m] = spline(flat, nu=m).reshape(u.shape + (n,))
     return out
 
 
