@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.integrate import quad_vec
 from scipy.interpolate import BSpline
 
 import fem_reference as fr
@@ -216,6 +217,35 @@ def test_default_quadrature_converged(name):
     """Default (order, refine) against (order + 4, refine + 1): below 1e-8 relative."""
     errors = fr.convergence(CURVES[name], MATERIAL)
     assert max(errors.values()) < 1e-8, errors
+
+
+def test_default_matches_adaptive_integration():
+    """M and K against scipy's adaptive Gauss-Kronrod in u (per knot span) times a 40-point
+    Gauss-Legendre rule in v: nothing shared with the scikit-fem quadrature but J."""
+    curve = CURVES["cubic"]
+    coefficients = dict(alpha11=1.0, alpha22=2.0, beta11=0.1, beta12=0.2, beta22=0.3)
+    material = Material(mu=1.3, alpha=(1.0, 2.0), beta=(0.1, 0.2, 0.3))
+    xv, wv = np.polynomial.legendre.leggauss(40)
+
+    def integrand(u):
+        uu = np.full_like(xv, u)
+        jac = fr.jacobian(curve, uu, xv)
+        mass = 1.3 * np.einsum("q,qai,qaj->ij", wv, jac, jac)
+        stiff = 0.0
+        for density, name in fr.STIFFNESS_TERMS:
+            jd = fr.jacobian(curve, uu, xv, name)
+            stiff = stiff + coefficients[density] * np.einsum("q,qai,qaj->ij", wv, jd, jd)
+        return np.stack([mass, stiff])
+
+    breaks = np.unique(curve.knots)
+    exact = sum(
+        quad_vec(integrand, a, b, epsabs=0, epsrel=1e-11, norm="max")[0]
+        for a, b in zip(breaks[:-1], breaks[1:], strict=True)
+    )
+    asm = fr.assemble(curve, material)
+    for k, key in enumerate(("M", "K")):
+        a = getattr(asm, key).toarray()
+        assert np.linalg.norm(a - exact[k]) <= 1e-9 * np.linalg.norm(exact[k]), key
 
 
 def test_order_study_decreases():
