@@ -1,0 +1,170 @@
+"""Shared pieces of the validation studies: test curves, error norms, fits, Markdown, plots."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import scipy.sparse as sp
+
+from ddbsc import DiskBSpline, Material
+
+#: The 6-disk cubic test curve of the studies: bent skeleton, varying radii.
+BENT_DISKS = np.array(
+    [
+        [0.0, 0.0, 0.30],
+        [1.0, 0.6, 0.40],
+        [2.0, 0.2, 0.50],
+        [3.0, 0.8, 0.45],
+        [4.0, 0.3, 0.35],
+        [5.0, 0.7, 0.30],
+    ]
+)
+
+
+def bent_curve(degree: int = 3) -> DiskBSpline:
+    """The 6-disk test curve (:data:`BENT_DISKS`) with clamped uniform knots."""
+    return DiskBSpline(BENT_DISKS, degree=degree)
+
+
+def full_material() -> Material:
+    """A material whose seven densities are all distinct and nonzero."""
+    return Material(mu=1.3, gamma=0.7, alpha=(1.0, 0.8), beta=(0.5, 0.3, 0.2))
+
+
+def straight_curve(n_disks: int = 12, radius: float = 1e-4, degree: int = 3) -> DiskBSpline:
+    """A thin straight curve ``c(u) = (u, 0)`` on ``u in [0, 1]``.
+
+    The control points sit at the Greville abscissae of the clamped uniform knot vector,
+    which reproduces the linear parametrisation exactly.
+    """
+    probe = DiskBSpline(
+        np.column_stack([np.linspace(0, 1, n_disks), np.zeros(n_disks), np.full(n_disks, radius)]),
+        degree=degree,
+    )
+    t = probe.knots
+    greville = np.array([t[i + 1 : i + 1 + degree].mean() for i in range(n_disks)])
+    disks = np.column_stack([greville, np.zeros(n_disks), np.full(n_disks, radius)])
+    return DiskBSpline(disks, degree=degree, knots=t)
+
+
+def dense(a) -> np.ndarray:
+    """A dense ndarray from a sparse matrix or array_like."""
+    return a.toarray() if sp.issparse(a) else np.asarray(a, dtype=float)
+
+
+def relative_error(a, b) -> float:
+    """``||a - b||_F / ||b||_F`` (Frobenius for matrices, 2-norm for vectors)."""
+    a, b = dense(a), dense(b)
+    nb = np.linalg.norm(b)
+    return float(np.linalg.norm(a - b) / nb) if nb > 0 else float(np.linalg.norm(a - b))
+
+
+def fit_order(h: Sequence[float], err: Sequence[float]) -> float:
+    """Slope of ``log err`` against ``log h`` (least squares, ``np.polyfit``)."""
+    h, err = np.asarray(h, dtype=float), np.asarray(err, dtype=float)
+    keep = (err > 0) & np.isfinite(err)
+    if keep.sum() < 2:
+        return float("nan")
+    return float(np.polyfit(np.log(h[keep]), np.log(err[keep]), 1)[0])
+
+
+def fmt(x, digits: int = 3) -> str:
+    """Compact number formatting for tables."""
+    if isinstance(x, str):
+        return x
+    if x is None:
+        return "-"
+    if isinstance(x, bool | np.bool_):
+        return "yes" if x else "no"
+    if isinstance(x, int | np.integer):
+        return str(int(x))
+    x = float(x)
+    if not np.isfinite(x):
+        return str(x)
+    if x == 0:
+        return "0"
+    if 1e-2 <= abs(x) < 1e4:
+        return f"{x:.{digits + 1}g}"
+    return f"{x:.{digits - 1}e}"
+
+
+def md_table(header: Sequence[str], rows: Sequence[Sequence]) -> str:
+    """A GitHub-flavoured Markdown table."""
+    lines = ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
+    for row in rows:
+        lines.append("| " + " | ".join(fmt(x) for x in row) + " |")
+    return "\n".join(lines)
+
+
+def loglog(
+    path: Path,
+    series: dict[str, tuple[Sequence[float], Sequence[float]]],
+    xlabel: str,
+    ylabel: str,
+    title: str,
+    slopes: Sequence[float] = (),
+) -> Path:
+    """Write a log-log plot of ``{label: (x, y)}`` with optional reference slopes."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.0, 4.2))
+    xs_all = []
+    for label, (x, y) in series.items():
+        x, y = np.asarray(x, float), np.asarray(y, float)
+        ok = (y > 0) & np.isfinite(y)
+        ax.loglog(x[ok], y[ok], "o-", label=label)
+        xs_all.append(x)
+    if slopes and xs_all:
+        x = np.concatenate(xs_all)
+        x0, x1 = x.min(), x.max()
+        y_ref = min(np.asarray(y, float)[np.asarray(y, float) > 0].min() for _, y in series.values())
+        for s in slopes:
+            xx = np.array([x0, x1])
+            ax.loglog(xx, y_ref * (xx / x1) ** s, "k:", lw=0.8)
+            ax.annotate(f"slope {s:g}", (x0, y_ref * (x0 / x1) ** s), fontsize=8)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=10)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def lines(
+    path: Path,
+    series: dict[str, tuple[Sequence[float], Sequence[float]]],
+    xlabel: str,
+    ylabel: str,
+    title: str,
+    logy: bool = False,
+) -> Path:
+    """Write a line plot of ``{label: (x, y)}``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.0, 4.2))
+    for label, (x, y) in series.items():
+        ax.plot(x, y, "-", label=label)
+    if logy:
+        ax.set_yscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=10)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
