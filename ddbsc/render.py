@@ -101,8 +101,9 @@ def _outlines(mesh) -> list[np.ndarray]:
 def _window(box) -> tuple[int, int]:
     x0, x1, y0, y1 = box
     aspect = (y1 - y0) / (x1 - x0)
-    height = int(np.clip(PANEL_PIXELS * aspect, 240, 1200)) // 2 * 2
-    return PANEL_PIXELS, height
+    width = PANEL_PIXELS if aspect <= 1 else PANEL_PIXELS / aspect
+    height = width * aspect
+    return int(max(width, 240)) // 2 * 2, int(max(height, 240)) // 2 * 2
 
 
 # -- pyvista --------------------------------------------------------------------------------
@@ -130,20 +131,30 @@ def _draw_pyvista(runs: list[Series], box, pngs: list[Path]) -> list[np.ndarray]
         for k, png in enumerate(pngs):
             for i, run in enumerate(runs):
                 plotter.subplot(0, i)
-                plotter.clear_actors()
                 frame = _frame(run, k)
                 meshes = {s: pv.from_meshio(frame[s]) for s in SERIES}
-                plotter.add_mesh(meshes["region"], color=REGION, show_scalar_bar=False)
-                plotter.add_mesh(meshes["outline"], color=OUTLINE, line_width=3)
-                plotter.add_mesh(meshes["skeleton"], color=SKELETON, line_width=2)
-                plotter.add_mesh(meshes["disks"], color=DISKS, line_width=1.5)
+                plotter.add_mesh(
+                    meshes["region"], name="region", color=REGION, lighting=False, render=False
+                )
+                plotter.add_mesh(
+                    meshes["outline"], name="outline", color=OUTLINE, line_width=3, render=False
+                )
+                plotter.add_mesh(
+                    meshes["skeleton"], name="skeleton", color=SKELETON, line_width=2, render=False
+                )
+                plotter.add_mesh(
+                    meshes["disks"], name="disks", color=DISKS, line_width=1.5, render=False
+                )
                 title = f"{run.label}  t = {run.times[min(k, len(run.times) - 1)]:.3f} s"
-                plotter.add_text(title.strip(), font_size=9, color="white", name="title")
+                plotter.add_text(
+                    title.strip(), font_size=9, color="white", name="title", render=False
+                )
                 plotter.camera.focal_point = centre
                 plotter.camera.position = (centre[0], centre[1], 10.0 * (x1 - x0))
                 plotter.camera.up = (0.0, 1.0, 0.0)
                 plotter.enable_parallel_projection()
                 plotter.camera.parallel_scale = max((y1 - y0) / 2, (x1 - x0) / 2 * h / w)
+            plotter.render()
             images.append(plotter.screenshot(str(png), return_img=True))
     finally:
         plotter.close()
