@@ -25,6 +25,7 @@ from .assembly import (
     DEFAULT_ORDER,
     DEFAULT_REFINE,
     DEFAULT_V_ELEMENTS,
+    MAX_V_LAYERS,
     STIFFNESS_TERMS,
     FEMAssembly,
     Quadrature,
@@ -34,16 +35,19 @@ from .assembly import (
     density_values,
     distributed_force,
     energy,
+    envelope_ratio,
     jacobian,
     order_study,
     quadrature,
     region_derivatives,
+    v_breakpoints,
 )
 
 __all__ = [
     "DEFAULT_ORDER",
     "DEFAULT_REFINE",
     "DEFAULT_V_ELEMENTS",
+    "MAX_V_LAYERS",
     "STIFFNESS_TERMS",
     "FEMAssembly",
     "Quadrature",
@@ -53,8 +57,10 @@ __all__ = [
     "density_values",
     "distributed_force",
     "energy",
+    "envelope_ratio",
     "jacobian",
     "order_study",
     "quadrature",
     "region_derivatives",
+    "v_breakpoints",
 ]

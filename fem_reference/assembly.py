@@ -3,12 +3,18 @@
 The parameter rectangle ``[u_min, u_max] x [-1, 1]`` is meshed with a scikit-fem
 :class:`~skfem.MeshQuad` (``MeshQuad.init_tensor``) whose vertical edges are the distinct
 knots, each knot span split into ``2**refine`` equal parts, so that every element lies inside
-one polynomial piece of the B-spline basis, and whose horizontal edges split ``[-1, 1]`` into
-``v_elements`` equal parts. Refinement acts in u only: the integrand carries ``1/|c'(u)|``,
+one polynomial piece of the B-spline basis, and whose horizontal edges are
+:func:`v_breakpoints`. Refinement acts in u only: the integrand carries ``1/|c'(u)|``,
 whose complex singularities (zeros of ``c'_x^2 + c'_y^2``) lie close to the real axis for
-strongly curved skeletons and make Gauss convergence in u slow on a whole span; in v the
-integrand is a polynomial times powers of ``sqrt(1 - (v r'/|c'|)^2)``, smooth unless the
-envelope is close to being lost (``|r'|`` close to ``|c'|``), and the order alone resolves it.
+strongly curved skeletons and make Gauss convergence in u slow on a whole span. In v the
+integrand is a polynomial times powers of ``sqrt(1 - (v w)^2)``, ``w = r'/|c'|``, whose branch
+points ``v = +-1/w`` approach ``v = +-1`` as the envelope comes close to being lost
+(``|r'|`` close to ``|c'|``); by default the v-elements are graded geometrically towards
+``v = +-1`` by an amount set from ``max |w|`` (one element when ``max |w| <= 1/2``).
+Close to the loss of the envelope (``max |w|`` above about 0.8) the branch points also come
+close to the real u-axis and the default accuracy degrades; raise ``refine`` there (measured
+for K: ``max |w| = 0.86``: 1e-8 at the defaults, 4e-13 with ``refine=5``; ``max |w| = 0.96``:
+3e-3 and 1e-7), and check with :func:`convergence`.
 The integrals use scikit-fem's tensor Gauss
 rule of ``intorder = order`` (``ceil((order + 1) / 2)`` points per direction, exact for
 polynomials of degree ``order`` in each variable): the points and the weights
@@ -43,8 +49,10 @@ from .symbolic import DERIVATIVES, REGION_DERIVATIVES, jacobian_coefficients, of
 DEFAULT_ORDER = 16
 #: Default number of halvings of every knot span in u (``2**refine`` elements per span).
 DEFAULT_REFINE = 3
-#: Default number of elements across ``v in [-1, 1]``.
-DEFAULT_V_ELEMENTS = 1
+#: Default v-elements: None grades them automatically (:func:`v_breakpoints`).
+DEFAULT_V_ELEMENTS = None
+#: Most geometric layers towards ``v = +-1`` the automatic v-mesh uses.
+MAX_V_LAYERS = 8
 
 #: Terms of the stiffness matrix, eq. (17): density name and derivative of J.
 STIFFNESS_TERMS = (
@@ -177,7 +185,9 @@ class Quadrature:
     first : ndarray of int, shape (n_elements,)
         First disk whose basis function is nonzero on each element; disks
         ``first .. first + degree`` are the active ones.
-    order, refine, v_elements : int
+    order, refine : int
+    v_breaks : ndarray, shape (n_v + 1,)
+        Element edges in v.
     """
 
     mesh: MeshQuad
@@ -188,7 +198,7 @@ class Quadrature:
     first: np.ndarray
     order: int
     refine: int
-    v_elements: int
+    v_breaks: np.ndarray
 
     @property
     def n_elements(self) -> int:
@@ -207,11 +217,55 @@ def refined_breaks(knots, refine: int) -> np.ndarray:
     return np.append(inner.ravel(), breaks[-1])
 
 
+def envelope_ratio(curve, samples: int = 65) -> float:
+    """``max |r'(u)| / |c'(u)|`` sampled at ``samples`` points per knot span (ends included).
+
+    Below 1 wherever the envelope of eq. (4) exists.
+    """
+    breaks = np.unique(np.asarray(curve.knots, dtype=float))
+    t = np.linspace(0.0, 1.0, samples)
+    u = (breaks[:-1, None] + (breaks[1:] - breaks[:-1])[:, None] * t).ravel()
+    ders = basis_derivatives(curve, u, 1) @ np.asarray(curve.disks, dtype=float)
+    speed = np.hypot(ders[1, :, 0], ders[1, :, 1])
+    return float(np.max(np.abs(ders[1, :, 2]) / speed))
+
+
+def v_breakpoints(curve, v_elements: int | None = DEFAULT_V_ELEMENTS) -> np.ndarray:
+    """Element edges across ``v in [-1, 1]``.
+
+    Parameters
+    ----------
+    curve : DiskBSpline
+    v_elements : int or None
+        An int gives that many equal elements. None grades automatically: with
+        ``w = max |r'|/|c'|`` (:func:`envelope_ratio`) and ``d = 1/w - 1`` the distance of the
+        branch points ``v = +-1/w`` of ``sqrt(1 - (v w)^2)`` beyond ``+-1``, one element if
+        ``d >= 1``, else edges ``+-(1 - 2^-k)``, ``k = 0 .. L``, with
+        ``L = ceil(log2(1/d))`` (at most :data:`MAX_V_LAYERS`), so that the last elements
+        are no longer than ``d``.
+
+    Returns
+    -------
+    ndarray, shape (n_v + 1,)
+    """
+    if v_elements is not None:
+        if isinstance(v_elements, bool) or int(v_elements) != v_elements or v_elements < 1:
+            raise ValueError(f"v_elements must be None or an integer >= 1, got {v_elements!r}")
+        return np.linspace(-1.0, 1.0, int(v_elements) + 1)
+    ratio = envelope_ratio(curve)
+    distance = 1.0 / ratio - 1.0 if ratio > 0 else np.inf
+    if distance >= 1.0:
+        return np.array([-1.0, 1.0])
+    layers = int(min(MAX_V_LAYERS, max(1, np.ceil(np.log2(1.0 / distance)))))
+    half = np.append(1.0 - 2.0 ** -np.arange(layers + 1), 1.0)
+    return np.unique(np.concatenate([-half, half]))
+
+
 def quadrature(
     curve,
     order: int = DEFAULT_ORDER,
     refine: int = DEFAULT_REFINE,
-    v_elements: int = DEFAULT_V_ELEMENTS,
+    v_elements: int | None = DEFAULT_V_ELEMENTS,
 ) -> Quadrature:
     """Build the knot-aligned mesh and scikit-fem's quadrature on it.
 
@@ -222,21 +276,20 @@ def quadrature(
         scikit-fem ``intorder`` (Gauss rule exact for degree ``order`` per direction).
     refine : int
         Every knot span is split into ``2**refine`` equal elements in u.
-    v_elements : int
-        Elements across ``v in [-1, 1]``.
+    v_elements : int or None
+        Elements across ``v in [-1, 1]``; None grades them (:func:`v_breakpoints`).
 
     Returns
     -------
     Quadrature
     """
-    checks = (("order", order, 1), ("refine", refine, 0), ("v_elements", v_elements, 1))
+    checks = (("order", order, 1), ("refine", refine, 0))
     for label, value, low in checks:
         if isinstance(value, bool) or int(value) != value or value < low:
             raise ValueError(f"{label} must be an integer >= {low}, got {value!r}")
     knots = np.asarray(curve.knots, dtype=float)
-    mesh = MeshQuad.init_tensor(
-        refined_breaks(knots, int(refine)), np.linspace(-1.0, 1.0, int(v_elements) + 1)
-    )
+    v_breaks = v_breakpoints(curve, v_elements)
+    mesh = MeshQuad.init_tensor(refined_breaks(knots, int(refine)), v_breaks)
     basis = Basis(mesh, ElementQuad1(), intorder=int(order))
     x = np.asarray(basis.global_coordinates())
     # Span of each element from its centre: t[l] <= u_c < t[l + 1], first = l - degree.
@@ -252,7 +305,7 @@ def quadrature(
         first=span - curve.degree,
         order=int(order),
         refine=int(refine),
-        v_elements=int(v_elements),
+        v_breaks=v_breaks,
     )
 
 
@@ -359,7 +412,7 @@ def assemble(
     material,
     order: int = DEFAULT_ORDER,
     refine: int = DEFAULT_REFINE,
-    v_elements: int = DEFAULT_V_ELEMENTS,
+    v_elements: int | None = DEFAULT_V_ELEMENTS,
 ) -> FEMAssembly:
     """Assemble ``M``, ``D`` and ``K`` of the D-DBSC energy functional by quadrature.
 
@@ -382,8 +435,9 @@ def assemble(
         scikit-fem ``intorder`` of the Gauss rule.
     refine : int, default DEFAULT_REFINE
         Every knot span is split into ``2**refine`` elements in u.
-    v_elements : int, default DEFAULT_V_ELEMENTS
-        Elements across ``v``.
+    v_elements : int or None, default DEFAULT_V_ELEMENTS
+        Elements across ``v``; None (default) grades them from the curve
+        (:func:`v_breakpoints`).
 
     Returns
     -------
@@ -415,7 +469,7 @@ def distributed_force(
     f,
     order: int = DEFAULT_ORDER,
     refine: int = DEFAULT_REFINE,
-    v_elements: int = DEFAULT_V_ELEMENTS,
+    v_elements: int | None = DEFAULT_V_ELEMENTS,
 ) -> np.ndarray:
     """Generalized force ``int J^T f du dv`` of a distributed load.
 
@@ -425,7 +479,7 @@ def distributed_force(
     f : array_like, shape (2,), or callable
         A constant force density, or ``f(u, v)`` taking arrays of shape (...) and returning
         shape (..., 2).
-    order, refine, v_elements : int
+    order, refine, v_elements
         As in :func:`assemble`.
 
     Returns
@@ -451,7 +505,7 @@ def energy(
     material,
     order: int = DEFAULT_ORDER,
     refine: int = DEFAULT_REFINE,
-    v_elements: int = DEFAULT_V_ELEMENTS,
+    v_elements: int | None = DEFAULT_V_ELEMENTS,
 ) -> float:
     """Potential energy ``U`` integrated directly from the derivatives of ``s``.
 
@@ -467,7 +521,7 @@ def energy(
     ----------
     curve : DiskBSpline
     material : Material
-    order, refine, v_elements : int
+    order, refine, v_elements
         As in :func:`assemble`.
 
     Returns
@@ -507,10 +561,20 @@ def convergence(
     material,
     order: int = DEFAULT_ORDER,
     refine: int = DEFAULT_REFINE,
-    v_elements: int = DEFAULT_V_ELEMENTS,
+    v_elements: int | None = DEFAULT_V_ELEMENTS,
 ) -> dict[str, float]:
     """Relative Frobenius difference of ``M, D, K`` at ``(order, refine)`` against
     ``(order + 4, refine + 1)``.
+
+    Both use the same v-elements, so the v-direction is probed through the order only. This is
+    the self-convergence check that the defaults are chosen by: below 1e-8 for smooth curves.
+
+    Parameters
+    ----------
+    curve : DiskBSpline
+    material : Material
+    order, refine, v_elements
+        As in :func:`assemble`.
 
     Returns
     -------
@@ -527,7 +591,7 @@ def order_study(
     material,
     orders: Sequence[int] = (2, 4, 6, 8, 10, 12),
     refine: int = DEFAULT_REFINE,
-    v_elements: int = DEFAULT_V_ELEMENTS,
+    v_elements: int | None = DEFAULT_V_ELEMENTS,
     reference: tuple[int, int] | None = None,
 ) -> dict[str, list]:
     """Relative error of ``M, D, K`` against quadrature order, for the validation report.
@@ -538,7 +602,8 @@ def order_study(
     material : Material
     orders : sequence of int
         Gauss orders to try, at fixed ``refine``.
-    refine, v_elements : int
+    refine, v_elements
+        As in :func:`assemble`.
     reference : (order, refine), optional
         Reference assembly; default ``(max(orders) + 4, refine + 1)``.
 

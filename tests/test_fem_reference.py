@@ -36,6 +36,8 @@ CURVES = {
         knots=[0, 0, 0, 0.2, 0.7, 1, 1, 1],
     ),
     "fat": DiskBSpline([[0, 0, 0.5], [1, 0.3, 0.8], [2, 0, 0.9], [3, 0.3, 0.5]]),
+    # max |r'|/|c'| = 0.67: the automatic v-grading matters
+    "tapered": DiskBSpline([[0, 0, 0.2], [1, 0.3, 0.5], [2, 0, 1.0], [3, 0.3, 0.3]]),
     "linear": DiskBSpline([[0, 0, 0.1], [1, 1, 0.15], [2, 0.5, 0.2], [3, 1, 0.15]], degree=1),
     # a double and a triple (C0) interior knot
     "repeated": DiskBSpline(
@@ -430,3 +432,15 @@ def test_quadrature_mesh_is_knot_aligned():
     for e in range(quad.n_elements):
         cols = np.flatnonzero(active[e].any(axis=0))
         assert cols.min() >= quad.first[e] and cols.max() <= quad.first[e] + curve.degree
+
+
+def test_v_breakpoints_grade_towards_the_envelope():
+    assert np.array_equal(fr.v_breakpoints(CURVES["cubic"]), [-1.0, 1.0])
+    np.testing.assert_allclose(fr.v_breakpoints(CURVES["cubic"], 4), [-1, -0.5, 0, 0.5, 1])
+    ratio = fr.envelope_ratio(CURVES["tapered"])
+    assert 0.6 < ratio < 0.7
+    breaks = fr.v_breakpoints(CURVES["tapered"])
+    np.testing.assert_allclose(breaks, [-1, -0.75, -0.5, 0, 0.5, 0.75, 1])
+    assert 1 - breaks[-2] <= 1 / ratio - 1  # last element no longer than the gap d
+    with pytest.raises(ValueError, match="v_elements"):
+        fr.v_breakpoints(CURVES["cubic"], 0)
