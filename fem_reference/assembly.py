@@ -363,7 +363,7 @@ class _LocalJacobians:
         """``sum_q weight_q B_q^T B_q`` scattered into a sparse (3N, 3N) matrix."""
         b = self.block(name)
         local = np.einsum("eq,eqai,eqaj->eij", weight, b, b)
-        return self.scatter_matrix(local)
+        return self.scatter_matrix(0.5 * (local + local.transpose(0, 2, 1)))
 
     def scatter_matrix(self, local: np.ndarray) -> sps.csr_array:
         cols = self.columns
