@@ -141,9 +141,10 @@ class AssemblyConvergence:
         rows.append(["fitted order (all grids)", ""] + [self.orders[k] for k in keys])
         rows.append(["fitted order (last 3)", ""] + [self.tail_orders[k] for k in keys])
         g = self.default["grid"]
-        rows.append([f"**default grid {g[0]} x {g[1]}**", 1 / (g[0] - 1)] + [
-            self.default["errors"][k] for k in keys
-        ])
+        rows.append(
+            [f"**default grid {g[0]} x {g[1]}**", 1 / (g[0] - 1)]
+            + [self.default["errors"][k] for k in keys]
+        )
         out = [
             f"Reference: {self.reference}.",
             "",
@@ -309,9 +310,9 @@ def mixed_derivative(jac: np.ndarray, du: float, dv: float, stencil: str = "cent
     out = np.tensordot(d_u, jac, axes=(1, 0))  # difference along u
     out = np.moveaxis(np.tensordot(d_v, out, axes=(1, 1)), 0, 1)  # then along v
     if stencil == "paper":
-        out[1:-1, 1:-1] = (
-            jac[2:, 2:] - jac[:-2, 1:-1] - jac[1:-1, 2:] + jac[1:-1, :-2]
-        ) / (4.0 * du * dv)
+        out[1:-1, 1:-1] = (jac[2:, 2:] - jac[:-2, 1:-1] - jac[1:-1, 2:] + jac[1:-1, :-2]) / (
+            4.0 * du * dv
+        )
     elif stencil != "central":
         raise ValueError(f"stencil must be 'central' or 'paper', got {stencil!r}")
     return out
@@ -354,31 +355,51 @@ class StencilStudy:
 
     def to_markdown(self) -> str:
         rows = [
-            [f"{nu} x {nv}", self.full_k["paper"][i], self.full_k["central"][i],
-             self.term["paper"][i], self.term["central"][i]]
+            [
+                f"{nu} x {nv}",
+                self.full_k["paper"][i],
+                self.full_k["central"][i],
+                self.term["paper"][i],
+                self.term["central"][i],
+            ]
             for i, (nu, nv) in enumerate(self.grids)
         ]
-        rows.append(["fitted order", self.orders["paper"], self.orders["central"],
-                     fit_order(self.h, self.term["paper"]), fit_order(self.h, self.term["central"])])
-        return "\n".join([
-            "The beta12 term assembled densely from `curve.jacobian` at the grid nodes with the "
-            "stencil of eq. (21) as printed, and with the central one (both use the engine's "
-            "one-sided differences on the boundary rows/columns and trapezoid weights); "
-            f"reference: {self.reference}. Same curve and material as above.",
-            "",
-            md_table(
-                ["grid", "K, printed stencil", "K, central stencil",
-                 "beta12 term, printed", "beta12 term, central"],
-                rows,
-            ),
-            "",
-            f"Check: the dense central beta12 term equals the engine's to {fmt(self.engine_check)} "
-            "(relative).",
-            "math.md erratum 1 measured 0.03, 0.12, 0.54, 2.3, 9.5 (printed) against "
-            "0.034, 0.0089, 0.0023, 0.0006, 0.00017 (central) on the same grids; the printed "
-            "stencil approximates (2 du J_u - dv J_v) / (4 du dv), not J_uv, and diverges as the "
-            "grid is refined.",
-        ])
+        rows.append(
+            [
+                "fitted order",
+                self.orders["paper"],
+                self.orders["central"],
+                fit_order(self.h, self.term["paper"]),
+                fit_order(self.h, self.term["central"]),
+            ]
+        )
+        return "\n".join(
+            [
+                "The beta12 term assembled densely from `curve.jacobian` at the grid nodes "
+                "with the stencil of eq. (21) as printed, and with the central one (both use "
+                "the engine's one-sided differences on the boundary rows/columns and trapezoid "
+                "weights); "
+                f"reference: {self.reference}. Same curve and material as above.",
+                "",
+                md_table(
+                    [
+                        "grid",
+                        "K, printed stencil",
+                        "K, central stencil",
+                        "beta12 term, printed",
+                        "beta12 term, central",
+                    ],
+                    rows,
+                ),
+                "",
+                "Check: the dense central beta12 term equals the engine's to "
+                f"{fmt(self.engine_check)} (relative).",
+                "math.md erratum 1 measured 0.03, 0.12, 0.54, 2.3, 9.5 (printed) against "
+                "0.034, 0.0089, 0.0023, 0.0006, 0.00017 (central) on the same grids; the printed "
+                "stencil approximates (2 du J_u - dv J_v) / (4 du dv), not J_uv, and diverges as "
+                "the grid is refined.",
+            ]
+        )
 
     def plot(self, outdir: Path) -> list[Path]:
         return [

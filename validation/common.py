@@ -122,7 +122,9 @@ def loglog(
     if slopes and xs_all:
         x = np.concatenate(xs_all)
         x0, x1 = x.min(), x.max()
-        y_ref = min(np.asarray(y, float)[np.asarray(y, float) > 0].min() for _, y in series.values())
+        y_ref = min(
+            np.asarray(y, float)[np.asarray(y, float) > 0].min() for _, y in series.values()
+        )
         for s in slopes:
             xx = np.array([x0, x1])
             ax.loglog(xx, y_ref * (xx / x1) ** s, "k:", lw=0.8)
