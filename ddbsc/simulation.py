@@ -227,20 +227,22 @@ class Simulation:
         q = solve(red.reduce_matrix(A), red.reduce_vector(b - A @ red.q0))
         p_new = red.expand(q)
         self._check(p_new, step, t)
-        f_old = self._f
-        self._prev_matrices = Matrices(self._asm.M, self._asm.D, self._asm.K, f_old)
         try:
-            self._asm, self._f = self._assemble(p_new, t)
+            asm, f_new = self._assemble(p_new, t)
         except FloatingPointError as exc:  # pragma: no cover - guarded by _check
             raise self._fail(step, t, str(exc)) from None
         v_new = velocity_estimate(self.scheme, self.inertia, p_new, p, p_prev, dt)
+        # Checked before anything is replaced, so that a failed step leaves the last good state.
+        if not (math.isfinite(asm.kinetic_energy(v_new)) and math.isfinite(asm.potential_energy())):
+            raise self._fail(step, t, "non-finite energy")
+        f_old = self._f
+        self._prev_matrices = Matrices(self._asm.M, self._asm.D, self._asm.K, f_old)
+        self._asm, self._f = asm, f_new
         dp = p_new - p
         dissipated = s.dissipated + float(dp @ (now.D @ dp)) / dt
         work = s.work + 0.5 * float((f_old + self._f) @ dp)
         self._p_prev2, self._p_prev, self._p = p_prev, p, p_new
         self.state = self._make_state(step, t, p_new, v_new, dissipated, work)
-        if not (math.isfinite(self.state.kinetic) and math.isfinite(self.state.potential)):
-            raise self._fail(step, t, "non-finite energy")
         return self.state
 
     def checkpoint(self) -> dict[str, np.ndarray]:
