@@ -105,54 +105,66 @@ def basis_derivatives(knots: np.ndarray, degree: int, u, nderiv: int = 1):
         ``ders[..., d, j]`` is the ``d``-th derivative of basis function ``span - degree + j``.
     """
     u = np.asarray(u, dtype=float)
-    shape = u.shape
-    x = u.ravel()
+    span, rows = basis_rows(knots, degree, u.ravel(), nderiv)
+    ders = np.ascontiguousarray(np.moveaxis(rows, -1, 0))
+    return span.reshape(u.shape), ders.reshape(u.shape + ders.shape[1:])
+
+
+def basis_rows(knots: np.ndarray, degree: int, x: np.ndarray, nderiv: int = 1):
+    """:func:`basis_derivatives` for a flat array of points, with the points axis last.
+
+    Returns
+    -------
+    span : ndarray of int, shape (m,)
+    rows : ndarray, shape (nderiv + 1, degree + 1, m)
+        ``rows[d, j]`` is the ``d``-th derivative of basis function ``span - degree + j``,
+        a contiguous array over the points (the layout vectorised code wants).
+    """
     p = degree
     n_out = nderiv
     nderiv = min(nderiv, p)
     span = find_span(knots, p, x)
     m = x.size
-    ndu = np.zeros((m, p + 1, p + 1))
-    left = np.zeros((m, p + 1))
-    right = np.zeros((m, p + 1))
-    ndu[:, 0, 0] = 1.0
+    # The arrays of the algorithm, indexed [row][column] as in the book, each entry a
+    # contiguous array over the points (much faster than strided slices of one array).
+    ndu = [[None] * (p + 1) for _ in range(p + 1)]
+    ndu[0][0] = np.ones(m)
+    left, right = [None] * (p + 1), [None] * (p + 1)
     for j in range(1, p + 1):
-        left[:, j] = x - knots[span + 1 - j]
-        right[:, j] = knots[span + j] - x
-        saved = np.zeros(m)
+        left[j] = x - knots[span + 1 - j]
+        right[j] = knots[span + j] - x
+        saved = 0.0
         for r in range(j):
-            ndu[:, j, r] = right[:, r + 1] + left[:, j - r]
-            temp = ndu[:, r, j - 1] / ndu[:, j, r]
-            ndu[:, r, j] = saved + right[:, r + 1] * temp
-            saved = left[:, j - r] * temp
-        ndu[:, j, j] = saved
-    ders = np.zeros((m, nderiv + 1, p + 1))
-    ders[:, 0, :] = ndu[:, :, p]
-    a = np.zeros((m, 2, p + 1))
+            ndu[j][r] = right[r + 1] + left[j - r]
+            temp = ndu[r][j - 1] / ndu[j][r]
+            ndu[r][j] = saved + right[r + 1] * temp
+            saved = left[j - r] * temp
+        ndu[j][j] = saved
+    ders = np.zeros((n_out + 1, p + 1, m))
+    for r in range(p + 1):
+        ders[0, r] = ndu[r][p]
+    a = [[0.0] * (p + 1), [0.0] * (p + 1)]
     for r in range(p + 1):
         s1, s2 = 0, 1
-        a[:, 0, :] = 0.0
-        a[:, 0, 0] = 1.0
+        a[0] = [1.0] + [0.0] * p
         for k in range(1, nderiv + 1):
-            d = np.zeros(m)
+            d = 0.0
             rk, pk = r - k, p - k
             if r >= k:
-                a[:, s2, 0] = a[:, s1, 0] / ndu[:, pk + 1, rk]
-                d = a[:, s2, 0] * ndu[:, rk, pk]
+                a[s2][0] = a[s1][0] / ndu[pk + 1][rk]
+                d = a[s2][0] * ndu[rk][pk]
             j1 = 1 if rk >= -1 else -rk
             j2 = k - 1 if r - 1 <= pk else p - r
             for j in range(j1, j2 + 1):
-                a[:, s2, j] = (a[:, s1, j] - a[:, s1, j - 1]) / ndu[:, pk + 1, rk + j]
-                d = d + a[:, s2, j] * ndu[:, rk + j, pk]
+                a[s2][j] = (a[s1][j] - a[s1][j - 1]) / ndu[pk + 1][rk + j]
+                d = d + a[s2][j] * ndu[rk + j][pk]
             if r <= pk:
-                a[:, s2, k] = -a[:, s1, k - 1] / ndu[:, pk + 1, r]
-                d = d + a[:, s2, k] * ndu[:, r, pk]
-            ders[:, k, r] = d
+                a[s2][k] = -a[s1][k - 1] / ndu[pk + 1][r]
+                d = d + a[s2][k] * ndu[r][pk]
+            ders[k, r] = d
             s1, s2 = s2, s1
     factor = float(p)
     for k in range(1, nderiv + 1):
-        ders[:, k, :] *= factor
+        ders[k] *= factor
         factor *= p - k
-    if n_out > nderiv:
-        ders = np.concatenate([ders, np.zeros((m, n_out - nderiv, p + 1))], axis=1)
-    return span.reshape(shape), ders.reshape(shape + (n_out + 1, p + 1))
+    return span, ders

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from .bspline import basis_derivatives, clamped_uniform_knots, validate_knots
+from .bspline import basis_derivatives, basis_rows, clamped_uniform_knots, validate_knots
 from .errors import CurveError
 
 #: Sample points per knot span used to check that the envelope exists everywhere.
@@ -85,27 +85,46 @@ def jacobian_coefficients(dc, r, dr, v):
     A0, A1 : ndarray, shape (..., 2, 3)
         Column ``k`` multiplies coordinate ``k`` (x, y, r) of a disk.
     """
-    a = np.sqrt(dc[..., 0] ** 2 + dc[..., 1] ** 2)
-    t = dc / a[..., None]
-    n = np.stack([-t[..., 1], t[..., 0]], axis=-1)
+    ds_dr, ds_ddr, ds_ddc = _coefficient_entries(dc[..., 0], dc[..., 1], r, dr, v)
+    shape = np.broadcast_shapes(*(x.shape for x in ds_dr + ds_ddr + ds_ddc[0] + ds_ddc[1]))
+    dtype = np.result_type(*ds_dr, *ds_ddr, *ds_ddc[0], *ds_ddc[1])
+    a0 = np.zeros(shape + (2, 3), dtype=dtype)
+    a1 = np.empty(shape + (2, 3), dtype=dtype)
+    for i in range(2):
+        a0[..., i, i] = 1.0
+        a0[..., i, 2] = ds_dr[i]
+        a1[..., i, 2] = ds_ddr[i]
+        for k in range(2):
+            a1[..., i, k] = ds_ddc[i][k]
+    return a0, a1
+
+
+def _coefficient_entries(dcx, dcy, r, dr, v):
+    """Entries of ``ds/dr``, ``ds/dr'`` (2 each) and ``ds/dc'`` (2 x 2), as separate arrays.
+
+    The matrix form of the notes written out entry by entry on arrays of the leading shape:
+    the same arithmetic, but much faster than broadcasting over (..., 2, 2) blocks.
+    ``ds/dc' = alpha (outer(N, N) - outer(T, T)) + beta (gamma outer(N, T) - S outer(T, N))``.
+    """
+    a = np.sqrt(dcx**2 + dcy**2)
+    t = (dcx / a, dcy / a)
+    n = (-t[1], t[0])
     w = v * dr / a
     root = np.sqrt(1.0 - w**2)
-    nn = n[..., :, None] * n[..., None, :]
-    tt = t[..., :, None] * t[..., None, :]
-    nt = n[..., :, None] * t[..., None, :]
-    tn = t[..., :, None] * n[..., None, :]
-    ds_ddc = (-(v**2) * r * dr / a**2)[..., None, None] * (nn - tt) + (v * r / a)[
-        ..., None, None
-    ] * ((w**2 / root)[..., None, None] * nt - root[..., None, None] * tn)
-    ds_dr = (-(v**2) * dr / a)[..., None] * t + (v * root)[..., None] * n
-    ds_ddr = (-(v**2) * r / a)[..., None] * t - (v**2 * r * w / (a * root))[..., None] * n
-    shape = ds_dr.shape[:-1]
-    a0 = np.zeros(shape + (2, 3), dtype=ds_dr.dtype)
-    a0[..., 0, 0] = 1.0
-    a0[..., 1, 1] = 1.0
-    a0[..., :, 2] = ds_dr
-    a1 = np.concatenate([ds_ddc, ds_ddr[..., :, None]], axis=-1)
-    return a0, a1
+    alpha = -(v**2) * r * dr / a**2
+    beta = v * r / a
+    gamma = w**2 / root
+    ds_dr = [(-(v**2) * dr / a) * t[i] + (v * root) * n[i] for i in range(2)]
+    ds_ddr = [(-(v**2) * r / a) * t[i] - (v**2 * r * w / (a * root)) * n[i] for i in range(2)]
+    ds_ddc = [
+        [
+            alpha * (n[i] * n[k] - t[i] * t[k])
+            + beta * (gamma * (n[i] * t[k]) - root * (t[i] * n[k]))
+            for k in range(2)
+        ]
+        for i in range(2)
+    ]
+    return ds_dr, ds_ddr, ds_ddc
 
 
 def local_jacobian(basis, dbasis, a0, a1):
@@ -298,12 +317,32 @@ class DiskBSpline:
         block : ndarray, shape (..., 2, 3 (degree + 1))
         """
         u, v = np.broadcast_arrays(np.asarray(u, dtype=float), np.asarray(v, dtype=float))
-        first, ders = self.basis(u, 1)
-        disks = self._disks if disks is None else disks
-        local = disks[first[..., None] + np.arange(self._degree + 1)]
-        d = np.einsum("...dj,...jk->...dk", ders, local)
-        a0, a1 = jacobian_coefficients(d[..., 1, :2], d[..., 0, 2], d[..., 1, 2], v)
-        return first, local_jacobian(ders[..., 0, :], ders[..., 1, :], a0, a1)
+        shape, p = u.shape, self._degree
+        # The same arithmetic as ``basis`` + ``jacobian_coefficients`` + ``local_jacobian``,
+        # done on flat arrays with the points axis last (contiguous, so fast) and transposed
+        # once at the end; for real disks the result is the same to the last bit.
+        span, rows = basis_rows(self._knots, p, self._check_u(u).ravel(), 1)
+        first = span - p
+        coords = (self._disks if disks is None else np.asarray(disks)).T  # x, y, r rows
+        local = [[coords[k][first + j] for k in range(3)] for j in range(p + 1)]
+        r = dx = dy = dr = 0.0
+        for j in range(p + 1):
+            r = r + rows[0, j] * local[j][2]
+            dx = dx + rows[1, j] * local[j][0]
+            dy = dy + rows[1, j] * local[j][1]
+            dr = dr + rows[1, j] * local[j][2]
+        ds_dr, ds_ddr, ds_ddc = _coefficient_entries(dx, dy, r, dr, v.ravel())
+        dtype = np.result_type(rows, *ds_dr, *ds_ddr)
+        out = np.empty((2, p + 1, 3, first.size), dtype=dtype)
+        for j in range(p + 1):
+            b, db = rows[0, j], rows[1, j]
+            for i in range(2):
+                for k in range(2):
+                    np.multiply(db, ds_ddc[i][k], out=out[i, j, k])
+                out[i, j, i] += b
+                out[i, j, 2] = b * ds_dr[i] + db * ds_ddr[i]
+        block = np.ascontiguousarray(out.transpose(3, 0, 1, 2))
+        return first.reshape(shape), block.reshape(shape + (2, 3 * (p + 1)))
 
     def jacobian(self, u, v) -> np.ndarray:
         """Jacobian ``J = ds/dp`` of eq. (8), dense, shape (..., 2, 3N)."""
