@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 from scipy.interpolate import BSpline
 
 from ddbsc import CurveError, DDBSCError, DiskBSpline
+from ddbsc.curve import jacobian_coefficients, local_jacobian
 
 SETTINGS = settings(max_examples=50, deadline=None)
 
@@ -229,6 +230,23 @@ def test_jacobian_local_matches_dense(data):
     for n in range(u.size):
         outside[n, :, 3 * first[n] : 3 * (first[n] + m)] = False
     assert np.all(np.abs(ref[outside]) == 0.0)
+
+
+@SETTINGS
+@given(curve_and_points(n_points=12))
+def test_coefficient_helpers_rebuild_jacobian_local(data):
+    """``jacobian_coefficients`` and ``local_jacobian`` (what the assembly uses, with the
+    u and v axes broadcast against each other) give the same blocks as ``jacobian_local``."""
+    curve, u, v = data
+    first, ders = curve.basis(u, 1)
+    local = curve.disks[first[:, None] + np.arange(curve.degree + 1)]
+    d = np.einsum("udj,ujk->udk", ders, local)
+    vs = np.array([-1.0, -0.3, 0.0, 0.8, 1.0])
+    a0, a1 = jacobian_coefficients(d[:, None, 1, :2], d[:, None, 0, 2], d[:, None, 1, 2], vs)
+    assert a0.shape == a1.shape == (u.size, vs.size, 2, 3)
+    block = local_jacobian(ders[:, None, 0, :], ders[:, None, 1, :], a0, a1)
+    _, ref = curve.jacobian_local(u[:, None], vs[None, :])
+    np.testing.assert_allclose(block, ref, rtol=0, atol=1e-14 * max(1.0, np.abs(ref).max()))
 
 
 def test_jacobian_local_accepts_complex_disks(cubic_curve):
