@@ -1,0 +1,311 @@
+"""The validation report behind ``ddbsc validate``: run every study, write ``report.md``.
+
+Usage::
+
+    python -m validation.report [-o DIR] [--quick]
+
+or ``ddbsc validate -o DIR``. The report and its PNG plots go to ``DIR`` (default
+``results/validation``, which git ignores).
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+
+from . import assembly_study, dynamics_study, experiments, physics_study
+from .common import fmt
+
+#: Study parameters of the full report and of the quick one (tests, smoke runs).
+FULL = {
+    "assembly": {},
+    "stencil": {},
+    "rest": {},
+    "inertia": {},
+    "balance": {},
+    "modes": {},
+    "sag": {},
+    "damping": {},
+    "table1": {},
+}
+QUICK = {
+    "assembly": {"nus": (21, 41, 81), "degrees": (3,)},
+    "stencil": {"nus": (21, 41, 81)},
+    "rest": {"n_steps": 5},
+    "inertia": {"dts": (2e-3, 1e-3), "duration": 0.04, "implicit_dt": 2e-3},
+    "balance": {"dts": (2e-3, 1e-3), "duration": 0.04},
+    "modes": {"n_disks": (12,), "grids": (None,)},
+    "sag": {"nus": (41, 81)},
+    "damping": {"dt": 2e-2, "duration": 4.5, "schemes": ("explicit",)},
+    "table1": {"n_steps": 60},
+}
+
+
+@dataclass(frozen=True)
+class Section:
+    """One study of the report."""
+
+    key: str
+    title: str
+    run: Callable
+    intro: str
+
+
+SECTIONS = (
+    Section(
+        "assembly",
+        "1. Engine assembly against the exact-integrand reference",
+        assembly_study.engine_vs_reference,
+        "Relative errors of the engine's finite-difference M, D, K, distributed-force vector and "
+        "potential energy against `fem_reference` (scikit-fem Gauss quadrature of the exact "
+        "derivatives of J) over five grid refinements, with fitted orders, and the error at "
+        "the engine's default grid (`ddbsc.assembly.default_grid`).",
+    ),
+    Section(
+        "stencil",
+        "2. The printed mixed-derivative stencil of eq. (21) (erratum 1)",
+        assembly_study.misprinted_stencil,
+        "",
+    ),
+    Section(
+        "rest",
+        "3. The sign of G^T M q0 in eq. (23) (erratum 2)",
+        dynamics_study.rest_state_sign,
+        "",
+    ),
+    Section(
+        "inertia",
+        "4. The inertia term (erratum 3) and the implicit scheme's dissipation",
+        dynamics_study.inertia_energy,
+        "",
+    ),
+    Section(
+        "balance",
+        "5. Energy balance of each integrator",
+        dynamics_study.energy_balance,
+        "",
+    ),
+    Section(
+        "modes",
+        "6. Vibration frequencies of a string, a beam and both",
+        physics_study.mode_frequencies,
+        "",
+    ),
+    Section("sag", "7. Static sag of a string", physics_study.string_sag, ""),
+    Section("damping", "8. Modal damping", physics_study.modal_damping, ""),
+    Section(
+        "table1",
+        "9. Table 1: Experiments 1 and 2",
+        experiments.table1,
+        "",
+    ),
+)
+
+
+def run_studies(quick: bool = False, only: tuple[str, ...] | None = None) -> dict:
+    """Run the studies; returns ``{key: (result, seconds)}``."""
+    params = QUICK if quick else FULL
+    out = {}
+    for section in SECTIONS:
+        if only is not None and section.key not in only:
+            continue
+        t0 = time.perf_counter()
+        result = section.run(**params[section.key])
+        out[section.key] = (result, time.perf_counter() - t0)
+    return out
+
+
+def _git_commit() -> str:
+    try:
+        return subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"],
+            capture_output=True,
+            text=True,
+            check=True,
+            cwd=Path(__file__).resolve().parent,
+        ).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def summary(results: dict) -> list[str]:
+    """Bullet points with the key numbers of the studies that were run."""
+    out = []
+    if "assembly" in results:
+        a = results["assembly"][0]
+        g = a.default["grid"]
+        d = a.default["errors"]
+        t3 = a.term_tail_orders.get(3, {})
+        t4 = a.term_tail_orders.get(4, {})
+        out.append(
+            "Assembly: M, D and the force vector converge at order "
+            f"{fmt(a.orders['M'])}, {fmt(a.orders['D'])}, {fmt(a.orders['f'])}; K at "
+            f"{fmt(a.orders['K'])} overall and {fmt(a.tail_orders['K'])} on the last three grids. "
+            f"At the default grid {g[0]} x {g[1]}: M {fmt(d['M'])}, K {fmt(d['K'])}, "
+            f"f {fmt(d['f'])}, U {fmt(d['U'])}."
+        )
+        if t3:
+            line = (
+                f"K's asymptotic order is set by the beta11 term (order {fmt(t3['beta11'])} for "
+                "cubic curves): J_uu contains N_i''', which jumps at every knot of a cubic "
+                "B-spline, and a central difference across a jump is O(1) wrong on O(h) of the "
+                "domain."
+            )
+            if t4:
+                line += (
+                    f" With degree 4 (N_i''' continuous) beta11 converges at {fmt(t4['beta11'])}."
+                )
+            out.append(line)
+    if "stencil" in results:
+        s = results["stencil"][0]
+        out.append(
+            "Erratum 1: with the printed mixed stencil the relative error of K goes "
+            + ", ".join(fmt(e) for e in s.full_k["paper"])
+            + f" (fitted order {fmt(s.orders['paper'])}: it diverges); with the central stencil "
+            + ", ".join(fmt(e) for e in s.full_k["central"])
+            + "."
+        )
+    if "rest" in results:
+        r = results["rest"][0]
+        out.append(
+            f"Erratum 2: a body at rest moves by at most {fmt(r.engine_max)} in every engine run; "
+            "eq. (23) with the printed sign moves it by "
+            f"{fmt(r.first_step('eq. (23) literal, printed'))} in the first step, with + G^T M q0 "
+            f"by {fmt(r.first_step('eq. (23) literal, corrected'))}."
+        )
+    if "inertia" in results:
+        i = results["inertia"][0]
+        o = i.orders
+        out.append(
+            "Erratum 3: energy spread of the explicit scheme against dt, fitted order "
+            f"{fmt(o[('paper', 'constant')])} / {fmt(o[('paper', 'free')])} with the paper's term "
+            f"(constant / free radii) against {fmt(o[('consistent', 'constant')])} / "
+            f"{fmt(o[('consistent', 'free')])} with the consistent one; at the smallest dt "
+            f"{fmt(i.spread[('paper', 'constant')][-1])} / {fmt(i.spread[('paper', 'free')][-1])} "
+            f"against {fmt(i.spread[('consistent', 'constant')][-1])} / "
+            f"{fmt(i.spread[('consistent', 'free')][-1])}."
+        )
+        mono = [f"{r[0]}/{r[1]}: {fmt(r[2])}" for r in i.implicit]
+        out.append(
+            "Implicit scheme, largest step increase of T + U / E(0): " + "; ".join(mono) + "."
+        )
+    if "balance" in results:
+        b = results["balance"][0]
+        parts = [f"{r[0]}/{r[1]}/{r[2]} {fmt(r[-2])}" for r in b.rows]
+        out.append(f"Energy balance drift at dt = {b.dts[-1]}: " + "; ".join(parts) + ".")
+    if "modes" in results:
+        m = results["modes"][0]
+        out.append(
+            "Frequencies of the first three transverse modes match the closed form to "
+            f"{fmt(m.max_error_default)} (relative, worst case) at the default grid."
+        )
+    if "sag" in results:
+        s = results["sag"][0]
+        line = (
+            f"String sag: {fmt(s.default_error)} relative error at the default grid, order "
+            f"{fmt(s.order)} under refinement"
+        )
+        if s.reference_error is not None:
+            line += f", {fmt(s.reference_error)} with the exact-quadrature matrices"
+        out.append(line + ".")
+    if "damping" in results:
+        d = results["damping"][0]
+        out.append(
+            f"Modal damping: zeta_1 measured {fmt(d.zeta('explicit'))} (explicit) against "
+            f"gamma / (2 mu omega_1) = {fmt(d.zeta_exact)}."
+        )
+    if "table1" in results:
+        t = results["table1"][0]
+        free = t.runs["free"]
+        out.append(
+            "Table 1: with free radii (Experiment 1) the radii change by up to "
+            f"{fmt(free.radius_change.max())} (relative) and the run stops at t = "
+            f"{fmt(free.t[-1])} when a radius reaches zero; with ConstantRadii (Experiment 2) "
+            f"the midpoint oscillates about the static deflection {fmt(t.static_deflection)} "
+            f"(last value {fmt(t.runs['constant'].deflection[-1])})."
+        )
+    return ["- " + line for line in out]
+
+
+def write_report(results: dict, outdir: Path, quick: bool, total: float) -> Path:
+    """Render the studies' Markdown and plots into ``outdir/report.md``."""
+    outdir = Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    stamp = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
+    lines = [
+        "# ddbsc validation report",
+        "",
+        f"Generated {stamp} from commit {_git_commit()} "
+        f"({'quick' if quick else 'full'} run, {total:.1f} s on {platform.machine()}, "
+        f"Python {platform.python_version()}, numpy {np.__version__}).",
+        "Produced by `ddbsc validate` / `python -m validation.report`; every number below is "
+        "computed by the code in `validation/` at the time of the run. The errata and the "
+        "analytic benchmarks are those of `shared/notes/math.md`.",
+        "",
+        "## Summary",
+        "",
+        *summary(results),
+        "",
+        "| study | run time (s) |",
+        "| --- | --- |",
+        *[f"| {s.title} | {results[s.key][1]:.1f} |" for s in SECTIONS if s.key in results],
+        "",
+    ]
+    for section in SECTIONS:
+        if section.key not in results:
+            continue
+        result, _ = results[section.key]
+        lines += [f"## {section.title}", ""]
+        if section.intro:
+            lines += [section.intro, ""]
+        lines += [result.to_markdown(), ""]
+        for path in result.plot(outdir):
+            lines += [f"![{path.stem}]({path.name})", ""]
+    report = outdir / "report.md"
+    tmp = report.with_suffix(".md.tmp")
+    tmp.write_text("\n".join(lines), encoding="utf-8")
+    tmp.replace(report)
+    return report
+
+
+def main(outdir: str | Path = "results/validation", quick: bool = False) -> Path:
+    """Run every validation study and write ``report.md`` and its plots into ``outdir``.
+
+    Parameters
+    ----------
+    outdir : str or Path
+        Output folder (created if missing).
+    quick : bool
+        Reduced studies (seconds instead of minutes); the numbers are coarser.
+
+    Returns
+    -------
+    Path
+        The written ``report.md``.
+    """
+    t0 = time.perf_counter()
+    results = run_studies(quick)
+    return write_report(results, Path(outdir), quick, time.perf_counter() - t0)
+
+
+def _cli(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m validation.report", description=__doc__)
+    parser.add_argument("-o", "--output", default="results/validation", metavar="DIR")
+    parser.add_argument("--quick", action="store_true", help="reduced, fast studies")
+    args = parser.parse_args(argv)
+    path = main(args.output, quick=args.quick)
+    print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(_cli())
