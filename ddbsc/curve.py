@@ -367,8 +367,9 @@ class DiskBSpline:
         Parameters
         ----------
         u : array_like, optional
-            Parameters to test; default :meth:`check_points`, a dense sample of every knot
-            span including its ends.
+            Parameters to test. By default, :meth:`check_points` (a dense sample of every
+            knot span including its ends, which gives the first failing sample), and then
+            a proof that ``|r'| < |c'|`` holds between the samples as well.
         """
         exact = u is None
         u = self.check_points() if u is None else np.ravel(u)
