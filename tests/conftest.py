@@ -32,7 +32,7 @@ def polygon_disks(start, heading, legs, turns, radii) -> np.ndarray:
 
 @st.composite
 def clamped_knots(draw, n_ctrl: int, degree: int, domain=(0.0, 1.0), repeats: bool = True):
-    """Random clamped knot vector: uniform, or interior knots at least 5% of the domain apart.
+    """Random clamped knot vector: uniform, or random spans whose lengths differ by at most 4x.
 
     With ``repeats``, one interior knot may be repeated up to ``degree`` times (the most
     :func:`ddbsc.bspline.validate_knots` allows; at ``degree`` repeats the curve is only C0).
