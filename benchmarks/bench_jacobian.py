@@ -32,9 +32,12 @@ def wavy_curve(n_disks: int, degree: int = 3) -> DiskBSpline:
     return DiskBSpline(disks, degree=degree)
 
 
-def median_time(fn, repeats: int = REPEATS) -> float:
+def timings(fn, repeats: int = REPEATS) -> tuple[float, float]:
+    """Median and best wall time of ``repeats`` calls (the best is less sensitive to a busy
+    machine)."""
     fn()  # warm up (allocations, caches)
-    return float(np.median(timeit.repeat(fn, number=1, repeat=repeats)))
+    times = timeit.repeat(fn, number=1, repeat=repeats)
+    return float(np.median(times)), float(min(times))
 
 
 def random_points(curve: DiskBSpline, n: int, rng: np.random.Generator):
@@ -49,15 +52,16 @@ def main(argv=None) -> None:
     rng = np.random.default_rng(0)
 
     print(f"numpy {np.__version__}, {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}")
-    print(f"median wall time of {repeats} runs (timeit, number=1)\n")
+    print(f"median (and best) wall time of {repeats} runs (timeit, number=1)\n")
 
     curve = wavy_curve(20)
     u, v = random_points(curve, N_POINTS, rng)
-    t20 = median_time(lambda: curve.jacobian_local(u, v), repeats)
+    t20, best = timings(lambda: curve.jacobian_local(u, v), repeats)
     verdict = "OK" if t20 < TARGET else "SLOW"
     print(
         f"jacobian_local, 20-disk cubic, {N_POINTS:,} points: {t20 * 1e3:8.2f} ms  "
-        f"({t20 / N_POINTS * 1e9:.0f} ns/point; target < {TARGET * 1e3:.0f} ms: {verdict})\n"
+        f"(best {best * 1e3:.2f} ms; {t20 / N_POINTS * 1e9:.0f} ns/point; "
+        f"target < {TARGET * 1e3:.0f} ms: {verdict})\n"
     )
 
     print(f"jacobian_local at {N_POINTS:,} fixed points (cubic), cost against N:")
@@ -65,17 +69,20 @@ def main(argv=None) -> None:
     for n in (10, 100, 1000):
         curve = wavy_curve(n)
         # The same points in parameter space for every N: the domain is [0, 1] each time.
-        t = median_time(lambda curve=curve: curve.jacobian_local(u, v), repeats)
+        t, best = timings(lambda curve=curve: curve.jacobian_local(u, v), repeats)
         base = t if base is None else base
-        print(f"  N = {n:5d}: {t * 1e3:8.2f} ms   t(N)/t(10) = {t / base:5.2f}")
+        print(
+            f"  N = {n:5d}: {t * 1e3:8.2f} ms (best {best * 1e3:6.2f} ms)   "
+            f"t(N)/t(10) = {t / base:5.2f}"
+        )
 
     n_dense = 2_000
     print(f"\ndense jacobian at {n_dense:,} points (cubic), for comparison:")
     ud, vd = u[:n_dense], v[:n_dense]
     for n in (10, 100, 1000):
         curve = wavy_curve(n)
-        t_dense = median_time(lambda curve=curve: curve.jacobian(ud, vd), repeats)
-        t_local = median_time(lambda curve=curve: curve.jacobian_local(ud, vd), repeats)
+        t_dense = timings(lambda curve=curve: curve.jacobian(ud, vd), repeats)[0]
+        t_local = timings(lambda curve=curve: curve.jacobian_local(ud, vd), repeats)[0]
         print(
             f"  N = {n:5d}: jacobian {t_dense * 1e3:8.2f} ms, "
             f"jacobian_local {t_local * 1e3:6.2f} ms  (dense / local = {t_dense / t_local:6.1f})"
