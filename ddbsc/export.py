@@ -30,6 +30,15 @@ SKELETON_SAMPLES = 200
 CIRCLE_POINTS = 48
 
 
+def _file_mode() -> int:
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
+_FILE_MODE = _file_mode()
+
+
 # -- atomic files ---------------------------------------------------------------------------
 def atomic_write(path: str | os.PathLike, write: Callable[[str], None]) -> Path:
     """Write a file through ``write(tmp_path)`` and move it to ``path`` only when complete.
@@ -52,6 +61,7 @@ def atomic_write(path: str | os.PathLike, write: Callable[[str], None]) -> Path:
     os.close(fd)
     try:
         write(tmp)
+        os.chmod(tmp, _FILE_MODE)  # mkstemp makes 0600 files; give the usual permissions
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -79,11 +89,13 @@ def _json_default(obj):
     raise TypeError(f"cannot write {type(obj).__name__} to JSON")
 
 
-def write_mesh(path: str | os.PathLike, mesh) -> Path:
-    """Atomically write a ``meshio.Mesh`` as VTU (binary, zlib-compressed)."""
+def write_mesh(path: str | os.PathLike, mesh, compression: str | None = "zlib") -> Path:
+    """Atomically write a ``meshio.Mesh`` as binary VTU (zlib-compressed by default)."""
     import meshio
 
-    return atomic_write(path, lambda tmp: meshio.write(tmp, mesh, file_format="vtu"))
+    return atomic_write(
+        path, lambda tmp: meshio.write(tmp, mesh, file_format="vtu", compression=compression)
+    )
 
 
 def write_pvd(path: str | os.PathLike, entries: Sequence[tuple[float, str]]) -> Path:
