@@ -20,6 +20,8 @@ from ddbsc.assembly import (
 )
 
 SETTINGS = settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+#: The central identity (fast == dense reference) gets more examples.
+MANY = settings(SETTINGS, max_examples=60)
 
 
 def wave(n: int = 6, degree: int = 3) -> DiskBSpline:
@@ -121,7 +123,7 @@ KINDS = st.sampled_from(["scalar", "callable", "grid", "zero"])
 GRIDS = st.sampled_from([(5, 5), (17, 7), (41, 11), (64, 9), (100, 21)])
 
 
-@SETTINGS
+@MANY
 @given(
     curve=valid_curves(degrees=(2, 3, 4, 5), max_extra=5),
     grid=GRIDS,
