@@ -192,7 +192,7 @@ def validate(doc: dict, schema: dict | Union, path: str = "") -> dict:
             if spec.required:
                 raise SchemaError(where, f"missing required key ({spec.doc or _NAMES[spec.kind]})")
             if spec.default is not None:
-                out[key] = spec.default
+                out[key] = validate_value(spec.default, spec, where)
             continue
         out[key] = validate_value(doc[key], spec, where)
     return out

@@ -1,0 +1,170 @@
+"""The ``ddbsc`` command, called in-process: exit codes and messages."""
+
+from __future__ import annotations
+
+import importlib.machinery
+import json
+import sys
+import types
+
+import pytest
+
+from ddbsc import cli
+from ddbsc.export import SERIES, read_pvd
+from ddbsc.scenes import builtin_scenes
+
+GOOD = """
+[material]
+mu = 1
+gamma = 1
+alpha = 1
+
+[simulation]
+dt = 0.01
+steps = 4
+
+[[curves]]
+disks = [[0, 0, 0.05], [1, 0, 0.05], [2, 0, 0.05], [3, 0, 0.05], [4, 0, 0.05]]
+
+[[constraints]]
+type = "fix_ends"
+
+[[constraints]]
+type = "constant_radii"
+
+[[forces]]
+type = "gravity"
+g = [0, -1]
+"""
+
+
+def run(capsys, *argv):
+    code = cli.main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def scene_file(tmp_path, text):
+    path = tmp_path / "scene.toml"
+    path.write_text(text)
+    return path
+
+
+def test_scenes_lists_names_and_descriptions(capsys):
+    code, out, _ = run(capsys, "scenes")
+    assert code == 0
+    for name, description in builtin_scenes().items():
+        assert any(line.startswith(name) and description in line for line in out.splitlines())
+
+
+def test_run_writes_frames_and_summary(capsys, tmp_path):
+    out_dir = tmp_path / "out"
+    code, out, err = run(capsys, "run", str(scene_file(tmp_path, GOOD)), "-o", str(out_dir))
+    assert code == 0, err
+    assert "wrote 5 frames" in out
+    assert "4/4 steps" in err  # progress on stderr
+    assert len(read_pvd(out_dir / "region.pvd")) == 5
+    assert json.loads((out_dir / "summary.json").read_text())["status"] == "completed"
+
+
+def test_run_overrides(capsys, tmp_path):
+    out_dir = tmp_path / "out"
+    args = ["run", str(scene_file(tmp_path, GOOD)), "-o", str(out_dir), "-q"]
+    code, _, err = run(capsys, *args, "--steps", "6", "--dt", "0.02", "--every", "3")
+    assert code == 0 and err == ""
+    summary = json.loads((out_dir / "summary.json").read_text())
+    assert summary["parameters"]["dt"] == 0.02
+    assert [f["step"] for f in summary["frames"]] == [0, 3, 6]
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "expected"),
+    [
+        ("[simulation]", "[simulation]\nspeed = 2", "simulation.speed: unknown key"),
+        ("steps = 4", 'steps = "four"', "simulation.steps: must be an integer, got string"),
+        ("dt = 0.01", "dt = 0.0", "simulation.dt: must be > 0, got 0.0"),
+        ("dt = 0.01", "dt = -1", "simulation.dt: must be > 0"),
+        ("g = [0, -1]", "g = [0, -1", "invalid TOML"),
+        ("[[forces]]", "[[forces]]\nkind = 1", "forces[0].kind: unknown key"),
+    ],
+)
+def test_bad_scene_files_exit_2_with_one_message(capsys, tmp_path, old, new, expected):
+    path = scene_file(tmp_path, GOOD.replace(old, new, 1))
+    code, out, err = run(capsys, "run", str(path), "-o", str(tmp_path / "out"))
+    assert code == 2
+    assert expected in err and str(path) in err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_malformed_toml_names_the_line(capsys, tmp_path):
+    text = GOOD.replace("alpha = 1", "alpha = 1 1")
+    line = text.splitlines().index("alpha = 1 1") + 1
+    code, _, err = run(capsys, "run", str(scene_file(tmp_path, text)))
+    assert code == 2 and f"line {line}" in err
+
+
+def test_nonexistent_file_and_bad_arguments(capsys, tmp_path):
+    code, _, err = run(capsys, "run", str(tmp_path / "missing.toml"))
+    assert code == 2 and "missing.toml: no such scene file" in err
+    code, _, err = run(capsys, "run", "experiment-1", "--dt", "-0.5", "-o", str(tmp_path))
+    assert code == 2 and "simulation.dt: must be > 0" in err
+    code, _, err = run(capsys, "run", "experiment-1", "--steps", "many")
+    assert code == 2 and "invalid int value" in err
+    code, _, _ = run(capsys, "frobnicate")
+    assert code == 2
+
+
+def test_simulation_error_exits_1_and_keeps_frames(capsys, tmp_path):
+    text = GOOD.replace("dt = 0.01", 'dt = 0.05\nscheme = "explicit"').replace(
+        "steps = 4", "steps = 40"
+    )
+    text = text.replace("alpha = 1", "alpha = 1000").replace(
+        '[[constraints]]\ntype = "constant_radii"\n', ""
+    )
+    out_dir = tmp_path / "out"
+    code, _, err = run(capsys, "run", str(scene_file(tmp_path, text)), "-o", str(out_dir), "-q")
+    assert code == 1
+    assert "simulation failed at step" in err and "Traceback" not in err
+    assert len(read_pvd(out_dir / "region.pvd")) >= 1
+    assert json.loads((out_dir / "summary.json").read_text())["status"] == "failed"
+
+
+def test_ctrl_c_exits_130_with_finished_frames(capsys, tmp_path, monkeypatch):
+    real = cli.run_scene
+
+    def interrupted(scene, outdir, progress, on_frame):
+        def hook(frame):
+            on_frame(frame)
+            if frame["index"] == 1:
+                raise KeyboardInterrupt
+
+        return real(scene, outdir, progress, hook)
+
+    monkeypatch.setattr(cli, "run_scene", interrupted)
+    out_dir = tmp_path / "out"
+    code, _, err = run(capsys, "run", str(scene_file(tmp_path, GOOD)), "-o", str(out_dir), "-q")
+    assert code == 130
+    assert "interrupted: 2 finished frames" in err and "Traceback" not in err
+    for series in SERIES:
+        assert len(read_pvd(out_dir / f"{series}.pvd")) == 2
+
+
+def test_validate_without_the_suite_exits_2(capsys, monkeypatch):
+    monkeypatch.setattr(cli.importlib.util, "find_spec", lambda name: None)
+    code, _, err = run(capsys, "validate", "-o", "somewhere")
+    assert code == 2 and "validation.report" in err
+
+
+def test_validate_calls_the_report(capsys, monkeypatch, tmp_path):
+    calls = []
+    fake = types.ModuleType("validation.report")
+    fake.__spec__ = importlib.machinery.ModuleSpec("validation.report", None)
+    fake.main = calls.append
+    monkeypatch.setitem(sys.modules, "validation.report", fake)
+    code, _, _ = run(capsys, "validate", "-o", str(tmp_path))
+    assert code == 0 and calls == [str(tmp_path)]
+
+
+def test_render_of_a_missing_folder_exits_2(capsys, tmp_path):
+    code, _, err = run(capsys, "render", str(tmp_path / "nothing"))
+    assert code == 2 and "no such folder" in err

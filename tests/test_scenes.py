@@ -1,0 +1,195 @@
+"""Scene files: schema errors name the file and key path; built-in scenes load and run."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ddbsc import Material, SceneError
+from ddbsc.scenes import builtin_scenes, load_scene, run_scene
+from ddbsc.scenes.loader import density_function
+
+BASE = """
+[scene]
+name = "test"
+description = "a small scene for tests"
+
+[material]
+mu = 1
+gamma = 1
+alpha = 1
+beta = 0.1
+
+[simulation]
+dt = 0.01
+steps = 3
+
+[[curves]]
+disks = [[0, 0, 0.05], [1, 0, 0.05], [2, 0, 0.05], [3, 0, 0.05], [4, 0, 0.05]]
+
+[[constraints]]
+type = "fix_ends"
+
+[[forces]]
+type = "gravity"
+g = [0, -1]
+"""
+
+
+def write(tmp_path, text, name="scene.toml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def error_of(tmp_path, text) -> str:
+    path = write(tmp_path, text)
+    with pytest.raises(SceneError) as info:
+        load_scene(path)
+    message = str(info.value)
+    assert str(path) in message
+    return message
+
+
+def test_base_scene_loads(tmp_path):
+    scene = load_scene(write(tmp_path, BASE))
+    (run,) = scene.runs
+    assert (scene.name, run.steps, run.dt, run.every, run.scheme) == (
+        "test",
+        3,
+        0.01,
+        1,
+        "implicit",
+    )
+    assert run.bodies[0].curve.n_disks == 5
+    assert run.bodies[0].material.alpha22 == 1.0
+
+
+@pytest.mark.parametrize(
+    ("change", "expected"),
+    [
+        (("[simulation]", "[simulation]\ncolour = 3"), "simulation.colour: unknown key"),
+        (("dt = 0.01", "dt = -0.01"), "simulation.dt: must be > 0"),
+        (("dt = 0.01", "dt = 0"), "simulation.dt: must be > 0"),
+        (("dt = 0.01", 'dt = "fast"'), "simulation.dt: must be a number, got string"),
+        (("steps = 3", "steps = 2.5"), "simulation.steps: must be an integer"),
+        (("mu = 1", "mu = -1"), "material.mu: density must be >= 0"),
+        (("mu = 1", "mu = { along_u = [1, -2] }"), "material.mu.along_u: entry 1 must be >= 0"),
+        (("alpha = 1", "alpha = [1, 2, 3]"), "material.alpha: must be one density or a list of 2"),
+        (('type = "fix_ends"', 'type = "fix_everything"'), "constraints[0].type: unknown type"),
+        (("g = [0, -1]", "g = [0, -1, 0]"), "forces[0].g: must have 2 numbers"),
+        (("g = [0, -1]", "g = [0, true]"), "forces[0].g: must be a list of numbers"),
+        (("steps = 3", 'steps = 3\nscheme = "rk4"'), "simulation.scheme: must be one of"),
+        (("[[curves]]", "[[curves]]\ndegree = 0"), "curves[0]: degree must be a positive integer"),
+        ((", 0.05], [4", ", -0.05], [4"), "curves[0]: radius must be > 0"),
+    ],
+)
+def test_bad_values_name_the_key_path(tmp_path, change, expected):
+    old, new = change
+    assert old in BASE
+    message = error_of(tmp_path, BASE.replace(old, new, 1))
+    assert expected in message
+
+
+def test_malformed_toml_gives_the_line(tmp_path):
+    text = BASE.replace("dt = 0.01", "dt = = 0.01")
+    line = text.splitlines().index("dt = = 0.01") + 1
+    message = error_of(tmp_path, text)
+    assert "invalid TOML" in message and f"line {line}," in message
+
+
+def test_missing_file_and_unknown_name():
+    with pytest.raises(SceneError, match="no such scene file"):
+        load_scene("/nonexistent/scene.toml")
+    with pytest.raises(SceneError, match="experiment-1"):  # lists the built-in names
+        load_scene("no-such-scene")
+
+
+def test_references_are_checked(tmp_path):
+    bad_disk = BASE + '\n[[forces]]\ntype = "disk"\ndisk = 7\nforce = [0, 0, 1]\n'
+    assert "forces[1]: disk index 7 out of range" in error_of(tmp_path, bad_disk)
+    bad_u = BASE + '\n[[forces]]\ntype = "point"\nu = 1.5\nforce = [0, 1]\n'
+    assert "forces[1].u: must lie in the curve's domain" in error_of(tmp_path, bad_u)
+    bad_a = BASE + '\n[[constraints]]\ntype = "linear"\nA = [[1, 0]]\nb = [0]\n'
+    assert "constraints[1].A: needs 15 columns" in error_of(tmp_path, bad_a)
+
+
+def test_steps_and_duration(tmp_path):
+    text = BASE.replace("steps = 3", "duration = 0.1")
+    assert load_scene(write(tmp_path, text)).runs[0].steps == 10
+    both = BASE.replace("steps = 3", "steps = 3\nduration = 0.1")
+    assert "steps or duration, not both" in error_of(tmp_path, both)
+    over = load_scene(write(tmp_path, text), {"simulation.steps": 4, "simulation.dt": 0.02})
+    assert (over.runs[0].steps, over.runs[0].dt) == (4, 0.02)
+
+
+def test_density_along_u_interpolates():
+    f = density_function({"along_u": [1.0, 3.0]}, (0.0, 2.0))
+    u = np.array([[0.0, 1.0, 2.0]])
+    assert np.allclose(f(u, 0 * u), [[1.0, 2.0, 3.0]])
+    m = Material(mu=f, alpha=(f, 1.0))
+    assert np.allclose(m.density("alpha11", u, 0 * u), [[1, 2, 3]])
+    g = density_function({"along_u": [0.0, 4.0, 0.0], "u": [0.0, 0.5, 2.0]}, (0.0, 2.0))
+    assert np.allclose(g(np.array([0.25, 1.25]), 0.0), [2.0, 2.0])
+
+
+def test_sweep_makes_one_run_per_value(tmp_path):
+    text = BASE + '\n[sweep]\n"material.alpha" = [1, 2, 4]\n'
+    scene = load_scene(write(tmp_path, text))
+    assert [r.label for r in scene.runs] == ["alpha=1", "alpha=2", "alpha=4"]
+    assert [r.bodies[0].material.alpha11 for r in scene.runs] == [1.0, 2.0, 4.0]
+    bad = BASE + '\n[sweep]\n"material.alpha" = [1, -2]\n'
+    message = error_of(tmp_path, bad)
+    assert "material.alpha: density must be >= 0" in message and "sweep value 1" in message
+
+
+def test_every_constraint_and_force_type_builds(tmp_path):
+    text = (
+        BASE
+        + """
+[[constraints]]
+type = "pin_point"
+u = 0.5
+
+[[curves.constraints]]
+type = "linear"
+A = [[0, 0, 1, 0, 0, -1, 0, 0, 0, 0, 0, 0, 0, 0, 0]]
+b = [0]
+
+[[curves.forces]]
+type = "point"
+u = 0.25
+force = [0, -1]
+profile = { type = "ramp", duration = 0.02 }
+
+[[curves.forces]]
+type = "disk"
+disk = -2
+force = [0, 0, -0.01]
+
+[[curves.forces]]
+type = "normal"
+along_u = [0, 1, 0]
+profile = { type = "sinusoid", frequency = 2, amplitude = 0.5, offset = 0.5 }
+
+[[curves.forces]]
+type = "distributed"
+value = [0.1, 0]
+profile = { type = "constant", value = 2 }
+"""
+    )
+    scene = load_scene(write(tmp_path, text))
+    summaries = run_scene(scene, tmp_path / "out", progress=False)
+    assert summaries[0]["status"] == "completed"
+    assert len(summaries[0]["frames"]) == 4
+
+
+@pytest.mark.parametrize("name", sorted(builtin_scenes()))
+def test_builtin_scene_runs_a_few_steps(name, tmp_path):
+    scene = load_scene(name, {"simulation.steps": 2, "output.every": 2})
+    assert scene.description
+    summaries = run_scene(scene, tmp_path, progress=False)
+    for summary in summaries:
+        assert summary["status"] == "completed"
+        assert len(summary["frames"]) == 2
+        assert all(np.isfinite(summary["energies"]["total"]))
