@@ -193,3 +193,47 @@ def test_builtin_scene_runs_a_few_steps(name, tmp_path):
         assert summary["status"] == "completed"
         assert len(summary["frames"]) == 2
         assert all(np.isfinite(summary["energies"]["total"]))
+
+
+# -- physics direction of the paper's figures (Table 1, Figs. 3 and 4) ----------------------
+def final_states(name, overrides):
+    """Step every run of a built-in scene without writing files; the last state of each."""
+    scene = load_scene(name, overrides)
+    finals = []
+    for run in scene.runs:
+        (sim,) = run.simulations()
+        for _ in range(run.steps):
+            state = sim.step()
+        finals.append(state)
+    return scene, finals
+
+
+def test_higher_tension_gives_a_tighter_bowstring():
+    fast = {"simulation.dt": 0.04, "simulation.steps": 30, "simulation.grid": [41, 5]}
+    scene, finals = final_states("bow", fast)
+    assert [r.values["material.alpha"] for r in scene.runs] == [40, 80, 160]
+    pull = [500.0 - s.curve.skeleton(0.5)[0] for s in finals]  # pulled right-to-left
+    assert pull[0] > pull[1] > pull[2] > 10.0
+    assert pull[0] / pull[2] > 2.5  # roughly 1 / alpha
+
+
+def test_higher_rigidity_gives_a_smaller_pole_deflection():
+    fast = {"simulation.dt": 0.02, "simulation.steps": 40, "simulation.grid": [41, 5]}
+    scene, finals = final_states("metal-pole", fast)
+    assert [r.values["material.beta"] for r in scene.runs] == [100, 200, 400]
+    sag = [500.0 - s.curve.skeleton(0.0)[1] for s in finals]  # ends pushed down
+    assert sag[0] > sag[1] > sag[2] > 10.0
+    assert sag[0] / sag[2] > 2.5  # roughly 1 / beta
+    for s in finals:  # the middle stays where it was
+        assert np.allclose(s.p.reshape(-1, 3)[4, :2], [500.0, 500.0])
+
+
+def test_radii_move_in_experiment_1_and_stay_in_experiment_2():
+    start = load_scene("experiment-1").runs[0].bodies[0].curve.disks[:, 2]
+    _, (free,) = final_states("experiment-1", {})
+    _, (held,) = final_states("experiment-2", {})
+    r_free, r_held = free.p[2::3], held.p[2::3]
+    assert np.max(np.abs(r_free - start) / start) > 0.3
+    assert np.allclose(r_held, start, rtol=0, atol=1e-9)
+    sag = [500.0 - s.curve.skeleton(0.5)[1] for s in (free, held)]
+    assert min(sag) > 50.0  # both sag visibly under the load

@@ -1,0 +1,94 @@
+"""Rendering an output folder: PNG frames, GIF, energy plot, SVGs; sweeps; the fallback."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from ddbsc import DiskBSpline, cli, render
+from ddbsc.export import FrameWriter, write_json
+
+pytest.importorskip("matplotlib")
+iio = pytest.importorskip("imageio.v3")
+
+
+def fake_run(folder, n_frames=3, lift=0.0):
+    """An output folder like ``ddbsc run`` writes, from hand-made curves."""
+    base = np.array([[0, 0, 0.1], [1, 0, 0.15], [2, 0, 0.15], [3, 0, 0.1]], dtype=float)
+    writer = FrameWriter(folder, grid=(21, 5))
+    times = []
+    for k in range(n_frames):
+        disks = base.copy()
+        disks[1:3, 1] -= (0.2 + lift) * k
+        writer.write(0.1 * k, [DiskBSpline(disks)], step=k)
+        times.append(0.1 * k)
+    energies = {"time": times, "step": list(range(n_frames))}
+    for key in ("kinetic", "potential", "dissipated", "work", "total"):
+        energies[key] = list(np.linspace(0, 1, n_frames))
+    write_json(folder / "summary.json", {"scene": "fake", "energies": energies})
+    return folder
+
+
+def check_outputs(folder, n_frames):
+    out = folder / "render"
+    pngs = sorted(out.glob("frame_*.png"))
+    assert len(pngs) == n_frames
+    first = iio.imread(pngs[0])
+    gif = iio.imread(out / "animation.gif", index=None)
+    assert gif.shape[0] == n_frames
+    assert (out / "energy.png").is_file()
+    return first
+
+
+@pytest.mark.parametrize("backend", ["pyvista", "matplotlib"])
+def test_render_single_run(tmp_path, backend):
+    if backend == "pyvista":
+        pytest.importorskip("pyvista")
+    folder = fake_run(tmp_path / "run")
+    written = render.render(folder, backend=backend)
+    image = check_outputs(folder, 3)
+    assert len(written["svg"]) == 3
+    # paper style: dark background, and the region's pink somewhere in the picture
+    assert np.all(image[0, -1, :3] < 60)
+    pink = np.array([0xF4, 0xA6, 0xC0])
+    assert np.any(np.all(np.abs(image[..., :3].astype(int) - pink) < 40, axis=-1))
+    svg = (folder / "render" / "svg" / "frame_0002.svg").read_text()
+    assert svg.count("<path") == 1
+
+
+def test_sweep_is_drawn_as_side_by_side_panels(tmp_path):
+    runs = [("a=1", 0.0), ("a=2", 0.2)]
+    for label, lift in runs:
+        fake_run(tmp_path / label, n_frames=2 if label == "a=1" else 3, lift=lift)
+    write_json(tmp_path / "sweep.json", {"runs": [{"label": r, "dir": r} for r, _ in runs]})
+    render.render(tmp_path, backend="matplotlib")
+    wide = check_outputs(tmp_path, 3)  # the shorter run holds its last frame
+    single = fake_run(tmp_path / "single", n_frames=1)
+    render.render(single, backend="matplotlib")
+    narrow = iio.imread(single / "render" / "frame_0000.png")
+    assert wide.shape[1] == pytest.approx(2 * narrow.shape[1], abs=4)
+    assert len(list((tmp_path / "render" / "svg" / "a=2").glob("*.svg"))) == 3
+
+
+def test_fallback_to_matplotlib_with_a_warning(tmp_path, monkeypatch):
+    def no_opengl(*args, **kwargs):
+        raise RuntimeError("no OpenGL context")
+
+    monkeypatch.setattr(render, "_draw_pyvista", no_opengl)
+    folder = fake_run(tmp_path)
+    with pytest.warns(RuntimeWarning, match="matplotlib instead"):
+        render.render(folder)
+    check_outputs(folder, 3)
+
+
+def test_render_command(tmp_path, capsys):
+    folder = fake_run(tmp_path)
+    assert cli.main(["render", str(folder), "--backend", "matplotlib"]) == 0
+    assert "3 PNG frames" in capsys.readouterr().out
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert cli.main(["render", str(empty)]) == 2
+    assert "no region.pvd" in capsys.readouterr().err
+    assert json.loads((folder / "summary.json").read_text())["scene"] == "fake"
