@@ -7,7 +7,9 @@ Prints medians over ``REPEATS`` runs of
    the same sums with BLAS (``dense_assembly`` below; it agrees with the fast path to
    ~1e-15). Target of issue 3: at N = 50 the fast assembly is >= 20x faster.
 2. One implicit ``Simulation.step`` (FixEnds, gravity, default grid) for N = 10, 50, 200,
-   with ``t(200) / t(50)``. Target: <= 5 (the cost should grow about linearly in N).
+   with ``t(200) / t(50)``. ConstantRadii too: free radii contract under the tension and
+   reach zero within the ~40 steps timed (math.md, "free radii contract"). Target: <= 5
+   (the cost should grow about linearly in N; the default grid has 8 nodes per knot span).
 
 Run with ``.venv/bin/python benchmarks/bench_engine.py [--quick] [--profile]``.
 """
@@ -22,7 +24,7 @@ import timeit
 
 import numpy as np
 
-from ddbsc import DiskBSpline, FixEnds, Gravity, Material, Simulation, assemble
+from ddbsc import ConstantRadii, DiskBSpline, FixEnds, Gravity, Material, Simulation, assemble
 from ddbsc.assembly import default_grid, difference_matrix, trapezoid_weights
 
 REPEATS = 7
@@ -31,6 +33,7 @@ SIZES = (10, 50, 200)
 MATERIAL = Material(mu=1.0, gamma=0.5, alpha=1.0, beta=0.1)
 SPEEDUP_TARGET = 20.0
 SCALING_TARGET = 5.0
+STEPS = 5  # consecutive steps timed together
 
 
 def wavy_curve(n_disks: int, degree: int = 3) -> DiskBSpline:
@@ -74,9 +77,10 @@ def dense_assembly(curve: DiskBSpline, material: Material, nu: int, nv: int):
     return m, d, k
 
 
-def median_time(fn, repeats: int) -> float:
+def median_time(fn, repeats: int, number: int = 1) -> float:
+    """Median over ``repeats`` of the mean time of ``number`` consecutive calls."""
     fn()  # warm up
-    return float(np.median(timeit.repeat(fn, number=1, repeat=repeats)))
+    return float(np.median(timeit.repeat(fn, number=number, repeat=repeats))) / number
 
 
 def bench_assembly(repeats: int) -> dict[int, tuple[float, float]]:
@@ -107,7 +111,7 @@ def make_simulation(n: int) -> Simulation:
     return Simulation(
         wavy_curve(n),
         MATERIAL,
-        constraints=[FixEnds()],
+        constraints=[FixEnds(), ConstantRadii()],
         forces=[Gravity([0.0, -1.0])],
         scheme="implicit",
         dt=0.005,
@@ -115,17 +119,23 @@ def make_simulation(n: int) -> Simulation:
 
 
 def bench_steps(repeats: int) -> dict[int, float]:
-    print("2. one implicit Simulation.step (FixEnds, gravity, default grid)")
-    print(f"{'N':>6} {'grid':>10} {'step [ms]':>11}")
-    out = {}
+    print(f"2. one implicit step (FixEnds, ConstantRadii, gravity, default grid), {STEPS} a run")
+    print(f"{'N':>6} {'grid':>10} {'step [ms]':>11} {'us/node':>9}")
+    out, nodes = {}, {}
     for n in SIZES:
         sim = make_simulation(n)
-        out[n] = median_time(sim.step, repeats)
-        grid = "x".join(map(str, default_grid(sim.state.curve)))
-        print(f"{n:6d} {grid:>10} {out[n] * 1e3:11.2f}")
+        out[n] = median_time(sim.step, repeats, STEPS)
+        grid = default_grid(sim.state.curve)
+        nodes[n] = grid[0] * grid[1]
+        shown = "x".join(map(str, grid))
+        print(f"{n:6d} {shown:>10} {out[n] * 1e3:11.2f} {out[n] / nodes[n] * 1e6:9.2f}")
     ratio = out[200] / out[50]
     verdict = "OK" if ratio <= SCALING_TARGET else "MISSED"
-    print(f"target: t(200) / t(50) <= {SCALING_TARGET:.0f}: {ratio:.2f}, {verdict}\n")
+    print(
+        f"target: t(200) / t(50) <= {SCALING_TARGET:.0f}: {ratio:.2f}, {verdict} "
+        f"(the default grid grows with N: node ratio {nodes[200] / nodes[50]:.2f}; "
+        f"load average now {os.getloadavg()[0]:.2f})\n"
+    )
     return out
 
 
