@@ -1378,3 +1378,18 @@ def test_all_zero_material_step_raises_ddbsc_error():
     sim = Simulation(curve, Material(0, 0, 0, 0), grid=(9, 5))
     with pytest.raises(DDBSCError):
         sim.step()
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="a curve with coordinates near 1e307 is accepted but evaluate() returns NaN: "
+    "|c'|^2 overflows in ddbsc/curve.py:region_point (sqrt of squares, not hypot) and in "
+    "DiskBSpline._check_envelope_between_samples, whose NaN coefficients pass as positive",
+)
+def test_huge_coordinates_raise_curve_error_or_evaluate_finitely():
+    disks = np.array([[0, 0, 0.1], [1, 1, 0.2], [2, 0, 0.2], [3, 1, 0.1]]) * 1e307
+    try:
+        curve = DiskBSpline(disks)
+    except CurveError:
+        return
+    assert np.all(np.isfinite(curve.evaluate(np.linspace(0, 1, 5), 1.0)))
