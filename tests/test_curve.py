@@ -341,7 +341,7 @@ def test_envelope_loss_at_the_boundary_value():
 @pytest.mark.parametrize(
     ("disks", "degree", "match"),
     [
-        ([[1.0, 2.0, 0.1]] * 4, 3, r"zero-length tangent \|c'\(u\)\| = 0 at u = 0:?"),
+        ([[1.0, 2.0, 0.1]] * 4, 3, r"zero-length tangent \|c'\(u\)\| = 0 at u = 0$"),
         ([[0.0, 0, 0.1], [0, 0, 0.1], [1, 1, 0.1], [2, 0, 0.1]], 3, r"zero-length .* at u = 0$"),
         ([[0.0, 0, 0.1], [1, 1, 0.1], [1, 1, 0.1], [2, 0, 0.1]], 1, r"zero-length .* u = 0\.33"),
         ([[0.0, 0, 0.1], [1, 1, 0.1], [2, 0, 0.1], [2, 0, 0.1]], 3, r"zero-length .* at u = 1$"),
