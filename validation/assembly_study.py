@@ -3,6 +3,7 @@ the paper's misprinted mixed-derivative stencil (``shared/notes/math.md``, errat
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -118,6 +119,8 @@ class AssemblyConvergence:
     reference : str
     reference_self : dict of str to float
         The reference's own change under refinement (``fem_reference.convergence``).
+    seconds : list of float
+        Wall time of one engine ``assemble`` per grid, best of three (machine-dependent).
     """
 
     grids: list
@@ -131,19 +134,22 @@ class AssemblyConvergence:
     default: dict
     reference: str
     reference_self: dict = field(default_factory=dict)
+    seconds: list = field(default_factory=list)
 
     def to_markdown(self) -> str:
         keys = list(self.errors)
+        ms = [1e3 * s for s in self.seconds] or [""] * len(self.grids)
         rows = [
-            [f"{nu} x {nv}", h] + [self.errors[k][i] for k in keys]
+            [f"{nu} x {nv}", h] + [self.errors[k][i] for k in keys] + [ms[i]]
             for i, ((nu, nv), h) in enumerate(zip(self.grids, self.h, strict=True))
         ]
-        rows.append(["fitted order (all grids)", ""] + [self.orders[k] for k in keys])
-        rows.append(["fitted order (last 3)", ""] + [self.tail_orders[k] for k in keys])
+        rows.append(["fitted order (all grids)", ""] + [self.orders[k] for k in keys] + [""])
+        rows.append(["fitted order (last 3)", ""] + [self.tail_orders[k] for k in keys] + [""])
         g = self.default["grid"]
         rows.append(
             [f"**default grid {g[0]} x {g[1]}**", 1 / (g[0] - 1)]
             + [self.default["errors"][k] for k in keys]
+            + [""]
         )
         out = [
             f"Reference: {self.reference}.",
@@ -153,7 +159,7 @@ class AssemblyConvergence:
             "vector of a non-uniform load f(u, v), absolute value for U = 1/2 p^T K p against the "
             "reference's U integrated directly from the derivatives of s.",
             "",
-            md_table(["grid nu x nv", "h = du"] + keys, rows),
+            md_table(["grid nu x nv", "h = du"] + keys + ["assemble (ms)"], rows),
         ]
         if self.reference_self:
             out += [
@@ -163,6 +169,26 @@ class AssemblyConvergence:
                 + ", ".join(f"{k} {fmt(v)}" for k, v in self.reference_self.items())
                 + ".",
             ]
+        d, e = self.default["errors"], self.errors
+        i = next((j for j, g in enumerate(self.grids) if g == tuple(self.default["grid"])), None)
+        out += [
+            "",
+            f"Default grid: {g[0]} x {g[1]} nodes (`default_grid`: at least "
+            "`NODES_PER_SPAN` = 8 u-intervals per knot span, 81 at minimum, 21 across v) gives "
+            f"M, D to {fmt(d['M'])}, K to {fmt(d['K'])} and the force vector to {fmt(d['f'])} "
+            "(relative), well below 1 %"
+            + (
+                f"; the next grid ({self.grids[i + 1][0]} x {self.grids[i + 1][1]}) costs "
+                f"{fmt(self.seconds[i + 1] / self.seconds[i])} times as much per assembly (and "
+                "the assembly runs every time step) for errors "
+                f"{fmt(e['M'][i] / e['M'][i + 1])} (M) and {fmt(e['K'][i] / e['K'][i + 1])} (K) "
+                "times smaller"
+                if i is not None and i + 1 < len(self.grids) and self.seconds
+                else ""
+            )
+            + ". U's error follows K's; on the coarse grids the errors of the five terms partly "
+            "cancel in U, so its fitted order is not meaningful there.",
+        ]
         out += ["", "Per stiffness term (a material with only that density equal to 1):", ""]
         for degree, errs in self.term_errors.items():
             rows = [
@@ -236,13 +262,17 @@ def engine_vs_reference(
     u_ref = ref.energy(curve, material)
 
     def errors_at(grid) -> dict[str, float]:
-        a = assemble(curve, material, grid=grid)
+        seconds = np.inf
+        for _ in range(3):  # best of three: the machine may be busy
+            t0 = time.perf_counter()
+            a = assemble(curve, material, grid=grid)
+            seconds = min(seconds, time.perf_counter() - t0)
         out = {k: relative_error(getattr(a, k), target[k]) for k in ("M", "D", "K")}
         out["f"] = relative_error(a.distributed_force(force_field), f_ref)
         out["U"] = abs(a.potential_energy() - u_ref) / abs(u_ref)
-        return out
+        return out, seconds
 
-    per_grid = [errors_at(g) for g in grids]
+    per_grid, seconds = zip(*[errors_at(g) for g in grids], strict=True)
     errors = {k: [e[k] for e in per_grid] for k in per_grid[0]}
     orders, tail = _orders(h, errors)
 
@@ -267,7 +297,8 @@ def engine_vs_reference(
         term_errors=term_errors,
         term_orders=term_orders,
         term_tail_orders=term_tail,
-        default={"grid": g, "errors": errors_at(g)},
+        default={"grid": g, "errors": errors_at(g)[0]},
+        seconds=list(seconds),
         reference=ref.name,
         reference_self=ref.self_error(curve, material),
     )

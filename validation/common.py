@@ -92,9 +92,13 @@ def fmt(x, digits: int = 3) -> str:
 
 def md_table(header: Sequence[str], rows: Sequence[Sequence]) -> str:
     """A GitHub-flavoured Markdown table."""
-    lines = ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
+
+    def cell(x) -> str:
+        return fmt(x).replace("|", "\\|")
+
+    lines = ["| " + " | ".join(cell(h) for h in header) + " |", "|" + " --- |" * len(header)]
     for row in rows:
-        lines.append("| " + " | ".join(fmt(x) for x in row) + " |")
+        lines.append("| " + " | ".join(cell(x) for x in row) + " |")
     return "\n".join(lines)
 
 
@@ -122,13 +126,13 @@ def loglog(
     if slopes and xs_all:
         x = np.concatenate(xs_all)
         x0, x1 = x.min(), x.max()
-        y_ref = min(
-            np.asarray(y, float)[np.asarray(y, float) > 0].min() for _, y in series.values()
-        )
+        ys = [np.asarray(y, float) for _, y in series.values()]
+        y_low = 0.5 * min(y[(y > 0) & np.isfinite(y)].min() for y in ys)
         for s in slopes:
             xx = np.array([x0, x1])
-            ax.loglog(xx, y_ref * (xx / x1) ** s, "k:", lw=0.8)
-            ax.annotate(f"slope {s:g}", (x0, y_ref * (x0 / x1) ** s), fontsize=8)
+            anchor = x0 if s > 0 else x1  # the line starts at the lowest data point
+            ax.loglog(xx, y_low * (xx / anchor) ** s, "k:", lw=0.8)
+            ax.annotate(f"slope {s:g}", (xx[1], y_low * (xx[1] / anchor) ** s), fontsize=8)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=10)

@@ -119,9 +119,11 @@ class RestStateStudy:
                 "",
                 md_table(["run", "after 1 step", f"after {self.n_steps} steps"], self.rows),
                 "",
-                "With the printed sign the rest state is pushed by -2 G^T M q0 at every step "
-                "(and with the velocity this builds up, it drifts); with + G^T M q0, as in eq. "
-                "(25), and in every engine run it stays at rest to round-off (math.md erratum 2).",
+                "With the printed sign the rest state is pushed by -2 (4 M_q)^-1 G^T M q0 in the "
+                "very first step, a jump of the size of the curve that here already makes a "
+                "radius negative; with + G^T M q0, as in eq. (25), and in every engine run "
+                "(both schemes, both inertia forms, with and without constraints) it stays at "
+                "rest to round-off (math.md erratum 2).",
             ]
         )
 
@@ -254,9 +256,14 @@ class InertiaStudy:
                 "",
                 md_table(head, rows),
                 "",
-                "math.md erratum 3 predicts that the literal term keeps only half of I p' in the "
-                "explicit scheme, so its energy error does not vanish as dt -> 0 (order ~0), while "
-                "the consistent term converges.",
+                "math.md erratum 3: the literal term keeps only half of I p' in the explicit "
+                "scheme, so its energy error does not vanish as dt -> 0, while the consistent "
+                "term converges. Its numbers (another 6-disk curve, 0.15 s, dt = 1e-3, 5e-4, "
+                "2.5e-4): paper 5.5e-3, 5.4e-3, 5.4e-3 against consistent 2.2e-4, 9.6e-5, 5.1e-5 "
+                "(constant radii), 5.8e-2, 5.7e-2, 5.7e-2 against 1.2e-2, 6.1e-3, 3.0e-3 (free "
+                "radii), absolute spreads. Here the consistent form converges at second order "
+                "and the paper's stalls (its fitted order is the slope of a curve flattening "
+                "towards a nonzero limit).",
                 "",
                 f"Implicit scheme (22)/(23), same runs at dt = {self.implicit_dt}: the largest "
                 "increase of T + U from one step to the next (relative to E(0); <= 0 means "
@@ -265,8 +272,23 @@ class InertiaStudy:
                 md_table(
                     ["inertia", "radii", "largest step increase", "relative loss"], self.implicit
                 ),
+                "",
+                self.monotone_sentence(),
             ]
         )
+
+    def monotone_sentence(self) -> str:
+        """Which implicit runs dissipated monotonically (math.md expects all of them)."""
+        mono = [f"{i}/{r}" for i, r, inc, _ in self.implicit if inc <= 0]
+        not_mono = [f"{i}/{r}" for i, r, inc, _ in self.implicit if inc > 0]
+        out = "Monotone dissipation: " + (", ".join(mono) or "none") + "."
+        if not_mono:
+            out += (
+                " Not monotone (T + U rose in some step): " + ", ".join(not_mono) + "; math.md "
+                "reported monotone dissipation in both variants for its runs, so this depends on "
+                "the setup (the literal term is not a consistent force, so nothing guarantees it)."
+            )
+        return out
 
     def plot(self, outdir: Path) -> list[Path]:
         return [

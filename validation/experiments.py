@@ -178,7 +178,7 @@ class Table1Study:
                 },
                 "t",
                 "control radius r_i(t)",
-                "Experiment 1 (free radii): each control radius until the run stops",
+                "Experiment 1 (free radii): r_i(t) until the run stops (r_i = r_6-i)",
             ),
         ]
 

@@ -91,6 +91,11 @@ class ModeStudy:
                 "finite-difference assembly.",
                 "",
                 md_table(head, self.rows),
+                "",
+                "The engine's error is dominated by the finite-difference assembly for the string "
+                "and by the B-spline discretisation for the beam with 12 disks (the engine on the "
+                "fine grid approaches the fem_reference row, which is what a cubic Galerkin "
+                "discretisation gives; at the default grid the two errors partly cancel).",
             ]
         )
 

@@ -153,12 +153,14 @@ def summary(results: dict) -> list[str]:
             f"At the default grid {g[0]} x {g[1]}: M {fmt(d['M'])}, K {fmt(d['K'])}, "
             f"f {fmt(d['f'])}, U {fmt(d['U'])}."
         )
-        if t3:
+        if t3 and t3["beta11"] < 1.5:
+            others = min(v for k, v in t3.items() if k != "beta11")
             line = (
-                f"K's asymptotic order is set by the beta11 term (order {fmt(t3['beta11'])} for "
-                "cubic curves): J_uu contains N_i''', which jumps at every knot of a cubic "
-                "B-spline, and a central difference across a jump is O(1) wrong on O(h) of the "
-                "domain."
+                "K's asymptotic order is set by the beta11 term (order "
+                f"{fmt(t3['beta11'])} for cubic curves on the last three grids, every other "
+                f"term {fmt(others)} or better): J_uu contains N_i''', which jumps at every "
+                "knot of a cubic B-spline, and a central difference across a jump is O(1) "
+                "wrong on O(h) of the domain."
             )
             if t4:
                 line += (

@@ -1,0 +1,172 @@
+"""The validation studies in reduced form: the numbers the report rests on.
+
+The quick studies run once per module (``report.run_studies(quick=True)``, about 15 s);
+each test asserts on one study's numbers, and one test renders the report from them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ddbsc import assemble
+from validation import assembly_study, report
+from validation.assembly_study import mixed_derivative, term_material
+from validation.common import bent_curve, fit_order, md_table, relative_error
+
+
+@pytest.fixture(scope="module")
+def quick():
+    return report.run_studies(quick=True)
+
+
+def result(quick, key):
+    return quick[key][0]
+
+
+# -- helpers -------------------------------------------------------------------------------
+def test_fit_order_recovers_a_power_law():
+    h = np.array([0.1, 0.05, 0.025])
+    assert fit_order(h, 3.0 * h**2) == pytest.approx(2.0)
+    assert fit_order(h, 0.5 * h**-1) == pytest.approx(-1.0)
+
+
+def test_md_table_shape():
+    text = md_table(["a", "b"], [[1, 0.5], ["x", 1e-9]])
+    lines = text.splitlines()
+    assert len(lines) == 4 and all(line.count("|") == 3 for line in lines)
+
+
+def test_mixed_stencils_on_a_polynomial():
+    # f = u^2 v^2: the central stencil is exact for it inside, the printed one is not.
+    nu, nv = 11, 9
+    u, v = np.linspace(0, 1, nu), np.linspace(-1, 1, nv)
+    du, dv = u[1] - u[0], v[1] - v[0]
+    uu, vv = np.meshgrid(u, v, indexing="ij")
+    f = (uu**2 * vv**2)[:, :, None, None]
+    exact = 4.0 * uu * vv
+    central = mixed_derivative(f, du, dv, "central")[..., 0, 0]
+    paper = mixed_derivative(f, du, dv, "paper")[..., 0, 0]
+    np.testing.assert_allclose(central[1:-1, 1:-1], exact[1:-1, 1:-1], atol=1e-12)
+    assert np.abs(paper[1:-1, 1:-1] - exact[1:-1, 1:-1]).max() > 1.0
+
+
+# -- 1. engine against the reference ---------------------------------------------------------
+def test_assembly_converges_at_second_order(quick):
+    a = result(quick, "assembly")
+    for key in ("M", "D", "f"):
+        assert 1.8 < a.orders[key] < 2.2, (key, a.orders[key])
+        assert np.all(np.diff(a.errors[key]) < 0)
+    assert 1.0 < a.orders["K"] < 2.2
+    assert np.all(np.diff(a.errors["K"]) < 0)
+    assert a.default["grid"] == (81, 21)
+    assert a.default["errors"]["M"] < 5e-3 and a.default["errors"]["K"] < 1e-2
+    if "fem_reference" in a.reference:
+        assert max(a.reference_self.values()) < 1e-8
+
+
+def test_stiffness_terms_converge():
+    # Fine grids, one term at a time: every term but the cubic beta11 term is second order;
+    # beta11 of a cubic curve is limited to about first order by N''' jumping at the knots.
+    ref = assembly_study.Reference()
+    grids = assembly_study.ladder((81, 161, 321))
+    h = [1.0 / (nu - 1) for nu, _ in grids]
+    for degree in (3, 4):
+        curve = bent_curve(degree)
+        for term in assembly_study.TERMS:
+            m = term_material(term)
+            k_ref = ref.matrices(curve, m)["K"]
+            errs = [relative_error(assemble(curve, m, grid=g).K, k_ref) for g in grids]
+            order = fit_order(h, errs)
+            if degree == 3 and term == "beta11":
+                assert 0.8 < order < 2.2, order
+            else:
+                assert 1.7 < order < 2.2, (degree, term, order)
+
+
+# -- 2. erratum 1 ------------------------------------------------------------------------------
+def test_printed_stencil_diverges(quick):
+    s = result(quick, "stencil")
+    assert s.engine_check < 1e-12
+    assert s.full_k["paper"][-1] > s.full_k["paper"][-2]
+    assert s.full_k["paper"][-1] > 10 * s.full_k["central"][-1]
+    assert s.term["paper"][-1] > 1.0  # the beta12 term alone is off by more than 100 %
+    assert np.all(np.diff(s.term["paper"]) > 0)
+    assert np.all(np.diff(s.full_k["central"]) < 0)
+
+
+# -- 3. erratum 2 ------------------------------------------------------------------------------
+def test_rest_state_stays_at_rest_only_with_the_derived_sign(quick):
+    r = result(quick, "rest")
+    assert r.engine_max < 1e-10
+    assert r.first_step("eq. (23) literal, corrected") < 1e-10
+    assert r.first_step("eq. (23) literal, printed") > 0.1
+
+
+# -- 4. erratum 3 ------------------------------------------------------------------------------
+def test_consistent_inertia_conserves_energy_and_the_paper_term_does_not(quick):
+    i = result(quick, "inertia")
+    for radii in ("constant", "free"):
+        assert 1.7 < i.orders[("consistent", radii)] < 2.3
+        assert i.orders[("paper", radii)] < 1.2
+        assert i.spread[("paper", radii)][-1] > 10 * i.spread[("consistent", radii)][-1]
+    for inertia, radii, increase, loss in i.implicit:
+        if inertia == "consistent":
+            assert increase <= 1e-12, (radii, increase)
+        assert loss > 0
+
+
+def test_energy_balance(quick):
+    b = result(quick, "balance")
+    rows = {tuple(r[:3]): r[3:] for r in b.rows}
+    for radii in ("constant", "free"):
+        drift = rows[("explicit", "consistent", radii)]
+        assert drift[-2] < 5e-3 and drift[-1] > 1.7  # small, and second order
+        assert rows[("explicit", "paper", radii)][-2] > 5 * drift[-2]
+        assert rows[("implicit", "consistent", radii)][-2] > drift[-2]  # O(dt) by design
+
+
+# -- 5. analytic physics -----------------------------------------------------------------------
+def test_frequencies_match_the_closed_form(quick):
+    m = result(quick, "modes")
+    assert m.max_error_default < 5e-3
+    for row in m.rows:
+        if row[2] == "fem_reference":
+            assert np.abs(np.array(row[6:9], dtype=float)).max() < 2e-3
+
+
+def test_string_sag_is_the_parabola(quick):
+    s = result(quick, "sag")
+    assert s.default_error < 1e-2
+    assert s.order > 1.5
+    if s.reference_error is not None:
+        assert s.reference_error < 1e-6
+
+
+def test_modal_damping_ratio(quick):
+    d = result(quick, "damping")
+    assert d.zeta("explicit") == pytest.approx(d.zeta_exact, rel=0.02)
+
+
+# -- 6. Table 1 --------------------------------------------------------------------------------
+def test_table1_free_radii_collapse_and_constant_radii_sag(quick):
+    t = result(quick, "table1")
+    free, const = t.runs["free"], t.runs["constant"]
+    assert free.failure is not None and "radius" in free.failure
+    assert free.t[-1] < 0.5 and free.radius_change.max() > 0.5
+    assert np.all(free.radii[-1] > 0)  # the history stops before a radius reaches zero
+    assert const.failure is None and len(const.t) == t.n_steps + 1
+    assert const.radius_change.max() < 1e-12
+    assert const.deflection.min() < 0 and t.static_deflection < 0
+
+
+# -- the report --------------------------------------------------------------------------------
+def test_report_renders(quick, tmp_path):
+    path = report.write_report(quick, tmp_path, quick=True, total=0.0)
+    text = path.read_text()
+    for section in report.SECTIONS:
+        assert section.title in text
+    images = [line[line.index("(") + 1 : -1] for line in text.splitlines() if line.startswith("![")]
+    assert len(images) >= 8
+    assert all((tmp_path / name).is_file() for name in images)
+    assert "nan" not in text.lower().replace("nanosecond", "")
