@@ -127,9 +127,13 @@ class Table1Study:
             [
                 "mu = 30, gamma = 10, alpha = 40, beta = 10, dt = 0.008, both end disks' positions "
                 f"fixed, {self.scheme} scheme (consistent inertia), default grid; curve: 7 cubic "
-                "disks from (0, 0) to (600, 0), radii 20, 30, 40, 40, 40, 30, 20. Load: "
-                "`Distributed([0, -1e5])` per unit parameter area (see the module docstring of "
-                "`validation.experiments` for the reading of f = [0, -1e5, 0]). "
+                "disks from (0, 0) to (600, 0), radii 20, 30, 40, 40, 40, 30, 20 (the paper does "
+                "not give its curve). Load: Table 1's f = [0, -1e5, 0] is read as the distributed "
+                "force `Distributed([0, -1e5])` per unit parameter area: the text calls it a "
+                "'uniform distributed force' and Figure 2 a 'gravity-like force' (with uniform "
+                "mu = 30 it equals `Gravity([0, -1e5 / 30])`); a distributed force on the region "
+                "is a 2-vector, so the third entry can only be a generalized force on a radius "
+                "(math.md, item 4), and it is 0. "
                 f"{self.n_steps} steps asked for.",
                 "",
                 md_table(head, [[fmt(x) if x is not None else "never" for x in r] for r in rows]),
