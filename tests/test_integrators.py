@@ -182,6 +182,31 @@ def test_implicit_never_gains_energy(mode_velocity, mass):
     assert energy[-1] < energy[0]
 
 
+@pytest.mark.parametrize("scheme,expected", [("explicit", (1.8, 2.3)), ("implicit", (0.8, 1.3))])
+def test_energy_balance_with_damping_and_work(scheme, expected):
+    """T + U + dissipated - work stays constant up to the scheme's order (State bookkeeping)."""
+    material = Material(mu=1.0, gamma=0.5, alpha=1.0, beta=0.01)
+    dts = np.array([2e-3, 1e-3, 5e-4])
+    drifts = []
+    for dt in dts:
+        sim = Simulation(
+            wave(),
+            material,
+            constraints=CONS,
+            forces=[Gravity([0.0, -2.0])],
+            scheme=scheme,
+            dt=float(dt),
+            grid=GRID,
+        )
+        states = [sim.state, *sim.run(int(round(0.15 / dt)))]
+        balance = np.array([s.energy + s.dissipated - s.work for s in states])
+        drifts.append(np.abs(balance - balance[0]).max() / states[-1].work)
+        assert states[-1].work > 0.1 and states[-1].dissipated > 0.1
+    slope = order(dts, drifts)
+    print(f"{scheme}: energy balance drift / work {np.array(drifts)}, order {slope:.2f}")
+    assert expected[0] < slope < expected[1]
+
+
 # -- trajectory convergence ----------------------------------------------------------------
 @pytest.mark.parametrize(
     "scheme,inertia,mass,expected",
