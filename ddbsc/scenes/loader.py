@@ -67,9 +67,6 @@ class Body:
     forces: list[dict]
     path: str
 
-    def __post_init__(self):
-        self.tracker = CurveTracker(self.curve)
-
 
 @dataclass
 class Run:
@@ -102,7 +99,6 @@ class Run:
 
         sims = []
         for body in self.bodies:
-            body.tracker.curve = body.curve
             try:
                 constraints = [build_constraint(c, body) for c in body.constraints]
                 forces = [build_force(f, body) for f in body.forces]
@@ -139,13 +135,6 @@ class Scene:
     @property
     def is_sweep(self) -> bool:
         return bool(self.sweep)
-
-
-class CurveTracker:
-    """Holds the current curve of a body, for forces that follow the deformation."""
-
-    def __init__(self, curve: DiskBSpline):
-        self.curve = curve
 
 
 # -- loading --------------------------------------------------------------------------------

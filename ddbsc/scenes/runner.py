@@ -232,8 +232,6 @@ def run_one(
             t0 = time.perf_counter()
             states = [sim.step() for sim in sims]
             timing["steps"] += time.perf_counter() - t0
-            for body, state in zip(run.bodies, states, strict=True):
-                body.tracker.curve = state.curve
             record(states)
             if k % run.every == 0 or k == run.steps:
                 save(states)
