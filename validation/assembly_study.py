@@ -120,7 +120,7 @@ class AssemblyConvergence:
     reference_self : dict of str to float
         The reference's own change under refinement (``fem_reference.convergence``).
     seconds : list of float
-        Wall time of one engine ``assemble`` per grid, best of three (machine-dependent).
+        Wall time of one engine ``assemble`` per grid, best of five (machine-dependent).
     """
 
     grids: list
@@ -263,7 +263,7 @@ def engine_vs_reference(
 
     def errors_at(grid) -> dict[str, float]:
         seconds = np.inf
-        for _ in range(3):  # best of three: the machine may be busy
+        for _ in range(5):  # best of five: the machine may be busy
             t0 = time.perf_counter()
             a = assemble(curve, material, grid=grid)
             seconds = min(seconds, time.perf_counter() - t0)

@@ -247,6 +247,10 @@ class InertiaStudy:
         head = ["dt"] + [f"{i}, {r} radii" for i, r in keys]
         rows = [[dt] + [self.spread[k][j] for k in keys] for j, dt in enumerate(self.dts)]
         rows.append(["fitted order"] + [self.orders[k] for k in keys])
+        rows.append(
+            ["fitted order (last 3)"]
+            + [fit_order(self.dts[-3:], self.spread[k][-3:]) for k in keys]
+        )
         return "\n".join(
             [
                 "Test curve (6 cubic disks), mu = 1, alpha = 1, beta = 0.1, gamma = 0, no force, "
@@ -304,7 +308,7 @@ class InertiaStudy:
 
 
 def inertia_energy(
-    dts: Sequence[float] = (2e-3, 1e-3, 5e-4, 2.5e-4),
+    dts: Sequence[float] = (2e-3, 1e-3, 5e-4, 2.5e-4, 1.25e-4),
     duration: float = 0.15,
     implicit_dt: float = 1e-3,
 ) -> InertiaStudy:
