@@ -73,6 +73,11 @@ def cmd_run(args) -> int:
             overrides[key] = value
     scene = load_scene(args.scene, overrides)
     outdir = Path(args.output or Path("results") / scene.name)
+    try:
+        outdir.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        _error(f"cannot create the output folder {outdir}: {err.strerror or err}")
+        return EXIT_USAGE
     frames = []
     try:
         summaries = run_scene(scene, outdir, not args.quiet, frames.append)
@@ -86,6 +91,9 @@ def cmd_run(args) -> int:
     except SimulationError as err:
         _error(f"{err} ({len(frames)} frames written so far kept in {outdir})")
         return EXIT_FAILED
+    except OSError as err:
+        _error(f"cannot write to {outdir}: {err.strerror or err}")
+        return EXIT_USAGE
     wall = sum(s["timings"]["wall_s"] for s in summaries)
     print(f"wrote {len(frames)} frames of {scene.name} to {outdir} in {wall:.2f} s")
     return EXIT_OK

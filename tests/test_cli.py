@@ -168,3 +168,11 @@ def test_validate_calls_the_report(capsys, monkeypatch, tmp_path):
 def test_render_of_a_missing_folder_exits_2(capsys, tmp_path):
     code, _, err = run(capsys, "render", str(tmp_path / "nothing"))
     assert code == 2 and "no such folder" in err
+
+
+def test_output_folder_that_cannot_be_created_exits_2(capsys, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    for target in (blocker, blocker / "out"):
+        code, _, err = run(capsys, "run", str(scene_file(tmp_path, GOOD)), "-o", str(target))
+        assert code == 2 and "cannot create the output folder" in err and "Traceback" not in err

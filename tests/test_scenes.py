@@ -237,3 +237,36 @@ def test_radii_move_in_experiment_1_and_stay_in_experiment_2():
     assert np.allclose(r_held, start, rtol=0, atol=1e-9)
     sag = [500.0 - s.curve.skeleton(0.5)[1] for s in (free, held)]
     assert min(sag) > 50.0  # both sag visibly under the load
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "expected"),
+    [
+        ('type = "fix_ends"', 'type = ["fix_ends"]', "constraints[0].type: must be a string"),
+        ("dt = 0.01", "dt = 1" + "0" * 400, "simulation.dt: must be a finite number"),
+        ("g = [0, -1]", "g = [0, -1" + "0" * 400 + "]", "forces[0].g: entry 1 must be finite"),
+        ("steps = 3", "duration = 1e300", "more than"),
+        ("mu = 1", "mu = 0", "material.mu: the mass density is zero everywhere"),
+        ("[simulation]", "[simulation]\ngrid = [1000000000, 5]", "simulation.grid: at most"),
+        ("[simulation]", '[simulation]\n"bad\\nkey" = 1', 'simulation."bad\\nkey": unknown key'),
+        ("dt = 0.01", "dt = 1" + "0" * 5000, "invalid TOML"),
+        ("dt = 0.01", "dt = " + "[" * 5000 + "]" * 5000, "invalid TOML"),
+    ],
+)
+def test_hostile_values_give_scene_errors(tmp_path, old, new, expected):
+    message = error_of(tmp_path, BASE.replace(old, new, 1))
+    assert expected in message
+    assert "\n" not in message
+
+
+def test_missing_tables_get_their_defaults(tmp_path):
+    text = BASE.replace("[simulation]\ndt = 0.01\nsteps = 3\n", "")
+    run = load_scene(write(tmp_path, text)).runs[0]
+    assert (run.dt, run.every, run.steps) == (0.008, 1, 100)
+
+
+def test_non_utf8_file(tmp_path):
+    path = tmp_path / "latin1.toml"
+    path.write_bytes(BASE.replace("a small scene", "une sc\xe8ne").encode("latin-1"))
+    with pytest.raises(SceneError, match="not UTF-8"):
+        load_scene(path)

@@ -20,10 +20,11 @@ import numpy as np
 from ..curve import DiskBSpline
 from ..errors import DDBSCError, SceneError
 from ..material import Material
-from .schema import SCENE, SchemaError, validate
+from .schema import SCENE, SchemaError, join, quote, validate
 
 BUILTIN_DIR = Path(__file__).resolve().parent
 DEFAULT_STEPS = 100
+MAX_STEPS = 10**7
 
 
 # -- finding scenes -------------------------------------------------------------------------
@@ -117,7 +118,8 @@ class Run:
                 )
             except SceneError:
                 raise
-            except (DDBSCError, ValueError) as err:
+            except (DDBSCError, ValueError, RuntimeError, ArithmeticError) as err:
+                # RuntimeError: e.g. a singular mass matrix from a zero density
                 raise SceneError(f"{self.source}: {body.path}: {err}") from None
         return sims
 
@@ -164,13 +166,17 @@ def load_scene(source: str | Path, overrides: dict | None = None) -> Scene:
     try:
         with path.open("rb") as fh:
             raw = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as err:
-        raise SceneError(f"{label}: invalid TOML: {err}") from None
+    except UnicodeDecodeError:
+        raise SceneError(f"{label}: invalid TOML: the file is not UTF-8 text") from None
+    except (tomllib.TOMLDecodeError, ValueError, RecursionError) as err:
+        # ValueError: integers too long to convert; RecursionError: absurdly nested arrays
+        text = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise SceneError(f"{label}: invalid TOML: {text}") from None
     except OSError as err:
         raise SceneError(f"{label}: cannot read: {err.strerror}") from None
     overrides = dict(overrides or {})
-    if "simulation.steps" in overrides:
-        raw.get("simulation", {}).pop("duration", None)
+    if "simulation.steps" in overrides and isinstance(raw.get("simulation"), dict):
+        raw["simulation"].pop("duration", None)
     for key, value in overrides.items():
         _set_path(raw, key, value, label)
     sweep = raw.pop("sweep", {})
@@ -195,28 +201,38 @@ def load_scene(source: str | Path, overrides: dict | None = None) -> Scene:
 
 
 def _set_path(doc: dict, key: str, value, label: str) -> None:
+    """Set ``doc[a][b]... = value`` for the key path ``"a.b..."`` (integers index arrays)."""
     parts = [int(p) if p.isdigit() else p for p in key.split(".")]
     node = doc
-    for i, part in enumerate(parts[:-1]):
-        try:
-            node = node.setdefault(part, {}) if isinstance(node, dict) else node[part]
-        except (IndexError, TypeError, KeyError):
+    for i, part in enumerate(parts):
+        where = ".".join(map(str, parts[:i])) or "the document"
+        last = i == len(parts) - 1
+        if isinstance(node, dict) and isinstance(part, str):
+            if last:
+                node[part] = value
+            else:
+                node = node.setdefault(part, {})
+        elif isinstance(node, list) and isinstance(part, int) and part < len(node):
+            if last:
+                node[part] = value
+            else:
+                node = node[part]
+        else:
             raise SceneError(
-                f"{label}: {key}: no such key ({'.'.join(map(str, parts[: i + 1]))})"
-            ) from None
-    try:
-        node[parts[-1]] = value
-    except (IndexError, TypeError):
-        raise SceneError(f"{label}: {key}: no such key") from None
+                f"{label}: {quote(key)}: cannot set it, {where} has no key {quote(str(part))}"
+            )
 
 
 def _check_sweep(sweep, label: str) -> dict:
     if not isinstance(sweep, dict):
         raise SceneError(f"{label}: sweep: must be a table of key path = [values]")
+    for key in sweep:
+        if not key or any(not part for part in key.split(".")):
+            raise SceneError(f"{label}: {join('sweep', key)}: not a key path like material.alpha")
     lengths = set()
     for key, values in sweep.items():
         if not isinstance(values, list) or not values:
-            raise SceneError(f"{label}: sweep.{key}: must be a non-empty array of values")
+            raise SceneError(f"{label}: {join('sweep', key)}: must be a non-empty array of values")
         lengths.add(len(values))
     if len(lengths) > 1:
         raise SceneError(f"{label}: sweep: all value lists must have the same length")
@@ -233,8 +249,14 @@ def _build_run(doc: dict, values: dict, label: str, where: str) -> Run:
     if "steps" in sim and "duration" in sim:
         raise SceneError(f"{label}: simulation: give steps or duration, not both{where}")
     steps = sim.get("steps") or (
-        max(1, math.ceil(sim["duration"] / dt - 1e-9)) if "duration" in sim else DEFAULT_STEPS
+        _steps(sim["duration"], dt) if "duration" in sim else DEFAULT_STEPS
     )
+    if steps > MAX_STEPS:
+        raise SceneError(f"{label}: simulation: {steps:.3g} steps, more than {MAX_STEPS}{where}")
+    if _all_zero(doc.get("material", {}).get("mu", 1.0)) and not any(
+        "mu" in c.get("material", {}) for c in doc["curves"]
+    ):
+        raise SceneError(f"{label}: material.mu: the mass density is zero everywhere{where}")
     bodies = [
         _build_body(doc, c, f"curves[{i}]", label, where) for i, c in enumerate(doc["curves"])
     ]
@@ -253,6 +275,19 @@ def _build_run(doc: dict, values: dict, label: str, where: str) -> Run:
         export_grid=tuple(out["grid"]) if "grid" in out else None,
         source=label,
     )
+
+
+def _steps(duration: float, dt: float) -> float:
+    n = duration / dt
+    return max(1, math.ceil(n - 1e-9)) if math.isfinite(n) else math.inf
+
+
+def _all_zero(density) -> bool:
+    if isinstance(density, list):
+        return all(_all_zero(d) for d in density)
+    if isinstance(density, dict):
+        return not any(density["along_u"])
+    return density == 0
 
 
 def _run_label(values: dict) -> str:

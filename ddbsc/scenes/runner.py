@@ -226,6 +226,7 @@ def run_one(
     bar = Progress(run.steps, label, enabled=progress)
     states = [sim.state for sim in sims]
     record(states)
+    k = 0
     try:
         save(states)
         for k in range(1, run.steps + 1):
@@ -245,5 +246,10 @@ def run_one(
             sys.stderr.write("\n")
         finish("failed", str(err))
         raise
+    except (RuntimeError, ArithmeticError, np.linalg.LinAlgError) as err:
+        # e.g. a singular matrix: the engine could not take the step
+        message = f"simulation failed at step {k} ({type(err).__name__}: {err})"
+        finish("failed", message)
+        raise SimulationError(message, step=k, time=k * run.dt) from err
     finish("completed")
     return summary

@@ -8,7 +8,9 @@ error names the key path, e.g. ``curves[1].forces[0].profile.frequency``.
 
 from __future__ import annotations
 
+import json
 import math
+import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -66,16 +68,28 @@ def _is_number(x) -> bool:
     return isinstance(x, int | float) and not isinstance(x, bool)
 
 
+def _finite(x) -> bool:
+    try:
+        return math.isfinite(float(x))
+    except OverflowError:  # a TOML integer beyond the float range
+        return False
+
+
+def _show(x) -> str:
+    text = repr(x)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
 def positive(x) -> str | None:
-    return None if math.isfinite(x) and x > 0 else f"must be > 0, got {x!r}"
+    return None if _finite(x) and x > 0 else f"must be > 0, got {_show(x)}"
 
 
 def nonnegative(x) -> str | None:
-    return None if math.isfinite(x) and x >= 0 else f"must be >= 0, got {x!r}"
+    return None if _finite(x) and x >= 0 else f"must be >= 0, got {_show(x)}"
 
 
 def finite(x) -> str | None:
-    return None if math.isfinite(x) else f"must be finite, got {x!r}"
+    return None if _finite(x) else f"must be finite, got {_show(x)}"
 
 
 def one_of(*choices: str) -> Check:
@@ -164,11 +178,18 @@ def _toml_type(x) -> str:
     return "table" if isinstance(x, dict) else names.get(type(x), type(x).__name__)
 
 
+def quote(key: str) -> str:
+    """A key as it is written in TOML: bare if it can be, else quoted (one line, always)."""
+    if re.fullmatch(r"[A-Za-z0-9_-]+", key):
+        return key
+    return json.dumps(key) if len(key) <= 60 else json.dumps(key[:57] + "...")
+
+
 def join(path: str, key: str | int) -> str:
     """Extend a key path: ``join("a", "b") == "a.b"``, ``join("a", 0) == "a[0]"``."""
     if isinstance(key, int):
         return f"{path}[{key}]"
-    return f"{path}.{key}" if path else key
+    return f"{path}.{quote(key)}" if path else quote(key)
 
 
 def validate(doc: dict, schema: dict | Union, path: str = "") -> dict:
@@ -205,8 +226,12 @@ def validate_value(value, spec: Field, where: str):
             raise SchemaError(where, f"must be one density or a list of {spec.count}")
         return [validate_value(x, Field("density"), join(where, i)) for i, x in enumerate(value)]
     if not _TYPES[spec.kind](value):
-        raise SchemaError(where, f"must be {_NAMES[spec.kind]}, got {_toml_type(value)} {value!r}")
+        raise SchemaError(
+            where, f"must be {_NAMES[spec.kind]}, got {_toml_type(value)} {_show(value)}"
+        )
     if spec.kind == "number" or (spec.kind == "density" and not isinstance(value, dict)):
+        if not _finite(value):
+            raise SchemaError(where, f"must be a finite number, got {_show(value)}")
         value = float(value)
     if spec.kind == "density" and not isinstance(value, dict) and nonnegative(value):
         raise SchemaError(where, f"density {nonnegative(value)}")
@@ -226,6 +251,8 @@ def validate_value(value, spec: Field, where: str):
 
 def _validate_union(doc: dict, union: Union, path: str) -> dict:
     kind = doc.get("type")
+    if kind is not None and not isinstance(kind, str):
+        raise SchemaError(join(path, "type"), f"must be a string, got {_toml_type(kind)}")
     if kind is None:
         raise SchemaError(join(path, "type"), f"missing; one of {', '.join(union.variants)}")
     if kind not in union.variants:
@@ -258,11 +285,19 @@ def _check_along_u(value: dict, where: str) -> None:
         raise SchemaError(join(where, "u"), "must be strictly increasing")
 
 
+#: Largest grids a scene may ask for (a larger one would exhaust memory, not be more exact).
+MAX_GRID = (4001, 201)
+
+
 # -- the scene document ---------------------------------------------------------------------
 def _grid(x):
     if len(x) != 2 or not all(isinstance(a, int) and not isinstance(a, bool) for a in x):
         return f"must be two integers [nu, nv], got {x!r}"
-    return None if min(x) >= 3 else f"needs nu, nv >= 3, got {x!r}"
+    if min(x) < 3:
+        return f"needs nu, nv >= 3, got {x!r}"
+    if x[0] > MAX_GRID[0] or x[1] > MAX_GRID[1]:
+        return f"at most {list(MAX_GRID)} nodes, got {x!r}"
+    return None
 
 
 def _coords(x):
