@@ -33,8 +33,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import valid_curves
-from hypothesis import HealthCheck, assume, event, given, settings
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import event as _hypothesis_event
 from hypothesis import strategies as st
+from hypothesis.control import currently_in_test_context
 from hypothesis.extra import numpy as hnp
 
 import ddbsc
@@ -71,7 +73,7 @@ CLI = settings(
 )
 
 #: Largest grid size a fuzzed scene may ask for before it is built: larger grids are accepted
-#: by the schema and exhaust memory (see test_huge_grid_is_rejected_by_the_loader).
+#: by older schemas and exhaust memory (the "huge-grid" case of SCENE_REGRESSIONS).
 MAX_FUZZ_GRID = 2000
 
 pytestmark = pytest.mark.filterwarnings("ignore::RuntimeWarning")
@@ -165,13 +167,14 @@ def test_the_toml_writer_round_trips_the_builtin_scenes(name):
 # -- known bugs: signatures of exceptions that other modules should not raise ---------------
 #: (exception type, text in its message): each is reproduced by a strict xfail test below.
 KNOWN_BUGS = (
-    (TypeError, "unhashable type"),  # schema._validate_union with a list/table `type`
-    (OverflowError, "cannot convert float infinity to integer"),  # loader._build_run steps
-    (OverflowError, "int too large to convert to float"),  # schema: TOML ints beyond float
-    (RuntimeError, "Factor is exactly singular"),  # integrators.solve, all-zero material
-    (KeyError, "'dt'"),  # loader._build_run without a [simulation] table
-    (KeyError, "'every'"),  # loader._build_run without an [output] table
+    # None open for the loader and the command line; see SCENE_REGRESSIONS for the fixed ones.
 )
+
+
+def event(text: str) -> None:
+    """Record an outcome for ``--hypothesis-show-statistics`` (ignored outside a given test)."""
+    if currently_in_test_context():
+        _hypothesis_event(text)
 
 
 def known_bug(exc: BaseException) -> bool:
@@ -992,7 +995,7 @@ def test_the_runner_writes_identical_energies_twice(tmp_path):
     assert summaries[0]["energies"] == summaries[1]["energies"]
 
 
-# -- known bugs: strict xfail reproducers --------------------------------------------------------
+# -- bugs found: regression tests and strict xfail reproducers ---------------------------
 #: A fixed scene (experiment-1 as first committed), so that the reproducers below do not
 #: depend on edits to the built-in files.
 BASE_SCENE = """\
@@ -1044,198 +1047,133 @@ def _scene_with(replace: str, by: str) -> str:
 
 ZERO_MATERIAL = "mu = 0\ngamma = 0\nalpha = 0\nbeta = 0"
 
-SCENE_BUGS = [
-    pytest.param(
+#: Inputs that used to escape the loader or the command line with another exception (found by
+#: the property tests above, fixed in ddbsc/scenes/ and ddbsc/cli.py): id, scene text, what
+#: went wrong and where.
+SCENE_REGRESSIONS = [
+    (
+        "type-is-an-array",
         _scene_with('type = "fix_ends"', 'type = ["fix_ends"]'),
-        id="type-is-an-array",
-        marks=pytest.mark.xfail(
-            strict=True,
-            raises=TypeError,
-            reason="TypeError unhashable type: a list/table `type` key "
-            "(ddbsc/scenes/schema.py:_validate_union, `kind not in union.variants`)",
-        ),
+        "TypeError unhashable type (scenes/schema.py:_validate_union)",
     ),
-    pytest.param(
+    (
+        "type-is-a-table",
         _scene_with('type = "distributed"', "type = {a = 1}"),
-        id="type-is-a-table",
-        marks=pytest.mark.xfail(
-            strict=True,
-            raises=TypeError,
-            reason="TypeError unhashable type (ddbsc/scenes/schema.py:_validate_union)",
-        ),
+        "TypeError unhashable type (scenes/schema.py:_validate_union)",
     ),
-    pytest.param(
+    (
+        "no-simulation-table",
         _scene_with('[simulation]\nscheme = "implicit"\ndt = 0.008\nduration = 0.32\n', ""),
-        id="no-simulation-table",
-        marks=pytest.mark.xfail(
-            strict=True,
-            raises=KeyError,
-            reason="KeyError 'dt': a missing [simulation] table gets the default {} without its "
-            "own defaults (ddbsc/scenes/schema.py:validate uses spec.default unvalidated; "
-            "loader.py:_build_run reads sim['dt'])",
-        ),
+        "KeyError 'dt': the default {} of a missing table was not validated "
+        "(scenes/schema.py:validate, scenes/loader.py:_build_run)",
     ),
-    pytest.param(
+    (
+        "no-output-table",
         _scene_with("[output]\nevery = 2\n", ""),
-        id="no-output-table",
-        marks=pytest.mark.xfail(
-            strict=True,
-            raises=KeyError,
-            reason="KeyError 'every': same for a missing [output] table "
-            "(ddbsc/scenes/schema.py:validate, loader.py:_build_run)",
-        ),
+        "KeyError 'every' (scenes/schema.py:validate, scenes/loader.py:_build_run)",
     ),
-    pytest.param(
+    (
+        "duration-over-dt-overflows",
         _scene_with("dt = 0.008", "dt = 1e-300").replace("duration = 0.32", "duration = 1e10"),
-        id="duration-over-dt-overflows",
-        marks=pytest.mark.xfail(
-            strict=True,
-            raises=OverflowError,
-            reason="OverflowError: math.ceil(duration / dt) is infinite "
-            "(ddbsc/scenes/loader.py:_build_run)",
-        ),
+        "OverflowError from math.ceil(inf) (scenes/loader.py:_build_run)",
     ),
-    pytest.param(
+    (
+        "integer-beyond-float-range",
         _scene_with("dt = 0.008", "dt = 1" + "0" * 400),
-        id="integer-beyond-float-range",
-        marks=pytest.mark.xfail(
-            strict=True,
-            raises=OverflowError,
-            reason="OverflowError int too large to convert to float: TOML integers are not "
-            "range-checked (ddbsc/scenes/schema.py:validate_value float(value), and "
-            "schema.finite via numbers() for array entries)",
-        ),
+        "OverflowError int too large to convert to float (scenes/schema.py:validate_value)",
     ),
-    pytest.param(
+    (
+        "array-integer-beyond-float-range",
         _scene_with("[100, 500, 30]", "[100, 500, 1" + "0" * 400 + "]"),
-        id="array-integer-beyond-float-range",
-        marks=pytest.mark.xfail(
-            strict=True,
-            raises=OverflowError,
-            reason="OverflowError in ddbsc/scenes/schema.py:finite (math.isfinite of a huge int)",
-        ),
+        "OverflowError (scenes/schema.py:finite, math.isfinite of a huge int)",
     ),
-    pytest.param(
+    (
+        "integer-with-5000-digits",
         _scene_with("dt = 0.008", "dt = " + "9" * 5000),
-        id="integer-with-5000-digits",
-        marks=pytest.mark.xfail(
-            strict=True,
-            raises=ValueError,
-            reason="ValueError from tomllib (int string conversion limit) is not caught: "
-            "ddbsc/scenes/loader.py:load_scene catches only TOMLDecodeError and OSError",
-        ),
+        "ValueError from tomllib's int conversion limit (scenes/loader.py:load_scene)",
     ),
-    pytest.param(
+    (
+        "deeply-nested-array",
         _scene_with("every = 2", "every = 2\nx = " + "[" * 3000 + "]" * 3000),
-        id="deeply-nested-array",
-        marks=pytest.mark.xfail(
-            strict=True,
-            raises=RecursionError,
-            reason="RecursionError from tomllib is not caught (ddbsc/scenes/loader.py:load_scene)",
-        ),
+        "RecursionError from tomllib (scenes/loader.py:load_scene)",
     ),
-    pytest.param(
+    (
+        "all-zero-material-explicit",
         _scene_with("mu = 30\ngamma = 10\nalpha = 40\nbeta = 10", ZERO_MATERIAL).replace(
             'scheme = "implicit"', 'scheme = "explicit"'
         ),
-        id="all-zero-material-explicit",
-        marks=pytest.mark.xfail(
-            strict=True,
-            raises=RuntimeError,
-            reason="RuntimeError Factor is exactly singular: a singular mass matrix is not "
-            "reported (ddbsc/integrators.py:solve via Simulation._start; "
-            "loader.Run.simulations only wraps DDBSCError and ValueError)",
-        ),
+        "RuntimeError Factor is exactly singular (integrators.solve via Simulation._start, "
+        "not wrapped by scenes/loader.py:Run.simulations)",
+    ),
+    (
+        "huge-grid",
+        _scene_with("dt = 0.008", "dt = 0.008\ngrid = [1000000000, 21]"),
+        "accepted by the schema, then exhausted memory in assembly.Grid.uniform "
+        "(scenes/schema.py:_grid had no upper bound)",
     ),
 ]
 
 
-@pytest.mark.parametrize("text", SCENE_BUGS)
-def test_known_scene_bugs(text):
-    with pytest.raises(SceneError):
-        load_scene_text(text)
-
-
-@pytest.mark.xfail(
-    strict=True,
-    reason="a key with a line break is echoed raw, so `ddbsc run` prints a two-line error "
-    "(ddbsc/scenes/schema.py:join and loader.py:_check_sweep/_set_path format keys with str, "
-    "not repr)",
+@pytest.mark.parametrize(
+    "text", [pytest.param(text, id=name) for name, text, _ in SCENE_REGRESSIONS]
 )
+def test_scene_regressions(text):
+    """A SceneError, or (for inputs the fix accepts) a scene whose simulations build."""
+    with tempfile.TemporaryDirectory() as tmp:
+        scene = None
+        try:
+            scene = load_scene(write_scene(text, Path(tmp)))
+        except SceneError as err:
+            assert str(err)
+            return
+        assert all(_grids_ok(run.document) for run in scene.runs)
+        try:
+            for run in scene.runs:
+                run.simulations()
+        except SceneError as err:
+            assert str(err)
+
+
+@pytest.mark.parametrize(
+    "text", [pytest.param(text, id=name) for name, text, _ in SCENE_REGRESSIONS]
+)
+def test_cli_scene_regressions(text, capsys):
+    check_cli(text, capsys)
+
+
 def test_cli_key_with_a_line_break_gives_one_error_line(tmp_path, capsys):
+    """Used to print a two-line error: keys were echoed raw (scenes/schema.py:join)."""
     path = write_scene(BASE_SCENE.replace("every = 2", 'every = 2\n"a\\nb" = 1'), tmp_path)
     assert main(["run", str(path), "-q", "--steps", "1", "-o", str(tmp_path / "out")]) == 2
     _, err = capsys.readouterr()
     assert len(err.strip().splitlines()) == 1, err
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=UnicodeDecodeError,
-    reason="UnicodeDecodeError from tomllib.load on a file that is not UTF-8 "
-    "(ddbsc/scenes/loader.py:load_scene)",
-)
 def test_scene_file_not_utf8_gives_scene_error(tmp_path):
+    """Used to raise UnicodeDecodeError from tomllib.load (scenes/loader.py:load_scene)."""
     path = tmp_path / "latin1.toml"
     path.write_bytes(BASE_SCENE.replace("stroke", "tr\u00e8s").encode("latin-1"))
     with pytest.raises(SceneError):
         load_scene(path)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=RuntimeError,
-    reason="RuntimeError Factor is exactly singular escapes `ddbsc run` with a traceback when "
-    "every density is zero (ddbsc/integrators.py:solve, Simulation.step; cli.main only "
-    "catches DDBSCError)",
-)
 def test_cli_all_zero_material_exits_cleanly(tmp_path, capsys):
+    """Used to end in a RuntimeError traceback (singular matrix in integrators.solve)."""
     text = _scene_with("mu = 30\ngamma = 10\nalpha = 40\nbeta = 10", ZERO_MATERIAL)
     path = write_scene(text.replace("value = [0, -1e5]", "value = [0, 0]"), tmp_path)
-    assert main(["run", str(path), "-q", "--steps", "2", "-o", str(tmp_path / "out")]) in (1, 2)
+    code = main(["run", str(path), "-q", "--steps", "2", "-o", str(tmp_path / "out")])
+    _, err = capsys.readouterr()
+    assert code in (1, 2) and "Traceback" not in err and len(err.strip().splitlines()) == 1
 
 
-@pytest.mark.parametrize(
-    "where",
-    [
-        pytest.param(
-            "file/out",
-            marks=pytest.mark.xfail(
-                strict=True,
-                raises=NotADirectoryError,
-                reason="NotADirectoryError traceback: an output folder under a regular file "
-                "(ddbsc/cli.py:cmd_run does not catch OSError from scenes/runner.py:run_scene "
-                "outdir.mkdir)",
-            ),
-        ),
-        pytest.param(
-            "file",
-            marks=pytest.mark.xfail(
-                strict=True,
-                raises=FileExistsError,
-                reason="FileExistsError traceback: the output folder is a regular file "
-                "(ddbsc/cli.py:cmd_run, scenes/runner.py:run_scene)",
-            ),
-        ),
-    ],
-)
+@pytest.mark.parametrize("where", ["file/out", "file"])
 def test_cli_output_folder_not_writable_exits_2(where, tmp_path, capsys):
+    """Used to end in a NotADirectoryError/FileExistsError traceback (cli.py:cmd_run)."""
     (tmp_path / "file").write_text("not a folder")
     code = main(["run", "experiment-1", "-q", "--steps", "1", "-o", str(tmp_path / where)])
     _, err = capsys.readouterr()
     assert code == 2 and "Traceback" not in err and len(err.strip().splitlines()) == 1
-
-
-@pytest.mark.xfail(
-    strict=True,
-    reason="a grid of 10**9 nodes passes the schema (ddbsc/scenes/schema.py:_grid has no upper "
-    "bound) and then exhausts memory in assembly.Grid.uniform/AssemblyPlan; here we only check "
-    "that loading rejects it",
-)
-def test_huge_grid_is_rejected_by_the_loader(tmp_path):
-    text = _scene_with("dt = 0.008", "dt = 0.008\ngrid = [1000000000, 21]")
-    with pytest.raises(SceneError):
-        load_scene(write_scene(text, tmp_path))
+    assert err.startswith("ddbsc: error: ")
 
 
 def _xfail_api(reason, raises):
