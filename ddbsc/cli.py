@@ -36,6 +36,7 @@ def _parser() -> argparse.ArgumentParser:
     render.add_argument("--fps", type=float, default=10.0, help="GIF frame rate")
     validate = sub.add_parser("validate", help="run the validation studies and write the report")
     validate.add_argument("-o", "--output", metavar="DIR", default="results/validation")
+    validate.add_argument("--quick", action="store_true", help="reduced studies (seconds)")
     return parser
 
 
@@ -121,8 +122,12 @@ def cmd_validate(args) -> int:
         _error("the validation suite (validation.report) is not installed in this checkout")
         return EXIT_USAGE
     report = importlib.import_module("validation.report")
-    result = report.main(args.output)
-    return result if isinstance(result, int) else EXIT_OK
+    result = report.main(args.output, quick=True) if args.quick else report.main(args.output)
+    if isinstance(result, int):
+        return result
+    if result is not None:
+        print(f"wrote {result}")
+    return EXIT_OK
 
 
 COMMANDS = {"scenes": cmd_scenes, "run": cmd_run, "render": cmd_render, "validate": cmd_validate}

@@ -163,6 +163,9 @@ def test_validate_calls_the_report(capsys, monkeypatch, tmp_path):
     monkeypatch.setitem(sys.modules, "validation.report", fake)
     code, _, _ = run(capsys, "validate", "-o", str(tmp_path))
     assert code == 0 and calls == [str(tmp_path)]
+    fake.main = lambda outdir, quick=False: calls.append((outdir, quick))
+    code, _, _ = run(capsys, "validate", "-o", str(tmp_path), "--quick")
+    assert code == 0 and calls[-1] == (str(tmp_path), True)
 
 
 def test_render_of_a_missing_folder_exits_2(capsys, tmp_path):
@@ -176,3 +179,23 @@ def test_output_folder_that_cannot_be_created_exits_2(capsys, tmp_path):
     for target in (blocker, blocker / "out"):
         code, _, err = run(capsys, "run", str(scene_file(tmp_path, GOOD)), "-o", str(target))
         assert code == 2 and "cannot create the output folder" in err and "Traceback" not in err
+
+
+def test_progress_bar_on_a_terminal_and_in_a_log():
+    import io
+
+    from ddbsc.scenes.runner import Progress
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    tty, log = Terminal(), io.StringIO()
+    for stream in (tty, log):
+        bar = Progress(100, "x: ", stream=stream)
+        for k in range(1, 101):
+            bar.update(k, 0.01 * k)
+    assert tty.getvalue().startswith("\rx: [") and "100/100 steps" in tty.getvalue()
+    assert "steps/s" in tty.getvalue() and tty.getvalue().endswith("\n")
+    lines = log.getvalue().splitlines()
+    assert len(lines) == 4 and lines[-1].startswith("x: 100/100 steps")
