@@ -170,3 +170,10 @@ def test_report_renders(quick, tmp_path):
     assert len(images) >= 8
     assert all((tmp_path / name).is_file() for name in images)
     assert "nan" not in text.lower().replace("nanosecond", "")
+
+
+def test_fine_grid_stand_in_reference():
+    # Without fem_reference the study falls back to a fine engine grid and still runs.
+    a = assembly_study.engine_vs_reference(nus=(21, 41), degrees=(), use_fem=False)
+    assert "fine grid" in a.reference and not a.reference_self
+    assert 1.8 < a.orders["M"] < 2.2

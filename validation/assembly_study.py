@@ -18,7 +18,7 @@ from .common import bent_curve, fit_order, fmt, full_material, loglog, md_table,
 #: u-nodes of the refinement ladder; ``nv = (nu - 1) // 4 + 1`` so both spacings halve.
 NU_LADDER = (21, 41, 81, 161, 321)
 #: Grid of the stand-in reference when :mod:`fem_reference` is not importable.
-FALLBACK_GRID = (1281, 321)
+FALLBACK_GRID = (641, 161)
 
 TERMS = ("alpha11", "alpha22", "beta11", "beta12", "beta22")
 
@@ -67,7 +67,10 @@ class Reference:
                 f"refine {self.fem.DEFAULT_REFINE}, exact derivatives of J)"
             )
         else:
-            self.name = f"engine on the fine grid {FALLBACK_GRID} (fem_reference not importable)"
+            self.name = (
+                f"engine on the fine grid {FALLBACK_GRID} (fem_reference not used or not "
+                "importable)"
+            )
 
     def matrices(self, curve: DiskBSpline, material: Material) -> dict:
         """``{"M", "D", "K"}`` of the reference."""
