@@ -26,7 +26,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .bspline import basis_derivatives
-from .curve import DiskBSpline, jacobian_coefficients, local_jacobian
+from .curve import DiskBSpline, jacobian_coefficients, local_jacobian, region_point
 from .errors import CurveError
 from .material import DENSITIES, Material
 
@@ -146,6 +146,9 @@ class AssemblyPlan:
     """Everything about an assembly that does not depend on the control disks.
 
     Built once per (knot vector, degree, grid, material) and reused at every time step.
+    A plan may serve a batch of ``strands`` curves that share the basis and the material:
+    their coordinates are stacked as ``p = [p_0, p_1, ...]`` (shape (S 3N,)) and their
+    matrices form one block-diagonal system, assembled by the same vectorised kernels.
 
     Parameters
     ----------
@@ -154,9 +157,14 @@ class AssemblyPlan:
     material : Material
     grid : (int, int) or Grid, optional
         Default :func:`default_grid`.
+    strands : int, default 1
+        Number of curves assembled together.
     """
 
-    def __init__(self, curve: DiskBSpline, material: Material, grid=None):
+    #: Upper bound on the floats of one strand chunk's temporaries (about 64 MB).
+    CHUNK_FLOATS = 8_000_000
+
+    def __init__(self, curve: DiskBSpline, material: Material, grid=None, strands: int = 1):
         if grid is None:
             grid = default_grid(curve)
         if not isinstance(grid, Grid):
@@ -166,6 +174,7 @@ class AssemblyPlan:
         self.degree = k = curve.degree
         self.knots = curve.knots
         self.n_disks = n = curve.n_disks
+        self.strands = int(strands)
         self.material = material
         nu, nv = grid.shape
         span, ders = basis_derivatives(curve.knots, k, grid.u, 1)
@@ -187,9 +196,8 @@ class AssemblyPlan:
         cols = pos[:, :, None] + np.arange(k + 1)
         for d in (0, 1):
             b[rows, np.arange(4)[None, :, None], d, cols] = ders[stencil_nodes][:, :, d, :]
-        self._ubasis = []
-        for _, coef in offsets:
-            self._ubasis.append(coef[:, :, None, None] * b)  # (nu, 4, 2, W)
+        # (nu, 2, W, 4): transposed for the matmul in `windowed`.
+        self._ubasis = [(coef[:, :, None, None] * b).transpose(0, 2, 3, 1) for _, coef in offsets]
         self._vdiff = [difference_matrix(nv, grid.dv, order) for order in (0, 1, 2)]
 
         uu, vv = np.meshgrid(grid.u, grid.v, indexing="ij")
@@ -197,123 +205,127 @@ class AssemblyPlan:
             name: np.broadcast_to(material.density(name, uu, vv), (nu, nv)) * grid.weights
             for name in DENSITIES
         }
+        self._roots = {name: np.sqrt(w)[:, :, None, None] for name, w in self.densities.items()}
         self._terms = [t for t in STIFFNESS_TERMS if not material.is_zero(t[2])]
-        self._pattern = self._sparsity(3 * n, 3 * lo, 3 * width)
-        local_first = 3 * self.first
-        self._local_pattern = self._sparsity(3 * n, local_first, 3 * (k + 1))
+        self._pattern = _block_diagonal(_sparsity(3 * n, 3 * lo, 3 * width), self.strands)
+        per_strand = nu * nv * 2 * 3 * width * 4
+        self.chunk = max(1, min(self.strands, self.CHUNK_FLOATS // per_strand))
 
-    @staticmethod
-    def _sparsity(size: int, starts: np.ndarray, width: int):
-        """CSR pattern and scatter map for dense blocks ``[s, s + width)^2`` at each start."""
-        idx = starts[:, None] + np.arange(width)
-        rows = np.broadcast_to(idx[:, :, None], (starts.size, width, width)).ravel()
-        cols = np.broadcast_to(idx[:, None, :], (starts.size, width, width)).ravel()
-        keys, inverse = np.unique(rows * size + cols, return_inverse=True)
-        indptr = np.searchsorted(keys // size, np.arange(size + 1))
-        return keys % size, indptr, inverse, keys.size
+    @property
+    def size(self) -> int:
+        """Number of coordinates of the whole batch, ``S 3N``."""
+        return 3 * self.n_disks * self.strands
 
-    def _to_csr(self, blocks: np.ndarray, pattern) -> sp.csr_array:
-        indices, indptr, inverse, nnz = pattern
-        size = indptr.size - 1
+    def _to_csr(self, blocks: np.ndarray) -> sp.csr_array:
+        indices, indptr, inverse, nnz = self._pattern
         data = np.bincount(inverse, weights=blocks.ravel(), minlength=nnz)
-        return sp.csr_array((data, indices, indptr), shape=(size, size))
+        return sp.csr_array((data, indices, indptr), shape=(self.size, self.size))
 
-    # -- per-step kernels -------------------------------------------------------------
+    # -- per-step kernels: leading axis = strands -----------------------------------------
     def local_disks(self, p: np.ndarray) -> np.ndarray:
-        """Active disks at each node, shape (nu, degree + 1, 3)."""
-        disks = np.asarray(p).reshape(-1, 3)
-        return disks[self.first[:, None] + np.arange(self.degree + 1)]
+        """Active disks at each node, shape (S, nu, degree + 1, 3)."""
+        disks = np.asarray(p).reshape(-1, self.n_disks, 3)
+        return disks[:, self.first[:, None] + np.arange(self.degree + 1)]
 
     def fields(self, p: np.ndarray):
-        """``c, c', r, r'`` at the u-nodes, shapes (nu, 2), (nu, 2), (nu,), (nu,)."""
-        d = np.einsum("ndj,njk->ndk", self.basis, self.local_disks(p))
-        return d[:, 0, :2], d[:, 1, :2], d[:, 0, 2], d[:, 1, 2]
+        """``c, c', r, r'`` at the u-nodes, shapes (S, nu, 2), (S, nu, 2), (S, nu), (S, nu)."""
+        d = np.einsum("ndj,snjk->sndk", self.basis, self.local_disks(p))
+        return d[..., 0, :2], d[..., 1, :2], d[..., 0, 2], d[..., 1, 2]
 
     def check(self, p: np.ndarray) -> None:
         """Raise :class:`CurveError` if the envelope is lost at a grid node."""
         _, dc, r, dr = self.fields(p)
-        speed = np.hypot(dc[:, 0], dc[:, 1])
-        bad = np.flatnonzero(~(np.abs(dr) < speed))
+        speed = np.hypot(dc[..., 0], dc[..., 1])
+        bad = np.argwhere(~(np.abs(dr) < speed))
         if bad.size:
-            i = bad[0]
+            s, i = bad[0]
+            strand = f"strand {s}: " if self.strands > 1 else ""
             raise CurveError(
-                f"the envelope does not exist at u = {self.grid.u[i]:.6g}: "
-                f"|r'| = {abs(dr[i]):.6g} >= |c'| = {speed[i]:.6g}"
+                f"{strand}the envelope does not exist at u = {self.grid.u[i]:.6g}: "
+                f"|r'| = {abs(dr[s, i]):.6g} >= |c'| = {speed[s, i]:.6g}"
             )
 
     def coefficients(self, p: np.ndarray):
-        """Jacobian coefficients ``A0, A1`` at every node, each shape (nu, nv, 2, 3)."""
+        """Jacobian coefficients ``A0, A1`` at every node, each shape (S, nu, nv, 2, 3)."""
         _, dc, r, dr = self.fields(p)
-        v = self.grid.v[None, :]
-        return jacobian_coefficients(dc[:, None, :], r[:, None], dr[:, None], v)
+        v = self.grid.v
+        return jacobian_coefficients(dc[:, :, None, :], r[..., None], dr[..., None], v)
 
     def v_derivative(self, a: np.ndarray, order: int) -> np.ndarray:
-        """Difference of node coefficients along v, shape (nu, nv, 2, 3) kept."""
+        """Difference of node coefficients along v; shape (S, nu, nv, 2, 3) kept."""
         if order == 0:
             return a
-        nu, nv = self.grid.shape
-        return np.matmul(self._vdiff[order], a.reshape(nu, nv, 6)).reshape(a.shape)
+        s, nu, nv = a.shape[:3]
+        return np.matmul(self._vdiff[order], a.reshape(s, nu, nv, 6)).reshape(a.shape)
 
     def windowed(self, a0, a1, u_order: int) -> np.ndarray:
-        """A u-difference of J on each node's window of disks, shape (nu, nv, 2, 3 W).
+        """A u-difference of J on each node's window of disks, shape (S, nu, nv, 2, 3 W).
 
         ``a0, a1`` are the node coefficients, already differenced along v if wanted.
         """
-        nu, nv = self.grid.shape
-        ub = self._ubasis[u_order]  # (nu, 4, 2, W)
-        g0 = a0[self.stencil_nodes].reshape(nu, 4, nv * 6)
-        g1 = a1[self.stencil_nodes].reshape(nu, 4, nv * 6)
-        out = np.matmul(ub[:, :, 0, :].transpose(0, 2, 1), g0)
-        out += np.matmul(ub[:, :, 1, :].transpose(0, 2, 1), g1)  # (nu, W, nv*6)
-        out = out.reshape(nu, self.window, nv, 2, 3).transpose(0, 2, 3, 1, 4)
-        return out.reshape(nu, nv, 2, 3 * self.window)
+        s, nu, nv = a0.shape[:3]
+        ub = self._ubasis[u_order]  # (nu, 2, W, 4)
+        out = np.matmul(ub[:, 0], a0[:, self.stencil_nodes].reshape(s, nu, 4, nv * 6))
+        out += np.matmul(ub[:, 1], a1[:, self.stencil_nodes].reshape(s, nu, 4, nv * 6))
+        out = out.reshape(s, nu, self.window, nv, 2, 3).transpose(0, 1, 3, 4, 2, 5)
+        return out.reshape(s, nu, nv, 2, 3 * self.window)
 
-    @staticmethod
-    def _gram(blocks: np.ndarray, weights: np.ndarray) -> np.ndarray:
-        """``sum_v w J^T J`` per node: (nu, nv, 2, m), (nu, nv) -> (nu, m, m)."""
-        x = blocks * np.sqrt(weights)[:, :, None, None]
-        x = x.reshape(x.shape[0], -1, x.shape[-1])
-        return np.matmul(x.transpose(0, 2, 1), x)
+    def _gram(self, blocks: np.ndarray, name: str) -> np.ndarray:
+        """``sum_v w J^T J`` per node: (S, nu, nv, 2, m) -> (S, nu, m, m)."""
+        x = blocks * self._roots[name]
+        x = x.reshape(x.shape[:2] + (-1, x.shape[-1]))
+        return np.matmul(x.transpose(0, 1, 3, 2), x)
 
-    def matrices(self, p: np.ndarray):
-        """Assemble ``M, D, K`` at coordinates ``p`` (3N,)."""
-        a0, a1 = self.coefficients(p)
+    def _local_matrices(self, a0, a1):
+        """Node blocks of M, D and K for one chunk of strands, each (S, nu, 3W, 3W)."""
         j0 = self.windowed(a0, a1, 0)
-        m = self._to_csr(self._gram(j0, self.densities["mu"]), self._pattern)
-        d = self._to_csr(self._gram(j0, self.densities["gamma"]), self._pattern)
-        kloc = np.zeros((self.grid.shape[0], 3 * self.window, 3 * self.window))
+        m, d = self._gram(j0, "mu"), self._gram(j0, "gamma")
+        k = np.zeros_like(m)
         dv = {}
         for u_order, v_order, name in self._terms:
             if v_order not in dv:
                 dv[v_order] = (self.v_derivative(a0, v_order), self.v_derivative(a1, v_order))
-            kloc += self._gram(self.windowed(*dv[v_order], u_order), self.densities[name])
-        return m, d, self._to_csr(kloc, self._pattern), (a0, a1)
+            k += self._gram(self.windowed(*dv[v_order], u_order), name)
+        return m, d, k
+
+    def matrices(self, p: np.ndarray):
+        """Assemble ``M, D, K`` (sparse, (S 3N, S 3N)) at coordinates ``p`` (S 3N,).
+
+        Returns the three matrices and the node coefficients ``(A0, A1)``.
+        """
+        a0, a1 = self.coefficients(p)
+        blocks = [
+            self._local_matrices(a0[i : i + self.chunk], a1[i : i + self.chunk])
+            for i in range(0, self.strands, self.chunk)
+        ]
+        m, d, k = (self._to_csr(np.concatenate(parts)) for parts in zip(*blocks, strict=True))
+        return m, d, k, (a0, a1)
 
     def local_jacobian(self, a0, a1) -> np.ndarray:
-        """J at every node over its own active disks, shape (nu, nv, 2, 3 (degree + 1))."""
+        """J at every node over its own active disks, shape (S, nu, nv, 2, 3 (degree + 1))."""
         b = self.basis[:, None, :, :]
-        return local_jacobian(b[:, :, 0, :], b[:, :, 1, :], a0, a1)
+        return local_jacobian(b[..., 0, :], b[..., 1, :], a0, a1)
 
     def integrate_jt(self, jloc: np.ndarray, values: np.ndarray, weights: np.ndarray):
-        """``sum w J^T f`` over the nodes: generalized vector of shape (3N,).
+        """``sum w J^T f`` over the nodes: generalized vector of shape (S 3N,).
 
         Parameters
         ----------
-        jloc : ndarray, shape (nu, nv, 2, 3 (degree + 1))
-        values : ndarray, shape (nu, nv, 2)
+        jloc : ndarray, shape (S, nu, nv, 2, 3 (degree + 1))
+        values : ndarray, shape (S, nu, nv, 2) or (nu, nv, 2)
         weights : ndarray, shape (nu, nv)
         """
-        per_node = np.einsum("nvim,nvi,nv->nm", jloc, values, weights)
+        values = np.broadcast_to(values, jloc.shape[:-1])
+        per_node = np.einsum("snvim,snvi,nv->snm", jloc, values, weights)
         cols = 3 * self.first[:, None] + np.arange(jloc.shape[-1])
-        return np.bincount(cols.ravel(), weights=per_node.ravel(), minlength=3 * self.n_disks)
+        cols = 3 * self.n_disks * np.arange(self.strands)[:, None, None] + cols
+        return np.bincount(cols.ravel(), weights=per_node.ravel(), minlength=self.size)
 
     def region_points(self, p: np.ndarray) -> np.ndarray:
-        """``s(u, v)`` at every node, shape (nu, nv, 2)."""
-        from .curve import region_point
-
+        """``s(u, v)`` at every node, shape (S, nu, nv, 2)."""
         c, dc, r, dr = self.fields(p)
-        v = self.grid.v[None, :]
-        return region_point(c[:, None, :], dc[:, None, :], r[:, None], dr[:, None], v)
+        v = self.grid.v
+        return region_point(c[:, :, None, :], dc[:, :, None, :], r[..., None], dr[..., None], v)
 
     def jdot_pdot(self, p: np.ndarray, pdot: np.ndarray, step: float = 1e-20) -> np.ndarray:
         """``J' p'`` at every node (the second directional derivative of s along p').
@@ -323,24 +335,47 @@ class AssemblyPlan:
 
         Returns
         -------
-        ndarray, shape (nu, nv, 2)
+        ndarray, shape (S, nu, nv, 2)
         """
         pc = np.asarray(p, dtype=complex) + 1j * step * np.asarray(pdot)
-        a0, a1 = self.coefficients(pc)
-        jloc = self.local_jacobian(a0, a1)
-        local = self.local_disks(pdot).reshape(self.grid.shape[0], 1, -1)
-        return np.einsum("nvim,nxm->nvi", jloc, local).imag / step
+        jloc = self.local_jacobian(*self.coefficients(pc))
+        local = self.local_disks(pdot).reshape(self.strands, self.grid.shape[0], 1, -1)
+        return np.einsum("snvim,snxm->snvi", jloc, local).imag / step
+
+
+def _sparsity(size: int, starts: np.ndarray, width: int):
+    """CSR pattern and scatter map for dense blocks ``[s, s + width)^2`` at each start."""
+    idx = starts[:, None] + np.arange(width)
+    rows = np.broadcast_to(idx[:, :, None], (starts.size, width, width)).ravel()
+    cols = np.broadcast_to(idx[:, None, :], (starts.size, width, width)).ravel()
+    keys, inverse = np.unique(rows * size + cols, return_inverse=True)
+    indptr = np.searchsorted(keys // size, np.arange(size + 1))
+    return keys % size, indptr, inverse, keys.size
+
+
+def _block_diagonal(pattern, copies: int):
+    """The pattern of ``copies`` diagonal copies of one block's pattern."""
+    indices, indptr, inverse, nnz = pattern
+    size = indptr.size - 1
+    shift = np.arange(copies)[:, None]
+    return (
+        (indices + size * shift).ravel(),
+        np.concatenate([indptr[:-1] + nnz * shift, [[nnz * copies]]], axis=None),
+        (inverse + nnz * shift).ravel(),
+        nnz * copies,
+    )
 
 
 class Assembly:
-    """Matrices and generalized vectors of one curve at one instant.
+    """Matrices and generalized vectors of one curve (or one batch) at one instant.
 
     Attributes
     ----------
     M, D, K : scipy.sparse.csr_array, shape (3N, 3N)
-        Mass, damping and stiffness matrices (symmetric, positive semi-definite).
+        Mass, damping and stiffness matrices (symmetric, positive semi-definite);
+        block-diagonal of shape (S 3N, S 3N) for a batch of S strands.
     grid : Grid
-    p : ndarray, shape (3N,)
+    p : ndarray, shape (3N,) or (S 3N,)
         Coordinates the matrices were assembled at.
     """
 
@@ -348,28 +383,31 @@ class Assembly:
         self.plan = plan
         self.grid = plan.grid
         self.p = np.array(p, dtype=float)
+        if self.p.shape != (plan.size,):
+            raise ValueError(f"p must have shape ({plan.size},), got {self.p.shape}")
         self.M, self.D, self.K, coefficients = plan.matrices(self.p)
         self._jloc = plan.local_jacobian(*coefficients)
 
     def inertia(self, pdot: np.ndarray) -> np.ndarray:
-        """The inertia term ``I p'`` of eq. (19), ``I = int mu J^T J'``; shape (3N,)."""
+        """The inertia term ``I p'`` of eq. (19), ``I = int mu J^T J'``; same shape as p."""
         jdp = self.plan.jdot_pdot(self.p, pdot)
         return self.plan.integrate_jt(self._jloc, jdp, self.plan.densities["mu"])
 
     def mass_projection(self, s: np.ndarray) -> np.ndarray:
-        """``int mu J^T s`` for region points ``s`` of shape (nu, nv, 2) on the grid; (3N,).
+        """``int mu J^T s`` for values ``s`` on the grid, shape ((S,) nu, nv, 2).
 
-        This is the literal last term of eqs. (22)-(25) when ``s`` is ``s(t - dt)``.
+        This is the literal last term of eqs. (22)-(25) when ``s`` is ``s(t - dt)``, and the
+        generalized force of a gravity-like field ``s = g``.
         """
         return self.plan.integrate_jt(self._jloc, s, self.plan.densities["mu"])
 
     def distributed_force(self, f, t: float = 0.0) -> np.ndarray:
-        """Generalized force ``int J^T f`` of a distributed force field; shape (3N,).
+        """Generalized force ``int J^T f`` of a distributed force field; same shape as p.
 
         Parameters
         ----------
         f : array_like, shape (2,), or callable ``f(u, v, t) -> (..., 2)``
-            Force per unit parameter area.
+            Force per unit parameter area (the same field on every strand).
         t : float
             Time passed to a callable ``f``.
         """
