@@ -284,12 +284,14 @@ def test_gradient_of_fd_energy_is_k_p(curve, seed):
     grid = (33, 9)
     kp = assemble(curve, material, grid).K @ curve.p
     direction = np.random.default_rng(seed).normal(size=curve.p.size)
-    eps = 1e-5 * max(1.0, np.abs(curve.p).max())
+    eps = 1e-4 * max(1.0, np.abs(curve.p).max())
 
     def energy(t):
         return ref.fd_energy(curve.with_p(curve.p + t * direction), material, *grid)
 
-    slope = (energy(eps) - energy(-eps)) / (2 * eps)
+    # Fourth-order central difference: a second-order one leaves O(eps^2) truncation error
+    # that strongly curved random curves push above the tolerance.
+    slope = (energy(-2 * eps) - 8 * energy(-eps) + 8 * energy(eps) - energy(2 * eps)) / (12 * eps)
     assert slope == pytest.approx(kp @ direction, rel=1e-6, abs=1e-8 * np.abs(kp).sum())
 
 
