@@ -168,6 +168,8 @@ def test_the_toml_writer_round_trips_the_builtin_scenes(name):
 #: (exception type, text in its message): each is reproduced by a strict xfail test below.
 KNOWN_BUGS = (
     # None open for the loader and the command line; see SCENE_REGRESSIONS for the fixed ones.
+    # The engine, built directly (test_all_zero_material_step_raises_ddbsc_error):
+    (RuntimeError, "Factor is exactly singular"),  # integrators.solve, singular M or A
 )
 
 
@@ -945,6 +947,57 @@ def test_reduce_random_constraint_sets(curve, data):
     assert np.abs(red.residual(p)).max(initial=0.0) <= 1e-8 * scale * max(1, red.A.shape[0])
 
 
+densities = st.one_of(st.just(0.0), st.floats(0.0, 1e3), st.floats(0.0, 1e12))
+
+
+@FAST
+@given(
+    curve=valid_curves(max_extra=3),
+    mu=st.floats(1e-6, 1e12),
+    gamma=densities,
+    alpha=densities,
+    beta=densities,
+    scheme=st.sampled_from(["implicit", "explicit"]),
+    inertia=st.sampled_from(["consistent", "paper"]),
+    dt=st.floats(1e-6, 10.0),
+    g=st.tuples(st.floats(-1e12, 1e12), st.floats(-1e12, 1e12)),
+    data=st.data(),
+)
+def test_simulation_of_hostile_parameters_fails_only_with_simulation_error(
+    curve, mu, gamma, alpha, beta, scheme, inertia, dt, g, data
+):
+    """Valid but extreme parameters: every step is finite, or a SimulationError stops it."""
+    constraints = [_constraint(data.draw, curve) for _ in range(data.draw(st.integers(0, 2)))]
+    try:
+        reduce(constraints, curve)
+    except ConstraintError:
+        constraints = []
+    try:
+        sim = Simulation(
+            curve,
+            Material(mu, gamma, alpha, beta),
+            constraints=constraints,
+            forces=[ddbsc.Gravity(list(g))],
+            scheme=scheme,
+            inertia=inertia,
+            dt=dt,
+            grid=(9, 5),
+        )
+        for state in sim.run(3):
+            assert np.all(np.isfinite(state.p)) and np.all(state.p[2::3] > 0)
+            assert np.isfinite(state.kinetic) and np.isfinite(state.potential)
+    except ddbsc.SimulationError as err:
+        assert "simulation failed at step" in str(err)
+        event("SimulationError")
+        return
+    except Exception as exc:
+        if known_bug(exc):
+            event(f"known bug: {type(exc).__name__}")
+            assume(False)
+        raise
+    event("3 steps")
+
+
 @FAST
 @given(curve=valid_curves(max_extra=4), coords=st.sampled_from(["xyr", "rxy", "yrx"]))
 def test_reduce_fixing_everything_raises_constraint_error(curve, coords):
@@ -1331,3 +1384,27 @@ def test_huge_coordinates_raise_curve_error_or_evaluate_finitely():
     except CurveError:
         return
     assert np.all(np.isfinite(curve.evaluate(np.linspace(0, 1, 5), 1.0)))
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=RuntimeError,
+    reason="constraint values that move the initial curve to an invalid one (radius <= 0, "
+    "zero tangent) are accepted; the first step then fails with RuntimeError Factor is exactly "
+    "singular (ddbsc/simulation.py:Simulation.__init__ does not check the projected p; "
+    "found by test_simulation_of_hostile_parameters_fails_only_with_simulation_error)",
+)
+@pytest.mark.parametrize(
+    "constraint",
+    [
+        FixDisks([0], "r", values=[[-1.0]]),
+        FixDisks([1], "x", values=[[5.0]]),
+        LinearConstraint([[0, 0, 1, 0, 0, 0, 0, 0, 0]], [1.0]),
+    ],
+    ids=["radius-fixed-negative", "disk-moved-onto-a-cusp", "linear-r0=-1"],
+)
+def test_constraints_that_break_the_initial_curve_raise_ddbsc_error(constraint):
+    curve = DiskBSpline([[0, 0, 0.5], [1, 0, 0.5], [2, 0, 0.5]], degree=2)
+    with pytest.raises(DDBSCError):
+        sim = Simulation(curve, Material(1, 0, 0, 0), constraints=[constraint], dt=0.01)
+        sim.step()
