@@ -106,6 +106,12 @@ def _window(box) -> tuple[int, int]:
     return int(max(width, 240)) // 2 * 2, int(max(height, 240)) // 2 * 2
 
 
+def _has_colour(image: np.ndarray, colour: str, tol: int = 40) -> bool:
+    """True if some pixel of an RGB(A) image is within ``tol`` of ``colour`` (``"#rrggbb"``)."""
+    rgb = np.array([int(colour[i : i + 2], 16) for i in (1, 3, 5)])
+    return bool(np.any(np.all(np.abs(image[..., :3].astype(int) - rgb) < tol, axis=-1)))
+
+
 # -- pyvista --------------------------------------------------------------------------------
 def _quiet_vtk() -> None:
     try:
@@ -155,7 +161,11 @@ def _draw_pyvista(runs: list[Series], box, pngs: list[Path]) -> list[np.ndarray]
                 plotter.enable_parallel_projection()
                 plotter.camera.parallel_scale = max((y1 - y0) / 2, (x1 - x0) / 2 * h / w)
             plotter.render()
-            images.append(plotter.screenshot(str(png), return_img=True))
+            image = plotter.screenshot(str(png), return_img=True)
+            if k == 0 and not _has_colour(image, REGION):
+                # a broken OpenGL context can render nothing without raising
+                raise RuntimeError("pyvista rendered an empty picture")
+            images.append(image)
     finally:
         plotter.close()
     return images
