@@ -27,7 +27,7 @@ from .errors import (
     SceneError,
     SimulationError,
 )
-from .forces import DiskForce, Distributed, Gravity, PointForce, ramp, sinusoid
+from .forces import DiskForce, Distributed, Gravity, NormalLoad, PointForce, ramp, sinusoid
 from .material import Material
 from .region import outline, region_mesh
 from .simulation import Simulation, State
@@ -53,6 +53,7 @@ __all__ = [
     "Material",
     "MaterialError",
     "Modes",
+    "NormalLoad",
     "PinPoint",
     "PointForce",
     "Reduction",

@@ -417,7 +417,29 @@ class Assembly:
             values = np.broadcast_to(np.asarray(f(uu, vv, t), dtype=float), (nu, nv, 2))
         else:
             values = np.broadcast_to(np.asarray(f, dtype=float), (nu, nv, 2))
+        return self.field_force(values)
+
+    def field_force(self, values: np.ndarray) -> np.ndarray:
+        """``int J^T f`` for force values on the grid, shape ((S,) nu, nv, 2); same shape as p."""
         return self.plan.integrate_jt(self._jloc, values, self.grid.weights)
+
+    def point_force(self, u: float, v: float, force) -> np.ndarray:
+        """``J(u, v)^T F`` on every strand for a force ``F`` (2,) at region point (u, v)."""
+        plan = self.plan
+        span, ders = basis_derivatives(plan.knots, plan.degree, np.array([u]), 1)
+        first = int(span[0]) - plan.degree
+        disks = self.p.reshape(plan.strands, plan.n_disks, 3)[:, first : first + plan.degree + 1]
+        d = np.einsum("dj,sjk->sdk", ders[0], disks)
+        a0, a1 = jacobian_coefficients(d[:, 1, :2], d[:, 0, 2], d[:, 1, 2], np.asarray(v, float))
+        jac = local_jacobian(ders[0, 0], ders[0, 1], a0, a1)  # (S, 2, 3 (degree + 1))
+        out = np.zeros((plan.strands, 3 * plan.n_disks))
+        out[:, 3 * first : 3 * (first + plan.degree + 1)] = np.einsum("sim,i->sm", jac, force)
+        return out.ravel()
+
+    def tangents(self) -> np.ndarray:
+        """Unit skeleton tangents at the u-nodes, shape (S, nu, 2)."""
+        _, dc, _, _ = self.plan.fields(self.p)
+        return dc / np.hypot(dc[..., 0], dc[..., 1])[..., None]
 
     def kinetic_energy(self, pdot: np.ndarray) -> float:
         """``1/2 p'^T M p'``."""

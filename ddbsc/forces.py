@@ -1,12 +1,15 @@
 """External forces and their time profiles.
 
-Every force turns into a generalized force on ``p`` (shape (3N,)) through
-``generalized(curve, assembly, t)``:
+Every force turns into a generalized force on ``p`` through ``generalized(curve, assembly, t)``,
+where ``assembly`` is the :class:`~ddbsc.assembly.Assembly` of the current instant and
+``curve`` the current curve (a tuple of curves for a batch of strands; the built-in forces
+need only the assembly, and apply the same force to every strand of a batch):
 
 - :class:`Distributed`: a field ``f(u, v, t)`` on the region, ``int J^T f du dv``;
 - :class:`Gravity`: a distributed force proportional to the mass density, ``int mu J^T g``;
 - :class:`PointForce`: a force at one region point ``(u, v)``, ``J(u, v)^T F``;
-- :class:`DiskForce`: a force applied directly to control-disk coordinates (x, y and r).
+- :class:`DiskForce`: a force applied directly to control-disk coordinates (x, y and r);
+- :class:`NormalLoad`: a follower load along the current skeleton normal.
 
 Table 1 of the paper gives its force as ``[0, -1e5, 0]``: a distributed force is a 2-vector,
 so the third entry reads as a generalized force on a radius (``shared/notes/math.md``).
@@ -21,7 +24,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from .assembly import Assembly
-from .curve import DiskBSpline
 
 Profile = Callable[[float], float]
 
@@ -68,7 +70,7 @@ class Distributed:
         if not callable(self.field):
             object.__setattr__(self, "field", _vector(self.field, 2, "a distributed force"))
 
-    def generalized(self, curve: DiskBSpline, asm: Assembly, t: float) -> np.ndarray:
+    def generalized(self, curve, asm: Assembly, t: float) -> np.ndarray:
         return self.scale(t) * asm.distributed_force(self.field, t)
 
 
@@ -82,7 +84,7 @@ class Gravity:
     def __post_init__(self):
         object.__setattr__(self, "g", _vector(self.g, 2, "gravity"))
 
-    def generalized(self, curve: DiskBSpline, asm: Assembly, t: float) -> np.ndarray:
+    def generalized(self, curve, asm: Assembly, t: float) -> np.ndarray:
         values = np.broadcast_to(self.g, asm.grid.shape + (2,))
         return self.scale(t) * asm.mass_projection(values)
 
@@ -101,8 +103,8 @@ class PointForce:
         if not -1.0 <= self.v <= 1.0:
             raise ValueError(f"a point force needs v in [-1, 1], got {self.v}")
 
-    def generalized(self, curve: DiskBSpline, asm: Assembly, t: float) -> np.ndarray:
-        return self.scale(t) * (curve.jacobian(self.u, self.v).T @ self.force)
+    def generalized(self, curve, asm: Assembly, t: float) -> np.ndarray:
+        return self.scale(t) * asm.point_force(self.u, self.v, self.force)
 
 
 @dataclass(frozen=True)
@@ -116,18 +118,45 @@ class DiskForce:
     def __post_init__(self):
         object.__setattr__(self, "force", _vector(self.force, 3, "a disk force"))
 
-    def generalized(self, curve: DiskBSpline, asm: Assembly, t: float) -> np.ndarray:
-        if not -curve.n_disks <= self.disk < curve.n_disks:
-            raise ValueError(f"disk force on disk {self.disk}, but the curve has {curve.n_disks}")
-        out = np.zeros(3 * curve.n_disks)
-        i = self.disk % curve.n_disks
-        out[3 * i : 3 * i + 3] = self.scale(t) * self.force
-        return out
+    def generalized(self, curve, asm: Assembly, t: float) -> np.ndarray:
+        n = asm.plan.n_disks
+        if not -n <= self.disk < n:
+            raise ValueError(f"disk force on disk {self.disk}, but the curve has {n}")
+        out = np.zeros((asm.plan.strands, n, 3))
+        out[:, self.disk % n] = self.scale(t) * self.force
+        return out.ravel()
 
 
-def total_force(forces, curve: DiskBSpline, asm: Assembly, t: float) -> np.ndarray:
-    """Sum of the generalized forces of ``forces`` at time ``t``, shape (3N,)."""
-    out = np.zeros(3 * curve.n_disks)
+@dataclass(frozen=True)
+class NormalLoad:
+    """Follower load ``m(u) N(u)`` along the normal of the *current* skeleton.
+
+    ``m`` interpolates the values ``along_u`` (force per unit parameter area) linearly
+    over the domain; ``N`` is the left normal, so positive values push to the left of the
+    direction of travel. It straightens a helix (Fig. 5 of the paper).
+    """
+
+    along_u: object
+    scale: Profile = constant
+
+    def __post_init__(self):
+        values = np.atleast_1d(np.asarray(self.along_u, dtype=float))
+        if values.ndim != 1 or values.size < 1 or not np.all(np.isfinite(values)):
+            raise ValueError(f"a normal load needs finite values along u, got {self.along_u!r}")
+        object.__setattr__(self, "along_u", values)
+
+    def generalized(self, curve, asm: Assembly, t: float) -> np.ndarray:
+        u = asm.grid.u
+        m = np.interp(u, np.linspace(u[0], u[-1], self.along_u.size), self.along_u)
+        tangent = asm.tangents()  # (S, nu, 2)
+        normal = np.stack([-tangent[..., 1], tangent[..., 0]], axis=-1) * m[:, None]
+        values = np.broadcast_to(normal[:, :, None, :], tangent.shape[:2] + asm.grid.v.shape + (2,))
+        return self.scale(t) * asm.field_force(values)
+
+
+def total_force(forces, curve, asm: Assembly, t: float) -> np.ndarray:
+    """Sum of the generalized forces of ``forces`` at time ``t``, same shape as ``asm.p``."""
+    out = np.zeros(asm.plan.size)
     for force in forces:
         out += force.generalized(curve, asm, t)
     return out
