@@ -29,7 +29,9 @@ import tempfile
 import time
 import tomllib
 from pathlib import Path
+from xml.etree import ElementTree
 
+import meshio
 import numpy as np
 import pytest
 from conftest import valid_curves
@@ -1408,3 +1410,55 @@ def test_constraints_that_break_the_initial_curve_raise_ddbsc_error(constraint):
     with pytest.raises(DDBSCError):
         sim = Simulation(curve, Material(1, 0, 0, 0), constraints=[constraint], dt=0.01)
         sim.step()
+
+
+def _damage(folder: Path, how: str) -> None:
+    if how == "pvd-not-xml":
+        (folder / "region.pvd").write_text("garbage")
+    elif how == "vtu-not-vtk":
+        (folder / "frame_0000_region.vtu").write_text("junk")
+    elif how == "summary-not-json":
+        (folder / "summary.json").write_text("{bad")
+    elif how == "frame-deleted":
+        (folder / "frame_0000_region.vtu").unlink()
+
+
+RENDER_BUGS = {
+    "pvd-not-xml": (
+        "xml.etree.ElementTree.ParseError traceback (ddbsc/export.py:read_pvd via "
+        "render.py:load_run)",
+        ElementTree.ParseError,
+    ),
+    "vtu-not-vtk": (
+        "meshio.read prints its own error and calls sys.exit(1): SystemExit escapes cli.main "
+        "(ddbsc/render.py:load_run)",
+        SystemExit,
+    ),
+    "summary-not-json": (
+        "json.JSONDecodeError traceback (ddbsc/render.py:load_run, json.loads of summary.json)",
+        ValueError,
+    ),
+    "frame-deleted": (
+        "meshio ReadError 'File ... not found' traceback (ddbsc/render.py:load_run)",
+        meshio.ReadError,
+    ),
+}
+
+
+@pytest.mark.parametrize(
+    "how",
+    [
+        pytest.param(how, marks=pytest.mark.xfail(strict=True, raises=raises, reason=reason))
+        for how, (reason, raises) in RENDER_BUGS.items()
+    ],
+)
+def test_cli_render_of_a_damaged_output_folder_exits_2(how, tmp_path, capsys):
+    out = tmp_path / "out"
+    path = write_scene(BASE_SCENE, tmp_path)
+    assert main(["run", str(path), "-q", "--steps", "2", "-o", str(out)]) == 0
+    _damage(out, how)
+    capsys.readouterr()
+    code = main(["render", str(out)])
+    _, err = capsys.readouterr()
+    assert code == 2 and "Traceback" not in err, err
+    assert len(err.strip().splitlines()) == 1 and err.startswith("ddbsc: error: "), err
