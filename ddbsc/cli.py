@@ -10,6 +10,7 @@ import argparse
 import importlib
 import importlib.util
 import sys
+import warnings
 from pathlib import Path
 
 from .errors import DDBSCError, SceneError, SimulationError
@@ -83,8 +84,9 @@ def cmd_run(args) -> int:
     try:
         summaries = run_scene(scene, outdir, not args.quiet, frames.append)
     except KeyboardInterrupt:
+        newline = "\n" if sys.stderr.isatty() else ""  # end the progress bar's line
         print(
-            f"\ninterrupted: {len(frames)} finished frames and valid .pvd collections "
+            f"{newline}interrupted: {len(frames)} finished frames and valid .pvd collections "
             f"kept in {outdir}",
             file=sys.stderr,
         )
@@ -103,7 +105,11 @@ def cmd_run(args) -> int:
 def cmd_render(args) -> int:
     from .render import render
 
-    written = render(args.folder, backend=args.backend, fps=args.fps)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", RuntimeWarning)
+        written = render(args.folder, backend=args.backend, fps=args.fps)
+    for warning in caught:
+        print(f"ddbsc: warning: {warning.message}", file=sys.stderr)
     out = Path(args.folder) / "render"
     print(
         f"wrote {len(written['png'])} PNG frames, {out / 'animation.gif'}, "

@@ -83,6 +83,13 @@ def test_fallback_to_matplotlib_with_a_warning(tmp_path, monkeypatch):
     check_outputs(folder, 3)
 
 
+def test_render_command_reports_the_fallback(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(render, "_draw_pyvista", lambda *a: (_ for _ in ()).throw(OSError("no GL")))
+    assert cli.main(["render", str(fake_run(tmp_path))]) == 0
+    err = capsys.readouterr().err
+    assert err.startswith("ddbsc: warning: pyvista cannot render here (OSError: no GL)")
+
+
 def test_render_command(tmp_path, capsys):
     folder = fake_run(tmp_path)
     assert cli.main(["render", str(folder), "--backend", "matplotlib"]) == 0
