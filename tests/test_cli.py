@@ -199,3 +199,30 @@ def test_progress_bar_on_a_terminal_and_in_a_log():
     assert "steps/s" in tty.getvalue() and tty.getvalue().endswith("\n")
     lines = log.getvalue().splitlines()
     assert len(lines) == 4 and lines[-1].startswith("x: 100/100 steps")
+
+
+def test_real_sigint_leaves_a_valid_collection(tmp_path):
+    import signal
+    import subprocess
+    import time
+
+    out_dir = tmp_path / "out"
+    cmd = [sys.executable, "-m", "ddbsc", "run", "hair", "-o", str(out_dir), "--every", "1"]
+    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        pvd = out_dir / "region.pvd"
+        if pvd.is_file() and len(read_pvd(pvd)) >= 3:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "interrupted:" in err and "Traceback" not in err
+    counts = {len(read_pvd(out_dir / f"{series}.pvd")) for series in SERIES}
+    assert len(counts) == 1 and counts.pop() >= 3
+    for series in SERIES:
+        for _, name in read_pvd(out_dir / f"{series}.pvd"):
+            assert (out_dir / name).is_file()
+    assert not list(out_dir.glob(".*.tmp"))
+    assert json.loads((out_dir / "summary.json").read_text())["status"] == "interrupted"
