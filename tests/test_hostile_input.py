@@ -169,7 +169,8 @@ def test_the_toml_writer_round_trips_the_builtin_scenes(name):
 # -- known bugs: signatures of exceptions that other modules should not raise ---------------
 #: (exception type, text in its message): each is reproduced by a strict xfail test below.
 KNOWN_BUGS = (
-    # None open for the loader and the command line; see SCENE_REGRESSIONS for the fixed ones.
+    # The loader: fixed ones are in SCENE_REGRESSIONS, the open ones have xfail reproducers.
+    (ValueError, "invalid literal for int() with base 10"),  # loader._set_path: "²".isdigit()
     # The engine, built directly (test_all_zero_material_step_raises_ddbsc_error):
     (RuntimeError, "Factor is exactly singular"),  # integrators.solve, singular M or A
 )
@@ -702,6 +703,55 @@ def test_hostile_sweeps_give_scene_error(name, sweep):
     doc = copy.deepcopy(BUILTIN_DOC[name])
     doc["sweep"] = sweep
     check_loader(dumps(doc))
+
+
+@FAST
+@given(
+    name=st.sampled_from(NAMES),
+    overrides=st.dictionaries(
+        st.one_of(
+            st.sampled_from(
+                [
+                    "simulation.dt",
+                    "simulation.steps",
+                    "output.every",
+                    "curves.0.degree",
+                    "curves.0.disks.1",
+                    "curves.7.name",
+                    "material.mu",
+                    "simulation.grid",
+                    "scene",
+                    "curves",
+                    "simulation.dt.x",
+                    "constraints.0.type",
+                    "x..y",
+                    ".",
+                ]
+            ),
+            keys,
+        ),
+        hostile_values,
+        max_size=3,
+    ),
+)
+def test_hostile_overrides_give_scene_error(name, overrides):
+    """``load_scene(name, overrides)``, as ``ddbsc run --dt/--steps/--every`` uses it."""
+    assume(_grids_ok(overrides.get("simulation.grid")) and _grids_ok(list(overrides.values())))
+    try:
+        scene = load_scene(name, overrides)
+        for run in scene.runs:
+            assume(_grids_ok(run.document))
+            run.simulations()
+    except SceneError as err:
+        assert str(err)
+        event("SceneError")
+        return
+    except Exception as exc:
+        if known_bug(exc):
+            event(f"known bug: {type(exc).__name__}")
+            assume(False)
+        raise
+    event("loaded and built")
 
 
 # -- property tests: the command line --------------------------------------------------------
@@ -1462,3 +1512,21 @@ def test_cli_render_of_a_damaged_output_folder_exits_2(how, tmp_path, capsys):
     _, err = capsys.readouterr()
     assert code == 2 and "Traceback" not in err, err
     assert len(err.strip().splitlines()) == 1 and err.startswith("ddbsc: error: "), err
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=ValueError,
+    reason="ValueError invalid literal for int(): a key path part such as '\u00b2' passes "
+    "str.isdigit() but not int() (ddbsc/scenes/loader.py:_set_path; found by "
+    "test_hostile_overrides_give_scene_error)",
+)
+@pytest.mark.parametrize("how", ["override", "sweep"])
+def test_key_path_with_a_superscript_digit_gives_scene_error(how, tmp_path):
+    if how == "override":
+        with pytest.raises(SceneError):
+            load_scene("experiment-1", {"curves.\u00b2.degree": 2})
+    else:
+        text = BASE_SCENE + '\n[sweep]\n"curves.\u00b2.degree" = [2]\n'
+        with pytest.raises(SceneError):
+            load_scene(write_scene(text, tmp_path))
