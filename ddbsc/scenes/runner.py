@@ -12,6 +12,7 @@ A sweep writes one such folder per value, named by the value (``alpha=40``), and
 
 from __future__ import annotations
 
+import math
 import os
 import platform
 import sys
@@ -25,6 +26,10 @@ from ..export import SERIES, FrameWriter, write_json
 from .loader import Run, Scene
 
 ENERGIES = ("kinetic", "potential", "dissipated", "work")
+
+#: Seconds between rewrites of ``summary.json`` while a run goes on (it is always written
+#: when the run completes, fails or is interrupted).
+SUMMARY_EVERY_S = 2.0
 
 
 class Progress:
@@ -185,7 +190,7 @@ def run_one(
         "timings": {},
         "versions": versions(),
     }
-    timing = {"steps": 0.0, "writing": 0.0}
+    timing = {"steps": 0.0, "writing": 0.0, "summary": -math.inf}
 
     def record(states):
         e = summary["energies"]
@@ -204,7 +209,8 @@ def run_one(
             materials,
             step=states[0].step,
         )
-        finish("running")
+        if time.perf_counter() - timing["summary"] > SUMMARY_EVERY_S:
+            finish("running")  # throttled: the summary grows with the number of steps
         timing["writing"] += time.perf_counter() - t0
         if on_frame is not None:
             on_frame(frame)
@@ -221,6 +227,7 @@ def run_one(
             "steps_per_s": n / timing["steps"] if timing["steps"] > 0 else None,
         }
         write_json(outdir / "summary.json", summary)
+        timing["summary"] = time.perf_counter()
 
     label = " ".join(filter(None, [scene.name, run.label])) + ": "
     bar = Progress(run.steps, label, enabled=progress)
