@@ -30,20 +30,21 @@ from .curve import DiskBSpline, jacobian_coefficients, local_jacobian, region_po
 from .errors import CurveError
 from .material import DENSITIES, Material
 
-#: Minimum nodes along u and the default nodes along v of :func:`default_grid`.
-MIN_NU, DEFAULT_NV = 81, 21
-#: Grid nodes per knot span along u used by :func:`default_grid`.
+#: Minimum u-intervals over the domain, and the default nodes along v, of :func:`default_grid`.
+MIN_INTERVALS, DEFAULT_NV = 80, 21
+#: Minimum u-intervals per knot span of :func:`default_grid`.
 NODES_PER_SPAN = 8
 
 
-def default_grid(curve: DiskBSpline) -> tuple[int, int]:
-    """Default ``(nu, nv)``: at least ``NODES_PER_SPAN`` u-intervals per knot span.
+def default_grid(curve: DiskBSpline) -> Grid:
+    """Default grid: knot-aligned, ``max(8, ceil(80 / spans))`` intervals per span, 21 in v.
 
-    The choice comes from the convergence study in ``validation/`` (the relative error of
-    K against the exact-integrand reference); see the validation report.
+    The error of K against the exact-integrand reference at this resolution is shown in
+    the validation report (``ddbsc validate``), beside the convergence study behind it.
     """
     n_spans = np.unique(curve.knots).size - 1
-    return max(MIN_NU, NODES_PER_SPAN * n_spans + 1), DEFAULT_NV
+    per_span = max(NODES_PER_SPAN, -(-MIN_INTERVALS // n_spans))
+    return Grid.knot_aligned(curve.knots, per_span, DEFAULT_NV)
 
 
 def difference_stencil(n: int, h: float, order: int):
@@ -94,30 +95,65 @@ def trapezoid_weights(n: int, h: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Grid:
-    """Uniform node grid over the parameter rectangle.
+    """Node grid over the parameter rectangle: uniform runs along u, uniform along v.
+
+    Two kinds are built: :meth:`uniform`, one run over the whole domain (section 6.1 as
+    printed), and :meth:`knot_aligned`, one uniform run per knot span whose end nodes sit
+    on the knots. At an interior knot the latter has two nodes, one for each side's
+    polynomial piece: J_uu of a cubic jumps there, and treating the sides apart keeps the
+    bending term second order (across a jump, the uniform grid's trapezoid sum is only
+    first order).
 
     Attributes
     ----------
     u : ndarray, shape (nu,)
     v : ndarray, shape (nv,)
     weights : ndarray, shape (nu, nv)
-        Tensor-product trapezoid weights.
+        Tensor-product trapezoid weights (per run along u).
+    runs : tuple of (int, int)
+        ``(start, stop)`` node ranges of the uniform runs along u; differences along u
+        stay inside a run.
+    spans : ndarray of int, shape (nu,), or None
+        Knot span whose polynomial piece is evaluated at each node (None: the span that
+        contains the node, right-continuous at knots).
     """
 
     u: np.ndarray
     v: np.ndarray
     weights: np.ndarray
+    runs: tuple[tuple[int, int], ...]
+    spans: np.ndarray | None = None
 
     @classmethod
     def uniform(cls, domain: tuple[float, float], nu: int, nv: int) -> Grid:
-        if int(nu) != nu or int(nv) != nv or nu < 5 or nv < 5:
-            raise ValueError(
-                f"the grid needs at least 5 x 5 nodes for its difference stencils, got ({nu}, {nv})"
-            )
+        """Uniform ``nu x nv`` nodes over ``domain x [-1, 1]``."""
+        _check_counts(nu, nv)
         u = np.linspace(domain[0], domain[1], int(nu))
-        v = np.linspace(-1.0, 1.0, int(nv))
-        w = np.outer(trapezoid_weights(u.size, u[1] - u[0]), trapezoid_weights(v.size, v[1] - v[0]))
-        return cls(u, v, w)
+        return cls(
+            u,
+            *_v_nodes_and_weights(nv, trapezoid_weights(u.size, u[1] - u[0])),
+            runs=((0, u.size),),
+        )
+
+    @classmethod
+    def knot_aligned(cls, knots: np.ndarray, per_span: int, nv: int) -> Grid:
+        """``per_span`` uniform intervals in every nonempty knot span, ``nv`` nodes in v."""
+        _check_counts(per_span + 1, nv)
+        knots = np.asarray(knots, dtype=float)
+        breaks = np.unique(knots)
+        u, wu, spans, runs = [], [], [], []
+        for a, b in zip(breaks[:-1], breaks[1:], strict=True):
+            nodes = np.linspace(a, b, int(per_span) + 1)
+            runs.append((sum(x.size for x in u), sum(x.size for x in u) + nodes.size))
+            u.append(nodes)
+            wu.append(trapezoid_weights(nodes.size, nodes[1] - nodes[0]))
+            spans.append(np.full(nodes.size, np.searchsorted(knots, a, side="right") - 1))
+        return cls(
+            np.concatenate(u),
+            *_v_nodes_and_weights(nv, np.concatenate(wu)),
+            runs=tuple(runs),
+            spans=np.concatenate(spans),
+        )
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -125,11 +161,25 @@ class Grid:
 
     @property
     def du(self) -> float:
+        """Node spacing along u of the first run."""
         return float(self.u[1] - self.u[0])
 
     @property
     def dv(self) -> float:
         return float(self.v[1] - self.v[0])
+
+
+def _check_counts(nu, nv) -> None:
+    if int(nu) != nu or int(nv) != nv or nu < 5 or nv < 5:
+        raise ValueError(
+            "the grid needs at least 5 nodes along u (in each knot span for a knot-aligned "
+            f"grid) and 5 along v for its difference stencils, got ({nu}, {nv})"
+        )
+
+
+def _v_nodes_and_weights(nv: int, wu: np.ndarray):
+    v = np.linspace(-1.0, 1.0, int(nv))
+    return v, np.outer(wu, trapezoid_weights(v.size, v[1] - v[0]))
 
 
 # (u-derivative order, v-derivative order, density) of the stiffness terms of eq. (17).
@@ -177,13 +227,12 @@ class AssemblyPlan:
         self.strands = int(strands)
         self.material = material
         nu, nv = grid.shape
-        span, ders = basis_derivatives(curve.knots, k, grid.u, 1)
+        span, ders = basis_derivatives(curve.knots, k, grid.u, 1, grid.spans)
         self.first = span - k  # (nu,) first active disk at each node
         self.basis = ders  # (nu, 2, k + 1)
 
         # One window of disks per node, wide enough for every u-stencil at that node.
-        offsets = [difference_stencil(nu, grid.du, order) for order in (0, 1, 2)]
-        stencil_nodes = np.clip(np.arange(nu)[:, None] + offsets[0][0], 0, nu - 1)  # (nu, 4)
+        stencil_nodes, coefs = _run_stencils(grid)
         firsts = self.first[stencil_nodes]
         width = int((firsts.max(1) - firsts.min(1)).max()) + k + 1
         lo = np.minimum(firsts.min(1), n - width)
@@ -197,7 +246,7 @@ class AssemblyPlan:
         for d in (0, 1):
             b[rows, np.arange(4)[None, :, None], d, cols] = ders[stencil_nodes][:, :, d, :]
         # (nu, 2, W, 4): transposed for the matmul in `windowed`.
-        self._ubasis = [(coef[:, :, None, None] * b).transpose(0, 2, 3, 1) for _, coef in offsets]
+        self._ubasis = [(coef[:, :, None, None] * b).transpose(0, 2, 3, 1) for coef in coefs]
         self._vdiff = [difference_matrix(nv, grid.dv, order) for order in (0, 1, 2)]
 
         uu, vv = np.meshgrid(grid.u, grid.v, indexing="ij")
@@ -341,6 +390,18 @@ class AssemblyPlan:
         jloc = self.local_jacobian(*self.coefficients(pc))
         local = self.local_disks(pdot).reshape(self.strands, self.grid.shape[0], 1, -1)
         return np.einsum("snvim,snxm->snvi", jloc, local).imag / step
+
+
+def _run_stencils(grid: Grid):
+    """Stencil nodes (nu, 4) and coefficients of orders 0, 1, 2 (each (nu, 4)) along u."""
+    nodes, coefs = [], [[], [], []]
+    for start, stop in grid.runs:
+        n, h = stop - start, grid.u[start + 1] - grid.u[start]
+        for order in (0, 1, 2):
+            offsets, coef = difference_stencil(n, h, order)
+            coefs[order].append(coef)
+        nodes.append(start + np.clip(np.arange(n)[:, None] + offsets, 0, n - 1))
+    return np.concatenate(nodes), [np.concatenate(c) for c in coefs]
 
 
 def _sparsity(size: int, starts: np.ndarray, width: int):

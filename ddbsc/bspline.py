@@ -85,7 +85,7 @@ def find_span(knots: np.ndarray, degree: int, u) -> np.ndarray:
     return np.clip(span, degree, n_ctrl - 1)
 
 
-def basis_derivatives(knots: np.ndarray, degree: int, u, nderiv: int = 1):
+def basis_derivatives(knots: np.ndarray, degree: int, u, nderiv: int = 1, span=None):
     """Nonzero basis functions and their derivatives.
 
     Parameters
@@ -96,6 +96,9 @@ def basis_derivatives(knots: np.ndarray, degree: int, u, nderiv: int = 1):
         Parameters inside the domain.
     nderiv : int
         Highest derivative wanted.
+    span : array_like of int, shape (...), optional
+        Knot span whose polynomial piece to evaluate (default :func:`find_span`). At a knot
+        this selects the one-sided limit: the span to the left gives the left limit.
 
     Returns
     -------
@@ -105,12 +108,14 @@ def basis_derivatives(knots: np.ndarray, degree: int, u, nderiv: int = 1):
         ``ders[..., d, j]`` is the ``d``-th derivative of basis function ``span - degree + j``.
     """
     u = np.asarray(u, dtype=float)
-    span, rows = basis_rows(knots, degree, u.ravel(), nderiv)
+    if span is not None:
+        span = np.broadcast_to(np.asarray(span, dtype=int), u.shape).ravel()
+    span, rows = basis_rows(knots, degree, u.ravel(), nderiv, span)
     ders = np.ascontiguousarray(np.moveaxis(rows, -1, 0))
     return span.reshape(u.shape), ders.reshape(u.shape + ders.shape[1:])
 
 
-def basis_rows(knots: np.ndarray, degree: int, x: np.ndarray, nderiv: int = 1):
+def basis_rows(knots: np.ndarray, degree: int, x: np.ndarray, nderiv: int = 1, span=None):
     """:func:`basis_derivatives` for a flat array of points, with the points axis last.
 
     Returns
@@ -123,7 +128,7 @@ def basis_rows(knots: np.ndarray, degree: int, x: np.ndarray, nderiv: int = 1):
     p = degree
     n_out = nderiv
     nderiv = min(nderiv, p)
-    span = find_span(knots, p, x)
+    span = find_span(knots, p, x) if span is None else span
     m = x.size
     # The arrays of the algorithm, indexed [row][column] as in the book, each entry a
     # contiguous array over the points (much faster than strided slices of one array).

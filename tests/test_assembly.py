@@ -80,8 +80,10 @@ def test_difference_stencil_rejects_bad_input():
         difference_stencil(10, 0.1, 3)
     with pytest.raises(ValueError, match="4 nodes"):
         difference_stencil(3, 0.1, 1)
-    with pytest.raises(ValueError, match="5 x 5"):
+    with pytest.raises(ValueError, match="at least 5 nodes"):
         Grid.uniform((0.0, 1.0), 4, 11)
+    with pytest.raises(ValueError, match="at least 5 nodes"):
+        Grid.knot_aligned(wave(6).knots, 3, 11)
 
 
 def test_trapezoid_weights():
@@ -93,9 +95,16 @@ def test_trapezoid_weights():
 
 
 def test_grid_and_default_grid():
-    curve = wave(12)  # 9 knot spans
-    assert default_grid(curve) == (81, 21)
-    assert default_grid(wave(14)) == (8 * 11 + 1, 21)
+    curve = wave(12)  # 9 knot spans: ceil(80 / 9) = 9 intervals a span
+    g = default_grid(curve)
+    assert g.shape == (9 * 10, 21) and len(g.runs) == 9
+    assert default_grid(wave(14)).shape == (11 * 9, 21)  # 11 spans, 8 intervals each
+    knots = np.unique(curve.knots)
+    # Every knot is a node, twice inside (once per side), with the span of its side.
+    for (start, stop), a, b in zip(g.runs, knots[:-1], knots[1:], strict=True):
+        assert g.u[start] == a and g.u[stop - 1] == b
+        assert np.all(curve.knots[g.spans[start:stop]] == a)
+    np.testing.assert_allclose(g.weights.sum(), (curve.domain[1] - curve.domain[0]) * 2.0)
     g = Grid.uniform((2.0, 5.0), 31, 9)
     assert g.shape == (31, 9) and g.du == pytest.approx(0.1) and g.dv == pytest.approx(0.25)
     np.testing.assert_allclose(g.weights.sum(), 3.0 * 2.0)
@@ -243,11 +252,11 @@ def test_matrices_converge_at_second_order(name):
     assert 1.7 < slope < 2.5
 
 
-def test_cubic_bending_term_converges_only_at_first_order():
+def test_cubic_bending_term_converges_only_at_first_order_on_uniform_grids():
     """J_uu of a cubic holds c''', which jumps at the knots: the trapezoid rule of
     (J_uu)^2 then makes an O(h) error at each knot, so K(beta11) converges at first order
-    asymptotically (second order before that). Documented here so that nobody expects
-    more; degree >= 4 restores second order (test above)."""
+    asymptotically on the paper's uniform grid (second order before that); degree >= 4
+    restores second order (test above), and so does the knot-aligned grid (below)."""
     curve = wave(6, 3)
     material = Material(mu=1.0, beta=(1.0, 0.0, 0.0))
     fine = assemble(curve, material, (3 * 1024 + 1, 11)).K
@@ -257,6 +266,20 @@ def test_cubic_bending_term_converges_only_at_first_order():
     print(f"cubic beta11 term: errors {np.array(errs)}, fitted order {slope:.2f}")
     assert np.all(np.diff(errs) < 0)
     assert 0.7 < slope < 1.5
+
+
+def test_cubic_bending_term_converges_at_second_order_on_knot_aligned_grids():
+    curve = wave(6, 3)
+    material = Material(mu=1.0, beta=(1.0, 0.0, 0.0))
+    fine = assemble(curve, material, Grid.knot_aligned(curve.knots, 1024, 11)).K
+    per_span = 32 * 2 ** np.arange(4)
+    errs = [
+        rel(assemble(curve, material, Grid.knot_aligned(curve.knots, m, 11)).K, fine)
+        for m in per_span
+    ]
+    slope = order(1.0 / per_span, errs)
+    print(f"cubic beta11 term, knot-aligned: errors {np.array(errs)}, fitted order {slope:.2f}")
+    assert 1.8 < slope < 2.3
 
 
 # -- energy identity: U = 1/2 p^T K p = FD energy of s itself ----------------------------------
