@@ -70,13 +70,13 @@ def api_hair(n_strands: int = 7) -> tuple[str, list[Simulation]]:
 
 
 def scene_hair(name: str, steps: int):
-    """The simulations and bodies of a built-in scene, or None if there is no such scene."""
+    """A label and the simulations of a built-in scene, or None if there is no such scene."""
     from ddbsc.scenes import builtin_scenes, load_scene
 
     if name not in builtin_scenes():
         return None
     run = load_scene(name, {"simulation.steps": steps}).runs[0]
-    return f"built-in scene {name!r} ({len(run.bodies)} strands)", run.simulations(), run.bodies
+    return f"built-in scene {name!r} ({len(run.bodies)} strands)", run.simulations()
 
 
 def bad_values(state) -> str | None:
@@ -118,14 +118,7 @@ def main(argv=None) -> int:
 
     rss_start = peak_rss_mib()
     built = None if args.api else scene_hair(args.scene, args.steps)
-    if built is None:
-        label, sims = api_hair()
-        bodies = None
-    else:
-        label, sims, bodies = built
-    follow = bodies is not None and any(
-        f["type"] == "normal" for b in bodies for f in b.forces
-    )  # follower loads need the runner's curve tracking
+    label, sims = api_hair() if built is None else built
     print(f"ddbsc {ddbsc.__version__}, numpy {np.__version__}, python {platform.python_version()}")
     print(f"soak: {label}, dt = {sims[0].dt}, {args.steps} steps")
     print(f"peak RSS at start: {rss_start:.1f} MiB (after building: {peak_rss_mib():.1f} MiB)")
@@ -146,9 +139,6 @@ def main(argv=None) -> int:
                     break
             if failure:
                 break
-            if follow:
-                for body, state in zip(bodies, states, strict=True):
-                    body.tracker.curve = state.curve
             if step % args.check_every == 0:
                 for state in states:
                     state.curve  # noqa: B018 - validates the envelope and the radii
