@@ -49,6 +49,21 @@ def straight_curve(n_disks: int = 12, radius: float = 1e-4, degree: int = 3) -> 
     return DiskBSpline(disks, degree=degree, knots=t)
 
 
+def grid_shape(grid) -> tuple[int, int]:
+    """``(nu, nv)`` of an engine grid: a :class:`ddbsc.assembly.Grid` or an ``(nu, nv)`` pair."""
+    if hasattr(grid, "shape"):
+        return tuple(int(n) for n in grid.shape)
+    nu, nv = grid
+    return int(nu), int(nv)
+
+
+def grid_label(grid) -> str:
+    """``"84 x 21 knot-aligned"`` or ``"81 x 21 uniform"`` (an ``(nu, nv)`` pair is uniform)."""
+    nu, nv = grid_shape(grid)
+    aligned = getattr(grid, "spans", None) is not None
+    return f"{nu} x {nv} " + ("knot-aligned" if aligned else "uniform")
+
+
 def dense(a) -> np.ndarray:
     """A dense ndarray from a sparse matrix or array_like."""
     return a.toarray() if sp.issparse(a) else np.asarray(a, dtype=float)

@@ -24,7 +24,7 @@ from ddbsc import (
 from ddbsc.assembly import default_grid
 from ddbsc.integrators import solve
 
-from .common import fit_order, fmt, lines, loglog, md_table, straight_curve
+from .common import fit_order, fmt, grid_label, lines, loglog, md_table, straight_curve
 
 #: Materials of the frequency study: (label, material).
 MODE_CASES = (
@@ -130,7 +130,7 @@ def mode_frequencies(
                 g = default_grid(curve) if grid is None else grid
                 m = modes(curve, material, constraints=transverse_constraints(n), grid=g, count=3)
                 err = m.frequencies / exact - 1.0
-                name = f"engine {g[0]} x {g[1]}" + (" (default)" if grid is None else "")
+                name = f"engine {grid_label(g)}" + (" (default)" if grid is None else "")
                 rows.append([label, n, name, *m.frequencies, *err])
                 if grid is None:
                     worst = max(worst, float(np.abs(err).max()))
@@ -154,7 +154,8 @@ class SagStudy:
     order : float
     reference_error : float or None
         The same with the exact-quadrature matrices and force of :mod:`fem_reference`.
-    default_grid : (int, int)
+    default_grid : str
+        Label of :func:`ddbsc.assembly.default_grid` (shape and kind, see :func:`grid_label`).
     default_error : float
     q, alpha : float
     """
@@ -163,16 +164,15 @@ class SagStudy:
     errors: list
     order: float
     reference_error: float | None
-    default_grid: tuple
+    default_grid: str
     default_error: float
     q: float
     alpha: float
 
     def to_markdown(self) -> str:
-        rows = [[f"{nu} x {nv}", e] for (nu, nv), e in zip(self.grids, self.errors, strict=True)]
+        rows = [[grid_label(g), e] for g, e in zip(self.grids, self.errors, strict=True)]
         rows.append(["fitted order", self.order])
-        g = self.default_grid
-        rows.append([f"**default {g[0]} x {g[1]}**", self.default_error])
+        rows.append([f"**default {self.default_grid}**", self.default_error])
         if self.reference_error is not None:
             rows.append(["fem_reference matrices and force", self.reference_error])
         return "\n".join(
@@ -251,7 +251,7 @@ def string_sag(
         errors=errors,
         order=fit_order([1.0 / (nu - 1) for nu, _ in grids], errors),
         reference_error=ref_err,
-        default_grid=g,
+        default_grid=grid_label(g),
         default_error=engine_error(g),
         q=q,
         alpha=alpha,
