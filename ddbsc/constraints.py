@@ -695,3 +695,29 @@ def _dependent(r, residual, mix, origin, uses_fixed, constraints, scale):
     raise ConstraintError(
         f"redundant constraint: {what} is implied by {dep_text}; remove it or the others"
     )
+
+
+def stack(reductions) -> Reduction:
+    """One block-diagonal :class:`Reduction` for independent curves (a batch of strands).
+
+    The coordinates of the batch are the strands' coordinates one after another, so the
+    batch's ``G`` is ``block_diag(G_0, G_1, ...)`` and its ``q0`` the concatenation.
+    """
+    reductions = tuple(reductions)
+    if not reductions:
+        raise ConstraintError("stack needs at least one reduction")
+    n = np.cumsum([0] + [r.n for r in reductions])[:-1]
+
+    def shifted(name):
+        return np.concatenate([getattr(r, name) + o for r, o in zip(reductions, n, strict=True)])
+
+    return Reduction(
+        G=sp.csr_array(sp.block_diag([r.G for r in reductions], format="csr")),
+        q0=np.concatenate([r.q0 for r in reductions]),
+        A=sp.csr_array(sp.block_diag([r.A for r in reductions], format="csr")),
+        b=np.concatenate([r.b for r in reductions]),
+        free_indices=shifted("free_indices"),
+        fixed_indices=shifted("fixed_indices"),
+        pivot_indices=shifted("pivot_indices"),
+        constraints=tuple(c for r in reductions for c in r.constraints),
+    )

@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
 
 from .assembly import Assembly, AssemblyPlan
-from .constraints import Constraint, reduce
+from .constraints import Constraint, reduce, stack
 from .curve import DiskBSpline
 from .errors import CurveError, SimulationError
 from .forces import total_force
@@ -30,10 +30,11 @@ class State:
         Steps taken since the start (0 for the initial state).
     time : float
     p : ndarray, shape (3N,)
-        Coordinates ``[x0, y0, r0, ...]``.
-    velocity : ndarray, shape (3N,)
+        Coordinates ``[x0, y0, r0, ...]``; for a batch of S strands, shape (S 3N,): the
+        strands' coordinates one after another.
+    velocity : ndarray, same shape as ``p``
     kinetic : float
-        ``1/2 p'^T M p'``.
+        ``1/2 p'^T M p'`` (summed over the strands of a batch).
     potential : float
         ``1/2 p^T K p``.
     dissipated : float
@@ -58,24 +59,76 @@ class State:
         """Mechanical energy ``T + U``."""
         return self.kinetic + self.potential
 
+    @property
+    def strands(self) -> np.ndarray:
+        """Coordinates per strand, shape (S, 3N) (S = 1 for a single curve)."""
+        return self.p.reshape(-1, 3 * (self.knots.size - self.degree - 1))
+
     @cached_property
+    def curves(self) -> tuple[DiskBSpline, ...]:
+        """The curve of every strand at this instant (validated when first asked for)."""
+        return tuple(DiskBSpline(q.reshape(-1, 3), self.degree, self.knots) for q in self.strands)
+
+    @property
     def curve(self) -> DiskBSpline:
-        """The curve at this instant (validated when first asked for)."""
-        return DiskBSpline(self.p.reshape(-1, 3), self.degree, self.knots)
+        """The curve at this instant (a single-curve simulation; see :attr:`curves`)."""
+        if len(self.curves) != 1:
+            raise AttributeError(f"this state holds {len(self.curves)} strands: use .curves")
+        return self.curves[0]
+
+
+def _check_strands(curves: tuple) -> None:
+    if not curves or not all(isinstance(c, DiskBSpline) for c in curves):
+        raise ValueError("curve must be a DiskBSpline or a non-empty sequence of them")
+    first = curves[0]
+    for i, c in enumerate(curves[1:], 1):
+        if c.degree != first.degree or not np.array_equal(c.knots, first.knots):
+            raise ValueError(
+                f"the strands of a batch share degree and knots: strand {i} has degree "
+                f"{c.degree} and {c.n_disks} disks, strand 0 degree {first.degree} and "
+                f"{first.n_disks} disks"
+            )
+
+
+def _per_strand(items, n: int, what: str) -> tuple[tuple, ...]:
+    """A flat list (applies to every strand) or one list per strand -> one tuple per strand."""
+    items = tuple(items)
+    nested = items and all(isinstance(x, list | tuple) for x in items)
+    if not nested:
+        return (items,) * n
+    if len(items) != n:
+        raise ValueError(f"{what}: {len(items)} lists given for {n} strands")
+    return tuple(tuple(x) for x in items)
+
+
+def _force_masks(forces: tuple[tuple, ...]):
+    """None if every strand has the same forces, else ``[(force, strand mask), ...]``."""
+    if all(f is forces[0] for f in forces):
+        return None
+    out: dict[int, tuple] = {}
+    for s, strand in enumerate(forces):
+        for force in strand:
+            out.setdefault(id(force), (force, np.zeros(len(forces))))[1][s] += 1.0
+    return list(out.values())
 
 
 class Simulation:
-    """A D-DBSC simulation of one curve.
+    """A D-DBSC simulation of one curve, or of a batch of independent strands.
+
+    A batch (hair, fur, leaves) is stepped as one vectorised system: the strands share
+    the knot vector, degree, grid and material, and every kernel runs over all of them at
+    once; their matrices are block-diagonal and solved together.
 
     Parameters
     ----------
-    curve : DiskBSpline
-        Initial shape; its knots and degree stay fixed.
+    curve : DiskBSpline or sequence of DiskBSpline
+        Initial shape (or one per strand); knots and degree stay fixed.
     material : Material
-    constraints : iterable of Constraint
-        Linear constraints, reduced once to ``p = G q + q0`` (section 5.3).
-    forces : iterable of force objects
-        See :mod:`ddbsc.forces`.
+    constraints : iterable of Constraint, or one iterable per strand
+        Linear constraints, reduced once to ``p = G q + q0`` (section 5.3); a flat list
+        applies to every strand.
+    forces : iterable of force objects, or one iterable per strand
+        See :mod:`ddbsc.forces`; a flat list applies to every strand.
     scheme : {"implicit", "explicit"}
         Eq. (22)/(23) or eq. (24)/(25).
     dt : float
@@ -87,7 +140,7 @@ class Simulation:
     mass : {"current", "extrapolate"}
         Implicit scheme only: matrices at ``t + dt`` taken as ``M(t)`` or
         ``2 M(t) - M(t - dt)``.
-    velocity : array_like, shape (3N,), optional
+    velocity : array_like, shape (3N,) or (S 3N,), optional
         Initial velocity (projected onto the constraints). Default zero.
 
     Raises
@@ -111,11 +164,11 @@ class Simulation:
 
     def __init__(
         self,
-        curve: DiskBSpline,
+        curve: DiskBSpline | Sequence[DiskBSpline],
         material: Material,
         *,
-        constraints: Iterable[Constraint] = (),
-        forces: Iterable = (),
+        constraints: Iterable[Constraint] | Sequence[Iterable[Constraint]] = (),
+        forces: Iterable | Sequence[Iterable] = (),
         scheme: str = "implicit",
         dt: float = 0.008,
         grid=None,
@@ -135,12 +188,17 @@ class Simulation:
             raise ValueError(f"dt must be a finite number > 0, got {dt!r}")
         self.scheme, self.inertia, self.mass, self.dt = scheme, inertia, mass, float(dt)
         self.material = material
-        self.forces = tuple(forces)
-        self.constraints = tuple(constraints)
-        self.reduction = reduce(self.constraints, curve)
-        self.plan = AssemblyPlan(curve, material, grid)
-        self._degree, self._knots = curve.degree, curve.knots
-        p = self.reduction.expand(self.reduction.project(curve.p))
+        curves = (curve,) if isinstance(curve, DiskBSpline) else tuple(curve)
+        _check_strands(curves)
+        self.n_strands = n = len(curves)
+        self.constraints = _per_strand(constraints, n, "constraints")
+        self.forces = _per_strand(forces, n, "forces")
+        self._force_masks = _force_masks(self.forces)
+        self.reduction = stack(reduce(c, k) for c, k in zip(self.constraints, curves, strict=True))
+        self.plan = AssemblyPlan(curves[0], material, grid, strands=n)
+        self._degree, self._knots = curves[0].degree, curves[0].knots
+        p0 = np.concatenate([k.p for k in curves])
+        p = self.reduction.expand(self.reduction.project(p0))
         v = np.zeros_like(p) if velocity is None else np.asarray(velocity, dtype=float)
         if v.shape != p.shape or not np.all(np.isfinite(v)):
             raise ValueError(f"velocity must be {p.size} finite numbers, got shape {v.shape}")
@@ -150,8 +208,19 @@ class Simulation:
     # -- internals --------------------------------------------------------------------
     def _assemble(self, p: np.ndarray, t: float) -> tuple[Assembly, np.ndarray]:
         asm = Assembly(self.plan, p)
-        curve = DiskBSpline._trusted(p.reshape(-1, 3), self._degree, self._knots)
-        return asm, total_force(self.forces, curve, asm, t)
+        n = self.plan.n_disks
+        curves = tuple(
+            DiskBSpline._trusted(q.reshape(-1, 3), self._degree, self._knots)
+            for q in p.reshape(self.n_strands, 3 * n)
+        )
+        if self._force_masks is None:
+            return asm, total_force(
+                self.forces[0], curves[0] if len(curves) == 1 else curves, asm, t
+            )
+        f = np.zeros((self.n_strands, 3 * n))
+        for force, mask in self._force_masks:
+            f += mask[:, None] * force.generalized(curves, asm, t).reshape(self.n_strands, -1)
+        return asm, f.ravel()
 
     def _start(self, p, v, t0):
         self._asm, self._f = self._assemble(p, t0)
@@ -191,6 +260,11 @@ class Simulation:
             return Matrices(2 * now.M - old.M, 2 * now.D - old.D, 2 * now.K - old.K, now.f)
         return now
 
+    def _disk(self, i: int) -> str:
+        """Name of disk ``i`` of the stacked coordinates."""
+        n = self.plan.n_disks
+        return f"disk {i}" if self.n_strands == 1 else f"disk {i % n} of strand {i // n}"
+
     def _fail(self, step: int, t: float, what: str) -> SimulationError:
         return SimulationError(
             f"simulation failed at step {step} (t = {t:.6g}): {what}; {HINT}", step=step, time=t
@@ -199,11 +273,11 @@ class Simulation:
     def _check(self, p: np.ndarray, step: int, t: float) -> None:
         if not np.all(np.isfinite(p)):
             bad = np.flatnonzero(~np.isfinite(p))[0]
-            raise self._fail(step, t, f"non-finite coordinate {bad} (disk {bad // 3})")
+            raise self._fail(step, t, f"non-finite coordinate {bad % 3} of {self._disk(bad // 3)}")
         radii = p[2::3]
         if np.any(radii <= 0):
             i = int(np.argmin(radii))
-            raise self._fail(step, t, f"radius of disk {i} reached {radii[i]:.3g} <= 0")
+            raise self._fail(step, t, f"radius of {self._disk(i)} reached {radii[i]:.3g} <= 0")
         try:
             self.plan.check(p)
         except CurveError as exc:
