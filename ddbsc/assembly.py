@@ -256,6 +256,10 @@ class AssemblyPlan:
         }
         self._roots = {name: np.sqrt(w)[:, :, None, None] for name, w in self.densities.items()}
         self._terms = [t for t in STIFFNESS_TERMS if not material.is_zero(t[2])]
+        # Uniform damping proportional to uniform mass: D = (gamma / mu) M, one product less.
+        mu, gamma = material.mu, material.gamma
+        scalars = isinstance(mu, float) and isinstance(gamma, float)
+        self._damping_ratio = gamma / mu if scalars and mu > 0 else None
         self._pattern = _block_diagonal(_sparsity(3 * n, 3 * lo, 3 * width), self.strands)
         per_strand = nu * nv * 2 * 3 * width * 4
         self.chunk = max(1, min(self.strands, self.CHUNK_FLOATS // per_strand))
@@ -328,7 +332,8 @@ class AssemblyPlan:
     def _local_matrices(self, a0, a1):
         """Node blocks of M, D and K for one chunk of strands, each (S, nu, 3W, 3W)."""
         j0 = self.windowed(a0, a1, 0)
-        m, d = self._gram(j0, "mu"), self._gram(j0, "gamma")
+        m = self._gram(j0, "mu")
+        d = m * self._damping_ratio if self._damping_ratio is not None else self._gram(j0, "gamma")
         k = np.zeros_like(m)
         dv = {}
         for u_order, v_order, name in self._terms:
@@ -350,25 +355,34 @@ class AssemblyPlan:
         m, d, k = (self._to_csr(np.concatenate(parts)) for parts in zip(*blocks, strict=True))
         return m, d, k, (a0, a1)
 
-    def local_jacobian(self, a0, a1) -> np.ndarray:
-        """J at every node over its own active disks, shape (S, nu, nv, 2, 3 (degree + 1))."""
-        b = self.basis[:, None, :, :]
-        return local_jacobian(b[..., 0, :], b[..., 1, :], a0, a1)
+    def _to_disks(self, g0: np.ndarray, g1: np.ndarray) -> np.ndarray:
+        """``sum_nodes N_j g0 + N_j' g1`` per disk coordinate: (S, nu, 3) twice -> (S 3N,)."""
+        b = self.basis  # (nu, 2, k + 1)
+        per = (
+            b[None, :, 0, :, None] * g0[:, :, None, :] + b[None, :, 1, :, None] * g1[:, :, None, :]
+        )
+        disks = self.first[:, None] + np.arange(self.degree + 1)  # (nu, k + 1)
+        cols = 3 * (self.n_disks * np.arange(self.strands)[:, None, None] + disks)
+        cols = cols[..., None] + np.arange(3)
+        return np.bincount(cols.ravel(), weights=per.ravel(), minlength=self.size)
 
-    def integrate_jt(self, jloc: np.ndarray, values: np.ndarray, weights: np.ndarray):
-        """``sum w J^T f`` over the nodes: generalized vector of shape (S 3N,).
+    def integrate_jt(self, coefficients, values: np.ndarray, weights: np.ndarray) -> np.ndarray:
+        """``sum w J^T f`` over the nodes: a generalized vector of shape (S 3N,).
+
+        Since ``J_j = A0 N_j + A1 N_j'`` for disk j, ``J^T f`` needs only ``A0^T f`` and
+        ``A1^T f`` at each node, spread over the active disks by the basis values.
 
         Parameters
         ----------
-        jloc : ndarray, shape (S, nu, nv, 2, 3 (degree + 1))
+        coefficients : (A0, A1), each ndarray of shape (S, nu, nv, 2, 3)
         values : ndarray, shape (S, nu, nv, 2) or (nu, nv, 2)
         weights : ndarray, shape (nu, nv)
         """
-        values = np.broadcast_to(values, jloc.shape[:-1])
-        per_node = np.einsum("snvim,snvi,nv->snm", jloc, values, weights)
-        cols = 3 * self.first[:, None] + np.arange(jloc.shape[-1])
-        cols = 3 * self.n_disks * np.arange(self.strands)[:, None, None] + cols
-        return np.bincount(cols.ravel(), weights=per_node.ravel(), minlength=self.size)
+        a0, a1 = coefficients
+        values = np.broadcast_to(values, a0.shape[:-1])
+        g0 = np.einsum("snvik,snvi,nv->snk", a0, values, weights)
+        g1 = np.einsum("snvik,snvi,nv->snk", a1, values, weights)
+        return self._to_disks(g0, g1)
 
     def region_points(self, p: np.ndarray) -> np.ndarray:
         """``s(u, v)`` at every node, shape (S, nu, nv, 2)."""
@@ -379,17 +393,21 @@ class AssemblyPlan:
     def jdot_pdot(self, p: np.ndarray, pdot: np.ndarray, step: float = 1e-20) -> np.ndarray:
         """``J' p'`` at every node (the second directional derivative of s along p').
 
-        Uses the complex step: ``J' p' = d/de [J(p + e p') p']`` at ``e = 0``, exact to
-        round-off because the geometry formulas are analytic in ``p``.
+        ``J' p' = d/de [J(p + e p') p']`` at ``e = 0``, by the complex step (exact to
+        round-off because the geometry formulas are analytic in ``p``). Only the
+        coefficients depend on p: ``J' p' = A0' [x, y, r]'(u) + A1' [x, y, r]'_u(u)``.
 
         Returns
         -------
         ndarray, shape (S, nu, nv, 2)
         """
         pc = np.asarray(p, dtype=complex) + 1j * step * np.asarray(pdot)
-        jloc = self.local_jacobian(*self.coefficients(pc))
-        local = self.local_disks(pdot).reshape(self.strands, self.grid.shape[0], 1, -1)
-        return np.einsum("snvim,snxm->snvi", jloc, local).imag / step
+        a0, a1 = self.coefficients(pc)
+        rates = np.einsum("ndj,snjk->sndk", self.basis, self.local_disks(pdot))  # (S, nu, 2, 3)
+        return (
+            np.einsum("snvik,snk->snvi", a0.imag, rates[:, :, 0])
+            + np.einsum("snvik,snk->snvi", a1.imag, rates[:, :, 1])
+        ) / step
 
 
 def _run_stencils(grid: Grid):
@@ -446,13 +464,12 @@ class Assembly:
         self.p = np.array(p, dtype=float)
         if self.p.shape != (plan.size,):
             raise ValueError(f"p must have shape ({plan.size},), got {self.p.shape}")
-        self.M, self.D, self.K, coefficients = plan.matrices(self.p)
-        self._jloc = plan.local_jacobian(*coefficients)
+        self.M, self.D, self.K, self._coefficients = plan.matrices(self.p)
 
     def inertia(self, pdot: np.ndarray) -> np.ndarray:
         """The inertia term ``I p'`` of eq. (19), ``I = int mu J^T J'``; same shape as p."""
         jdp = self.plan.jdot_pdot(self.p, pdot)
-        return self.plan.integrate_jt(self._jloc, jdp, self.plan.densities["mu"])
+        return self.plan.integrate_jt(self._coefficients, jdp, self.plan.densities["mu"])
 
     def mass_projection(self, s: np.ndarray) -> np.ndarray:
         """``int mu J^T s`` for values ``s`` on the grid, shape ((S,) nu, nv, 2).
@@ -460,7 +477,7 @@ class Assembly:
         This is the literal last term of eqs. (22)-(25) when ``s`` is ``s(t - dt)``, and the
         generalized force of a gravity-like field ``s = g``.
         """
-        return self.plan.integrate_jt(self._jloc, s, self.plan.densities["mu"])
+        return self.plan.integrate_jt(self._coefficients, s, self.plan.densities["mu"])
 
     def distributed_force(self, f, t: float = 0.0) -> np.ndarray:
         """Generalized force ``int J^T f`` of a distributed force field; same shape as p.
@@ -482,7 +499,7 @@ class Assembly:
 
     def field_force(self, values: np.ndarray) -> np.ndarray:
         """``int J^T f`` for force values on the grid, shape ((S,) nu, nv, 2); same shape as p."""
-        return self.plan.integrate_jt(self._jloc, values, self.grid.weights)
+        return self.plan.integrate_jt(self._coefficients, values, self.grid.weights)
 
     def point_force(self, u: float, v: float, force) -> np.ndarray:
         """``J(u, v)^T F`` on every strand for a force ``F`` (2,) at region point (u, v)."""
