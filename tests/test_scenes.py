@@ -270,3 +270,41 @@ def test_non_utf8_file(tmp_path):
     path.write_bytes(BASE.replace("a small scene", "une sc\xe8ne").encode("latin-1"))
     with pytest.raises(SceneError, match="not UTF-8"):
         load_scene(path)
+
+
+def test_strands_are_batched_and_match_separate_simulations():
+    run = load_scene("hair", {"simulation.steps": 3, "simulation.grid": [25, 5]}).runs[0]
+    ((batch, members),) = run.batches()
+    assert members == list(range(len(run.bodies)))
+    singles = run.simulations()
+    for _ in range(3):
+        together = batch.step()
+        apart = [sim.step() for sim in singles]
+    assert np.allclose(together.p, np.concatenate([s.p for s in apart]), rtol=0, atol=1e-9)
+    assert together.kinetic == pytest.approx(sum(s.kinetic for s in apart))
+
+
+def test_bodies_with_other_knots_or_material_get_their_own_batch(tmp_path):
+    text = (
+        BASE
+        + """
+[[curves]]
+disks = [[0, 1, 0.05], [1, 1, 0.05], [2, 1, 0.05], [3, 1, 0.05], [4, 1, 0.05]]
+
+[[curves]]
+disks = [[0, 2, 0.05], [1, 2, 0.05], [2, 2, 0.05], [3, 2, 0.05], [4, 2, 0.05]]
+material = { mu = 2 }
+
+[[curves]]
+disks = [[0, 3, 0.05], [1, 3, 0.05], [2, 3, 0.05], [3, 3, 0.05]]
+"""
+    )
+    run = load_scene(write(tmp_path, text)).runs[0]
+    assert sorted(members for _, members in run.batches()) == [[0, 1], [2], [3]]
+    summaries = run_scene(load_scene(write(tmp_path, text)), tmp_path / "out", progress=False)
+    import meshio
+
+    mesh = meshio.read(tmp_path / "out" / "frame_0003_disks.vtu")
+    centres = [mesh.points[mesh.point_data["curve"] == c, 1].mean() for c in range(4)]
+    assert np.allclose(centres, [0, 1, 2, 3], atol=0.2)  # body order kept in the export
+    assert summaries[0]["status"] == "completed"

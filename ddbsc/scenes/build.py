@@ -88,36 +88,6 @@ def build_profile(spec: dict | None) -> Callable[[float], float] | None:
     raise AssertionError(kind)
 
 
-class NormalForce:
-    """Follower load ``m(u) N(u)`` along the skeleton normal of the *current* curve.
-
-    ``m`` interpolates ``along_u`` linearly over the domain and ``N`` is the left normal of
-    the skeleton. It implements the engine's force protocol ``generalized(curve, asm, t)``
-    (see :mod:`ddbsc.forces`), which hands it the curve of the step being assembled.
-    """
-
-    def __init__(self, along_u, scale: Callable[[float], float] | None = None):
-        self.along_u = np.asarray(along_u, dtype=float)
-        self.scale = scale if scale is not None else (lambda t: 1.0)
-
-    def field(self, curve):
-        """The distributed force field ``f(u, v, t)`` on ``curve``."""
-        vals = self.along_u
-        us = np.linspace(*curve.domain, len(vals))
-
-        def field(u, v, t=0.0):
-            u, v = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float))
-            tangent = curve.skeleton(u, 1)
-            tangent = tangent / np.linalg.norm(tangent, axis=-1, keepdims=True)
-            normal = np.stack([-tangent[..., 1], tangent[..., 0]], axis=-1)
-            return np.interp(u, us, vals)[..., None] * normal
-
-        return field
-
-    def generalized(self, curve, asm, t: float) -> np.ndarray:
-        return self.scale(t) * asm.distributed_force(self.field(curve), t)
-
-
 def build_force(spec: dict, body):
     """An engine force from a validated table."""
     from .. import forces as F
@@ -130,7 +100,7 @@ def build_force(spec: dict, body):
     if kind == "gravity":
         return F.Gravity(np.array(spec["g"], dtype=float), **kw)
     if kind == "normal":
-        return NormalForce(spec["along_u"], profile)
+        return F.NormalLoad(np.array(spec["along_u"], dtype=float), **kw)
     if kind == "point":
         return F.PointForce(spec["u"], spec["v"], np.array(spec["force"], float), **kw)
     if kind == "disk":

@@ -9,6 +9,7 @@ the key path. The engine objects (forces, constraints, :class:`Simulation`) are 
 from __future__ import annotations
 
 import copy
+import json
 import math
 import re
 import tomllib
@@ -67,6 +68,15 @@ class Body:
     constraints: list[dict]
     forces: list[dict]
     path: str
+    material_spec: dict = field(default_factory=dict)
+
+    def batch_key(self) -> tuple:
+        """Bodies with equal keys can be stepped as one batch of strands."""
+        return (
+            self.curve.degree,
+            tuple(self.curve.knots.tolist()),
+            json.dumps(self.material_spec, sort_keys=True),
+        )
 
 
 @dataclass
@@ -95,33 +105,60 @@ class Run:
         SceneError
             If the engine rejects a constraint or force of the scene.
         """
+        return [self._simulation([i]) for i in range(len(self.bodies))]
+
+    def batches(self) -> list[tuple[object, list[int]]]:
+        """Fresh simulations that step bodies sharing knots, degree and material together.
+
+        Returns
+        -------
+        list of (Simulation, list of int)
+            Each simulation and the indices of the bodies it holds, in strand order; every
+            body is in exactly one.
+        """
+        groups: dict[tuple, list[int]] = {}
+        for i, body in enumerate(self.bodies):
+            groups.setdefault(body.batch_key(), []).append(i)
+        return [(self._simulation(members), members) for members in groups.values()]
+
+    def _simulation(self, members: list[int]):
         from ..simulation import Simulation
         from .build import build_constraint, build_force
 
-        sims = []
-        for body in self.bodies:
-            try:
+        bodies = [self.bodies[i] for i in members]
+        try:
+            per_body = []
+            for body in bodies:
                 constraints = [build_constraint(c, body) for c in body.constraints]
                 forces = [build_force(f, body) for f in body.forces]
-                sims.append(
-                    Simulation(
-                        body.curve,
-                        body.material,
-                        constraints=constraints,
-                        forces=forces,
-                        scheme=self.scheme,
-                        dt=self.dt,
-                        inertia=self.inertia,
-                        mass=self.mass,
-                        grid=self.grid,
-                    )
-                )
-            except SceneError:
-                raise
-            except (DDBSCError, ValueError, RuntimeError, ArithmeticError) as err:
-                # RuntimeError: e.g. a singular mass matrix from a zero density
-                raise SceneError(f"{self.source}: {body.path}: {err}") from None
-        return sims
+                per_body.append((constraints, forces))
+            shared = all(
+                b.constraints == bodies[0].constraints and b.forces == bodies[0].forces
+                for b in bodies
+            )
+            if shared:  # one flat list applies to every strand (and is evaluated once)
+                constraints, forces = per_body[0]
+            else:
+                constraints = [c for c, _ in per_body]
+                forces = [f for _, f in per_body]
+            curves = bodies[0].curve if len(bodies) == 1 else [b.curve for b in bodies]
+            return Simulation(
+                curves,
+                bodies[0].material,
+                constraints=constraints,
+                forces=forces,
+                scheme=self.scheme,
+                dt=self.dt,
+                inertia=self.inertia,
+                mass=self.mass,
+                grid=self.grid,
+            )
+        except SceneError:
+            raise
+        except (DDBSCError, ValueError, RuntimeError, ArithmeticError) as err:
+            # RuntimeError: e.g. a singular mass matrix from a zero density
+            where = bodies[0].path if len(bodies) == 1 else "curves"
+            raise SceneError(f"{self.source}: {where}: {err}") from None
 
 
 @dataclass
@@ -313,7 +350,7 @@ def _build_body(doc: dict, spec: dict, path: str, label: str, where: str) -> Bod
         raise SceneError(f"{label}: {path}.material: {err}{where}") from None
     constraints = list(doc.get("constraints", [])) + list(spec.get("constraints", []))
     forces = list(doc.get("forces", [])) + list(spec.get("forces", []))
-    body = Body(spec.get("name", path), curve, material, constraints, forces, path)
+    body = Body(spec.get("name", path), curve, material, constraints, forces, path, material_spec)
     from .build import check_references
 
     try:

@@ -162,7 +162,9 @@ def run_one(
     start = time.perf_counter()
     outdir.mkdir(parents=True, exist_ok=True)
     _clean(outdir)
-    sims = run.simulations()
+    batches = run.batches()
+    order = [i for _, members in batches for i in members]
+    inverse = np.argsort(order)  # strand position -> body order
     writer = FrameWriter(outdir, run.export_grid or (81, 21))
     materials = [b.material for b in run.bodies]
     summary = {
@@ -202,10 +204,12 @@ def run_one(
 
     def save(states):
         t0 = time.perf_counter()
+        curves = [c for s in states for c in s.curves]
+        velocities = [v for s in states for v in s.velocity.reshape(len(s.curves), -1)]
         frame = writer.write(
             states[0].time,
-            [s.curve for s in states],
-            [s.velocity for s in states],
+            [curves[j] for j in inverse],
+            [velocities[j] for j in inverse],
             materials,
             step=states[0].step,
         )
@@ -231,6 +235,7 @@ def run_one(
 
     label = " ".join(filter(None, [scene.name, run.label])) + ": "
     bar = Progress(run.steps, label, enabled=progress)
+    sims = [sim for sim, _ in batches]
     states = [sim.state for sim in sims]
     record(states)
     k = 0
