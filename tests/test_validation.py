@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from ddbsc import assemble
+from ddbsc.assembly import default_grid
 from validation import assembly_study, report
 from validation.assembly_study import mixed_derivative, term_material
 from validation.common import bent_curve, fit_order, md_table, relative_error
@@ -54,34 +55,45 @@ def test_mixed_stencils_on_a_polynomial():
 # -- 1. engine against the reference ---------------------------------------------------------
 def test_assembly_converges_at_second_order(quick):
     a = result(quick, "assembly")
-    for key in ("M", "D", "f"):
-        assert 1.8 < a.orders[key] < 2.2, (key, a.orders[key])
-        assert np.all(np.diff(a.errors[key]) < 0)
-    assert 1.0 < a.orders["K"] < 2.2
-    assert np.all(np.diff(a.errors["K"]) < 0)
-    assert a.default["grid"] == (81, 21)
+    u, al = a.uniform, a.aligned
+    for lad in (u, al):
+        for key in ("M", "D", "f"):
+            assert 1.8 < lad.orders[key] < 2.2, (lad.kind, key, lad.orders[key])
+            assert np.all(np.diff(lad.errors[key]) < 0), (lad.kind, key)
+        assert np.all(np.diff(lad.errors["K"]) < 0), lad.kind
+    assert 1.0 < u.orders["K"] < 2.2
+    # The knot-aligned grid keeps K (its cubic beta11 term included) second order; the quick
+    # ladder has three grids, so "last 3" is all of them.
+    assert 1.7 < al.tail_orders["K"] < 2.3, al.tail_orders["K"]
+    assert 1.7 < al.term_tail_orders[3]["beta11"] < 2.3, al.term_tail_orders[3]
+    assert al.grids == [(24, 6), (42, 11), (84, 21)]  # 7, 13, 27 intervals per span
+    assert a.default["grid"] == (84, 21) and "knot-aligned" in a.default["label"]
+    assert a.default["grid"] == default_grid(bent_curve(3)).shape
     assert a.default["errors"]["M"] < 5e-3 and a.default["errors"]["K"] < 1e-2
     if "fem_reference" in a.reference:
         assert max(a.reference_self.values()) < 1e-8
 
 
 def test_stiffness_terms_converge():
-    # Fine grids, one term at a time: every term but the cubic beta11 term is second order;
-    # beta11 of a cubic curve is limited to about first order by N''' jumping at the knots.
+    # Fine grids, one term at a time. On the uniform grid every term but the cubic beta11
+    # term is second order; beta11 of a cubic curve is limited to about first order by N'''
+    # jumping at the knots. On the knot-aligned grid every term is second order.
     ref = assembly_study.Reference()
-    grids = assembly_study.ladder((81, 161, 321))
-    h = [1.0 / (nu - 1) for nu, _ in grids]
+    nus = (81, 161, 321)
     for degree in (3, 4):
         curve = bent_curve(degree)
+        grids = {k: assembly_study.study_grids(curve, nus, k) for k in assembly_study.KINDS}
         for term in assembly_study.TERMS:
             m = term_material(term)
             k_ref = ref.matrices(curve, m)["K"]
-            errs = [relative_error(assemble(curve, m, grid=g).K, k_ref) for g in grids]
-            order = fit_order(h, errs)
-            if degree == 3 and term == "beta11":
-                assert 0.8 < order < 2.2, order
-            else:
-                assert 1.7 < order < 2.2, (degree, term, order)
+            for kind, gs in grids.items():
+                h = [assembly_study.relative_du(curve, g) for g in gs]
+                errs = [relative_error(assemble(curve, m, grid=g).K, k_ref) for g in gs]
+                order = fit_order(h, errs)
+                if degree == 3 and term == "beta11" and kind == "uniform":
+                    assert 0.8 < order < 1.6, order
+                else:
+                    assert 1.7 < order < 2.2, (degree, term, kind, order)
 
 
 # -- 2. erratum 1 ------------------------------------------------------------------------------
@@ -176,4 +188,4 @@ def test_fine_grid_stand_in_reference():
     # Without fem_reference the study falls back to a fine engine grid and still runs.
     a = assembly_study.engine_vs_reference(nus=(21, 41), degrees=(), use_fem=False)
     assert "fine grid" in a.reference and not a.reference_self
-    assert 1.8 < a.orders["M"] < 2.2
+    assert 1.8 < a.uniform.orders["M"] < 2.2 and 1.8 < a.aligned.orders["M"] < 2.2

@@ -7,7 +7,8 @@ The tests call the studies with reduced parameters and assert on the numbers.
 Studies
 -------
 - :func:`~validation.assembly_study.engine_vs_reference`: M, D, K, force, U against
-  :mod:`fem_reference` over grid refinements, fitted orders, error at the default grid.
+  :mod:`fem_reference` over refinements of the uniform and the knot-aligned grid, fitted
+  orders, error at the default grid.
 - :func:`~validation.assembly_study.misprinted_stencil`: eq. (21)'s printed mixed stencil.
 - :func:`~validation.dynamics_study.rest_state_sign`: the sign of ``G^T M q0`` in eq. (23).
 - :func:`~validation.dynamics_study.inertia_energy`: the inertia term, energy against dt.

@@ -11,9 +11,25 @@ from pathlib import Path
 import numpy as np
 
 from ddbsc import DiskBSpline, Material, assemble
-from ddbsc.assembly import default_grid, difference_matrix
+from ddbsc.assembly import (
+    DEFAULT_NV,
+    MIN_INTERVALS,
+    NODES_PER_SPAN,
+    Grid,
+    default_grid,
+    difference_matrix,
+)
 
-from .common import bent_curve, fit_order, fmt, full_material, loglog, md_table, relative_error
+from .common import (
+    bent_curve,
+    fit_order,
+    fmt,
+    full_material,
+    grid_label,
+    loglog,
+    md_table,
+    relative_error,
+)
 
 #: u-nodes of the refinement ladder; ``nv = (nu - 1) // 4 + 1`` so both spacings halve.
 NU_LADDER = (21, 41, 81, 161, 321)
@@ -98,15 +114,72 @@ class Reference:
 
 
 # -- engine against the reference ---------------------------------------------------------------
+#: The two kinds of grid of the study: the paper's (``grid=(nu, nv)``) and the default kind.
+KINDS = ("uniform", "knot-aligned")
+
+
+def n_spans(curve: DiskBSpline) -> int:
+    """Number of nonempty knot spans of ``curve``."""
+    return int(np.unique(curve.knots).size - 1)
+
+
+def per_span_ladder(curve: DiskBSpline, nus: Sequence[int]) -> list[int]:
+    """u-intervals per knot span giving about ``nu`` nodes: ``round((nu - 1) / spans)``.
+
+    For the 3-span test curve and :data:`NU_LADDER`: 7, 13, 27, 53, 107 (24 ... 324 nodes).
+    """
+    return [max(4, round((int(nu) - 1) / n_spans(curve))) for nu in nus]
+
+
+def study_grids(curve: DiskBSpline, nus: Sequence[int], kind: str) -> list[Grid]:
+    """The refinement ladder of one ``kind`` (see :data:`KINDS`), nv as in :func:`ladder`."""
+    pairs = ladder(nus)
+    if kind == "uniform":
+        return [Grid.uniform(curve.domain, nu, nv) for nu, nv in pairs]
+    if kind == "knot-aligned":
+        return [
+            Grid.knot_aligned(curve.knots, m, nv)
+            for m, (_, nv) in zip(per_span_ladder(curve, nus), pairs, strict=True)
+        ]
+    raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
+
+
+def relative_du(curve: DiskBSpline, grid: Grid) -> float:
+    """``du`` of ``grid`` relative to the length of the curve's domain."""
+    a, b = curve.domain
+    return grid.du / (b - a)
+
+
+def _per_span(grid: Grid) -> int:
+    return grid.runs[0][1] - grid.runs[0][0] - 1
+
+
+def short_label(grid: Grid) -> str:
+    """Column header of the per-term tables: ``"81"`` or ``"84 (27/span)"``."""
+    nu = grid.shape[0]
+    return str(nu) if grid.spans is None else f"{nu} ({_per_span(grid)}/span)"
+
+
+def long_label(grid: Grid) -> str:
+    """Row label of the full-material tables: ``"81 x 21 uniform"``, ``"84 x 21 ... (27/span)"``."""
+    label = grid_label(grid)
+    return label if grid.spans is None else f"{label} ({_per_span(grid)}/span)"
+
+
 @dataclass
-class AssemblyConvergence:
-    """Relative errors of the engine's assembly against the reference over grid refinements.
+class Ladder:
+    """The engine against the reference on one kind of grid, refined step by step.
 
     Attributes
     ----------
+    kind : str
+        ``"uniform"`` or ``"knot-aligned"``.
     grids : list of (nu, nv)
+        Grid shapes of the full-material study (degree 3).
+    labels : list of str
+        Their labels (:func:`long_label`).
     h : list of float
-        ``du`` relative to the domain length, ``1 / (nu - 1)``.
+        ``du`` relative to the domain length.
     errors : dict of str to list of float
         Keys ``"M", "D", "K", "f", "U"``: relative Frobenius error (matrices), 2-norm error
         (force vector) and relative error of the energy, one per grid.
@@ -114,55 +187,197 @@ class AssemblyConvergence:
         Fitted slopes of ``log err`` against ``log h`` over all grids.
     tail_orders : dict of str to float
         The same over the last three grids (the asymptotic rate).
-    term_errors, term_orders, term_tail_orders : dict
-        The same per stiffness term (single-density materials), for each curve degree
-        studied: ``term_errors[degree][term]``.
-    default : dict
-        ``{"grid": (nu, nv), "errors": {key: err}}`` at ``default_grid(curve)``.
-    reference : str
-    reference_self : dict of str to float
-        The reference's own change under refinement (``fem_reference.convergence``).
     seconds : list of float
         Wall time of one engine ``assemble`` per grid, best of five (machine-dependent).
+    term_heads : dict of int to list of str
+        Per curve degree, the column headers (grids) of the per-term study; the knot-aligned
+        grids depend on the degree's number of spans.
+    term_h : dict of int to list of float
+    term_errors, term_orders, term_tail_orders : dict
+        The same as ``errors``, ``orders``, ``tail_orders`` per stiffness term
+        (single-density materials), for each curve degree: ``term_errors[degree][term]``.
     """
 
+    kind: str
     grids: list
+    labels: list
     h: list
     errors: dict
     orders: dict
     tail_orders: dict
-    term_errors: dict
-    term_orders: dict
-    term_tail_orders: dict
-    default: dict
-    reference: str
-    reference_self: dict = field(default_factory=dict)
     seconds: list = field(default_factory=list)
+    term_heads: dict = field(default_factory=dict)
+    term_h: dict = field(default_factory=dict)
+    term_errors: dict = field(default_factory=dict)
+    term_orders: dict = field(default_factory=dict)
+    term_tail_orders: dict = field(default_factory=dict)
 
-    def to_markdown(self) -> str:
+    def index_of(self, shape) -> int | None:
+        """Position of the grid of this shape in the ladder, or None."""
+        return next((i for i, g in enumerate(self.grids) if g == tuple(shape)), None)
+
+    def table(self, default: dict | None = None) -> str:
+        """Markdown table of the full-material errors (and the default grid's row)."""
         keys = list(self.errors)
         ms = [1e3 * s for s in self.seconds] or [""] * len(self.grids)
         rows = [
-            [f"{nu} x {nv}", h] + [self.errors[k][i] for k in keys] + [ms[i]]
-            for i, ((nu, nv), h) in enumerate(zip(self.grids, self.h, strict=True))
+            [label, h] + [self.errors[k][i] for k in keys] + [ms[i]]
+            for i, (label, h) in enumerate(zip(self.labels, self.h, strict=True))
         ]
         rows.append(["fitted order (all grids)", ""] + [self.orders[k] for k in keys] + [""])
         rows.append(["fitted order (last 3)", ""] + [self.tail_orders[k] for k in keys] + [""])
-        g = self.default["grid"]
-        rows.append(
-            [f"**default grid {g[0]} x {g[1]}**", 1 / (g[0] - 1)]
-            + [self.default["errors"][k] for k in keys]
-            + [""]
+        if default is not None:
+            rows.append(
+                [f"**default grid {default['label']}**", default["h"]]
+                + [default["errors"][k] for k in keys]
+                + [""]
+            )
+        return md_table(["grid nu x nv", "h = du"] + keys + ["assemble (ms)"], rows)
+
+    def term_table(self, degree: int) -> str:
+        """Markdown table of the per-term errors of one curve degree."""
+        errs = self.term_errors[degree]
+        rows = [
+            [t] + list(e) + [self.term_orders[degree][t], self.term_tail_orders[degree][t]]
+            for t, e in errs.items()
+        ]
+        head = [f"degree {degree}, {self.kind}"] + list(self.term_heads[degree])
+        return md_table(head + ["order", "order (last 3)"], rows)
+
+
+def _where_below(a: Ladder, ea: Sequence[float], eu: Sequence[float]) -> str:
+    """Where the knot-aligned errors ``ea`` are below the uniform ``eu`` (same positions)."""
+    wins = [i for i in range(len(ea)) if ea[i] < eu[i]]
+    if not wins:
+        return "on none of these grids"
+    if wins == list(range(wins[0], len(ea))):
+        return f"from the {a.labels[wins[0]]} grid on" if wins[0] else "on every grid"
+    return "on the grids " + ", ".join(a.labels[i] for i in wins)
+
+
+@dataclass
+class AssemblyConvergence:
+    """Relative errors of the engine's assembly against the reference over grid refinements,
+    on the paper's uniform grid and on the knot-aligned grid of :func:`default_grid`.
+
+    Attributes
+    ----------
+    ladders : dict of str to Ladder
+        Keys :data:`KINDS`.
+    default : dict
+        ``{"grid": (nu, nv), "label": str, "h": float, "per_span": int, "errors": {key: err}}``
+        at ``default_grid(curve)``.
+    reference : str
+    reference_self : dict of str to float
+        The reference's own change under refinement (``fem_reference.convergence``).
+    spans : int
+        Knot spans of the degree-3 test curve.
+    """
+
+    ladders: dict
+    default: dict
+    reference: str
+    reference_self: dict = field(default_factory=dict)
+    spans: int = 3
+
+    @property
+    def uniform(self) -> Ladder:
+        return self.ladders["uniform"]
+
+    @property
+    def aligned(self) -> Ladder:
+        return self.ladders["knot-aligned"]
+
+    def _default_sentence(self) -> str:
+        a, d = self.aligned, self.default
+        i = a.index_of(d["grid"])
+        e = a.errors
+        nxt = ""
+        if i is not None and i + 1 < len(a.grids) and a.seconds:
+            nxt = (
+                f"; the next grid ({a.grids[i + 1][0]} x {a.grids[i + 1][1]}) costs "
+                f"{fmt(a.seconds[i + 1] / a.seconds[i])} times as much per assembly (and the "
+                "assembly runs every time step) for errors "
+                f"{fmt(e['M'][i] / e['M'][i + 1])} (M) and {fmt(e['K'][i] / e['K'][i + 1])} (K) "
+                "times smaller"
+            )
+        return (
+            f"Default grid: {d['label']} (`default_grid`: knot-aligned, "
+            f"max(`NODES_PER_SPAN` = {NODES_PER_SPAN}, ceil(`MIN_INTERVALS` = {MIN_INTERVALS} "
+            f"/ spans)) u-intervals per knot span, {d['per_span']} for these {self.spans} spans, "
+            f"`DEFAULT_NV` = {DEFAULT_NV} across v) gives M, D to {fmt(d['errors']['M'])}, K to "
+            f"{fmt(d['errors']['K'])} and the force vector to {fmt(d['errors']['f'])} "
+            f"(relative), well below 1 %{nxt}. U's error follows K's (on the coarse uniform "
+            "grids the errors of the five terms partly cancel in U, so its fitted order there is "
+            "not meaningful)."
         )
+
+    def _comparison(self) -> str:
+        u, a = self.uniform, self.aligned
+        out = (
+            f"K on the last three grids: order {fmt(u.tail_orders['K'])} on the uniform grid, "
+            f"{fmt(a.tail_orders['K'])} on the knot-aligned one."
+        )
+        t_u, t_a = u.term_tail_orders.get(3), a.term_tail_orders.get(3)
+        if t_u and t_a:
+            others = min(v for k, v in t_u.items() if k != "beta11")
+            out += (
+                " On the uniform grid the cubic beta11 term sets it (order "
+                f"{fmt(t_u['beta11'])} on the last three grids, every other term "
+                f"{fmt(others)} or better): J_uu contains N_i''', which jumps at every knot of "
+                "a cubic B-spline, and the uniform grid's differences and trapezoid sum straddle "
+                "the jump, an O(1) error on O(h) of the domain. The knot-aligned grid keeps the "
+                "two sides of each knot apart, and cubic beta11 converges at "
+                f"{fmt(t_a['beta11'])} (every term {fmt(min(t_a.values()))} or better)."
+            )
+            if 4 in u.term_tail_orders:
+                out += (
+                    " With degree 4 (N_i''' continuous) beta11 is second order on both "
+                    f"({fmt(u.term_tail_orders[4]['beta11'])} uniform, "
+                    f"{fmt(a.term_tail_orders[4]['beta11'])} knot-aligned)."
+                )
+        where_k = _where_below(a, a.errors["K"], u.errors["K"])
+        out += " At about the same node count, the knot-aligned K error is below the uniform one "
+        if t_u and t_a:
+            be_u, be_a = u.term_errors[3]["beta11"], a.term_errors[3]["beta11"]
+            where_b = _where_below(a, be_a, be_u)
+            if where_b == where_k:
+                out += f"{where_k}, and so is the cubic beta11 error alone"
+            else:
+                out += f"{where_k} (the cubic beta11 error {where_b})"
+        else:
+            out += where_k
+        if where_k.startswith("from"):
+            out += (
+                ": on the coarser grids the uniform grid is ahead (its one-sided stencils sit at "
+                "the two domain ends only, the knot-aligned grid's at every knot), but only the "
+                "knot-aligned grid guarantees second order"
+            )
+        return out + "."
+
+    def to_markdown(self) -> str:
+        u, a = self.uniform, self.aligned
         out = [
             f"Reference: {self.reference}.",
             "",
-            "Curve: 6 cubic disks (bent skeleton, radii 0.3-0.5), all seven densities distinct "
-            "and nonzero. Errors are relative: Frobenius for M, D, K, 2-norm for the force "
-            "vector of a non-uniform load f(u, v), absolute value for U = 1/2 p^T K p against the "
-            "reference's U integrated directly from the derivatives of s.",
+            "Curve: 6 cubic disks (bent skeleton, radii 0.3-0.5, "
+            f"{self.spans} knot spans), all seven densities distinct and nonzero. Errors are "
+            "relative: Frobenius for M, D, K, 2-norm for the force vector of a non-uniform load "
+            "f(u, v), absolute value for U = 1/2 p^T K p against the reference's U integrated "
+            "directly from the derivatives of s. Both ladders use the same nv, nv - 1 = "
+            "(nu - 1) / 4 of the uniform ladder, so both spacings halve.",
             "",
-            md_table(["grid nu x nv", "h = du"] + keys + ["assemble (ms)"], rows),
+            "**Uniform grid** (section 6.1 as printed; `grid=(nu, nv)` = `Grid.uniform`): nu "
+            "nodes over the whole domain.",
+            "",
+            u.table(),
+            "",
+            "**Knot-aligned grid** (`Grid.knot_aligned(knots, m, nv)`, the kind `default_grid` "
+            "returns): m uniform u-intervals in each knot span, each interior knot present twice "
+            "(once per side's polynomial piece), m = round((nu - 1) / spans) for about the node "
+            "counts of the uniform ladder.",
+            "",
+            a.table(self.default),
         ]
         if self.reference_self:
             out += [
@@ -172,59 +387,38 @@ class AssemblyConvergence:
                 + ", ".join(f"{k} {fmt(v)}" for k, v in self.reference_self.items())
                 + ".",
             ]
-        d, e = self.default["errors"], self.errors
-        i = next((j for j, g in enumerate(self.grids) if g == tuple(self.default["grid"])), None)
-        out += [
-            "",
-            f"Default grid: {g[0]} x {g[1]} nodes (`default_grid`: at least "
-            "`NODES_PER_SPAN` = 8 u-intervals per knot span, 81 at minimum, 21 across v) gives "
-            f"M, D to {fmt(d['M'])}, K to {fmt(d['K'])} and the force vector to {fmt(d['f'])} "
-            "(relative), well below 1 %"
-            + (
-                f"; the next grid ({self.grids[i + 1][0]} x {self.grids[i + 1][1]}) costs "
-                f"{fmt(self.seconds[i + 1] / self.seconds[i])} times as much per assembly (and "
-                "the assembly runs every time step) for errors "
-                f"{fmt(e['M'][i] / e['M'][i + 1])} (M) and {fmt(e['K'][i] / e['K'][i + 1])} (K) "
-                "times smaller"
-                if i is not None and i + 1 < len(self.grids) and self.seconds
-                else ""
-            )
-            + ". U's error follows K's; on the coarse grids the errors of the five terms partly "
-            "cancel in U, so its fitted order is not meaningful there.",
-        ]
-        out += ["", "Per stiffness term (a material with only that density equal to 1):", ""]
-        for degree, errs in self.term_errors.items():
-            rows = [
-                [t] + list(e) + [self.term_orders[degree][t], self.term_tail_orders[degree][t]]
-                for t, e in errs.items()
-            ]
-            head = ["degree " + str(degree)] + [f"{nu}" for nu, _ in self.grids]
-            out += [md_table(head + ["order", "order (last 3)"], rows), ""]
+        out += ["", self._default_sentence(), "", self._comparison()]
+        if u.term_errors:
+            out += ["", "Per stiffness term (a material with only that density equal to 1):", ""]
+            for degree in u.term_errors:
+                out += [u.term_table(degree), "", a.term_table(degree), ""]
         return "\n".join(out)
 
     def plot(self, outdir: Path) -> list[Path]:
         outdir = Path(outdir)
-        paths = [
-            loglog(
-                outdir / "assembly_convergence.png",
-                {k: (self.h, e) for k, e in self.errors.items()},
-                "h = du (relative)",
-                "relative error vs reference",
-                "Engine assembly against the quadrature reference",
-                slopes=(1, 2),
-            )
-        ]
-        for degree, errs in self.term_errors.items():
+        paths = []
+        for lad, suffix in ((self.uniform, ""), (self.aligned, "_aligned")):
             paths.append(
                 loglog(
-                    outdir / f"assembly_terms_degree{degree}.png",
-                    {t: (self.h, e) for t, e in errs.items()},
+                    outdir / f"assembly_convergence{suffix}.png",
+                    {k: (lad.h, e) for k, e in lad.errors.items()},
                     "h = du (relative)",
-                    "relative error of the K term",
-                    f"Stiffness terms, degree {degree}",
+                    "relative error vs reference",
+                    f"Engine assembly against the quadrature reference, {lad.kind} grid",
                     slopes=(1, 2),
                 )
             )
+            for degree, errs in lad.term_errors.items():
+                paths.append(
+                    loglog(
+                        outdir / f"assembly_terms_degree{degree}{suffix}.png",
+                        {t: (lad.term_h[degree], e) for t, e in errs.items()},
+                        "h = du (relative)",
+                        "relative error of the K term",
+                        f"Stiffness terms, degree {degree}, {lad.kind} grid",
+                        slopes=(1, 2),
+                    )
+                )
         return paths
 
 
@@ -243,10 +437,14 @@ def engine_vs_reference(
 ) -> AssemblyConvergence:
     """Relative errors of M, D, K, a distributed force and U against the reference.
 
+    Both kinds of grid (:data:`KINDS`) are refined: the uniform one with ``nus`` nodes along
+    u, the knot-aligned one with :func:`per_span_ladder` intervals per span (about as many
+    nodes); nv as in :func:`ladder`.
+
     Parameters
     ----------
     nus : sequence of int
-        u-nodes of the grids (see :func:`ladder`).
+        u-nodes of the uniform grids (see :func:`ladder`).
     degrees : sequence of int
         Curve degrees of the per-term study (the full-material study uses degree 3).
     use_fem : bool
@@ -258,8 +456,6 @@ def engine_vs_reference(
     """
     ref = Reference(use_fem)
     curve, material = bent_curve(3), full_material()
-    grids = ladder(nus)
-    h = [1.0 / (nu - 1) for nu, _ in grids]
     target = ref.matrices(curve, material)
     f_ref = ref.force(curve)
     u_ref = ref.energy(curve, material)
@@ -275,35 +471,59 @@ def engine_vs_reference(
         out["U"] = abs(a.potential_energy() - u_ref) / abs(u_ref)
         return out, seconds
 
-    per_grid, seconds = zip(*[errors_at(g) for g in grids], strict=True)
-    errors = {k: [e[k] for e in per_grid] for k in per_grid[0]}
-    orders, tail = _orders(h, errors)
-
-    term_errors, term_orders, term_tail = {}, {}, {}
-    for degree in degrees:
-        c = bent_curve(degree)
-        errs = {}
-        for t in TERMS:
-            m = term_material(t)
-            kref = ref.matrices(c, m)["K"]
-            errs[t] = [relative_error(assemble(c, m, grid=g).K, kref) for g in grids]
-        term_errors[degree] = errs
-        term_orders[degree], term_tail[degree] = _orders(h, errs)
+    # The reference of each (degree, term) serves both ladders.
+    term_refs = {
+        degree: {t: ref.matrices(bent_curve(degree), term_material(t))["K"] for t in TERMS}
+        for degree in degrees
+    }
+    ladders = {}
+    for kind in KINDS:
+        grids = study_grids(curve, nus, kind)
+        h = [relative_du(curve, g) for g in grids]
+        per_grid, seconds = zip(*[errors_at(g) for g in grids], strict=True)
+        errors = {k: [e[k] for e in per_grid] for k in per_grid[0]}
+        orders, tail = _orders(h, errors)
+        lad = Ladder(
+            kind=kind,
+            grids=[g.shape for g in grids],
+            labels=[long_label(g) for g in grids],
+            h=h,
+            errors=errors,
+            orders=orders,
+            tail_orders=tail,
+            seconds=list(seconds),
+        )
+        for degree in degrees:
+            c = bent_curve(degree)
+            c_grids = study_grids(c, nus, kind)
+            errs = {
+                t: [
+                    relative_error(assemble(c, term_material(t), grid=g).K, term_refs[degree][t])
+                    for g in c_grids
+                ]
+                for t in TERMS
+            }
+            lad.term_heads[degree] = [short_label(g) for g in c_grids]
+            lad.term_h[degree] = [relative_du(c, g) for g in c_grids]
+            lad.term_errors[degree] = errs
+            lad.term_orders[degree], lad.term_tail_orders[degree] = _orders(
+                lad.term_h[degree], errs
+            )
+        ladders[kind] = lad
 
     g = default_grid(curve)
     return AssemblyConvergence(
-        grids=grids,
-        h=h,
-        errors=errors,
-        orders=orders,
-        tail_orders=tail,
-        term_errors=term_errors,
-        term_orders=term_orders,
-        term_tail_orders=term_tail,
-        default={"grid": g, "errors": errors_at(g)[0]},
-        seconds=list(seconds),
+        ladders=ladders,
+        default={
+            "grid": g.shape,
+            "label": grid_label(g),
+            "h": relative_du(curve, g),
+            "per_span": _per_span(g),
+            "errors": errors_at(g)[0],
+        },
         reference=ref.name,
         reference_self=ref.self_error(curve, material),
+        spans=n_spans(curve),
     )
 
 

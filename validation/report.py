@@ -67,8 +67,9 @@ SECTIONS = (
         assembly_study.engine_vs_reference,
         "Relative errors of the engine's finite-difference M, D, K, distributed-force vector and "
         "potential energy against `fem_reference` (scikit-fem Gauss quadrature of the exact "
-        "derivatives of J) over five grid refinements, with fitted orders, and the error at "
-        "the engine's default grid (`ddbsc.assembly.default_grid`).",
+        "derivatives of J) over five refinements of two kinds of grid, the paper's uniform one "
+        "and the knot-aligned one the engine uses by default, with fitted orders, and the error "
+        "at the engine's default grid (`ddbsc.assembly.default_grid`).",
     ),
     Section(
         "stencil",
@@ -142,29 +143,34 @@ def summary(results: dict) -> list[str]:
     out = []
     if "assembly" in results:
         a = results["assembly"][0]
-        g = a.default["grid"]
+        u, al = a.uniform, a.aligned
         d = a.default["errors"]
-        t3 = a.term_tail_orders.get(3, {})
-        t4 = a.term_tail_orders.get(4, {})
         out.append(
-            "Assembly: M, D and the force vector converge at order "
-            f"{fmt(a.orders['M'])}, {fmt(a.orders['D'])}, {fmt(a.orders['f'])}; K at "
-            f"{fmt(a.orders['K'])} overall and {fmt(a.tail_orders['K'])} on the last three grids. "
-            f"At the default grid {g[0]} x {g[1]}: M {fmt(d['M'])}, K {fmt(d['K'])}, "
+            "Assembly on the paper's uniform grid: M, D and the force vector converge at order "
+            f"{fmt(u.orders['M'])}, {fmt(u.orders['D'])}, {fmt(u.orders['f'])}; K at "
+            f"{fmt(u.orders['K'])} overall and {fmt(u.tail_orders['K'])} on the last three grids. "
+            "On the knot-aligned grid (the default kind): M, D, f at "
+            f"{fmt(al.orders['M'])}, {fmt(al.orders['D'])}, {fmt(al.orders['f'])}; K at "
+            f"{fmt(al.orders['K'])} overall and {fmt(al.tail_orders['K'])} on the last three. "
+            f"At the default grid {a.default['label']}: M {fmt(d['M'])}, K {fmt(d['K'])}, "
             f"f {fmt(d['f'])}, U {fmt(d['U'])}."
         )
-        if t3 and t3["beta11"] < 1.5:
-            others = min(v for k, v in t3.items() if k != "beta11")
+        t3u, t3a = u.term_tail_orders.get(3, {}), al.term_tail_orders.get(3, {})
+        t4u = u.term_tail_orders.get(4, {})
+        if t3u and t3a:
+            others = min(v for k, v in t3u.items() if k != "beta11")
             line = (
-                "K's asymptotic order is set by the beta11 term (order "
-                f"{fmt(t3['beta11'])} for cubic curves on the last three grids, every other "
-                f"term {fmt(others)} or better): J_uu contains N_i''', which jumps at every "
-                "knot of a cubic B-spline, and a central difference across a jump is O(1) "
-                "wrong on O(h) of the domain."
+                "Cubic bending term beta11, order on the last three grids: "
+                f"{fmt(t3u['beta11'])} on the uniform grid (every other term {fmt(others)} or "
+                f"better), {fmt(t3a['beta11'])} on the knot-aligned grid. J_uu contains N_i''', "
+                "which jumps at every knot of a cubic B-spline; the uniform grid's differences "
+                "and trapezoid sum straddle the jump (an O(1) error on O(h) of the domain), the "
+                "knot-aligned grid keeps the two sides of each knot apart."
             )
-            if t4:
+            if t4u:
                 line += (
-                    f" With degree 4 (N_i''' continuous) beta11 converges at {fmt(t4['beta11'])}."
+                    f" With degree 4 (N_i''' continuous) beta11 converges at {fmt(t4u['beta11'])} "
+                    "on the uniform grid too."
                 )
             out.append(line)
     if "stencil" in results:
