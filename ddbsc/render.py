@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import os
 import warnings
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -46,23 +47,51 @@ class Series:
 
 
 def load_run(folder: Path, label: str = "") -> Series:
-    """Read the completed frames of one run folder (as listed by its ``.pvd`` files)."""
-    import meshio
+    """Read the completed frames of one run folder (as listed by its ``.pvd`` files).
 
+    Raises
+    ------
+    RenderError
+        If a collection, a frame or the summary is missing or unreadable.
+    """
     lists = {}
     for name in SERIES:
         pvd = folder / f"{name}.pvd"
         if not pvd.is_file():
             raise RenderError(f"{folder}: no {pvd.name}; is this the output folder of `ddbsc run`?")
-        lists[name] = read_pvd(pvd)
+        try:
+            lists[name] = read_pvd(pvd)
+        except (ET.ParseError, TypeError, ValueError) as err:
+            raise RenderError(f"{pvd}: not a readable .pvd collection ({err})") from None
     n = min(len(v) for v in lists.values())
     if n == 0:
         raise RenderError(f"{folder}: the run has no completed frame")
-    frames = [{name: meshio.read(folder / lists[name][k][1]) for name in SERIES} for k in range(n)]
+    frames = [{name: _read_mesh(folder / lists[name][k][1]) for name in SERIES} for k in range(n)]
     times = [t for t, _ in lists["region"][:n]]
     summary_path = folder / "summary.json"
-    summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
+    summary = {}
+    if summary_path.is_file():
+        try:
+            summary = json.loads(summary_path.read_text())
+        except (ValueError, UnicodeDecodeError) as err:
+            raise RenderError(f"{summary_path}: not readable JSON ({err})") from None
+        if not isinstance(summary, dict):
+            raise RenderError(f"{summary_path}: not a summary written by `ddbsc run`")
     return Series(label, folder, times, frames, summary)
+
+
+def _read_mesh(path: Path):
+    import meshio
+
+    if not path.is_file():
+        raise RenderError(f"{path}: frame file listed in the collection is missing")
+    try:
+        mesh = meshio.read(path, file_format="vtu")
+    except (Exception, SystemExit) as err:  # meshio calls sys.exit on some broken files
+        raise RenderError(f"{path}: not a readable VTU file ({type(err).__name__})") from None
+    if not len(mesh.points) or not mesh.cells:
+        raise RenderError(f"{path}: empty mesh")
+    return mesh
 
 
 def load_output(folder: str | os.PathLike) -> list[Series]:

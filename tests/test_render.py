@@ -99,3 +99,20 @@ def test_render_command(tmp_path, capsys):
     assert cli.main(["render", str(empty)]) == 2
     assert "no region.pvd" in capsys.readouterr().err
     assert json.loads((folder / "summary.json").read_text())["scene"] == "fake"
+
+
+@pytest.mark.parametrize("damage", ["pvd-not-xml", "vtu-not-vtk", "summary-not-json", "gone"])
+def test_damaged_output_folders_give_render_errors(tmp_path, damage):
+    folder = fake_run(tmp_path)
+    target = {
+        "pvd-not-xml": folder / "outline.pvd",
+        "vtu-not-vtk": folder / "frame_0001_region.vtu",
+        "summary-not-json": folder / "summary.json",
+        "gone": folder / "frame_0002_disks.vtu",
+    }[damage]
+    if damage == "gone":
+        target.unlink()
+    else:
+        target.write_text("this is not what it should be {")
+    with pytest.raises(render.RenderError, match=target.name):
+        render.render(folder, backend="matplotlib")

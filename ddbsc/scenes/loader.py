@@ -239,7 +239,7 @@ def load_scene(source: str | Path, overrides: dict | None = None) -> Scene:
 
 def _set_path(doc: dict, key: str, value, label: str) -> None:
     """Set ``doc[a][b]... = value`` for the key path ``"a.b..."`` (integers index arrays)."""
-    parts = [int(p) if p.isdigit() else p for p in key.split(".")]
+    parts = [int(p) if re.fullmatch(r"[0-9]+", p) else p for p in key.split(".")]
     node = doc
     for i, part in enumerate(parts):
         where = ".".join(map(str, parts[:i])) or "the document"
