@@ -95,15 +95,33 @@ def _read_mesh(path: Path):
 
 
 def load_output(folder: str | os.PathLike) -> list[Series]:
-    """All runs of an output folder: one, or one per sweep value (``sweep.json``)."""
+    """All runs of an output folder: one, or one per sweep value (``sweep.json``).
+
+    Runs of a sweep that have no output yet (the sweep stopped before them) are left out
+    with a warning.
+    """
     folder = Path(folder)
     if not folder.is_dir():
         raise RenderError(f"{folder}: no such folder")
     sweep = folder / "sweep.json"
-    if sweep.is_file():
+    if not sweep.is_file():
+        return [load_run(folder)]
+    try:
         runs = json.loads(sweep.read_text())["runs"]
-        return [load_run(folder / r["dir"], r["label"]) for r in runs]
-    return [load_run(folder)]
+        entries = [(str(r["dir"]), str(r["label"])) for r in runs]
+    except (ValueError, KeyError, TypeError, UnicodeDecodeError) as err:
+        raise RenderError(f"{sweep}: not a sweep index written by `ddbsc run` ({err})") from None
+    out = []
+    for sub, label in entries:
+        if not (folder / sub / "region.pvd").is_file():
+            warnings.warn(
+                f"{folder / sub}: no output (yet); left out", RuntimeWarning, stacklevel=2
+            )
+            continue
+        out.append(load_run(folder / sub, label))
+    if not out:
+        raise RenderError(f"{folder}: no run of the sweep has output")
+    return out
 
 
 def bounds(runs: list[Series], margin: float = 0.06) -> tuple[float, float, float, float]:

@@ -116,3 +116,11 @@ def test_damaged_output_folders_give_render_errors(tmp_path, damage):
         target.write_text("this is not what it should be {")
     with pytest.raises(render.RenderError, match=target.name):
         render.render(folder, backend="matplotlib")
+
+
+def test_sweep_that_stopped_early_renders_the_runs_it_has(tmp_path):
+    fake_run(tmp_path / "a=1")
+    write_json(tmp_path / "sweep.json", {"runs": [{"label": r, "dir": r} for r in ("a=1", "a=2")]})
+    with pytest.warns(RuntimeWarning, match="left out"):
+        written = render.render(tmp_path, backend="matplotlib")
+    assert len(written["png"]) == 3
