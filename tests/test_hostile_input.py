@@ -29,9 +29,7 @@ import tempfile
 import time
 import tomllib
 from pathlib import Path
-from xml.etree import ElementTree
 
-import meshio
 import numpy as np
 import pytest
 from conftest import valid_curves
@@ -169,8 +167,7 @@ def test_the_toml_writer_round_trips_the_builtin_scenes(name):
 # -- known bugs: signatures of exceptions that other modules should not raise ---------------
 #: (exception type, text in its message): each is reproduced by a strict xfail test below.
 KNOWN_BUGS = (
-    # The loader: fixed ones are in SCENE_REGRESSIONS, the open ones have xfail reproducers.
-    (ValueError, "invalid literal for int() with base 10"),  # loader._set_path: "²".isdigit()
+    # None open for the loader, the command line and render (see SCENE_REGRESSIONS).
     # The engine, built directly (test_all_zero_material_step_raises_ddbsc_error):
     (RuntimeError, "Factor is exactly singular"),  # integrators.solve, singular M or A
 )
@@ -1473,33 +1470,27 @@ def _damage(folder: Path, how: str) -> None:
         (folder / "frame_0000_region.vtu").unlink()
 
 
-RENDER_BUGS = {
-    "pvd-not-xml": (
-        "xml.etree.ElementTree.ParseError traceback (ddbsc/export.py:read_pvd via "
-        "render.py:load_run)",
-        ElementTree.ParseError,
-    ),
-    "vtu-not-vtk": (
-        "meshio.read prints its own error and calls sys.exit(1): SystemExit escapes cli.main "
-        "(ddbsc/render.py:load_run)",
-        SystemExit,
-    ),
-    "summary-not-json": (
-        "json.JSONDecodeError traceback (ddbsc/render.py:load_run, json.loads of summary.json)",
-        ValueError,
-    ),
-    "frame-deleted": (
-        "meshio ReadError 'File ... not found' traceback (ddbsc/render.py:load_run)",
-        meshio.ReadError,
-    ),
+#: Damaged output folders that used to end in a traceback from ``ddbsc render`` (found here,
+#: fixed in 8b51c1a): a ``.pvd`` that is not XML (ParseError from export.read_pvd), a
+#: ``summary.json`` that is not JSON (JSONDecodeError) and a deleted frame (meshio.ReadError),
+#: all in render.py:load_run. A VTU that is not VTK is still open: meshio prints its own lines.
+RENDER_OPEN = {
+    "vtu-not-vtk": "exit code 2 and a ddbsc error line, but meshio's own output (a blank line "
+    "and 'Error: Couldn't read file ... as vtu') precedes it on stderr: meshio.read prints and "
+    "calls sys.exit(1) (ddbsc/render.py:load_run should silence meshio or check the file first)",
 }
 
 
 @pytest.mark.parametrize(
     "how",
     [
-        pytest.param(how, marks=pytest.mark.xfail(strict=True, raises=raises, reason=reason))
-        for how, (reason, raises) in RENDER_BUGS.items()
+        pytest.param(
+            how,
+            marks=[pytest.mark.xfail(strict=True, raises=AssertionError, reason=RENDER_OPEN[how])]
+            if how in RENDER_OPEN
+            else [],
+        )
+        for how in ("pvd-not-xml", "vtu-not-vtk", "summary-not-json", "frame-deleted")
     ],
 )
 def test_cli_render_of_a_damaged_output_folder_exits_2(how, tmp_path, capsys):
@@ -1514,15 +1505,10 @@ def test_cli_render_of_a_damaged_output_folder_exits_2(how, tmp_path, capsys):
     assert len(err.strip().splitlines()) == 1 and err.startswith("ddbsc: error: "), err
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=ValueError,
-    reason="ValueError invalid literal for int(): a key path part such as '\u00b2' passes "
-    "str.isdigit() but not int() (ddbsc/scenes/loader.py:_set_path; found by "
-    "test_hostile_overrides_give_scene_error)",
-)
 @pytest.mark.parametrize("how", ["override", "sweep"])
 def test_key_path_with_a_superscript_digit_gives_scene_error(how, tmp_path):
+    """Used to raise ValueError: '\u00b2'.isdigit() but int('\u00b2') fails
+    (scenes/loader.py:_set_path, fixed in 8b51c1a; found by the overrides test)."""
     if how == "override":
         with pytest.raises(SceneError):
             load_scene("experiment-1", {"curves.\u00b2.degree": 2})
