@@ -1516,3 +1516,14 @@ def test_key_path_with_a_superscript_digit_gives_scene_error(how, tmp_path):
         text = BASE_SCENE + '\n[sweep]\n"curves.\u00b2.degree" = [2]\n'
         with pytest.raises(SceneError):
             load_scene(write_scene(text, tmp_path))
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="sweep values 40 and 40.0 get the same label 'alpha=40', so both runs write to one "
+    "folder and the second overwrites the first (ddbsc/scenes/loader.py:_run_label/_fmt)",
+)
+def test_sweep_runs_get_distinct_folders(tmp_path):
+    text = BASE_SCENE + '\n[sweep]\n"material.alpha" = [40, 40.0]\n'
+    scene = load_scene(write_scene(text, tmp_path))
+    assert len({run.label for run in scene.runs}) == len(scene.runs)
