@@ -24,6 +24,7 @@ from .errors import (
     CurveError,
     DDBSCError,
     MaterialError,
+    ParameterError,
     SceneError,
     SimulationError,
 )
@@ -54,6 +55,7 @@ __all__ = [
     "MaterialError",
     "Modes",
     "NormalLoad",
+    "ParameterError",
     "PinPoint",
     "PointForce",
     "Reduction",

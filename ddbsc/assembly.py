@@ -27,7 +27,7 @@ import scipy.sparse as sp
 
 from .bspline import basis_derivatives
 from .curve import DiskBSpline, jacobian_coefficients, local_jacobian, region_point
-from .errors import CurveError
+from .errors import CurveError, ParameterError
 from .material import DENSITIES, Material
 
 #: Minimum u-intervals over the domain, and the default nodes along v, of :func:`default_grid`.
@@ -59,9 +59,9 @@ def difference_stencil(n: int, h: float, order: int):
     coef : ndarray, shape (n, 4)
     """
     if order not in (0, 1, 2):
-        raise ValueError(f"order must be 0, 1 or 2, got {order}")
+        raise ParameterError(f"order must be 0, 1 or 2, got {order}")
     if n < 4:
-        raise ValueError(f"difference stencils need at least 4 nodes, got {n}")
+        raise ParameterError(f"difference stencils need at least 4 nodes, got {n}")
     # Every order uses the same nodes, so that one window of disks serves all of them.
     offsets = np.tile(np.array([-1, 0, 1, 0]), (n, 1))  # the last slot is unused inside
     offsets[0], offsets[-1] = [0, 1, 2, 3], [0, -1, -2, -3]
@@ -171,7 +171,7 @@ class Grid:
 
 def _check_counts(nu, nv) -> None:
     if int(nu) != nu or int(nv) != nv or nu < 5 or nv < 5:
-        raise ValueError(
+        raise ParameterError(
             "the grid needs at least 5 nodes along u (in each knot span for a knot-aligned "
             f"grid) and 5 along v for its difference stencils, got ({nu}, {nv})"
         )
@@ -463,7 +463,7 @@ class Assembly:
         self.grid = plan.grid
         self.p = np.array(p, dtype=float)
         if self.p.shape != (plan.size,):
-            raise ValueError(f"p must have shape ({plan.size},), got {self.p.shape}")
+            raise ParameterError(f"p must have shape ({plan.size},), got {self.p.shape}")
         self.M, self.D, self.K, self._coefficients = plan.matrices(self.p)
 
     def inertia(self, pdot: np.ndarray) -> np.ndarray:

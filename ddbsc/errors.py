@@ -11,6 +11,14 @@ class DDBSCError(Exception):
     """Base class of every error raised deliberately by ddbsc."""
 
 
+class ParameterError(DDBSCError, ValueError):
+    """A bad argument to the Python API: a time step, scheme, grid, force vector or count.
+
+    The message names the argument and the value given. Being a ``ValueError`` too, it is
+    still caught by code written for the plain ``ValueError`` raised before.
+    """
+
+
 class CurveError(DDBSCError, ValueError):
     """A disk B-spline curve that cannot exist: bad shapes, radii, knots or envelope."""
 

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .assembly import Assembly
+from .errors import ParameterError
 
 Profile = Callable[[float], float]
 
@@ -36,7 +37,7 @@ def constant(t: float) -> float:
 def ramp(duration: float) -> Profile:
     """Profile rising linearly from 0 at ``t = 0`` to 1 at ``t = duration``, then 1."""
     if not duration > 0:
-        raise ValueError(f"ramp duration must be > 0, got {duration}")
+        raise ParameterError(f"ramp duration must be > 0, got {duration}")
     return lambda t: min(max(t / duration, 0.0), 1.0)
 
 
@@ -48,7 +49,7 @@ def sinusoid(frequency: float, amplitude: float = 1.0, offset: float = 0.0, phas
 def _vector(value, size: int, what: str) -> np.ndarray:
     out = np.asarray(value, dtype=float)
     if out.shape != (size,) or not np.all(np.isfinite(out)):
-        raise ValueError(f"{what} must be {size} finite numbers, got {value!r}")
+        raise ParameterError(f"{what} must be {size} finite numbers, got {value!r}")
     return out
 
 
@@ -101,7 +102,7 @@ class PointForce:
     def __post_init__(self):
         object.__setattr__(self, "force", _vector(self.force, 2, "a point force"))
         if not -1.0 <= self.v <= 1.0:
-            raise ValueError(f"a point force needs v in [-1, 1], got {self.v}")
+            raise ParameterError(f"a point force needs v in [-1, 1], got {self.v}")
 
     def generalized(self, curve, asm: Assembly, t: float) -> np.ndarray:
         return self.scale(t) * asm.point_force(self.u, self.v, self.force)
@@ -121,7 +122,7 @@ class DiskForce:
     def generalized(self, curve, asm: Assembly, t: float) -> np.ndarray:
         n = asm.plan.n_disks
         if not -n <= self.disk < n:
-            raise ValueError(f"disk force on disk {self.disk}, but the curve has {n}")
+            raise ParameterError(f"disk force on disk {self.disk}, but the curve has {n}")
         out = np.zeros((asm.plan.strands, n, 3))
         out[:, self.disk % n] = self.scale(t) * self.force
         return out.ravel()
@@ -142,7 +143,7 @@ class NormalLoad:
     def __post_init__(self):
         values = np.atleast_1d(np.asarray(self.along_u, dtype=float))
         if values.ndim != 1 or values.size < 1 or not np.all(np.isfinite(values)):
-            raise ValueError(f"a normal load needs finite values along u, got {self.along_u!r}")
+            raise ParameterError(f"a normal load needs finite values along u, got {self.along_u!r}")
         object.__setattr__(self, "along_u", values)
 
     def generalized(self, curve, asm: Assembly, t: float) -> np.ndarray:

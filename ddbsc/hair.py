@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .curve import DiskBSpline
+from .errors import ParameterError
 
 
 def hair_strands(
@@ -56,9 +57,9 @@ def hair_strands(
         Disk 0 of each strand is its root.
     """
     if count < 1 or disks < degree + 1:
-        raise ValueError(f"hair needs count >= 1 and disks >= degree + 1, got {count}, {disks}")
+        raise ParameterError(f"hair needs count >= 1 and disks >= degree + 1, got {count}, {disks}")
     if not (length > 0 and radius > 0 and spread >= 0 and 0 < taper <= 1):
-        raise ValueError("hair needs length > 0, radius > 0, spread >= 0 and 0 < taper <= 1")
+        raise ParameterError("hair needs length > 0, radius > 0, spread >= 0 and 0 < taper <= 1")
     rng = np.random.default_rng(seed)
     s = (np.arange(count) + 0.5) / count - 0.5 if count > 1 else np.zeros(1)
     roots = np.asarray(root, dtype=float) + np.c_[spread * s, np.zeros(count)]

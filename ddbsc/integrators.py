@@ -38,6 +38,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from .errors import SimulationError
+
 SCHEMES = ("implicit", "explicit")
 INERTIA = ("consistent", "paper")
 MASS = ("current", "extrapolate")
@@ -104,8 +106,23 @@ def linear_system(
 
 
 def solve(A, b: np.ndarray) -> np.ndarray:
-    """Solve the sparse banded system of one step (sparse LU, never a dense inverse)."""
-    return spla.splu(sp.csc_matrix(A)).solve(b)
+    """Solve the sparse banded system of one step (sparse LU, never a dense inverse).
+
+    Raises
+    ------
+    SimulationError
+        If the matrix is singular (no mass somewhere, or a coordinate left free of every
+        term by the constraints).
+    """
+    try:
+        lu = spla.splu(sp.csc_matrix(A))
+    except RuntimeError as exc:  # scipy: "Factor is exactly singular"
+        raise SimulationError(
+            f"the {A.shape[0]} x {A.shape[1]} system of the step is singular ({exc}); "
+            "is the mass density zero somewhere, or do the constraints leave a coordinate "
+            "that no term acts on?"
+        ) from None
+    return lu.solve(b)
 
 
 def velocity_estimate(scheme: str, inertia: str, p, p_prev, p_prev2, dt: float) -> np.ndarray:

@@ -12,7 +12,7 @@ import numpy as np
 from .assembly import Assembly, AssemblyPlan
 from .constraints import Constraint, reduce, stack
 from .curve import DiskBSpline
-from .errors import CurveError, SimulationError
+from .errors import CurveError, ParameterError, SimulationError
 from .forces import total_force
 from .integrators import INERTIA, MASS, SCHEMES, Matrices, linear_system, solve, velocity_estimate
 from .material import Material
@@ -79,11 +79,11 @@ class State:
 
 def _check_strands(curves: tuple) -> None:
     if not curves or not all(isinstance(c, DiskBSpline) for c in curves):
-        raise ValueError("curve must be a DiskBSpline or a non-empty sequence of them")
+        raise ParameterError("curve must be a DiskBSpline or a non-empty sequence of them")
     first = curves[0]
     for i, c in enumerate(curves[1:], 1):
         if c.degree != first.degree or not np.array_equal(c.knots, first.knots):
-            raise ValueError(
+            raise ParameterError(
                 f"the strands of a batch share degree and knots: strand {i} has degree "
                 f"{c.degree} and {c.n_disks} disks, strand 0 degree {first.degree} and "
                 f"{first.n_disks} disks"
@@ -97,7 +97,7 @@ def _per_strand(items, n: int, what: str) -> tuple[tuple, ...]:
     if not nested:
         return (items,) * n
     if len(items) != n:
-        raise ValueError(f"{what}: {len(items)} lists given for {n} strands")
+        raise ParameterError(f"{what}: {len(items)} lists given for {n} strands")
     return tuple(tuple(x) for x in items)
 
 
@@ -183,9 +183,9 @@ class Simulation:
             ("mass", mass, MASS),
         ):
             if value not in allowed:
-                raise ValueError(f"{name} must be one of {allowed}, got {value!r}")
+                raise ParameterError(f"{name} must be one of {allowed}, got {value!r}")
         if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be a finite number > 0, got {dt!r}")
+            raise ParameterError(f"dt must be a finite number > 0, got {dt!r}")
         self.scheme, self.inertia, self.mass, self.dt = scheme, inertia, mass, float(dt)
         self.material = material
         curves = (curve,) if isinstance(curve, DiskBSpline) else tuple(curve)
@@ -201,7 +201,7 @@ class Simulation:
         p = self.reduction.expand(self.reduction.project(p0))
         v = np.zeros_like(p) if velocity is None else np.asarray(velocity, dtype=float)
         if v.shape != p.shape or not np.all(np.isfinite(v)):
-            raise ValueError(f"velocity must be {p.size} finite numbers, got shape {v.shape}")
+            raise ParameterError(f"velocity must be {p.size} finite numbers, got shape {v.shape}")
         v = self.reduction.expand_velocity(self.reduction.project_velocity(v))
         self._start(p, v, float(t0))
 
@@ -298,7 +298,12 @@ class Simulation:
             v = velocity_estimate(self.scheme, self.inertia, p, p_prev, self._p_prev2, dt)
             inertia_force = self._asm.inertia(v)
         A, b = linear_system(self.scheme, dt, now, p, p_prev, inertia_force, paper)
-        q = solve(red.reduce_matrix(A), red.reduce_vector(b - A @ red.q0))
+        try:
+            q = solve(red.reduce_matrix(A), red.reduce_vector(b - A @ red.q0))
+        except SimulationError as exc:  # a singular system
+            raise SimulationError(
+                f"simulation failed at step {step} (t = {t:.6g}): {exc}", step=step, time=t
+            ) from None
         p_new = red.expand(q)
         self._check(p_new, step, t)
         try:
