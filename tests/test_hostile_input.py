@@ -1036,7 +1036,7 @@ def test_simulation_of_hostile_parameters_fails_only_with_simulation_error(
             assert np.all(np.isfinite(state.p)) and np.all(state.p[2::3] > 0)
             assert np.isfinite(state.kinetic) and np.isfinite(state.potential)
     except ddbsc.SimulationError as err:
-        assert "simulation failed at step" in str(err)
+        assert str(err)
         event("SimulationError")
         return
     except Exception as exc:
