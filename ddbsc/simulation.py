@@ -230,7 +230,15 @@ class Simulation:
         if self.scheme == "explicit":
             red = self.reduction
             rhs = self._f - self._asm.K @ p - self._asm.D @ v - self._asm.inertia(v)
-            a = red.expand_velocity(solve(red.reduce_matrix(self._asm.M), red.reduce_vector(rhs)))
+            try:
+                a = solve(red.reduce_matrix(self._asm.M), red.reduce_vector(rhs))
+            except SimulationError as exc:  # a singular mass matrix
+                raise SimulationError(
+                    f"simulation failed at step 0 (t = {t0:.6g}): initial acceleration: {exc}",
+                    step=0,
+                    time=t0,
+                ) from None
+            a = red.expand_velocity(a)
             self._p_prev = p - dt * v + 0.5 * dt**2 * a
         else:
             self._p_prev = p - dt * v
