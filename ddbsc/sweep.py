@@ -1,0 +1,521 @@
+"""Parameter sweeps on Dask: every combination of ``--set key=v1,v2,...`` is one task.
+
+``ddbsc sweep SCENE --set material.alpha=10,20,40 --set material.beta=1,2 -o DIR`` builds
+the 6 combinations as scene-loader overrides, submits one task per variant to a
+``dask.distributed`` client (a ``LocalCluster`` of two single-threaded worker processes by
+default, or the scheduler at ``--scheduler ADDRESS``), and gathers the results as they
+complete. Each task runs the scene into ``DIR/<label>/`` with the ordinary runner and
+returns a small summary; a variant that fails (bad value, simulation failure, lost worker)
+is reported with its parameters and the others are kept.
+
+Output (``DIR``)::
+
+    <label>/            one ``ddbsc run`` folder per variant (frames, summary.json)
+    sweep.json          the index (also read by ``ddbsc render DIR``)
+    sweep.csv           the comparison table, one row per variant
+    sweep.md            the same table in Markdown
+    sweep.png           the final frame of every variant, side by side
+
+Needs the ``sweep`` extra (``pip install "ddbsc[sweep]"``).
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import math
+import re
+import sys
+import time
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from .errors import DDBSCError, SceneError
+
+#: Columns of the comparison table after the swept parameters.
+COLUMNS = (
+    "status",
+    "steps_done",
+    "time",
+    "kinetic",
+    "potential",
+    "dissipated",
+    "work",
+    "total",
+    "max_displacement",
+    "radius_min",
+    "radius_max",
+    "wall_s",
+    "error",
+)
+
+
+# -- variants -------------------------------------------------------------------------------
+def _split_values(text: str) -> list[str]:
+    """Split ``"1,2,[3,4]"`` at the commas outside brackets and quotes."""
+    parts, depth, quote, start = [], 0, "", 0
+    for i, ch in enumerate(text):
+        if quote:
+            quote = "" if ch == quote else quote
+        elif ch in "\"'":
+            quote = ch
+        elif ch in "[{":
+            depth += 1
+        elif ch in "]}":
+            depth -= 1
+        elif ch == "," and depth == 0:
+            parts.append(text[start:i])
+            start = i + 1
+    parts.append(text[start:])
+    return [p.strip() for p in parts]
+
+
+def _value(text: str):
+    """A TOML value (``10``, ``2.5``, ``[1, 2]``, ``"implicit"``), else the bare string."""
+    try:
+        return tomllib.loads(f"x = {text}")["x"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def parse_sets(items: list[str]) -> dict[str, list]:
+    """``["material.alpha=10,20", "simulation.dt=0.01"]`` -> ``{key: [values]}``.
+
+    Raises
+    ------
+    SceneError
+        If an item is not ``key=value[,value...]`` or a key repeats.
+    """
+    out: dict[str, list] = {}
+    for item in items:
+        key, sep, rest = item.partition("=")
+        key = key.strip()
+        if not sep or not key or any(not p for p in key.split(".")) or not rest.strip():
+            raise SceneError(f"--set {item!r}: expected KEY=VALUE[,VALUE...], e.g. alpha=10,20")
+        if key in out:
+            raise SceneError(f"--set {key}: given twice")
+        values = _split_values(rest)
+        if any(v == "" for v in values):
+            raise SceneError(f"--set {item!r}: empty value")
+        out[key] = [_value(v) for v in values]
+    return out
+
+
+def _fmt(value) -> str:
+    if isinstance(value, float) and value.is_integer():
+        return str(int(value))
+    return str(value)
+
+
+def variants(sets: dict[str, list]) -> list[tuple[str, dict]]:
+    """Every combination of the swept values as ``(label, {key: value})``, in order.
+
+    Labels name each key by its last part (``alpha=10,beta=2``), by its full path when two
+    keys share a last part; they are safe folder names and unique.
+    """
+    keys = list(sets)
+    last = [k.split(".")[-1] for k in keys]
+    names = [k if last.count(s) > 1 else s for k, s in zip(keys, last, strict=True)]
+    out, seen = [], set()
+    for combo in itertools.product(*(sets[k] for k in keys)):
+        text = ",".join(f"{n}={_fmt(v)}" for n, v in zip(names, combo, strict=True)) or "base"
+        label = re.sub(r"[^A-Za-z0-9_.,=+-]", "_", text)
+        base, i = label, 1
+        while label in seen:  # values that differ only in unsafe characters
+            i += 1
+            label = f"{base}~{i}"
+        seen.add(label)
+        out.append((label, dict(zip(keys, combo, strict=True))))
+    return out
+
+
+# -- one task -------------------------------------------------------------------------------
+def _disks(folder: Path, which: int):
+    """Centres (n, 2) and radii (n,) of the disks in frame ``which`` of a run folder."""
+    import meshio
+
+    from .export import read_pvd
+
+    entries = read_pvd(folder / "disks.pvd")
+    mesh = meshio.read(folder / entries[which][1], file_format="vtu")
+    curve = np.asarray(mesh.point_data["curve"], dtype=int)
+    disk = np.asarray(mesh.point_data["disk"], dtype=int)
+    ids = curve * (disk.max() + 1) + disk
+    order, inverse = np.unique(ids, return_inverse=True)
+    counts = np.bincount(inverse)
+    centres = np.stack([np.bincount(inverse, mesh.points[:, j]) / counts for j in (0, 1)], axis=-1)
+    radii = np.bincount(inverse, mesh.point_data["radius"]) / counts
+    return centres, radii, len(order)
+
+
+def _shape_stats(folder: Path) -> dict:
+    """Largest disk displacement from the first to the last saved frame; final radii."""
+    try:
+        c0, _, n0 = _disks(folder, 0)
+        c1, r1, n1 = _disks(folder, -1)
+    except Exception:  # no frame written, or unreadable: leave the columns empty
+        return {}
+    if n0 != n1:
+        return {}
+    return {
+        "max_displacement": float(np.max(np.linalg.norm(c1 - c0, axis=-1))),
+        "radius_min": float(r1.min()),
+        "radius_max": float(r1.max()),
+    }
+
+
+def run_variant(source: str, label: str, values: dict, outdir: str, base: dict | None = None):
+    """Run one variant of a scene into ``outdir`` (a Dask task); never raises.
+
+    Returns
+    -------
+    dict
+        ``label``, ``values``, ``dir``, ``status`` (``completed`` or ``failed``), ``error``,
+        ``wall_s`` and, when the run got that far, the final energies (sums over the curves),
+        ``steps_done``, ``time`` and the shape statistics of :func:`_shape_stats`.
+    """
+    from .scenes import load_scene, run_scene
+
+    start = time.perf_counter()
+    out = Path(outdir)
+    record = {"label": label, "values": values, "dir": out.name, "status": "failed", "error": ""}
+    summary = None
+    try:
+        scene = load_scene(source, dict(base or {}) | values)
+        if scene.is_sweep:
+            raise SceneError(
+                f"{source}: the scene has its own [sweep] table; sweep it with --set instead"
+            )
+        summary = run_scene(scene, out, progress=False)[0]
+        record["status"] = summary["status"]
+    except Exception as err:  # reported with the variant's parameters, never lost
+        record["error"] = (
+            str(err) if isinstance(err, DDBSCError) else f"{type(err).__name__}: {err}"
+        )
+        summary_path = out / "summary.json"
+        if summary_path.is_file():  # a failed simulation wrote what it had
+            import json
+
+            try:
+                summary = json.loads(summary_path.read_text())
+            except ValueError:
+                summary = None
+    if summary:
+        e = summary.get("energies", {})
+        if e.get("step"):
+            record["steps_done"] = int(e["step"][-1])
+            record["time"] = float(e["time"][-1])
+            for key in ("kinetic", "potential", "dissipated", "work", "total"):
+                record[key] = float(e[key][-1])
+        record |= _shape_stats(out)
+    record["wall_s"] = time.perf_counter() - start
+    return record
+
+
+# -- the sweep ------------------------------------------------------------------------------
+def _client(scheduler: str | None, n_workers: int, processes: bool):
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError:
+        raise DDBSCError('ddbsc sweep needs dask.distributed: pip install "ddbsc[sweep]"') from None
+    if scheduler:
+        return Client(scheduler, timeout="10s"), None
+    cluster = LocalCluster(
+        n_workers=n_workers,
+        threads_per_worker=1,
+        processes=processes,
+        dashboard_address=None,
+    )
+    return Client(cluster), cluster
+
+
+def sweep(
+    source: str,
+    sets: dict[str, list],
+    outdir: str | Path,
+    *,
+    scheduler: str | None = None,
+    n_workers: int = 2,
+    processes: bool = True,
+    base: dict | None = None,
+    client=None,
+    report=None,
+) -> list[dict]:
+    """Run every combination of ``sets`` as one Dask task; write the comparison files.
+
+    Parameters
+    ----------
+    source : str
+        Scene file or built-in name.
+    sets : dict
+        Key path -> list of values (see :func:`parse_sets`).
+    outdir : path-like
+    scheduler : str, optional
+        Address of a running Dask scheduler; default a new ``LocalCluster``.
+    n_workers, processes
+        Of the local cluster (one thread per worker).
+    base : dict, optional
+        Overrides applied to every variant before its own (e.g. ``simulation.steps``).
+    client : dask.distributed.Client, optional
+        Use this client (and leave it open).
+    report : callable, optional
+        Called with each record as it completes.
+
+    Returns
+    -------
+    list of dict
+        One record per variant, in the order of :func:`variants`.
+    """
+    from .scenes import load_scene
+
+    outdir = Path(outdir).resolve()
+    outdir.mkdir(parents=True, exist_ok=True)
+    load_scene(source, base)  # fail early on a missing or broken scene file
+    todo = variants(sets)
+    own = client is None
+    cluster = None
+    if own:
+        client, cluster = _client(scheduler, n_workers, processes)
+    records: dict[str, dict] = {}
+    try:
+        from dask.distributed import as_completed
+
+        futures = {}
+        for label, values in todo:
+            future = client.submit(
+                run_variant,
+                str(source),
+                label,
+                values,
+                str(outdir / label),
+                base,
+                key=f"ddbsc-sweep-{label}-{time.time_ns()}",
+                pure=False,
+            )
+            futures[future] = (label, values)
+        for future in as_completed(futures):
+            label, values = futures[future]
+            try:
+                record = future.result()
+            except Exception as err:  # the task itself was lost (worker died, cancelled)
+                record = {
+                    "label": label,
+                    "values": values,
+                    "dir": label,
+                    "status": "failed",
+                    "error": f"{type(err).__name__}: {err}",
+                }
+            records[label] = record
+            if report is not None:
+                report(record)
+    finally:
+        if own:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    ordered = [records[label] for label, _ in todo if label in records]
+    write_outputs(source, sets, ordered, outdir)
+    return ordered
+
+
+# -- output ---------------------------------------------------------------------------------
+def _cell(value) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return f"{value:.6g}" if math.isfinite(value) else str(value)
+    return str(value)
+
+
+def table(sets: dict[str, list], records: list[dict]) -> tuple[list[str], list[list[str]]]:
+    """Header and rows of the comparison table."""
+    header = ["variant", *sets, *COLUMNS]
+    rows = []
+    for r in records:
+        row = [r["label"], *(_cell(r["values"].get(k)) for k in sets)]
+        row += [_cell(r.get(c, "")) for c in COLUMNS[:-1]]
+        row.append(" ".join(str(r.get("error", "")).split()))
+        rows.append(row)
+    return header, rows
+
+
+def write_outputs(source, sets: dict[str, list], records: list[dict], outdir: Path) -> dict:
+    """Write ``sweep.json``, ``sweep.csv``, ``sweep.md`` and ``sweep.png``; return paths."""
+    from .export import write_json, write_text
+
+    header, rows = table(sets, records)
+    paths = {"json": outdir / "sweep.json", "csv": outdir / "sweep.csv", "md": outdir / "sweep.md"}
+    write_json(
+        paths["json"],
+        {
+            "scene": str(source),
+            "keys": list(sets),
+            "runs": [
+                {"label": r["label"], "values": r["values"], "dir": r["dir"], "status": r["status"]}
+                for r in records
+            ],
+            "records": records,
+        },
+    )
+    with open(paths["csv"], "w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(header)
+        writer.writerows(rows)
+
+    def md(cells):
+        return "| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |"
+
+    n_ok = sum(r["status"] == "completed" for r in records)
+    lines = [
+        f"# Sweep of {source}",
+        "",
+        f"{len(records)} variants, {n_ok} completed, {len(records) - n_ok} failed. Energies "
+        "are the final values summed over the curves; max_displacement is the largest move "
+        "of a disk centre from the first to the last saved frame.",
+        "",
+        md(header),
+        md(["---"] * len(header)),
+        *(md(row) for row in rows),
+        "",
+    ]
+    if (outdir / "sweep.png").exists():
+        (outdir / "sweep.png").unlink()
+    picture = final_frames(records, outdir, outdir / "sweep.png")
+    if picture is not None:
+        paths["png"] = picture
+        lines += ["![final frames](sweep.png)", ""]
+    write_text(paths["md"], "\n".join(lines))
+    return paths
+
+
+def final_frames(records: list[dict], outdir: Path, path: Path, columns: int = 4):
+    """The last saved frame of every variant in a grid of panels (matplotlib), or None."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        from matplotlib.collections import LineCollection
+    except ImportError:
+        return None
+    from .export import SERIES, read_pvd
+    from .render import BACKGROUND, DISKS, OUTLINE, REGION, SKELETON, _outlines, _read_mesh
+
+    panels = []
+    for r in records:
+        folder = outdir / r["dir"]
+        try:
+            last = {s: read_pvd(folder / f"{s}.pvd")[-1] for s in SERIES}
+            frame = {s: _read_mesh(folder / f) for s, (_, f) in last.items()}
+        except Exception:  # no frame written: no panel
+            continue
+        title = r["label"] + ("" if r["status"] == "completed" else f" ({r['status']})")
+        panels.append((title, last["region"][0], frame))
+    if not panels:
+        return None
+    pts = np.concatenate([f[s].points[:, :2] for _, _, f in panels for s in ("region", "disks")])
+    (x0, y0), (x1, y1) = pts.min(axis=0), pts.max(axis=0)
+    pad = 0.06 * max(x1 - x0, y1 - y0, 1e-12)
+    x0, x1, y0, y1 = x0 - pad, x1 + pad, y0 - pad, y1 + pad
+    ncol = min(columns, len(panels))
+    nrow = -(-len(panels) // ncol)
+    aspect = (y1 - y0) / (x1 - x0)
+    size = 3.2
+    fig, axes = plt.subplots(
+        nrow, ncol, figsize=(size * ncol, size * min(aspect, 3) * nrow + 0.3), squeeze=False
+    )
+    fig.patch.set_facecolor(BACKGROUND)
+    for ax in axes.ravel():
+        ax.set_facecolor(BACKGROUND)
+        ax.axis("off")
+    for ax, (title, t, frame) in zip(axes.ravel(), panels, strict=False):
+        for poly in _outlines(frame["outline"]):
+            ax.fill(poly[:, 0], poly[:, 1], color=REGION, zorder=1)
+            closed = np.vstack([poly, poly[:1]])
+            ax.plot(closed[:, 0], closed[:, 1], color=OUTLINE, lw=1.5, zorder=2)
+        for name, colour, lw in (("skeleton", SKELETON, 1.0), ("disks", DISKS, 0.7)):
+            mesh = frame[name]
+            segs = mesh.points[mesh.cells[0].data][:, :, :2]
+            ax.add_collection(LineCollection(segs, colors=colour, linewidths=lw, zorder=3))
+        ax.set_xlim(x0, x1)
+        ax.set_ylim(y0, y1)
+        ax.set_aspect("equal")
+        ax.set_title(f"{title}\nt = {t:.3f} s", color="white", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, facecolor=BACKGROUND, dpi=100)
+    plt.close(fig)
+    return path
+
+
+# -- command line ---------------------------------------------------------------------------
+def add_parser(subparsers) -> None:
+    """Register ``ddbsc sweep``."""
+    p = subparsers.add_parser(
+        "sweep", help="run every combination of --set values as tasks on Dask"
+    )
+    p.add_argument("scene", metavar="SCENE_OR_FILE", help="built-in scene name or TOML file")
+    p.add_argument(
+        "--set",
+        dest="sets",
+        action="append",
+        default=[],
+        metavar="KEY=V1,V2",
+        help="a key path and its values (repeatable; every combination is run)",
+    )
+    p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler (default: local)")
+    p.add_argument("--workers", type=int, default=2, metavar="N", help="local workers (2)")
+    p.add_argument("-o", "--output", metavar="DIR", help="output folder (results/NAME-sweep)")
+    p.add_argument("--steps", type=int, metavar="N", help="number of steps of every variant")
+    p.add_argument("--dt", type=float, metavar="DT", help="time step of every variant")
+    p.add_argument("--every", type=int, metavar="K", help="save every K-th step")
+
+
+def command(args) -> int:
+    """``ddbsc sweep``: 0 if every variant completed, 1 if one failed, 2 on bad input."""
+    from .scenes import load_scene
+
+    sets = parse_sets(args.sets)
+    if not sets:
+        raise SceneError("sweep: give at least one --set KEY=V1,V2,...")
+    if args.workers < 1:
+        raise SceneError("sweep: --workers must be >= 1")
+    base = {}
+    for key, value in (
+        ("simulation.steps", args.steps),
+        ("simulation.dt", args.dt),
+        ("output.every", args.every),
+    ):
+        if value is not None:
+            base[key] = value
+    scene = load_scene(args.scene, base)
+    outdir = Path(args.output or Path("results") / f"{scene.name}-sweep")
+    n = math.prod(len(v) for v in sets.values())
+    where = args.scheduler or f"a local cluster of {args.workers} workers"
+    print(f"sweep of {scene.name}: {n} variants on {where}", file=sys.stderr)
+
+    def report(r):
+        if r["status"] == "completed":
+            print(f"  done    {r['label']}  ({r['wall_s']:.1f} s)", file=sys.stderr)
+        else:
+            print(f"  FAILED  {r['label']} {r['values']}: {r['error']}", file=sys.stderr)
+
+    start = time.perf_counter()
+    records = sweep(
+        args.scene,
+        sets,
+        outdir,
+        scheduler=args.scheduler,
+        n_workers=args.workers,
+        base=base,
+        report=report,
+    )
+    failed = [r for r in records if r["status"] != "completed"]
+    print(
+        f"wrote {outdir / 'sweep.csv'}, sweep.md and sweep.png: {len(records) - len(failed)} of "
+        f"{len(records)} variants completed in {time.perf_counter() - start:.1f} s"
+    )
+    for r in failed:
+        print(f"ddbsc: failed variant {r['label']} {r['values']}: {r['error']}", file=sys.stderr)
+    return 1 if failed else 0
