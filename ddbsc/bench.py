@@ -1,0 +1,266 @@
+"""``ddbsc bench strands``: steps per second of a batch of clamped strands under gravity.
+
+The scene: ``N`` strands from :func:`ddbsc.hair.hair_strands` (length 1, 8 cubic control
+disks, constant radius 0.01, roots spread over 0.5, growing sideways like cantilevers),
+clamped at the root by ``FixDisks([0, 1], "xy")`` with ``ConstantRadii()``, under
+``Gravity([0, -9.81])``, stepped by the implicit scheme with ``dt = 0.008`` on the default
+grid, all strands as one batch (one block-diagonal system).
+
+The figures: the median steps per second over ``repeats`` timed blocks (after warm-up
+steps), the real-time factor ``dt * steps/s`` (simulated seconds per wall second) and the
+peak resident memory of the process (``resource.getrusage``), measured before anything
+else runs.
+
+When PyElastica is installed (the ``bench`` extra) the same run also times the equivalent
+PyElastica scene: ``N`` Cosserat rods of 20 elements (length 1, radius 0.01), one end
+clamped (``OneEndFixedBC``), under gravity, with a little analytical damping, stepped by
+``PositionVerlet`` at ``dt = 0.01 * element length`` (explicit stepping needs it), for a
+bounded wall time.
+"""
+
+from __future__ import annotations
+
+import json
+import resource
+import statistics
+import sys
+import time
+
+DT = 0.008
+DISKS = 8
+LENGTH = 1.0
+RADIUS = 0.01
+GRAVITY = (0.0, -9.81)
+SCENE = (
+    "strands x 8 cubic disks (length 1), clamped: FixDisks([0, 1], 'xy') + ConstantRadii(), "
+    "Gravity([0, -9.81]), implicit dt = 0.008, default grid, one batch"
+)
+PYELASTICA_ELEMENTS = 20
+
+
+def peak_rss_mb() -> float:
+    """Peak resident memory of this process in MB (ru_maxrss: KB on Linux, bytes on macOS)."""
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return peak / 2**20 if sys.platform == "darwin" else peak / 1024
+
+
+def strands_simulation(n: int):
+    """The benchmark scene: ``n`` clamped strands under gravity as one batched Simulation."""
+    from .constraints import ConstantRadii, FixDisks
+    from .forces import Gravity
+    from .hair import hair_strands
+    from .material import Material
+    from .simulation import Simulation
+
+    curves = hair_strands(
+        n,
+        length=LENGTH,
+        disks=DISKS,
+        spread=0.5 if n > 1 else 0.0,
+        radius=RADIUS,
+        direction=0.0,
+        fan=30.0 if n > 1 else 0.0,
+        taper=1.0,
+    )
+    material = Material(mu=1.0, gamma=0.5, alpha=5.0, beta=2.0)
+    return Simulation(
+        curves,
+        material,
+        constraints=[FixDisks([0, 1], "xy"), ConstantRadii()],
+        forces=[Gravity(GRAVITY)],
+        scheme="implicit",
+        dt=DT,
+    )
+
+
+def _timed(step, repeats: int, steps: int | None, warmup: int, target_s: float) -> dict:
+    """Median steps/s of ``repeats`` blocks of ``steps`` calls (auto: ~target_s a block)."""
+    for _ in range(warmup):
+        step()
+    if steps is None:
+        t0 = time.perf_counter()
+        step()
+        once = time.perf_counter() - t0
+        steps = max(1, round(target_s / max(once, 1e-9)))
+    rates = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            step()
+        rates.append(steps / (time.perf_counter() - t0))
+    return {"steps_per_second": statistics.median(rates), "repeats": repeats, "steps": steps}
+
+
+def bench_strands(
+    n: int, repeats: int = 5, steps: int | None = None, warmup: int = 2, target_s: float = 0.3
+) -> dict:
+    """Time the ddbsc scene; see the module docstring."""
+    t0 = time.perf_counter()
+    sim = strands_simulation(n)
+    setup = time.perf_counter() - t0
+    timing = _timed(sim.step, repeats, steps, warmup, target_s)
+    rate = timing["steps_per_second"]
+    return {
+        "strands": n,
+        "disks": DISKS,
+        "dt": DT,
+        "grid": list(sim.plan.grid.shape),
+        "steps_per_second": rate,
+        "seconds_per_step": 1.0 / rate,
+        "real_time_factor": DT * rate,
+        "peak_rss_mb": peak_rss_mb(),
+        "setup_s": setup,
+        "repeats": timing["repeats"],
+        "steps_per_repeat": timing["steps"],
+        "steps_taken": warmup + (steps is None) + timing["repeats"] * timing["steps"],
+        "scene": f"{n} {SCENE}",
+    }
+
+
+def pyelastica_strands(n: int, seconds: float = 3.0, elements: int = PYELASTICA_ELEMENTS):
+    """Real-time factor of ``n`` clamped PyElastica rods under gravity, or None if absent.
+
+    Warm-up (Numba compilation) is not timed; the timed loop stops after about
+    ``seconds`` of wall time.
+    """
+    try:
+        import elastica as ea
+        import numpy as np
+    except ImportError:
+        return None
+
+    class Rods(ea.BaseSystemCollection, ea.Constraints, ea.Forcing, ea.Damping):
+        pass
+
+    dl = LENGTH / elements
+    dt = 0.01 * dl
+    t_setup = time.perf_counter()
+    system = Rods()
+    for i in range(n):
+        rod = ea.CosseratRod.straight_rod(
+            elements,
+            np.array([0.0, 0.0, 0.02 * i]),
+            np.array([1.0, 0.0, 0.0]),
+            np.array([0.0, 0.0, 1.0]),
+            LENGTH,
+            RADIUS,
+            1000.0,
+            youngs_modulus=1e6,
+            shear_modulus=1e6 / 3.0,
+        )
+        system.append(rod)
+        system.constrain(rod).using(
+            ea.OneEndFixedBC, constrained_position_idx=(0,), constrained_director_idx=(0,)
+        )
+        system.add_forcing_to(rod).using(
+            ea.GravityForces, acc_gravity=np.array([GRAVITY[0], GRAVITY[1], 0.0])
+        )
+        system.dampen(rod).using(ea.AnalyticalLinearDamper, damping_constant=0.1, time_step=dt)
+    system.finalize()
+    stepper = ea.PositionVerlet()
+    t = 0.0
+    for _ in range(10):  # compiles the kernels
+        t = stepper.step(system, t, dt)
+    setup = time.perf_counter() - t_setup
+    block, taken = 20, 0
+    t0 = time.perf_counter()
+    while True:
+        for _ in range(block):
+            t = stepper.step(system, t, dt)
+        taken += block
+        wall = time.perf_counter() - t0
+        if wall >= seconds:
+            break
+        block = min(2 * block, 2000)
+    finite = bool(np.all(np.isfinite(rod.position_collection)))
+    try:
+        from importlib.metadata import version
+
+        ver = version("pyelastica")
+    except Exception:
+        ver = "?"
+    return {
+        "version": ver,
+        "rods": n,
+        "elements": elements,
+        "dt": dt,
+        "steps_per_second": taken / wall,
+        "real_time_factor": taken * dt / wall,
+        "wall_per_0.008_s_ms": 1000.0 * wall / (taken * dt) * 0.008,
+        "setup_s": setup,
+        "finite": finite,
+    }
+
+
+# -- command line ---------------------------------------------------------------------------
+def add_parser(subparsers) -> None:
+    """Register ``ddbsc bench``."""
+    p = subparsers.add_parser("bench", help="time the engine (bench strands --strands N)")
+    p.add_argument("what", choices=("strands",), help="the benchmark: strands")
+    p.add_argument("--strands", type=int, default=100, metavar="N", help="strands (100)")
+    p.add_argument("--repeats", type=int, default=5, metavar="R", help="timed blocks (5)")
+    p.add_argument("--steps", type=int, metavar="K", help="steps per block (auto: ~0.3 s)")
+    p.add_argument("--warmup", type=int, default=2, metavar="W", help="untimed steps (2)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument(
+        "--pyelastica",
+        choices=("auto", "off"),
+        default="auto",
+        help="also time PyElastica on the equivalent scene when installed (auto)",
+    )
+    p.add_argument(
+        "--pyelastica-seconds", type=float, default=3.0, metavar="S", help="its timed wall (3)"
+    )
+
+
+def command(args) -> int:
+    """``ddbsc bench strands``."""
+    from .errors import DDBSCError
+
+    if args.strands < 1 or args.repeats < 1 or args.warmup < 0:
+        raise DDBSCError("bench: --strands and --repeats must be >= 1, --warmup >= 0")
+    if args.steps is not None and args.steps < 1:
+        raise DDBSCError("bench: --steps must be >= 1")
+    result = bench_strands(args.strands, args.repeats, args.steps, args.warmup)
+    pe = None
+    if args.pyelastica == "auto":
+        pe = pyelastica_strands(args.strands, seconds=args.pyelastica_seconds)
+    if pe is not None:
+        result["pyelastica_real_time_factor"] = pe["real_time_factor"]
+        result["pyelastica"] = pe
+    if args.json:
+        print(json.dumps(result))
+        return 0
+    r = result
+    print(f"ddbsc bench strands: {r['scene']}")
+    print(f"  grid per strand   {r['grid'][0]} x {r['grid'][1]}")
+    print(
+        f"  steps/s           {r['steps_per_second']:.4g}  (median of {r['repeats']} blocks of "
+        f"{r['steps_per_repeat']} steps)"
+    )
+    print(f"  time per step     {_duration(r['seconds_per_step'])}")
+    print(f"  real-time factor  {r['real_time_factor']:.4g}x")
+    print(f"  peak RSS          {r['peak_rss_mb']:.0f} MB")
+    if pe is not None:
+        print(
+            f"PyElastica {pe['version']}: {pe['rods']} Cosserat rods x {pe['elements']} elements, "
+            f"clamped, gravity, PositionVerlet dt = {pe['dt']:.2g}"
+        )
+        print(f"  steps/s           {pe['steps_per_second']:.4g}")
+        print(f"  real-time factor  {pe['real_time_factor']:.4g}x")
+        ratio = r["real_time_factor"] / pe["real_time_factor"]
+        print(f"ddbsc / PyElastica real-time factor: {ratio:.3g}")
+    elif args.pyelastica == "auto":
+        print('PyElastica: not installed (pip install "ddbsc[bench]"); not compared')
+    return 0
+
+
+def _duration(seconds: float) -> str:
+    if seconds >= 1:
+        return f"{seconds:.3g} s"
+    if seconds >= 1e-3:
+        return f"{1e3 * seconds:.3g} ms"
+    return f"{1e6 * seconds:.3g} us"
+
+
+__all__ = ["bench_strands", "peak_rss_mb", "pyelastica_strands", "strands_simulation"]
