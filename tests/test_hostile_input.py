@@ -58,6 +58,7 @@ from ddbsc import (
     reduce,
 )
 from ddbsc.cli import main
+from ddbsc.errors import ParameterError
 from ddbsc.scenes import load_scene
 from ddbsc.scenes.schema import CURVE, SCENE
 
@@ -166,10 +167,8 @@ def test_the_toml_writer_round_trips_the_builtin_scenes(name):
 
 # -- known bugs: signatures of exceptions that other modules should not raise ---------------
 #: (exception type, text in its message): each is reproduced by a strict xfail test below.
-KNOWN_BUGS = (
-    # None open for the loader, the command line and render (see SCENE_REGRESSIONS).
-    # The engine, built directly (test_all_zero_material_step_raises_ddbsc_error):
-    (RuntimeError, "Factor is exactly singular"),  # integrators.solve, singular M or A
+KNOWN_BUGS: tuple[tuple[type, str], ...] = (
+    # None open: what was found is fixed and has a regression test below.
 )
 
 
@@ -941,10 +940,10 @@ def test_material_on_garbage_raises_material_error(mu, gamma, alpha, beta):
         st.lists(st.floats(0.001, 0.1), max_size=2),
     )
 )
-def test_simulation_with_bad_dt_raises_value_error(dt):
-    """Today a bad dt is a plain ValueError (not a DDBSCError): see the report of issue 7."""
+def test_simulation_with_bad_dt_raises_parameter_error(dt):
+    """A ParameterError: a DDBSCError and a ValueError (a plain ValueError before d7abc0c)."""
     curve = DiskBSpline([[0, 0, 0.1], [1, 0, 0.1], [2, 0, 0.1], [3, 0, 0.1]])
-    with pytest.raises(ValueError, match="dt"):
+    with pytest.raises(ParameterError, match="dt"):
         Simulation(curve, Material(1, 1, 1, 1), dt=dt, grid=(9, 5))
 
 
@@ -1407,13 +1406,8 @@ def test_known_material_bugs(kwargs):
         Material(**kwargs)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=RuntimeError,
-    reason="RuntimeError Factor is exactly singular instead of a SimulationError for an all-zero "
-    "material (ddbsc/integrators.py:solve, Simulation.step)",
-)
 def test_all_zero_material_step_raises_ddbsc_error():
+    """Used to raise RuntimeError Factor is exactly singular (integrators.solve; d7abc0c)."""
     curve = DiskBSpline([[0, 0, 0.1], [1, 0, 0.1], [2, 0, 0.1], [3, 0, 0.1]])
     sim = Simulation(curve, Material(0, 0, 0, 0), grid=(9, 5))
     with pytest.raises(DDBSCError):
@@ -1437,11 +1431,11 @@ def test_huge_coordinates_raise_curve_error_or_evaluate_finitely():
 
 @pytest.mark.xfail(
     strict=True,
-    raises=RuntimeError,
     reason="constraint values that move the initial curve to an invalid one (radius <= 0, "
-    "zero tangent) are accepted; the first step then fails with RuntimeError Factor is exactly "
-    "singular (ddbsc/simulation.py:Simulation.__init__ does not check the projected p; "
-    "found by test_simulation_of_hostile_parameters_fails_only_with_simulation_error)",
+    "zero tangent) are accepted by the constructor; the first step then fails with 'the 8 x 8 "
+    "system of the step is singular', which hides the cause (ddbsc/simulation.py:"
+    "Simulation.__init__ does not validate the projected initial p; found by "
+    "test_simulation_of_hostile_parameters_fails_only_with_simulation_error)",
 )
 @pytest.mark.parametrize(
     "constraint",
@@ -1453,10 +1447,10 @@ def test_huge_coordinates_raise_curve_error_or_evaluate_finitely():
     ids=["radius-fixed-negative", "disk-moved-onto-a-cusp", "linear-r0=-1"],
 )
 def test_constraints_that_break_the_initial_curve_raise_ddbsc_error(constraint):
+    """The constructor should refuse, naming what is wrong with the constrained curve."""
     curve = DiskBSpline([[0, 0, 0.5], [1, 0, 0.5], [2, 0, 0.5]], degree=2)
-    with pytest.raises(DDBSCError):
-        sim = Simulation(curve, Material(1, 0, 0, 0), constraints=[constraint], dt=0.01)
-        sim.step()
+    with pytest.raises(DDBSCError, match="radius|tangent|envelope"):
+        Simulation(curve, Material(1, 0, 0, 0), constraints=[constraint], dt=0.01)
 
 
 def _damage(folder: Path, how: str) -> None:
