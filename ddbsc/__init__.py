@@ -20,6 +20,7 @@ from .constraints import (
 )
 from .curve import DiskBSpline
 from .errors import (
+    CheckpointError,
     ConstraintError,
     CurveError,
     DDBSCError,
@@ -37,6 +38,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "Assembly",
+    "CheckpointError",
     "ConstantRadii",
     "Constraint",
     "ConstraintError",

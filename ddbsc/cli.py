@@ -31,6 +31,11 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--dt", type=float, metavar="DT", help="time step")
     run.add_argument("--every", type=int, metavar="K", help="save every K-th step")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    run.add_argument(
+        "--resume",
+        metavar="DIR",
+        help="continue the interrupted run in DIR from its last checkpoint (same SCENE, options)",
+    )
     render = sub.add_parser("render", help="PNG frames, GIF, energy plot and SVGs of a run")
     render.add_argument("folder", metavar="DIR", help="output folder of `ddbsc run`")
     render.add_argument("--backend", choices=("auto", "pyvista", "matplotlib"), default="auto")
@@ -55,11 +60,11 @@ def cmd_scenes(args) -> int:
     return EXIT_OK
 
 
-def run_scene(scene, outdir, progress, on_frame):
+def run_scene(scene, outdir, progress, on_frame, resume=False):
     """Indirection for tests: the runner the ``run`` command calls."""
     from .scenes import run_scene as runner
 
-    return runner(scene, outdir, progress=progress, on_frame=on_frame)
+    return runner(scene, outdir, progress=progress, on_frame=on_frame, resume=resume)
 
 
 def cmd_run(args) -> int:
@@ -74,6 +79,14 @@ def cmd_run(args) -> int:
         if value is not None:
             overrides[key] = value
     scene = load_scene(args.scene, overrides)
+    if args.resume is not None:
+        if args.output is not None and Path(args.output).resolve() != Path(args.resume).resolve():
+            _error(f"--resume {args.resume} and -o {args.output}: give one output folder")
+            return EXIT_USAGE
+        if not Path(args.resume).is_dir():
+            _error(f"--resume {args.resume}: no such folder")
+            return EXIT_USAGE
+        args.output = args.resume
     outdir = Path(args.output or Path("results") / scene.name)
     try:
         outdir.mkdir(parents=True, exist_ok=True)
@@ -82,7 +95,8 @@ def cmd_run(args) -> int:
         return EXIT_USAGE
     frames = []
     try:
-        summaries = run_scene(scene, outdir, not args.quiet, frames.append)
+        resume = {"resume": True} if args.resume is not None else {}
+        summaries = run_scene(scene, outdir, not args.quiet, frames.append, **resume)
     except KeyboardInterrupt:
         newline = "\n" if sys.stderr.isatty() else ""  # end the progress bar's line
         print(
@@ -98,7 +112,8 @@ def cmd_run(args) -> int:
         _error(f"cannot write to {outdir}: {err.strerror or err}")
         return EXIT_USAGE
     wall = sum(s["timings"]["wall_s"] for s in summaries)
-    print(f"wrote {len(frames)} frames of {scene.name} to {outdir} in {wall:.2f} s")
+    more = " more" if args.resume is not None else ""
+    print(f"wrote {len(frames)}{more} frames of {scene.name} to {outdir} in {wall:.2f} s")
     return EXIT_OK
 
 

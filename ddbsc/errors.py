@@ -50,3 +50,7 @@ class SimulationError(DDBSCError, RuntimeError):
 
 class SceneError(DDBSCError, ValueError):
     """A scene file that cannot be loaded: syntax, unknown keys, wrong types or values."""
+
+
+class CheckpointError(DDBSCError, ValueError):
+    """A run that cannot be resumed: no checkpoint, a damaged one, or one of another scene."""

@@ -5,24 +5,35 @@ Output of one run (``outdir``)::
     frame_0000_region.vtu ... frame_0000_disks.vtu   one file per series and saved frame
     region.pvd outline.pvd skeleton.pvd disks.pvd    ParaView collections (completed frames)
     summary.json                                     energies, parameters, timings, versions
+    checkpoint.npz                                   state at the last saved frame (resume)
 
 A sweep writes one such folder per value, named by the value (``alpha=40``), and a
 ``sweep.json`` listing them.
+
+``checkpoint.npz`` is rewritten (atomically) after every saved frame. It holds
+:meth:`~ddbsc.Simulation.checkpoint` of every simulation (batch), the step, the frame list,
+the energies so far and a hash of the run's validated scene document, so that
+``run_scene(..., resume=True)`` (``ddbsc run SCENE --resume DIR``) continues an interrupted
+run and ends with the same files and the same final state as an uninterrupted one.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 import os
 import platform
 import sys
 import time
+import zipfile
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
-from ..export import SERIES, FrameWriter, write_json
+from ..errors import CheckpointError
+from ..export import SERIES, FrameWriter, _json_default, atomic_write, write_json
 from .loader import Run, Scene
 
 ENERGIES = ("kinetic", "potential", "dissipated", "work")
@@ -30,6 +41,9 @@ ENERGIES = ("kinetic", "potential", "dissipated", "work")
 #: Seconds between rewrites of ``summary.json`` while a run goes on (it is always written
 #: when the run completes, fails or is interrupted).
 SUMMARY_EVERY_S = 2.0
+
+CHECKPOINT = "checkpoint.npz"
+CHECKPOINT_FORMAT = 1
 
 
 class Progress:
@@ -91,12 +105,100 @@ def versions() -> dict:
     }
 
 
-def _clean(outdir: Path) -> None:
-    """Remove frames and collections of an earlier run in the same folder."""
+def _clean(outdir: Path, keep: int = 0) -> None:
+    """Remove frames (from index ``keep`` on) and collections of an earlier run in the folder.
+
+    Temporary files left by a killed process go too.
+    """
     for series in SERIES:
         for path in outdir.glob(f"frame_*_{series}.vtu"):
-            path.unlink()
-        (outdir / f"{series}.pvd").unlink(missing_ok=True)
+            index = path.name.split("_")[1]
+            if not (index.isdigit() and int(index) < keep):
+                path.unlink()
+        if not keep:
+            (outdir / f"{series}.pvd").unlink(missing_ok=True)
+    if not keep:
+        (outdir / CHECKPOINT).unlink(missing_ok=True)
+    for path in outdir.glob(".*.tmp"):
+        path.unlink(missing_ok=True)
+
+
+def scene_hash(run: Run) -> str:
+    """SHA-256 of a run's validated scene document: what a checkpoint must belong to."""
+    text = json.dumps(run.document, sort_keys=True, default=_json_default)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def write_checkpoint(path: Path, run: Run, sims, step: int, frames, energies) -> Path:
+    """Atomically write the checkpoint of a run at ``step`` (see the module docstring)."""
+    arrays = {
+        "format": np.array(CHECKPOINT_FORMAT),
+        "scene_hash": np.array(scene_hash(run)),
+        "step": np.array(int(step)),
+        "batches": np.array(len(sims)),
+        "frames": np.array(json.dumps(frames)),
+        "energies": np.array(json.dumps(energies)),
+    }
+    for i, sim in enumerate(sims):
+        arrays |= {f"batch{i}.{key}": value for key, value in sim.checkpoint().items()}
+
+    def write(tmp):
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **arrays)
+
+    return atomic_write(path, write)
+
+
+def read_checkpoint(path: Path, run: Run) -> dict:
+    """The checkpoint of ``run`` at ``path``, checked against the run's scene.
+
+    Returns
+    -------
+    dict
+        ``step`` (int), ``frames`` (list of frame records), ``energies`` (dict of lists) and
+        ``batches`` (one dict of arrays per simulation, for :meth:`Simulation.restore`).
+
+    Raises
+    ------
+    CheckpointError
+        If the file is missing, damaged, or was written for another scene or other options.
+    """
+    if not path.is_file():
+        raise CheckpointError(
+            f"{path}: no checkpoint to resume from (is {path.parent} the output folder of "
+            "`ddbsc run`? a run writes its checkpoint with its first frame)"
+        )
+    try:
+        if not zipfile.is_zipfile(path):
+            raise ValueError("not a .npz archive")
+        with np.load(path, allow_pickle=False) as data:
+            contents = {key: data[key] for key in data.files}
+        if int(contents["format"]) != CHECKPOINT_FORMAT:
+            raise ValueError(f"format {int(contents['format'])}, expected {CHECKPOINT_FORMAT}")
+        digest = str(contents["scene_hash"])
+        out = {
+            "step": int(contents["step"]),
+            "frames": json.loads(str(contents["frames"])),
+            "energies": json.loads(str(contents["energies"])),
+        }
+        n = int(contents["batches"])
+        out["batches"] = [
+            {k.split(".", 1)[1]: v for k, v in contents.items() if k.startswith(f"batch{i}.")}
+            for i in range(n)
+        ]
+    except Exception as err:  # zip, npy, JSON or key errors: all mean a damaged file
+        raise CheckpointError(
+            f"{path}: damaged checkpoint, cannot resume ({type(err).__name__}: {err}); "
+            "run the scene again without --resume"
+        ) from None
+    if digest != scene_hash(run):
+        raise CheckpointError(
+            f"{path}: the checkpoint belongs to another scene or other options than "
+            f"{run.source or 'this scene'}{f' ({run.label})' if run.label else ''}; resume "
+            "with the same scene file and the same --steps, --dt and --every as the "
+            "interrupted run"
+        )
+    return out
 
 
 def run_scene(
@@ -105,6 +207,7 @@ def run_scene(
     *,
     progress: bool = True,
     on_frame: Callable[[dict], None] | None = None,
+    resume: bool = False,
 ) -> list[dict]:
     """Run every run of a scene and write its output.
 
@@ -117,6 +220,10 @@ def run_scene(
         Show a progress bar on stderr.
     on_frame : callable, optional
         Called with each frame record after the frame and its collections are written.
+    resume : bool
+        Continue an interrupted run in ``outdir`` from its ``checkpoint.npz`` (the frames
+        written so far are kept). Runs of a sweep that had not started yet start from the
+        beginning, completed ones are kept as they are.
 
     Returns
     -------
@@ -128,11 +235,22 @@ def run_scene(
     SimulationError, KeyboardInterrupt
         After writing the summary (status ``failed`` / ``interrupted``); completed frames
         and the collections listing them stay.
+    CheckpointError
+        With ``resume``: no checkpoint (a sweep: no ``sweep.json``), a damaged one, or one
+        of another scene.
     """
     outdir = Path(outdir)
+    if resume and not outdir.is_dir():
+        raise CheckpointError(f"{outdir}: no such folder to resume")
     outdir.mkdir(parents=True, exist_ok=True)
     if not scene.is_sweep:
-        return [run_one(scene, scene.runs[0], outdir, progress=progress, on_frame=on_frame)]
+        return [
+            run_one(
+                scene, scene.runs[0], outdir, progress=progress, on_frame=on_frame, resume=resume
+            )
+        ]
+    if resume and not (outdir / "sweep.json").is_file():
+        raise CheckpointError(f"{outdir}: no sweep.json, not the output folder of this sweep")
     write_json(
         outdir / "sweep.json",
         {
@@ -143,7 +261,14 @@ def run_scene(
         },
     )
     return [
-        run_one(scene, run, outdir / run.label, progress=progress, on_frame=on_frame)
+        run_one(
+            scene,
+            run,
+            outdir / run.label,
+            progress=progress,
+            on_frame=on_frame,
+            resume=resume and (outdir / run.label / CHECKPOINT).is_file(),
+        )
         for run in scene.runs
     ]
 
@@ -155,17 +280,37 @@ def run_one(
     *,
     progress: bool = True,
     on_frame: Callable[[dict], None] | None = None,
+    resume: bool = False,
 ) -> dict:
     """Run one simulation of a scene into ``outdir``; see :func:`run_scene`."""
     from ..errors import SimulationError
 
     start = time.perf_counter()
     outdir.mkdir(parents=True, exist_ok=True)
-    _clean(outdir)
+    checkpoint = read_checkpoint(outdir / CHECKPOINT, run) if resume else None
     batches = run.batches()
+    sims = [sim for sim, _ in batches]
+    if checkpoint is not None:
+        if len(checkpoint["batches"]) != len(sims):
+            raise CheckpointError(
+                f"{outdir / CHECKPOINT}: {len(checkpoint['batches'])} simulations saved, the "
+                f"scene has {len(sims)}"
+            )
+        try:
+            for sim, saved in zip(sims, checkpoint["batches"], strict=True):
+                sim.restore(saved)
+        except SimulationError as err:
+            raise CheckpointError(
+                f"{outdir / CHECKPOINT}: damaged checkpoint, cannot resume ({err}); run the "
+                "scene again without --resume"
+            ) from None
+    _clean(outdir, keep=len(checkpoint["frames"]) if checkpoint else 0)
     order = [i for _, members in batches for i in members]
     inverse = np.argsort(order)  # strand position -> body order
     writer = FrameWriter(outdir, run.export_grid or (81, 21))
+    if checkpoint is not None:
+        writer.frames.extend(checkpoint["frames"])
+        writer.write_collections()  # drop frames written after the checkpoint
     materials = [b.material for b in run.bodies]
     summary = {
         "scene": scene.name,
@@ -187,7 +332,9 @@ def run_one(
         },
         "curves": [b.name for b in run.bodies],
         "energy_note": "sums over all curves; total = kinetic + potential",
-        "energies": {"step": [], "time": [], "total": []} | {k: [] for k in ENERGIES},
+        "energies": checkpoint["energies"]
+        if checkpoint
+        else {"step": [], "time": [], "total": []} | {k: [] for k in ENERGIES},
         "frames": writer.frames,
         "timings": {},
         "versions": versions(),
@@ -213,6 +360,9 @@ def run_one(
             materials,
             step=states[0].step,
         )
+        write_checkpoint(
+            outdir / CHECKPOINT, run, sims, states[0].step, writer.frames, summary["energies"]
+        )
         if time.perf_counter() - timing["summary"] > SUMMARY_EVERY_S:
             finish("running")  # throttled: the summary grows with the number of steps
         timing["writing"] += time.perf_counter() - t0
@@ -235,13 +385,15 @@ def run_one(
 
     label = " ".join(filter(None, [scene.name, run.label])) + ": "
     bar = Progress(run.steps, label, enabled=progress)
-    sims = [sim for sim, _ in batches]
     states = [sim.state for sim in sims]
-    record(states)
-    k = 0
+    first = states[0].step + 1
+    k = first - 1
+    if checkpoint is None:
+        record(states)
     try:
-        save(states)
-        for k in range(1, run.steps + 1):
+        if checkpoint is None:
+            save(states)
+        for k in range(first, run.steps + 1):
             t0 = time.perf_counter()
             states = [sim.step() for sim in sims]
             timing["steps"] += time.perf_counter() - t0
