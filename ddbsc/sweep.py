@@ -226,7 +226,7 @@ def _client(scheduler: str | None, n_workers: int, processes: bool):
         n_workers=n_workers,
         threads_per_worker=1,
         processes=processes,
-        dashboard_address=None,
+        dashboard_address=":0",
     )
     return Client(cluster), cluster
 
