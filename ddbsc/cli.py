@@ -43,6 +43,10 @@ def _parser() -> argparse.ArgumentParser:
     validate = sub.add_parser("validate", help="run the validation studies and write the report")
     validate.add_argument("-o", "--output", metavar="DIR", default="results/validation")
     validate.add_argument("--quick", action="store_true", help="reduced studies (seconds)")
+    from . import bench, sweep
+
+    sweep.add_parser(sub)
+    bench.add_parser(sub)
     return parser
 
 
@@ -151,7 +155,26 @@ def cmd_validate(args) -> int:
     return EXIT_OK
 
 
-COMMANDS = {"scenes": cmd_scenes, "run": cmd_run, "render": cmd_render, "validate": cmd_validate}
+def cmd_sweep(args) -> int:
+    from .sweep import command
+
+    return command(args)
+
+
+def cmd_bench(args) -> int:
+    from .bench import command
+
+    return command(args)
+
+
+COMMANDS = {
+    "scenes": cmd_scenes,
+    "run": cmd_run,
+    "render": cmd_render,
+    "validate": cmd_validate,
+    "sweep": cmd_sweep,
+    "bench": cmd_bench,
+}
 
 
 def main(argv: list[str] | None = None) -> int:
