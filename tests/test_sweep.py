@@ -179,3 +179,13 @@ def test_default_local_cluster_of_two_worker_processes(scene, tmp_path):
         client.close()
         cluster.close()
     assert [r["status"] for r in records] == ["completed", "completed"]
+
+
+def test_cli_sweep_on_an_existing_scheduler(client, capsys, scene, tmp_path):
+    address = client.scheduler.address
+    out = tmp_path / "remote"
+    argv = ["sweep", scene, "--set", "material.alpha=1,2", "--scheduler", address, "-o", str(out)]
+    assert cli.main(argv) == 0, capsys.readouterr().err
+    assert f"2 variants on {address}" in capsys.readouterr().err
+    assert (out / "alpha=2" / "summary.json").is_file()
+    assert len(client.scheduler_info()["workers"]) == 2  # the cluster is left running
