@@ -136,8 +136,13 @@ def write_checkpoint(path: Path, run: Run, sims, step: int, frames, energies) ->
         "scene_hash": np.array(scene_hash(run)),
         "step": np.array(int(step)),
         "batches": np.array(len(sims)),
-        "frames": np.array(json.dumps(frames)),
-        "energies": np.array(json.dumps(energies)),
+        # binary arrays, not JSON: cheap to write after every frame, and exact
+        "frame_steps": np.array([f["step"] for f in frames], dtype=np.int64),
+        "frame_times": np.array([f["time"] for f in frames], dtype=float),
+    }
+    arrays |= {
+        f"energies.{key}": np.array(values, dtype=np.int64 if key == "step" else float)
+        for key, values in energies.items()
     }
     for i, sim in enumerate(sims):
         arrays |= {f"batch{i}.{key}": value for key, value in sim.checkpoint().items()}
@@ -176,11 +181,25 @@ def read_checkpoint(path: Path, run: Run) -> dict:
         if int(contents["format"]) != CHECKPOINT_FORMAT:
             raise ValueError(f"format {int(contents['format'])}, expected {CHECKPOINT_FORMAT}")
         digest = str(contents["scene_hash"])
-        out = {
-            "step": int(contents["step"]),
-            "frames": json.loads(str(contents["frames"])),
-            "energies": json.loads(str(contents["energies"])),
+        steps, times = contents["frame_steps"], contents["frame_times"]
+        if steps.shape != times.shape or steps.ndim != 1:
+            raise ValueError("frame steps and times do not match")
+        frames = [
+            {
+                "index": i,
+                "step": int(step),
+                "time": float(t),
+                "files": {series: f"frame_{i:04d}_{series}.vtu" for series in SERIES},
+            }
+            for i, (step, t) in enumerate(zip(steps, times, strict=True))
+        ]
+        energies = {
+            key: contents[f"energies.{key}"].tolist()
+            for key in ("step", "time", "total", *ENERGIES)
         }
+        if len({len(v) for v in energies.values()}) != 1:
+            raise ValueError("energy lists of different lengths")
+        out = {"step": int(contents["step"]), "frames": frames, "energies": energies}
         n = int(contents["batches"])
         out["batches"] = [
             {k.split(".", 1)[1]: v for k, v in contents.items() if k.startswith(f"batch{i}.")}
