@@ -171,7 +171,8 @@ def read_checkpoint(path: Path, run: Run) -> dict:
     if not path.is_file():
         raise CheckpointError(
             f"{path}: no checkpoint to resume from (is {path.parent} the output folder of "
-            "`ddbsc run`? a run writes its checkpoint with its first frame)"
+            "`ddbsc run`? a run writes its checkpoint with its first frame); run the scene "
+            "again without --resume"
         )
     try:
         if not zipfile.is_zipfile(path):
