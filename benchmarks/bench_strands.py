@@ -55,7 +55,7 @@ def main(argv=None) -> int:
         results[n] = run_size(n, n in COMPARE and not args.no_pyelastica, args.quick)
         print(f"  measured {n} strands", file=sys.stderr, flush=True)
     first = results[min(results)]
-    print(f"scene: N {first['scene'].split(' ', 1)[1]}")
+    print(f"scene: N strands {first['scene'].split(' ', 2)[2]}")
     print(f"grid per strand: {first['grid'][0]} x {first['grid'][1]}")
     print()
     head = f"{'strands':>8} {'steps/s':>10} {'per step':>10} {'real time':>10} "
@@ -76,9 +76,10 @@ def main(argv=None) -> int:
         pe = r.get("pyelastica")
         if pe:
             print(
-                f"{n} strands: ddbsc {r['real_time_factor']:.3g}x real time, PyElastica "
-                f"{pe['version']} ({pe['rods']} rods x {pe['elements']} elements, "
-                f"PositionVerlet dt = {pe['dt']:.2g}) {pe['real_time_factor']:.3g}x real time "
+                f"{n} strand{'s' if n != 1 else ''}: ddbsc {r['real_time_factor']:.3g}x real "
+                f"time, PyElastica {pe['version']} ({pe['rods']} rod(s) x "
+                f"{pe['elements']} elements, PositionVerlet dt = {pe['dt']:.2g}) "
+                f"{pe['real_time_factor']:.3g}x real time "
                 f"({pe['wall_per_0.008_s_ms']:.3g} ms of wall per 0.008 s simulated)"
             )
     print()

@@ -32,7 +32,7 @@ LENGTH = 1.0
 RADIUS = 0.01
 GRAVITY = (0.0, -9.81)
 SCENE = (
-    "strands x 8 cubic disks (length 1), clamped: FixDisks([0, 1], 'xy') + ConstantRadii(), "
+    "x 8 cubic disks (length 1), clamped: FixDisks([0, 1], 'xy') + ConstantRadii(), "
     "Gravity([0, -9.81]), implicit dt = 0.008, default grid, one batch"
 )
 PYELASTICA_ELEMENTS = 20
@@ -113,7 +113,7 @@ def bench_strands(
         "repeats": timing["repeats"],
         "steps_per_repeat": timing["steps"],
         "steps_taken": warmup + (steps is None) + timing["repeats"] * timing["steps"],
-        "scene": f"{n} {SCENE}",
+        "scene": f"{n} {'strand' if n == 1 else 'strands'} {SCENE}",
     }
 
 
@@ -243,8 +243,8 @@ def command(args) -> int:
     print(f"  peak RSS          {r['peak_rss_mb']:.0f} MB")
     if pe is not None:
         print(
-            f"PyElastica {pe['version']}: {pe['rods']} Cosserat rods x {pe['elements']} elements, "
-            f"clamped, gravity, PositionVerlet dt = {pe['dt']:.2g}"
+            f"PyElastica {pe['version']}: {pe['rods']} Cosserat rod(s) x {pe['elements']} "
+            f"elements, clamped, gravity, PositionVerlet dt = {pe['dt']:.2g}"
         )
         print(f"  steps/s           {pe['steps_per_second']:.4g}")
         print(f"  real-time factor  {pe['real_time_factor']:.4g}x")
