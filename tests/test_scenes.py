@@ -308,3 +308,24 @@ disks = [[0, 3, 0.05], [1, 3, 0.05], [2, 3, 0.05], [3, 3, 0.05]]
     centres = [mesh.points[mesh.point_data["curve"] == c, 1].mean() for c in range(4)]
     assert np.allclose(centres, [0, 1, 2, 3], atol=0.2)  # body order kept in the export
     assert summaries[0]["status"] == "completed"
+
+
+def test_region_lost_between_grid_nodes_is_a_simulation_failure(tmp_path, monkeypatch):
+    """A frame's curve is checked over whole knot spans, more strictly than a step (grid
+    nodes): a loss found there must end the run like any simulation failure."""
+    import json
+
+    from ddbsc import CurveError, DiskBSpline, SimulationError
+    from ddbsc.simulation import State
+
+    def curves(self):
+        if self.step >= 1:
+            raise CurveError("the envelope does not exist at u = 0.5")
+        return tuple(DiskBSpline(q.reshape(-1, 3), self.degree, self.knots) for q in self.strands)
+
+    monkeypatch.setattr(State, "curves", property(curves))
+    scene = load_scene("experiment-1", {"simulation.steps": 4, "output.every": 1})
+    with pytest.raises(SimulationError, match="step 1 .*region lost.*u = 0.5"):
+        run_scene(scene, tmp_path, progress=False)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["status"] == "failed" and "region lost" in summary["message"]

@@ -303,7 +303,8 @@ def run_one(
     resume: bool = False,
 ) -> dict:
     """Run one simulation of a scene into ``outdir``; see :func:`run_scene`."""
-    from ..errors import SimulationError
+    from ..errors import CurveError, SimulationError
+    from ..simulation import HINT
 
     start = time.perf_counter()
     outdir.mkdir(parents=True, exist_ok=True)
@@ -430,6 +431,14 @@ def run_one(
             sys.stderr.write("\n")
         finish("failed", str(err))
         raise
+    except CurveError as err:
+        # The frame's curve check is stricter than the step's (it covers whole knot spans,
+        # not only the grid nodes): the region was lost between nodes.
+        message = (
+            f"simulation failed at step {k} (t = {k * run.dt:.6g}): region lost: {err}; {HINT}"
+        )
+        finish("failed", message)
+        raise SimulationError(message, step=k, time=k * run.dt) from None
     except (RuntimeError, ArithmeticError, np.linalg.LinAlgError) as err:
         # e.g. a singular matrix: the engine could not take the step
         message = f"simulation failed at step {k} ({type(err).__name__}: {err})"
