@@ -260,7 +260,10 @@ class AssemblyPlan:
         mu, gamma = material.mu, material.gamma
         scalars = isinstance(mu, float) and isinstance(gamma, float)
         self._damping_ratio = gamma / mu if scalars and mu > 0 else None
-        self._pattern = _block_diagonal(_sparsity(3 * n, 3 * lo, 3 * width), self.strands)
+        # The pattern of one strand; a batch's matrix is block-diagonal, so strand s owns
+        # the data slice [s nnz, (s + 1) nnz) of the CSR arrays.
+        self._pattern = _sparsity(3 * n, 3 * lo, 3 * width)
+        self._indices, self._indptr = _block_diagonal(self._pattern, self.strands)
         per_strand = nu * nv * 2 * 3 * width * 4
         self.chunk = max(1, min(self.strands, self.CHUNK_FLOATS // per_strand))
 
@@ -269,10 +272,21 @@ class AssemblyPlan:
         """Number of coordinates of the whole batch, ``S 3N``."""
         return 3 * self.n_disks * self.strands
 
-    def _to_csr(self, blocks: np.ndarray) -> sp.csr_array:
-        indices, indptr, inverse, nnz = self._pattern
-        data = np.bincount(inverse, weights=blocks.ravel(), minlength=nnz)
-        return sp.csr_array((data, indices, indptr), shape=(self.size, self.size))
+    def chunks(self):
+        """Slices of strands processed together, bounding the kernels' temporaries."""
+        return [
+            slice(i, min(i + self.chunk, self.strands)) for i in range(0, self.strands, self.chunk)
+        ]
+
+    def _csr_data(self, blocks: np.ndarray) -> np.ndarray:
+        """CSR data of node blocks (S_chunk, nu, m, m) of a chunk of strands."""
+        _, _, inverse, nnz = self._pattern
+        count = blocks.shape[0]
+        index = (inverse[None, :] + nnz * np.arange(count)[:, None]).ravel()
+        return np.bincount(index, weights=blocks.ravel(), minlength=count * nnz)
+
+    def _csr(self, data: np.ndarray) -> sp.csr_array:
+        return sp.csr_array((data, self._indices, self._indptr), shape=(self.size, self.size))
 
     # -- per-step kernels: leading axis = strands -----------------------------------------
     def local_disks(self, p: np.ndarray) -> np.ndarray:
@@ -348,11 +362,13 @@ class AssemblyPlan:
         Returns the three matrices and the node coefficients ``(A0, A1)``.
         """
         a0, a1 = self.coefficients(p)
-        blocks = [
-            self._local_matrices(a0[i : i + self.chunk], a1[i : i + self.chunk])
-            for i in range(0, self.strands, self.chunk)
-        ]
-        m, d, k = (self._to_csr(np.concatenate(parts)) for parts in zip(*blocks, strict=True))
+        nnz = self._pattern[3]
+        data = np.empty((3, self.strands * nnz))
+        for sl in self.chunks():
+            blocks = self._local_matrices(a0[sl], a1[sl])
+            for out, b in zip(data, blocks, strict=True):
+                out[sl.start * nnz : sl.stop * nnz] = self._csr_data(b)
+        m, d, k = (self._csr(x) for x in data)
         return m, d, k, (a0, a1)
 
     def _to_disks(self, g0: np.ndarray, g1: np.ndarray) -> np.ndarray:
@@ -362,9 +378,10 @@ class AssemblyPlan:
             b[None, :, 0, :, None] * g0[:, :, None, :] + b[None, :, 1, :, None] * g1[:, :, None, :]
         )
         disks = self.first[:, None] + np.arange(self.degree + 1)  # (nu, k + 1)
-        cols = 3 * (self.n_disks * np.arange(self.strands)[:, None, None] + disks)
+        count = g0.shape[0]
+        cols = 3 * (self.n_disks * np.arange(count)[:, None, None] + disks)
         cols = cols[..., None] + np.arange(3)
-        return np.bincount(cols.ravel(), weights=per.ravel(), minlength=self.size)
+        return np.bincount(cols.ravel(), weights=per.ravel(), minlength=3 * self.n_disks * count)
 
     def integrate_jt(self, coefficients, values: np.ndarray, weights: np.ndarray) -> np.ndarray:
         """``sum w J^T f`` over the nodes: a generalized vector of shape (S 3N,).
@@ -433,15 +450,13 @@ def _sparsity(size: int, starts: np.ndarray, width: int):
 
 
 def _block_diagonal(pattern, copies: int):
-    """The pattern of ``copies`` diagonal copies of one block's pattern."""
-    indices, indptr, inverse, nnz = pattern
+    """CSR ``indices, indptr`` of ``copies`` diagonal copies of one block's pattern."""
+    indices, indptr, _, nnz = pattern
     size = indptr.size - 1
     shift = np.arange(copies)[:, None]
     return (
         (indices + size * shift).ravel(),
         np.concatenate([indptr[:-1] + nnz * shift, [[nnz * copies]]], axis=None),
-        (inverse + nnz * shift).ravel(),
-        nnz * copies,
     )
 
 
@@ -468,8 +483,14 @@ class Assembly:
 
     def inertia(self, pdot: np.ndarray) -> np.ndarray:
         """The inertia term ``I p'`` of eq. (19), ``I = int mu J^T J'``; same shape as p."""
-        jdp = self.plan.jdot_pdot(self.p, pdot)
-        return self.plan.integrate_jt(self._coefficients, jdp, self.plan.densities["mu"])
+        plan, n = self.plan, 3 * self.plan.n_disks
+        p, pdot = self.p.reshape(-1, n), np.asarray(pdot).reshape(-1, n)
+        parts = []
+        for sl in plan.chunks():  # the complex step doubles the coefficients' memory
+            jdp = plan.jdot_pdot(p[sl].ravel(), pdot[sl].ravel())
+            coefficients = (self._coefficients[0][sl], self._coefficients[1][sl])
+            parts.append(plan.integrate_jt(coefficients, jdp, plan.densities["mu"]))
+        return np.concatenate(parts)
 
     def mass_projection(self, s: np.ndarray) -> np.ndarray:
         """``int mu J^T s`` for values ``s`` on the grid, shape ((S,) nu, nv, 2).
