@@ -25,6 +25,7 @@ import datetime
 import importlib.resources
 import json
 import math
+import os
 import tempfile
 import time
 import tomllib
@@ -65,11 +66,14 @@ from ddbsc.scenes.schema import CURVE, SCENE
 #: Wall-clock bound for one generated example, in milliseconds.
 DEADLINE_MS = 2000
 
-FAST = settings(deadline=DEADLINE_MS, max_examples=150)
-MANY = settings(deadline=DEADLINE_MS, max_examples=300)
+#: Multiplies every example count, for a longer campaign: ``DDBSC_FUZZ_SCALE=20 pytest ...``.
+SCALE = max(1, int(os.environ.get("DDBSC_FUZZ_SCALE", "1")))
+
+FAST = settings(deadline=DEADLINE_MS, max_examples=150 * SCALE)
+MANY = settings(deadline=DEADLINE_MS, max_examples=300 * SCALE)
 CLI = settings(
     deadline=DEADLINE_MS,
-    max_examples=60,
+    max_examples=60 * SCALE,
     suppress_health_check=[HealthCheck.function_scoped_fixture],
 )
 
@@ -154,7 +158,7 @@ def _same(a, b) -> bool:
     return type(a) is type(b) and a == b
 
 
-@settings(max_examples=100, deadline=DEADLINE_MS)
+@settings(max_examples=100 * SCALE, deadline=DEADLINE_MS)
 @given(st.dictionaries(st.text(max_size=5), st.deferred(lambda: hostile_values), max_size=4))
 def test_the_toml_writer_round_trips_any_document(doc):
     assert _same(tomllib.loads(dumps(doc)), doc)
@@ -168,7 +172,10 @@ def test_the_toml_writer_round_trips_the_builtin_scenes(name):
 # -- known bugs: signatures of exceptions that other modules should not raise ---------------
 #: (exception type, text in its message): each is reproduced by a strict xfail test below.
 KNOWN_BUGS: tuple[tuple[type, str], ...] = (
-    # None open: what was found is fixed and has a regression test below.
+    # Simulation.restore: int() of a NaN or infinite step in a tampered checkpoint
+    # (test_cli_resume_with_a_non_finite_step_exits_2).
+    (ValueError, "cannot convert float NaN to integer"),
+    (OverflowError, "cannot convert float infinity to integer"),
 )
 
 
@@ -1521,3 +1528,190 @@ def test_sweep_runs_get_distinct_folders(tmp_path):
     text = BASE_SCENE + '\n[sweep]\n"material.alpha" = [40, 40.0]\n'
     scene = load_scene(write_scene(text, tmp_path))
     assert len({run.label for run in scene.runs}) == len(scene.runs)
+
+
+# -- resuming from a tampered checkpoint -------------------------------------------------------
+RESUME_STEPS = 6
+
+
+@pytest.fixture(scope="module")
+def interrupted_run(tmp_path_factory):
+    """A run of BASE_SCENE stopped (KeyboardInterrupt) after three frames, with its checkpoint."""
+    from ddbsc.scenes import run_scene
+
+    folder = tmp_path_factory.mktemp("interrupted")
+    scene_file = write_scene(BASE_SCENE.replace("every = 2", "every = 1"), folder)
+    frames = []
+
+    def stop(frame):
+        frames.append(frame)
+        if len(frames) == 3:
+            raise KeyboardInterrupt
+
+    scene = load_scene(scene_file, {"simulation.steps": RESUME_STEPS})
+    with pytest.raises(KeyboardInterrupt):
+        run_scene(scene, folder / "out", progress=False, on_frame=stop)
+    with np.load(folder / "out" / "checkpoint.npz") as data:
+        contents = {key: data[key] for key in data.files}
+    return scene_file, folder / "out", contents
+
+
+def test_resuming_the_interrupted_run_completes(interrupted_run, tmp_path, capsys):
+    import shutil
+
+    scene_file, out, _ = interrupted_run
+    shutil.copytree(out, tmp_path / "out")
+    args = ["run", str(scene_file), "-q", "--steps", str(RESUME_STEPS)]
+    assert main([*args, "--resume", str(tmp_path / "out")]) == 0
+
+
+hostile_arrays = st.one_of(
+    hnp.arrays(
+        st.sampled_from([np.float64, np.int64, np.bool_, np.dtype("U3")]),
+        hnp.array_shapes(min_dims=0, max_dims=2, min_side=0, max_side=30),
+    ),
+    st.sampled_from([np.array(math.nan), np.array(-1), np.array(10**6), np.array(2**62)]),
+)
+
+
+@st.composite
+def tampered_checkpoints(draw, contents):
+    out = dict(contents)
+    for _ in range(draw(st.integers(1, 3))):
+        # Keep the format and the scene hash most of the time, to get past the first checks.
+        keys = (
+            sorted(out)
+            if draw(st.integers(0, 9)) == 0
+            else sorted(set(out) - {"format", "scene_hash"})
+        )
+        key = draw(st.sampled_from(keys + ["bogus"]))
+        op = draw(st.sampled_from(["delete", "replace", "poke", "resize"]))
+        if op == "delete" and key in out:
+            del out[key]
+        elif op == "replace" or key not in out:
+            out[key] = draw(hostile_arrays)
+        elif op == "poke" and out[key].size and out[key].dtype.kind in "if":
+            value = np.array(out[key], dtype=float).ravel()
+            value[draw(st.integers(0, value.size - 1))] = draw(
+                st.sampled_from([math.nan, math.inf, -1.0, 0.0, 1e300, -1e300])
+            )
+            out[key] = value.reshape(out[key].shape).astype(out[key].dtype)
+        else:
+            value = np.ravel(out[key])
+            out[key] = value[: draw(st.integers(0, value.size))]
+    return out
+
+
+@CLI
+@given(data=st.data())
+def test_cli_resume_from_a_tampered_checkpoint_exits_cleanly(interrupted_run, data, capsys):
+    """A damaged, truncated or tampered checkpoint: exit 0, or 1/2 with one error line."""
+    import shutil
+
+    scene_file, out, contents = interrupted_run
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp) / "out"
+        shutil.copytree(out, folder)
+        path = folder / "checkpoint.npz"
+        how = data.draw(st.sampled_from(["arrays", "bytes", "truncate"]))
+        if how == "arrays":
+            with path.open("wb") as fh:
+                np.savez(fh, **data.draw(tampered_checkpoints(contents)))
+        elif how == "bytes":
+            path.write_bytes(data.draw(st.binary(max_size=200)))
+        else:
+            raw = path.read_bytes()
+            path.write_bytes(raw[: data.draw(st.integers(0, len(raw)))])
+        capsys.readouterr()
+        try:
+            code = main(
+                [
+                    "run",
+                    str(scene_file),
+                    "-q",
+                    "--steps",
+                    str(RESUME_STEPS),
+                    "--resume",
+                    str(folder),
+                ]
+            )
+        except Exception as exc:
+            if known_bug(exc):
+                event(f"known bug: {type(exc).__name__}")
+            assume(not known_bug(exc))
+            raise
+        _, err = capsys.readouterr()
+    event(f"exit code {code}")
+    assert "Traceback" not in err
+    assert code in (0, 1, 2)
+    if code:
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("ddbsc: error: "), err
+
+
+def _resume_with(interrupted_run, tmp_path, capsys, change) -> tuple[int, str, Path]:
+    import shutil
+
+    scene_file, out, contents = interrupted_run
+    folder = tmp_path / "out"
+    shutil.copytree(out, folder)
+    contents = dict(contents)
+    change(contents)
+    with (folder / "checkpoint.npz").open("wb") as fh:
+        np.savez(fh, **contents)
+    capsys.readouterr()
+    args = ["run", str(scene_file), "-q", "--steps", str(RESUME_STEPS), "--resume", str(folder)]
+    code = main(args)
+    return code, capsys.readouterr()[1], folder
+
+
+def _set_scalar(index, value):
+    def change(contents):
+        scalars = np.array(contents["batch0.scalars"], dtype=float)
+        scalars[index] = value
+        contents["batch0.scalars"] = scalars
+
+    return change
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=(ValueError, OverflowError),
+    reason="a NaN or infinite step in a checkpoint's scalars escapes `ddbsc run --resume` as "
+    "ValueError/OverflowError: int(step) is outside the try of ddbsc/simulation.py:"
+    "Simulation.restore, and scenes/runner.py:run_one only converts SimulationError (found by "
+    "test_cli_resume_from_a_tampered_checkpoint_exits_cleanly)",
+)
+@pytest.mark.parametrize("value", [math.nan, math.inf], ids=["nan", "inf"])
+def test_cli_resume_with_a_non_finite_step_exits_2(value, interrupted_run, tmp_path, capsys):
+    code, err, _ = _resume_with(interrupted_run, tmp_path, capsys, _set_scalar(0, value))
+    assert code == 2 and len(err.strip().splitlines()) == 1
+
+
+def _more_frames(contents):
+    contents["frame_steps"] = np.arange(50)
+    contents["frame_times"] = np.arange(50) * 0.008
+
+
+def _short_energies(contents):
+    for key in list(contents):
+        if key.startswith("energies."):
+            contents[key] = contents[key][:1]
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="a checkpoint that disagrees with itself or with the folder is accepted and the "
+    "resumed run writes inconsistent output: frames listed that do not exist, an energy "
+    "history shorter than the steps, a negative or NaN step or time (ddbsc/scenes/runner.py:"
+    "read_checkpoint checks shapes only; found by "
+    "test_cli_resume_from_a_tampered_checkpoint_exits_cleanly)",
+)
+@pytest.mark.parametrize(
+    "change",
+    [_more_frames, _short_energies, _set_scalar(0, -5), _set_scalar(1, math.nan)],
+    ids=["50-frames-listed-3-on-disk", "energies-shorter-than-steps", "step=-5", "time=nan"],
+)
+def test_cli_resume_rejects_an_inconsistent_checkpoint(change, interrupted_run, tmp_path, capsys):
+    code, err, _ = _resume_with(interrupted_run, tmp_path, capsys, change)
+    assert code == 2 and err.startswith("ddbsc: error: "), (code, err)
