@@ -1,10 +1,11 @@
 """Soak run: many hair strands under a sinusoidal wind for a long time, checked at every step.
 
 Runs the built-in ``hair`` scene (several strands fixed at the root under gravity and a
-sinusoidal gust) for ``--steps`` steps without writing any output, and checks every state of
-every strand for non-finite coordinates, velocities and energies. Every ``--check-every``
-steps the full curve is also rebuilt and validated (envelope and radii, as the exporter does).
-If the ``hair`` scene is not there, the same kind of scene is built with the Python API.
+sinusoidal gust) for ``--steps`` steps without writing any output, stepping the strands as
+``ddbsc run`` does (batched; ``--per-strand`` for one Simulation each), and checks every
+state of every strand for non-finite coordinates, velocities, energies and radii. Every
+``--check-every`` steps the full curves are also rebuilt and validated (envelope and radii, as
+the exporter does). Without a ``hair`` scene, the same kind of scene is built with the API.
 
 It prints the peak resident memory (``resource.getrusage``) at the start, after the first
 tenth of the run and at the end, the speed in steps per second, and ends with ``PASS`` or
@@ -69,14 +70,32 @@ def api_hair(n_strands: int = 7) -> tuple[str, list[Simulation]]:
     return f"Python API hair ({n_strands} strands)", sims
 
 
-def scene_hair(name: str, steps: int):
-    """A label and the simulations of a built-in scene, or None if there is no such scene."""
+def scene_hair(name: str, steps: int, per_strand: bool):
+    """A label and the simulations of a built-in scene, or None if there is no such scene.
+
+    By default the strands are stepped as ``ddbsc run`` steps them (strands that share knots,
+    degree and material form one batched simulation); ``per_strand`` gives one each.
+    """
     from ddbsc.scenes import builtin_scenes, load_scene
 
     if name not in builtin_scenes():
         return None
     run = load_scene(name, {"simulation.steps": steps}).runs[0]
-    return f"built-in scene {name!r} ({len(run.bodies)} strands)", run.simulations()
+    if per_strand or not hasattr(run, "batches"):
+        sims, how = run.simulations(), "one simulation per strand"
+    else:
+        sims = [sim for sim, _ in run.batches()]
+        how = f"{len(sims)} batched simulation{'s' * (len(sims) > 1)}, as `ddbsc run` steps them"
+    return f"built-in scene {name!r} ({len(run.bodies)} strands, {how})", sims, len(run.bodies)
+
+
+def validate_curves(state) -> None:
+    """Rebuild the curve(s) of a state; raises CurveError if one is not valid."""
+    curves = getattr(type(state), "curves", None)
+    if curves is not None:
+        state.curves  # noqa: B018 - a batched state: every strand
+    else:
+        state.curve  # noqa: B018 - validates the envelope and the radii
 
 
 def bad_values(state) -> str | None:
@@ -99,6 +118,9 @@ def main(argv=None) -> int:
     parser.add_argument("--scene", default="hair", help="built-in scene to soak (default hair)")
     parser.add_argument("--api", action="store_true", help="use the Python API scene instead")
     parser.add_argument(
+        "--per-strand", action="store_true", help="one Simulation per strand, not batched"
+    )
+    parser.add_argument(
         "--check-every",
         type=int,
         default=100,
@@ -117,8 +139,11 @@ def main(argv=None) -> int:
         parser.error("--steps and --check-every must be >= 1")
 
     rss_start = peak_rss_mib()
-    built = None if args.api else scene_hair(args.scene, args.steps)
-    label, sims = api_hair() if built is None else built
+    built = None if args.api else scene_hair(args.scene, args.steps, args.per_strand)
+    if built is None:
+        label, sims = api_hair()
+        built = label, sims, len(sims)
+    label, sims, n_strands = built
     print(f"ddbsc {ddbsc.__version__}, numpy {np.__version__}, python {platform.python_version()}")
     print(f"soak: {label}, dt = {sims[0].dt}, {args.steps} steps")
     print(f"peak RSS at start: {rss_start:.1f} MiB (after building: {peak_rss_mib():.1f} MiB)")
@@ -135,13 +160,13 @@ def main(argv=None) -> int:
             for i, state in enumerate(states):
                 bad = bad_values(state)
                 if bad:
-                    failure = f"step {step}, strand {i}: {bad}"
+                    failure = f"step {step}, simulation {i}: {bad}"
                     break
             if failure:
                 break
             if step % args.check_every == 0:
                 for state in states:
-                    state.curve  # noqa: B018 - validates the envelope and the radii
+                    validate_curves(state)
             energy = sum(s.energy for s in states)
             lo, hi = (energy, energy) if lo is None else (min(lo, energy), max(hi, energy))
             if step == tenth:
@@ -166,8 +191,8 @@ def main(argv=None) -> int:
 
     print(f"peak RSS at end: {rss_end:.1f} MiB (growth after the first tenth: {growth:.1f} MiB)")
     print(
-        f"{done} steps of {len(sims)} strands in {wall:.1f} s: {done / wall:.1f} steps/s, "
-        f"{len(sims) * done / wall:.1f} strand-steps/s"
+        f"{done} steps of {n_strands} strands in {wall:.1f} s: {done / wall:.1f} steps/s, "
+        f"{n_strands * done / wall:.1f} strand-steps/s"
     )
     if lo is not None:
         print(f"total energy stayed in [{lo:.6g}, {hi:.6g}]")
