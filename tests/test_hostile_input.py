@@ -1021,23 +1021,30 @@ densities = st.one_of(st.just(0.0), st.floats(0.0, 1e3), st.floats(0.0, 1e12))
 def test_simulation_of_hostile_parameters_fails_only_with_simulation_error(
     curve, mu, gamma, alpha, beta, scheme, inertia, dt, g, data
 ):
-    """Valid but extreme parameters: every step is finite, or a SimulationError stops it."""
+    """Valid but extreme parameters: the constructor accepts them or raises a DDBSCError
+    (constraint values can make the initial curve impossible); then every step is finite, or
+    a SimulationError stops the run."""
     constraints = [_constraint(data.draw, curve) for _ in range(data.draw(st.integers(0, 2)))]
     try:
         reduce(constraints, curve)
     except ConstraintError:
         constraints = []
     try:
-        sim = Simulation(
-            curve,
-            Material(mu, gamma, alpha, beta),
-            constraints=constraints,
-            forces=[ddbsc.Gravity(list(g))],
-            scheme=scheme,
-            inertia=inertia,
-            dt=dt,
-            grid=(9, 5),
-        )
+        try:
+            sim = Simulation(
+                curve,
+                Material(mu, gamma, alpha, beta),
+                constraints=constraints,
+                forces=[ddbsc.Gravity(list(g))],
+                scheme=scheme,
+                inertia=inertia,
+                dt=dt,
+                grid=(9, 5),
+            )
+        except DDBSCError as err:
+            assert str(err)
+            event(f"constructor: {type(err).__name__}")
+            return
         for state in sim.run(3):
             assert np.all(np.isfinite(state.p)) and np.all(state.p[2::3] > 0)
             assert np.isfinite(state.kinetic) and np.isfinite(state.potential)
