@@ -32,6 +32,17 @@ def clamped_uniform_knots(n_ctrl: int, degree: int, domain: tuple[float, float] 
     return np.concatenate([np.full(degree + 1, domain[0]), inner, np.full(degree + 1, domain[1])])
 
 
+def real_array(value, message: str) -> np.ndarray:
+    """``value`` as a new float array, or :class:`CurveError` starting with ``message``."""
+    try:
+        array = np.array(value)
+        if not np.iscomplexobj(array):
+            return array.astype(float)
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise CurveError(f"{message}: {exc}") from None
+    raise CurveError(f"{message}: complex values are not coordinates")
+
+
 def validate_knots(knots, n_ctrl: int, degree: int) -> np.ndarray:
     """Check a clamped knot vector and return it as a float array.
 
@@ -40,7 +51,7 @@ def validate_knots(knots, n_ctrl: int, degree: int) -> np.ndarray:
     CurveError
         If the vector has the wrong length, decreases, is not finite or is not clamped.
     """
-    knots = np.asarray(knots, dtype=float)
+    knots = real_array(knots, "knot vector must be a 1-D array of real numbers")
     expected = n_ctrl + degree + 1
     if knots.ndim != 1 or knots.size != expected:
         raise CurveError(

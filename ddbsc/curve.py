@@ -10,8 +10,26 @@ import math
 
 import numpy as np
 
-from .bspline import basis_derivatives, basis_rows, clamped_uniform_knots, validate_knots
+from .bspline import (
+    basis_derivatives,
+    basis_rows,
+    clamped_uniform_knots,
+    real_array,
+    validate_knots,
+)
 from .errors import CurveError
+
+#: Largest coordinate magnitude accepted: the geometry squares coordinates (|c'|^2).
+MAX_COORDINATE = 1e150
+
+
+def _is_positive_integer(value) -> bool:
+    if isinstance(value, bool | np.bool_):
+        return False
+    if isinstance(value, int | np.integer):
+        return value >= 1
+    return isinstance(value, float) and value.is_integer() and value >= 1
+
 
 #: Sample points per knot span used to check that the envelope exists everywhere.
 CHECK_POINTS_PER_SPAN = 33
@@ -188,10 +206,10 @@ class DiskBSpline:
     """
 
     def __init__(self, disks, degree: int = 3, knots=None):
-        disks = np.array(disks, dtype=float)
+        disks = real_array(disks, "disks must be an (N, 3) array of numbers [x, y, r]")
         if disks.ndim != 2 or disks.shape[1] != 3:
             raise CurveError(f"disks must be an (N, 3) array of [x, y, r], got shape {disks.shape}")
-        if isinstance(degree, bool) or int(degree) != degree or degree < 1:
+        if not _is_positive_integer(degree):
             raise CurveError(f"degree must be a positive integer, got {degree!r}")
         degree = int(degree)
         n = disks.shape[0]
@@ -203,6 +221,12 @@ class DiskBSpline:
         bad = np.flatnonzero(disks[:, 2] <= 0)
         if bad.size:
             raise CurveError(f"radius must be > 0, but disk {bad[0]} has r = {disks[bad[0], 2]}")
+        big = np.flatnonzero(np.abs(disks).max(axis=1) > MAX_COORDINATE)
+        if big.size:
+            raise CurveError(
+                f"disk {big[0]} has a coordinate beyond {MAX_COORDINATE:g} "
+                f"({disks[big[0]].tolist()}): its squares overflow; rescale the curve"
+            )
         if knots is None:
             knots = clamped_uniform_knots(n, degree)
         knots = validate_knots(knots, n, degree)

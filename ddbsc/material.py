@@ -101,10 +101,16 @@ class Material:
 def _check_density(name: str, value):
     if callable(value):
         return value
-    if np.ndim(value) == 0:
+    try:
+        scalar = np.ndim(value) == 0
+    except (TypeError, ValueError):
+        raise MaterialError(
+            f"density {name} must be a number, a callable f(u, v) or a (nu, nv) array"
+        ) from None
+    if scalar:
         try:
             value = float(value)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise MaterialError(
                 f"density {name} must be a number, a callable f(u, v) or a grid array, "
                 f"got {value!r}"
@@ -112,7 +118,12 @@ def _check_density(name: str, value):
         if not np.isfinite(value) or value < 0:
             raise MaterialError(f"density {name} must be finite and >= 0, got {value}")
         return value
-    arr = np.array(value, dtype=float)
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise MaterialError(
+            f"density {name} on the grid must be a (nu, nv) array of numbers: {exc}"
+        ) from None
     if arr.ndim != 2:
         raise MaterialError(f"density {name} on the grid must be a (nu, nv) array, got {arr.shape}")
     if not np.all(np.isfinite(arr)) or np.any(arr < 0):

@@ -12,7 +12,7 @@ import numpy as np
 from .assembly import Assembly, AssemblyPlan
 from .constraints import Constraint, reduce, stack
 from .curve import DiskBSpline
-from .errors import CurveError, ParameterError, SimulationError
+from .errors import ConstraintError, CurveError, ParameterError, SimulationError
 from .forces import total_force
 from .integrators import INERTIA, MASS, SCHEMES, Matrices, linear_system, solve, velocity_estimate
 from .material import Material
@@ -199,6 +199,11 @@ class Simulation:
         self._degree, self._knots = curves[0].degree, curves[0].knots
         p0 = np.concatenate([k.p for k in curves])
         p = self.reduction.expand(self.reduction.project(p0))
+        problem = self._problem(p)
+        if problem is not None:
+            raise ConstraintError(
+                f"the constraints move the initial curve to an impossible one: {problem}"
+            )
         v = np.zeros_like(p) if velocity is None else np.asarray(velocity, dtype=float)
         if v.shape != p.shape or not np.all(np.isfinite(v)):
             raise ParameterError(f"velocity must be {p.size} finite numbers, got shape {v.shape}")
@@ -278,18 +283,25 @@ class Simulation:
             f"simulation failed at step {step} (t = {t:.6g}): {what}; {HINT}", step=step, time=t
         )
 
-    def _check(self, p: np.ndarray, step: int, t: float) -> None:
+    def _problem(self, p: np.ndarray) -> str | None:
+        """What makes coordinates ``p`` an impossible curve, or None."""
         if not np.all(np.isfinite(p)):
             bad = np.flatnonzero(~np.isfinite(p))[0]
-            raise self._fail(step, t, f"non-finite coordinate {bad % 3} of {self._disk(bad // 3)}")
+            return f"non-finite coordinate {'xyr'[bad % 3]} of {self._disk(bad // 3)}"
         radii = p[2::3]
         if np.any(radii <= 0):
             i = int(np.argmin(radii))
-            raise self._fail(step, t, f"radius of {self._disk(i)} reached {radii[i]:.3g} <= 0")
+            return f"radius of {self._disk(i)} reached {radii[i]:.3g} <= 0"
         try:
             self.plan.check(p)
         except CurveError as exc:
-            raise self._fail(step, t, f"region lost: {exc}") from None
+            return f"region lost: {exc}"
+        return None
+
+    def _check(self, p: np.ndarray, step: int, t: float) -> None:
+        problem = self._problem(p)
+        if problem is not None:
+            raise self._fail(step, t, problem)
 
     # -- public -----------------------------------------------------------------------
     def step(self) -> State:
