@@ -89,10 +89,15 @@ def bench_assembly(repeats: int) -> dict[int, tuple[float, float]]:
     out = {}
     for n in SIZES:
         curve = wavy_curve(n)
-        fast = median_time(lambda c=curve: assemble(c, MATERIAL, GRID), repeats)
-        dense = median_time(
-            lambda c=curve: dense_assembly(c, MATERIAL, *GRID), max(3, repeats // 2)
-        )
+        # Interleaved, so that both see the same load of the shared machine.
+        pairs = [
+            (
+                median_time(lambda c=curve: assemble(c, MATERIAL, GRID), 3),
+                median_time(lambda c=curve: dense_assembly(c, MATERIAL, *GRID), 1),
+            )
+            for _ in range(max(3, repeats // 2))
+        ]
+        fast, dense = np.median(pairs, axis=0)
         asm = assemble(curve, MATERIAL, GRID)
         ref = dense_assembly(curve, MATERIAL, *GRID)
         diff = max(
@@ -126,8 +131,8 @@ def bench_steps(repeats: int) -> dict[int, float]:
         sim = make_simulation(n)
         out[n] = median_time(sim.step, repeats, STEPS)
         grid = default_grid(sim.state.curve)
-        nodes[n] = grid[0] * grid[1]
-        shown = "x".join(map(str, grid))
+        nodes[n] = grid.shape[0] * grid.shape[1]
+        shown = "x".join(map(str, grid.shape))
         print(f"{n:6d} {shown:>10} {out[n] * 1e3:11.2f} {out[n] / nodes[n] * 1e6:9.2f}")
     ratio = out[200] / out[50]
     verdict = "OK" if ratio <= SCALING_TARGET else "MISSED"
