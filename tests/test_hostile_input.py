@@ -1291,131 +1291,43 @@ def test_cli_output_folder_not_writable_exits_2(where, tmp_path, capsys):
     assert err.startswith("ddbsc: error: ")
 
 
-def _xfail_api(reason, raises):
-    return pytest.mark.xfail(strict=True, raises=raises, reason=reason)
+#: Constructor inputs that used to raise another exception than CurveError (found by this file,
+#: fixed in 8228fd7): ValueError/TypeError from np.array in curve.py:DiskBSpline.__init__ and
+#: bspline.py:validate_knots, int() of a bad degree, and complex disks silently made real.
+CURVE_REGRESSIONS = {
+    "ragged-disks": ([[0, 0, 1], [1, 1]], 3, None),
+    "string-disks": ([["a", 0, 1]] * 4, 3, None),
+    "dict-disks": ({"x": 1}, 3, None),
+    "complex-disks": (np.array([[0, 0, 1], [1, 1, 1], [2, 0, 1], [3, 1, 1]]) * (1 + 1j), 3, None),
+    "string-degree": (np.ones((4, 3)), "abc", None),
+    "None-degree": (np.ones((4, 3)), None, None),
+    "nan-degree": (np.ones((4, 3)), math.nan, None),
+    "inf-degree": (np.ones((4, 3)), math.inf, None),
+    "string-knots": ([[0, 0, 1], [1, 1, 1], [2, 0, 1], [3, 1, 1]], 3, ["a"] * 8),
+    "ragged-knots": ([[0, 0, 1], [1, 1, 1], [2, 0, 1], [3, 1, 1]], 3, [[0], [1, 2]]),
+}
 
 
-CURVE_BUGS = [
-    pytest.param(
-        ([[0, 0, 1], [1, 1]], 3, None),
-        id="ragged-disks",
-        marks=_xfail_api(
-            "ValueError inhomogeneous shape from np.array (ddbsc/curve.py:DiskBSpline.__init__)",
-            ValueError,
-        ),
-    ),
-    pytest.param(
-        ([["a", 0, 1]] * 4, 3, None),
-        id="string-disks",
-        marks=_xfail_api(
-            "ValueError could not convert string to float (ddbsc/curve.py:DiskBSpline.__init__)",
-            ValueError,
-        ),
-    ),
-    pytest.param(
-        ({"x": 1}, 3, None),
-        id="dict-disks",
-        marks=_xfail_api(
-            "TypeError float() argument must be... (ddbsc/curve.py:DiskBSpline.__init__)", TypeError
-        ),
-    ),
-    pytest.param(
-        (np.array([[0, 0, 1], [1, 1, 1], [2, 0, 1], [3, 1, 1]]) * (1 + 1j), 3, None),
-        id="complex-disks",
-        marks=pytest.mark.xfail(
-            strict=True,
-            reason="complex disks are accepted, the imaginary part silently dropped (only a "
-            "ComplexWarning) (ddbsc/curve.py:DiskBSpline.__init__)",
-        ),
-    ),
-    pytest.param(
-        (np.ones((4, 3)), "abc", None),
-        id="string-degree",
-        marks=_xfail_api(
-            "ValueError invalid literal for int() "
-            "(ddbsc/curve.py:DiskBSpline.__init__ degree check)",
-            ValueError,
-        ),
-    ),
-    pytest.param(
-        (np.ones((4, 3)), None, None),
-        id="None-degree",
-        marks=_xfail_api(
-            "TypeError int() argument (ddbsc/curve.py:DiskBSpline.__init__ degree check)", TypeError
-        ),
-    ),
-    pytest.param(
-        (np.ones((4, 3)), math.nan, None),
-        id="nan-degree",
-        marks=_xfail_api(
-            "ValueError cannot convert float NaN to integer (ddbsc/curve.py:DiskBSpline.__init__)",
-            ValueError,
-        ),
-    ),
-    pytest.param(
-        (np.ones((4, 3)), math.inf, None),
-        id="inf-degree",
-        marks=_xfail_api(
-            "OverflowError cannot convert float infinity to integer "
-            "(ddbsc/curve.py:DiskBSpline.__init__)",
-            OverflowError,
-        ),
-    ),
-    pytest.param(
-        ([[0, 0, 1], [1, 1, 1], [2, 0, 1], [3, 1, 1]], 3, ["a"] * 8),
-        id="string-knots",
-        marks=_xfail_api(
-            "ValueError could not convert string to float (ddbsc/bspline.py:validate_knots)",
-            ValueError,
-        ),
-    ),
-    pytest.param(
-        ([[0, 0, 1], [1, 1, 1], [2, 0, 1], [3, 1, 1]], 3, [[0], [1, 2]]),
-        id="ragged-knots",
-        marks=_xfail_api(
-            "ValueError inhomogeneous shape (ddbsc/bspline.py:validate_knots)", ValueError
-        ),
-    ),
-]
-
-
-@pytest.mark.parametrize("args", CURVE_BUGS)
+@pytest.mark.parametrize("args", list(CURVE_REGRESSIONS.values()), ids=list(CURVE_REGRESSIONS))
 @pytest.mark.filterwarnings("ignore::numpy.exceptions.ComplexWarning")
-def test_known_curve_bugs(args):
+def test_curve_regressions(args):
     disks, degree, knots = args
     with pytest.raises(CurveError):
         DiskBSpline(disks, degree, knots)
 
 
-MATERIAL_BUGS = [
-    pytest.param(
-        {"mu": [[1, "a"]]},
-        id="grid-with-a-string",
-        marks=_xfail_api(
-            "ValueError could not convert string to float (ddbsc/material.py:_check_density)",
-            ValueError,
-        ),
-    ),
-    pytest.param(
-        {"mu": [[1, 2], [3]]},
-        id="ragged-grid",
-        marks=_xfail_api(
-            "ValueError inhomogeneous shape (ddbsc/material.py:_check_density, np.ndim)", ValueError
-        ),
-    ),
-    pytest.param(
-        {"mu": 10**400},
-        id="int-beyond-float",
-        marks=_xfail_api(
-            "OverflowError int too large to convert to float (ddbsc/material.py:_check_density)",
-            OverflowError,
-        ),
-    ),
-]
+#: Densities that used to raise ValueError/OverflowError in material.py:_check_density (8228fd7).
+MATERIAL_REGRESSIONS = {
+    "grid-with-a-string": {"mu": [[1, "a"]]},
+    "ragged-grid": {"mu": [[1, 2], [3]]},
+    "int-beyond-float": {"mu": 10**400},
+}
 
 
-@pytest.mark.parametrize("kwargs", MATERIAL_BUGS)
-def test_known_material_bugs(kwargs):
+@pytest.mark.parametrize(
+    "kwargs", list(MATERIAL_REGRESSIONS.values()), ids=list(MATERIAL_REGRESSIONS)
+)
+def test_material_regressions(kwargs):
     with pytest.raises(MaterialError):
         Material(**kwargs)
 
@@ -1428,13 +1340,8 @@ def test_all_zero_material_step_raises_ddbsc_error():
         sim.step()
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="a curve with coordinates near 1e307 is accepted but evaluate() returns NaN: "
-    "|c'|^2 overflows in ddbsc/curve.py:region_point (sqrt of squares, not hypot) and in "
-    "DiskBSpline._check_envelope_between_samples, whose NaN coefficients pass as positive",
-)
 def test_huge_coordinates_raise_curve_error_or_evaluate_finitely():
+    """Used to be accepted with evaluate() giving NaN: |c'|^2 overflowed in curve.py (8228fd7)."""
     disks = np.array([[0, 0, 0.1], [1, 1, 0.2], [2, 0, 0.2], [3, 1, 0.1]]) * 1e307
     try:
         curve = DiskBSpline(disks)
@@ -1443,14 +1350,6 @@ def test_huge_coordinates_raise_curve_error_or_evaluate_finitely():
     assert np.all(np.isfinite(curve.evaluate(np.linspace(0, 1, 5), 1.0)))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="constraint values that move the initial curve to an invalid one (radius <= 0, "
-    "zero tangent) are accepted by the constructor; the first step then fails with 'the 8 x 8 "
-    "system of the step is singular', which hides the cause (ddbsc/simulation.py:"
-    "Simulation.__init__ does not validate the projected initial p; found by "
-    "test_simulation_of_hostile_parameters_fails_only_with_simulation_error)",
-)
 @pytest.mark.parametrize(
     "constraint",
     [
@@ -1461,7 +1360,8 @@ def test_huge_coordinates_raise_curve_error_or_evaluate_finitely():
     ids=["radius-fixed-negative", "disk-moved-onto-a-cusp", "linear-r0=-1"],
 )
 def test_constraints_that_break_the_initial_curve_raise_ddbsc_error(constraint):
-    """The constructor should refuse, naming what is wrong with the constrained curve."""
+    """The constructor refuses, naming what is wrong with the constrained curve (8228fd7; it
+    used to accept it and fail at the first step with a singular system)."""
     curve = DiskBSpline([[0, 0, 0.5], [1, 0, 0.5], [2, 0, 0.5]], degree=2)
     with pytest.raises(DDBSCError, match="radius|tangent|envelope"):
         Simulation(curve, Material(1, 0, 0, 0), constraints=[constraint], dt=0.01)
