@@ -11,6 +11,8 @@ Everything goes to ``DIR/render/``: ``frame_0000.png`` ..., ``animation.gif``,
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import os
 import warnings
@@ -86,8 +88,11 @@ def _read_mesh(path: Path):
     if not path.is_file():
         raise RenderError(f"{path}: frame file listed in the collection is missing")
     try:
-        mesh = meshio.read(path, file_format="vtu")
-    except (Exception, SystemExit) as err:  # meshio calls sys.exit on some broken files
+        # meshio prints its own complaint and calls sys.exit on some broken files: keep
+        # its output and exit out of ours, and say it in one line instead.
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+            mesh = meshio.read(path, file_format="vtu")
+    except (Exception, SystemExit) as err:
         raise RenderError(f"{path}: not a readable VTU file ({type(err).__name__})") from None
     if not len(mesh.points) or not mesh.cells:
         raise RenderError(f"{path}: empty mesh")

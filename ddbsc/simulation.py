@@ -12,7 +12,7 @@ import numpy as np
 from .assembly import Assembly, AssemblyPlan
 from .constraints import Constraint, reduce, stack
 from .curve import DiskBSpline
-from .errors import ConstraintError, CurveError, ParameterError, SimulationError
+from .errors import CheckpointError, ConstraintError, CurveError, ParameterError, SimulationError
 from .forces import total_force
 from .integrators import INERTIA, MASS, SCHEMES, Matrices, linear_system, solve, velocity_estimate
 from .material import Material
@@ -361,18 +361,33 @@ class Simulation:
         }
 
     def restore(self, checkpoint) -> State:
-        """Continue from a :meth:`checkpoint`; returns the restored state."""
+        """Continue from a :meth:`checkpoint`; returns the restored state.
+
+        Raises
+        ------
+        CheckpointError
+            If ``checkpoint`` is not a checkpoint of a simulation of this size, or holds
+            non-finite values, a negative or fractional step, or an impossible curve.
+        """
         try:
             p, p_prev, p_prev2, v = (
                 np.array(checkpoint[k], dtype=float) for k in ("p", "p_prev", "p_prev2", "velocity")
             )
-            step, t, dissipated, work = np.asarray(checkpoint["scalars"], dtype=float)
+            scalars = np.asarray(checkpoint["scalars"], dtype=float)
+            step, t, dissipated, work = scalars
         except (KeyError, TypeError, ValueError) as exc:
-            raise SimulationError(f"not a ddbsc checkpoint: {exc}") from None
+            raise CheckpointError(f"not a ddbsc checkpoint: {exc}") from None
         if any(a.shape != self._p.shape for a in (p, p_prev, p_prev2, v)):
-            raise SimulationError(
+            raise CheckpointError(
                 f"checkpoint is for {p.size // 3} disks, this simulation has {self._p.size // 3}"
             )
+        if not all(np.all(np.isfinite(a)) for a in (p, p_prev, p_prev2, v, scalars)):
+            raise CheckpointError("checkpoint holds non-finite values")
+        if step < 0 or not float(step).is_integer():
+            raise CheckpointError(f"checkpoint step must be a whole number >= 0, got {step}")
+        problem = self._problem(p)
+        if problem is not None:
+            raise CheckpointError(f"checkpoint holds an impossible curve: {problem}")
         self._asm, f_prev = self._assemble(p_prev, t - self.dt)
         self._prev_matrices = Matrices(self._asm.M, self._asm.D, self._asm.K, f_prev)
         self._asm, self._f = self._assemble(p, t)

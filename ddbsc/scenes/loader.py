@@ -9,6 +9,7 @@ the key path. The engine objects (forces, constraints, :class:`Simulation`) are 
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import math
 import re
@@ -227,6 +228,7 @@ def load_scene(source: str | Path, overrides: dict | None = None) -> Scene:
             _set_path(doc, key, value, label)
         where = f" (sweep value {i}: {values})" if sweep else ""
         runs.append(_build_run(doc, values, label, where))
+    _distinct_labels(runs)
     meta = raw.get("scene", {})
     return Scene(
         name=meta.get("name", path.stem),
@@ -325,6 +327,15 @@ def _all_zero(density) -> bool:
     if isinstance(density, dict):
         return not any(density["along_u"])
     return density == 0
+
+
+def _distinct_labels(runs: list) -> None:
+    """Suffix ``_2``, ``_3``... to runs whose labels (their output folders) coincide."""
+    seen: dict[str, int] = {}
+    for i, run in enumerate(runs):
+        count = seen[run.label] = seen.get(run.label, 0) + 1
+        if count > 1:
+            runs[i] = dataclasses.replace(run, label=f"{run.label}_{count}")
 
 
 def _run_label(values: dict) -> str:

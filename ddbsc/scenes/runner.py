@@ -211,6 +211,12 @@ def read_checkpoint(path: Path, run: Run) -> dict:
             f"{path}: damaged checkpoint, cannot resume ({type(err).__name__}: {err}); "
             "run the scene again without --resume"
         ) from None
+    problem = _inconsistency(out, path.parent)
+    if problem:
+        raise CheckpointError(
+            f"{path}: damaged checkpoint, cannot resume ({problem}); run the scene again "
+            "without --resume"
+        )
     if digest != scene_hash(run):
         raise CheckpointError(
             f"{path}: the checkpoint belongs to another scene or other options than "
@@ -219,6 +225,27 @@ def read_checkpoint(path: Path, run: Run) -> dict:
             "interrupted run"
         )
     return out
+
+
+def _inconsistency(checkpoint: dict, folder: Path) -> str | None:
+    """What makes a checkpoint disagree with itself or with its folder, or None."""
+    step, frames, energies = checkpoint["step"], checkpoint["frames"], checkpoint["energies"]
+    if step < 0:
+        return f"negative step {step}"
+    if len(energies["step"]) != step + 1:
+        return f"{len(energies['step'])} energy records for {step + 1} states"
+    times = [f["time"] for f in frames] + energies["time"]
+    if not all(np.isfinite(times)):
+        return "non-finite times"
+    frame_steps = [f["step"] for f in frames]
+    if any(b <= a for a, b in zip(frame_steps, frame_steps[1:], strict=False)) or any(
+        not 0 <= k <= step for k in frame_steps
+    ):
+        return f"frame steps {frame_steps} do not increase within 0..{step}"
+    missing = [n for f in frames for n in f["files"].values() if not (folder / n).is_file()]
+    if missing:
+        return f"{len(missing)} files of the frames it lists are missing, e.g. {missing[0]}"
+    return None
 
 
 def run_scene(
@@ -320,7 +347,7 @@ def run_one(
         try:
             for sim, saved in zip(sims, checkpoint["batches"], strict=True):
                 sim.restore(saved)
-        except SimulationError as err:
+        except (SimulationError, CheckpointError) as err:
             raise CheckpointError(
                 f"{outdir / CHECKPOINT}: damaged checkpoint, cannot resume ({err}); run the "
                 "scene again without --resume"
