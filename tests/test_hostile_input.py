@@ -10,12 +10,13 @@ and their parsed documents are mutated (keys deleted, unknown keys added, values
 values of the wrong type, NaN, infinities, zeros, negative numbers, huge numbers...) and
 written back with the small TOML writer below.
 
-Known bugs
+Bugs found
 ----------
-Inputs that currently give another exception are bugs in other modules. Each has a strict
-xfail reproducer at the end of this file (it starts to XPASS, and so to fail, once fixed), and
-the property tests skip an example only if it raises exactly one of these known signatures
-(:data:`KNOWN_BUGS`). When a bug is fixed, remove its xfail mark and its signature.
+Every input here that gave another exception (or a traceback, or a multi-line error) was a bug
+in another module; each has a regression test at the end of this file naming where it was. A
+newly found one gets a strict xfail reproducer there and its (exception type, message) in
+:data:`KNOWN_BUGS`, so that the property tests skip exactly that signature until it is fixed;
+then the mark and the signature go. ``DDBSC_FUZZ_SCALE=N`` multiplies every example count.
 """
 
 from __future__ import annotations
@@ -170,12 +171,10 @@ def test_the_toml_writer_round_trips_the_builtin_scenes(name):
 
 
 # -- known bugs: signatures of exceptions that other modules should not raise ---------------
-#: (exception type, text in its message): each is reproduced by a strict xfail test below.
+#: (exception type, text in its message) of open bugs, each with a strict xfail test below.
 KNOWN_BUGS: tuple[tuple[type, str], ...] = (
-    # Simulation.restore: int() of a NaN or infinite step in a tampered checkpoint
-    # (test_cli_resume_with_a_non_finite_step_exits_2).
-    (ValueError, "cannot convert float NaN to integer"),
-    (OverflowError, "cannot convert float infinity to integer"),
+    # None open: every bug found has been fixed and has a regression test below. Add the
+    # (exception type, message text) of a newly found one here, with a strict xfail reproducer.
 )
 
 
@@ -1110,7 +1109,7 @@ def test_the_runner_writes_identical_energies_twice(tmp_path):
     assert summaries[0]["energies"] == summaries[1]["energies"]
 
 
-# -- bugs found: regression tests and strict xfail reproducers ---------------------------
+# -- bugs found: regression tests (and strict xfail reproducers for open ones) ----------
 #: A fixed scene (experiment-1 as first committed), so that the reproducers below do not
 #: depend on edits to the built-in files.
 BASE_SCENE = """\
@@ -1378,29 +1377,12 @@ def _damage(folder: Path, how: str) -> None:
         (folder / "frame_0000_region.vtu").unlink()
 
 
-#: Damaged output folders that used to end in a traceback from ``ddbsc render`` (found here,
-#: fixed in 8b51c1a): a ``.pvd`` that is not XML (ParseError from export.read_pvd), a
-#: ``summary.json`` that is not JSON (JSONDecodeError) and a deleted frame (meshio.ReadError),
-#: all in render.py:load_run. A VTU that is not VTK is still open: meshio prints its own lines.
-RENDER_OPEN = {
-    "vtu-not-vtk": "exit code 2 and a ddbsc error line, but meshio's own output (a blank line "
-    "and 'Error: Couldn't read file ... as vtu') precedes it on stderr: meshio.read prints and "
-    "calls sys.exit(1) (ddbsc/render.py:load_run should silence meshio or check the file first)",
-}
-
-
-@pytest.mark.parametrize(
-    "how",
-    [
-        pytest.param(
-            how,
-            marks=[pytest.mark.xfail(strict=True, raises=AssertionError, reason=RENDER_OPEN[how])]
-            if how in RENDER_OPEN
-            else [],
-        )
-        for how in ("pvd-not-xml", "vtu-not-vtk", "summary-not-json", "frame-deleted")
-    ],
-)
+#: Damaged output folders that used to end in a traceback from ``ddbsc render``, all in
+#: render.py:load_run (found here): a ``.pvd`` that is not XML (ParseError from
+#: export.read_pvd), a ``summary.json`` that is not JSON (JSONDecodeError), a deleted frame
+#: (meshio.ReadError), fixed in 8b51c1a; a VTU that is not VTK (meshio printed its own lines
+#: and called sys.exit(1)), fixed in b9387ce.
+@pytest.mark.parametrize("how", ["pvd-not-xml", "vtu-not-vtk", "summary-not-json", "frame-deleted"])
 def test_cli_render_of_a_damaged_output_folder_exits_2(how, tmp_path, capsys):
     out = tmp_path / "out"
     path = write_scene(BASE_SCENE, tmp_path)
@@ -1426,12 +1408,8 @@ def test_key_path_with_a_superscript_digit_gives_scene_error(how, tmp_path):
             load_scene(write_scene(text, tmp_path))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="sweep values 40 and 40.0 get the same label 'alpha=40', so both runs write to one "
-    "folder and the second overwrites the first (ddbsc/scenes/loader.py:_run_label/_fmt)",
-)
 def test_sweep_runs_get_distinct_folders(tmp_path):
+    """Values 40 and 40.0 used to share the folder 'alpha=40' (loader._run_label; b9387ce)."""
     text = BASE_SCENE + '\n[sweep]\n"material.alpha" = [40, 40.0]\n'
     scene = load_scene(write_scene(text, tmp_path))
     assert len({run.label for run in scene.runs}) == len(scene.runs)
@@ -1581,16 +1559,10 @@ def _set_scalar(index, value):
     return change
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=(ValueError, OverflowError),
-    reason="a NaN or infinite step in a checkpoint's scalars escapes `ddbsc run --resume` as "
-    "ValueError/OverflowError: int(step) is outside the try of ddbsc/simulation.py:"
-    "Simulation.restore, and scenes/runner.py:run_one only converts SimulationError (found by "
-    "test_cli_resume_from_a_tampered_checkpoint_exits_cleanly)",
-)
 @pytest.mark.parametrize("value", [math.nan, math.inf], ids=["nan", "inf"])
 def test_cli_resume_with_a_non_finite_step_exits_2(value, interrupted_run, tmp_path, capsys):
+    """Used to escape as ValueError/OverflowError from int(step) in Simulation.restore (b9387ce;
+    found by test_cli_resume_from_a_tampered_checkpoint_exits_cleanly)."""
     code, err, _ = _resume_with(interrupted_run, tmp_path, capsys, _set_scalar(0, value))
     assert code == 2 and len(err.strip().splitlines()) == 1
 
@@ -1606,19 +1578,13 @@ def _short_energies(contents):
             contents[key] = contents[key][:1]
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="a checkpoint that disagrees with itself or with the folder is accepted and the "
-    "resumed run writes inconsistent output: frames listed that do not exist, an energy "
-    "history shorter than the steps, a negative or NaN step or time (ddbsc/scenes/runner.py:"
-    "read_checkpoint checks shapes only; found by "
-    "test_cli_resume_from_a_tampered_checkpoint_exits_cleanly)",
-)
 @pytest.mark.parametrize(
     "change",
     [_more_frames, _short_energies, _set_scalar(0, -5), _set_scalar(1, math.nan)],
     ids=["50-frames-listed-3-on-disk", "energies-shorter-than-steps", "step=-5", "time=nan"],
 )
 def test_cli_resume_rejects_an_inconsistent_checkpoint(change, interrupted_run, tmp_path, capsys):
+    """Used to be accepted, writing frames that do not exist, a short energy history, negative
+    or NaN steps and times (runner.read_checkpoint checked shapes only; b9387ce)."""
     code, err, _ = _resume_with(interrupted_run, tmp_path, capsys, change)
     assert code == 2 and err.startswith("ddbsc: error: "), (code, err)
