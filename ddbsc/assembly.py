@@ -245,8 +245,11 @@ class AssemblyPlan:
         cols = pos[:, :, None] + np.arange(k + 1)
         for d in (0, 1):
             b[rows, np.arange(4)[None, :, None], d, cols] = ders[stencil_nodes][:, :, d, :]
-        # (nu, 2, W, 4): transposed for the matmul in `windowed`.
-        self._ubasis = [(coef[:, :, None, None] * b).transpose(0, 2, 3, 1) for coef in coefs]
+        # (nu, W, 8): column 2 t + d multiplies the d-th coefficient at stencil node t.
+        self._ubasis = [
+            (coef[:, :, None, None] * b).transpose(0, 3, 1, 2).reshape(nu, width, 8)
+            for coef in coefs
+        ]
         self._vdiff = [difference_matrix(nv, grid.dv, order) for order in (0, 1, 2)]
 
         uu, vv = np.meshgrid(grid.u, grid.v, indexing="ij")
@@ -331,9 +334,8 @@ class AssemblyPlan:
         ``a0, a1`` are the node coefficients, already differenced along v if wanted.
         """
         s, nu, nv = a0.shape[:3]
-        ub = self._ubasis[u_order]  # (nu, 2, W, 4)
-        out = np.matmul(ub[:, 0], a0[:, self.stencil_nodes].reshape(s, nu, 4, nv * 6))
-        out += np.matmul(ub[:, 1], a1[:, self.stencil_nodes].reshape(s, nu, 4, nv * 6))
+        stencil = np.stack([a0, a1], axis=2)[:, self.stencil_nodes]  # (S, nu, 4, 2, nv, 2, 3)
+        out = np.matmul(self._ubasis[u_order], stencil.reshape(s, nu, 8, nv * 6))
         out = out.reshape(s, nu, self.window, nv, 2, 3).transpose(0, 1, 3, 4, 2, 5)
         return out.reshape(s, nu, nv, 2, 3 * self.window)
 
