@@ -71,18 +71,20 @@ def run_scene(scene, outdir, progress, on_frame, resume=False):
     return runner(scene, outdir, progress=progress, on_frame=on_frame, resume=resume)
 
 
-def cmd_run(args) -> int:
-    from .scenes import load_scene
-
-    overrides = {}
-    for key, value in (
+def run_overrides(args) -> dict:
+    """Scene overrides of the ``--steps``, ``--dt`` and ``--every`` options that were given."""
+    pairs = (
         ("simulation.steps", args.steps),
         ("simulation.dt", args.dt),
         ("output.every", args.every),
-    ):
-        if value is not None:
-            overrides[key] = value
-    scene = load_scene(args.scene, overrides)
+    )
+    return {key: value for key, value in pairs if value is not None}
+
+
+def cmd_run(args) -> int:
+    from .scenes import load_scene
+
+    scene = load_scene(args.scene, run_overrides(args))
     if args.resume is not None:
         if args.output is not None and Path(args.output).resolve() != Path(args.resume).resolve():
             _error(f"--resume {args.resume} and -o {args.output}: give one output folder")

@@ -224,12 +224,33 @@ def _draw_pyvista(runs: list[Series], box, pngs: list[Path]) -> list[np.ndarray]
 
 
 # -- matplotlib -------------------------------------------------------------------------------
+def draw_frame(ax, frame: dict, box, scale: float = 1.0) -> None:
+    """Draw one frame (meshes by series) on a matplotlib axis in the paper's style.
+
+    ``box`` is ``(x0, x1, y0, y1)``; ``scale`` multiplies the line widths.
+    """
+    from matplotlib.collections import LineCollection
+
+    ax.set_facecolor(BACKGROUND)
+    for poly in _outlines(frame["outline"]):
+        ax.fill(poly[:, 0], poly[:, 1], color=REGION, zorder=1)
+        closed = np.vstack([poly, poly[:1]])
+        ax.plot(closed[:, 0], closed[:, 1], color=OUTLINE, lw=2 * scale, zorder=2)
+    for name, colour, lw in (("skeleton", SKELETON, 1.5), ("disks", DISKS, 1.0)):
+        mesh = frame[name]
+        segs = mesh.points[mesh.cells[0].data][:, :, :2]
+        ax.add_collection(LineCollection(segs, colors=colour, linewidths=lw * scale, zorder=3))
+    ax.set_xlim(box[0], box[1])
+    ax.set_ylim(box[2], box[3])
+    ax.set_aspect("equal")
+    ax.axis("off")
+
+
 def _draw_matplotlib(runs: list[Series], box, pngs: list[Path]) -> list[np.ndarray]:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.collections import LineCollection
 
     w, h = _window(box)
     x0, x1, y0, y1 = box
@@ -238,20 +259,7 @@ def _draw_matplotlib(runs: list[Series], box, pngs: list[Path]) -> list[np.ndarr
         fig, axes = plt.subplots(1, len(runs), figsize=(w * len(runs) / 100, h / 100), dpi=100)
         fig.patch.set_facecolor(BACKGROUND)
         for ax, run in zip(np.atleast_1d(axes), runs, strict=True):
-            frame = _frame(run, k)
-            ax.set_facecolor(BACKGROUND)
-            for poly in _outlines(frame["outline"]):
-                ax.fill(poly[:, 0], poly[:, 1], color=REGION, zorder=1)
-                closed = np.vstack([poly, poly[:1]])
-                ax.plot(closed[:, 0], closed[:, 1], color=OUTLINE, lw=2, zorder=2)
-            for name, colour, lw in (("skeleton", SKELETON, 1.5), ("disks", DISKS, 1.0)):
-                mesh = frame[name]
-                segs = mesh.points[mesh.cells[0].data][:, :, :2]
-                ax.add_collection(LineCollection(segs, colors=colour, linewidths=lw, zorder=3))
-            ax.set_xlim(x0, x1)
-            ax.set_ylim(y0, y1)
-            ax.set_aspect("equal")
-            ax.axis("off")
+            draw_frame(ax, _frame(run, k), box)
             t = run.times[min(k, len(run.times) - 1)]
             ax.set_title(f"{run.label}  t = {t:.3f} s".strip(), color="white", fontsize=9)
         fig.savefig(png, facecolor=BACKGROUND)

@@ -397,11 +397,10 @@ def final_frames(records: list[dict], outdir: Path, path: Path, columns: int = 4
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
-        from matplotlib.collections import LineCollection
     except ImportError:
         return None
     from .export import SERIES, read_pvd
-    from .render import BACKGROUND, DISKS, OUTLINE, REGION, SKELETON, _outlines, _read_mesh
+    from .render import BACKGROUND, _read_mesh, draw_frame
 
     panels = []
     for r in records:
@@ -431,17 +430,7 @@ def final_frames(records: list[dict], outdir: Path, path: Path, columns: int = 4
         ax.set_facecolor(BACKGROUND)
         ax.axis("off")
     for ax, (title, t, frame) in zip(axes.ravel(), panels, strict=False):
-        for poly in _outlines(frame["outline"]):
-            ax.fill(poly[:, 0], poly[:, 1], color=REGION, zorder=1)
-            closed = np.vstack([poly, poly[:1]])
-            ax.plot(closed[:, 0], closed[:, 1], color=OUTLINE, lw=1.5, zorder=2)
-        for name, colour, lw in (("skeleton", SKELETON, 1.0), ("disks", DISKS, 0.7)):
-            mesh = frame[name]
-            segs = mesh.points[mesh.cells[0].data][:, :, :2]
-            ax.add_collection(LineCollection(segs, colors=colour, linewidths=lw, zorder=3))
-        ax.set_xlim(x0, x1)
-        ax.set_ylim(y0, y1)
-        ax.set_aspect("equal")
+        draw_frame(ax, frame, (x0, x1, y0, y1), scale=0.7)
         ax.set_title(f"{title}\nt = {t:.3f} s", color="white", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, facecolor=BACKGROUND, dpi=100)
@@ -481,14 +470,9 @@ def command(args) -> int:
         raise SceneError("sweep: give at least one --set KEY=V1,V2,...")
     if args.workers < 1:
         raise SceneError("sweep: --workers must be >= 1")
-    base = {}
-    for key, value in (
-        ("simulation.steps", args.steps),
-        ("simulation.dt", args.dt),
-        ("output.every", args.every),
-    ):
-        if value is not None:
-            base[key] = value
+    from .cli import run_overrides
+
+    base = run_overrides(args)
     scene = load_scene(args.scene, base)
     outdir = Path(args.output or Path("results") / f"{scene.name}-sweep")
     n = math.prod(len(v) for v in sets.values())
