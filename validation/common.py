@@ -130,6 +130,7 @@ def loglog(
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullFormatter
 
     fig, ax = plt.subplots(figsize=(6.0, 4.2))
     xs_all = []
@@ -152,6 +153,7 @@ def loglog(
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
+    ax.xaxis.set_minor_formatter(NullFormatter())  # minor labels of a short decade overlap
     ax.legend(fontsize=8)
     fig.tight_layout()
     path = Path(path)
