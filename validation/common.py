@@ -153,7 +153,10 @@ def loglog(
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
-    ax.xaxis.set_minor_formatter(NullFormatter())  # minor labels of a short decade overlap
+    if xs_all:  # label the measured abscissae: minor labels of a short decade overlap
+        ticks = np.unique(np.concatenate(xs_all))
+        ax.set_xticks(ticks, [f"{t:.3g}" for t in ticks], fontsize=8)
+        ax.xaxis.set_minor_formatter(NullFormatter())
     ax.legend(fontsize=8)
     fig.tight_layout()
     path = Path(path)
