@@ -78,9 +78,10 @@ CLI = settings(
     suppress_health_check=[HealthCheck.function_scoped_fixture],
 )
 
-#: Largest grid size a fuzzed scene may ask for before it is built: larger grids are accepted
-#: by older schemas and exhaust memory (the "huge-grid" case of SCENE_REGRESSIONS).
-MAX_FUZZ_GRID = 2000
+#: Largest grid size a fuzzed scene may ask for before it is built. Larger grids are legal (up
+#: to ddbsc.scenes.schema.MAX_GRID) but cost seconds and gigabytes per example; older schemas
+#: accepted any size (the "huge-grid" case of SCENE_REGRESSIONS).
+MAX_FUZZ_GRID = 300
 
 pytestmark = pytest.mark.filterwarnings("ignore::RuntimeWarning")
 
