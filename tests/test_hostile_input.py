@@ -174,8 +174,10 @@ def test_the_toml_writer_round_trips_the_builtin_scenes(name):
 # -- known bugs: signatures of exceptions that other modules should not raise ---------------
 #: (exception type, text in its message) of open bugs, each with a strict xfail test below.
 KNOWN_BUGS: tuple[tuple[type, str], ...] = (
-    # None open: every bug found has been fixed and has a regression test below. Add the
-    # (exception type, message text) of a newly found one here, with a strict xfail reproducer.
+    # Resuming from a checkpoint whose arrays have an extra dimension
+    # (test_cli_resume_with_two_dimensional_checkpoint_arrays_exits_2).
+    (ValueError, "inhomogeneous shape"),
+    (ValueError, "truth value of an array with more than one element is ambiguous"),
 )
 
 
@@ -1589,3 +1591,30 @@ def test_cli_resume_rejects_an_inconsistent_checkpoint(change, interrupted_run, 
     or NaN steps and times (runner.read_checkpoint checked shapes only; b9387ce)."""
     code, err, _ = _resume_with(interrupted_run, tmp_path, capsys, change)
     assert code == 2 and err.startswith("ddbsc: error: "), (code, err)
+
+
+def _two_dimensional(key):
+    def change(contents):
+        contents[key] = np.zeros((len(contents[key]), 2))
+
+    return change
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=ValueError,
+    reason="a checkpoint array with an extra dimension escapes `ddbsc run --resume` as a "
+    "ValueError: energies.time -> 'inhomogeneous shape' in ddbsc/scenes/runner.py:"
+    "_inconsistency (np.isfinite of nested lists, outside read_checkpoint's try); "
+    "energies.kinetic/step -> the same in runner.py:write_checkpoint after the resumed step; "
+    "batch0.scalars -> 'truth value ... ambiguous' in ddbsc/simulation.py:Simulation.restore "
+    "(found by test_cli_resume_from_a_tampered_checkpoint_exits_cleanly)",
+)
+@pytest.mark.parametrize(
+    "key", ["energies.time", "energies.kinetic", "energies.step", "batch0.scalars"]
+)
+def test_cli_resume_with_two_dimensional_checkpoint_arrays_exits_2(
+    key, interrupted_run, tmp_path, capsys
+):
+    code, err, _ = _resume_with(interrupted_run, tmp_path, capsys, _two_dimensional(key))
+    assert code == 2 and len(err.strip().splitlines()) == 1, (code, err)
