@@ -374,6 +374,8 @@ class Simulation:
                 np.array(checkpoint[k], dtype=float) for k in ("p", "p_prev", "p_prev2", "velocity")
             )
             scalars = np.asarray(checkpoint["scalars"], dtype=float)
+            if scalars.shape != (4,):
+                raise ValueError(f"scalars have shape {scalars.shape}, expected (4,)")
             step, t, dissipated, work = scalars
         except (KeyError, TypeError, ValueError) as exc:
             raise CheckpointError(f"not a ddbsc checkpoint: {exc}") from None

@@ -194,10 +194,12 @@ def read_checkpoint(path: Path, run: Run) -> dict:
             }
             for i, (step, t) in enumerate(zip(steps, times, strict=True))
         ]
-        energies = {
-            key: contents[f"energies.{key}"].tolist()
-            for key in ("step", "time", "total", *ENERGIES)
-        }
+        energies = {}
+        for key in ("step", "time", "total", *ENERGIES):
+            values = contents[f"energies.{key}"]
+            if values.ndim != 1:
+                raise ValueError(f"energies.{key} has shape {values.shape}, expected (steps,)")
+            energies[key] = values.tolist()
         if len({len(v) for v in energies.values()}) != 1:
             raise ValueError("energy lists of different lengths")
         out = {"step": int(contents["step"]), "frames": frames, "energies": energies}
