@@ -174,10 +174,8 @@ def test_the_toml_writer_round_trips_the_builtin_scenes(name):
 # -- known bugs: signatures of exceptions that other modules should not raise ---------------
 #: (exception type, text in its message) of open bugs, each with a strict xfail test below.
 KNOWN_BUGS: tuple[tuple[type, str], ...] = (
-    # Resuming from a checkpoint whose arrays have an extra dimension
-    # (test_cli_resume_with_two_dimensional_checkpoint_arrays_exits_2).
-    (ValueError, "inhomogeneous shape"),
-    (ValueError, "truth value of an array with more than one element is ambiguous"),
+    # None open: every bug found has been fixed and has a regression test below. Add the
+    # (exception type, message text) of a newly found one here, with a strict xfail reproducer.
 )
 
 
@@ -1600,21 +1598,13 @@ def _two_dimensional(key):
     return change
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=ValueError,
-    reason="a checkpoint array with an extra dimension escapes `ddbsc run --resume` as a "
-    "ValueError: energies.time -> 'inhomogeneous shape' in ddbsc/scenes/runner.py:"
-    "_inconsistency (np.isfinite of nested lists, outside read_checkpoint's try); "
-    "energies.kinetic/step -> the same in runner.py:write_checkpoint after the resumed step; "
-    "batch0.scalars -> 'truth value ... ambiguous' in ddbsc/simulation.py:Simulation.restore "
-    "(found by test_cli_resume_from_a_tampered_checkpoint_exits_cleanly)",
-)
 @pytest.mark.parametrize(
     "key", ["energies.time", "energies.kinetic", "energies.step", "batch0.scalars"]
 )
 def test_cli_resume_with_two_dimensional_checkpoint_arrays_exits_2(
     key, interrupted_run, tmp_path, capsys
 ):
+    """Used to escape as ValueError (runner._inconsistency, runner.write_checkpoint,
+    Simulation.restore; fixed in cf8aa5c, found by the tampered-checkpoint test)."""
     code, err, _ = _resume_with(interrupted_run, tmp_path, capsys, _two_dimensional(key))
     assert code == 2 and len(err.strip().splitlines()) == 1, (code, err)
