@@ -108,6 +108,8 @@ def _check_density(name: str, value):
             f"density {name} must be a number, a callable f(u, v) or a (nu, nv) array"
         ) from None
     if scalar:
+        if isinstance(value, str | bytes | bool | np.bool_):
+            raise MaterialError(f"density {name} must be a number, got {value!r}")
         try:
             value = float(value)
         except (TypeError, ValueError, OverflowError):

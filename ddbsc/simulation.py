@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -75,6 +76,11 @@ class State:
         if len(self.curves) != 1:
             raise AttributeError(f"this state holds {len(self.curves)} strands: use .curves")
         return self.curves[0]
+
+
+def _is_real(x) -> bool:
+    """A real number that is not a bool (``True`` is no time step)."""
+    return isinstance(x, numbers.Real) and not isinstance(x, bool | np.bool_)
 
 
 def _check_strands(curves: tuple) -> None:
@@ -184,8 +190,10 @@ class Simulation:
         ):
             if value not in allowed:
                 raise ParameterError(f"{name} must be one of {allowed}, got {value!r}")
-        if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0):
+        if not (_is_real(dt) and math.isfinite(dt) and dt > 0):
             raise ParameterError(f"dt must be a finite number > 0, got {dt!r}")
+        if not (_is_real(t0) and math.isfinite(t0)):
+            raise ParameterError(f"t0 must be a finite number, got {t0!r}")
         self.scheme, self.inertia, self.mass, self.dt = scheme, inertia, mass, float(dt)
         self.material = material
         curves = (curve,) if isinstance(curve, DiskBSpline) else tuple(curve)
