@@ -64,8 +64,9 @@ from ddbsc.errors import ParameterError
 from ddbsc.scenes import load_scene
 from ddbsc.scenes.schema import CURVE, SCENE
 
-#: Wall-clock bound for one generated example, in milliseconds.
-DEADLINE_MS = 2000
+#: Wall-clock bound for one generated example, in milliseconds (generous: CI machines are
+#: shared, and a first call may import a heavy module).
+DEADLINE_MS = 5000
 
 #: Multiplies every example count, for a longer campaign: ``DDBSC_FUZZ_SCALE=20 pytest ...``.
 SCALE = max(1, int(os.environ.get("DDBSC_FUZZ_SCALE", "1")))
