@@ -10,6 +10,13 @@ Local support does the work: at a node only ``degree + 1`` disks are active, so 
 contributes one small dense block over a window of disks, and the blocks are summed into a
 sparse matrix whose pattern is computed once per (knot vector, grid).
 
+Two kinds of grid are supported. The finite-difference grids above (:meth:`Grid.uniform`,
+:meth:`Grid.knot_aligned`) are the paper's scheme. :meth:`Grid.gauss`, the default, puts
+Gauss-Legendre points in every knot span and takes the derivatives of J exactly, by
+second-order jets (:mod:`ddbsc.jets`): on the strands of the scale benchmark its 80 points
+reach a K error of 6e-6 against the exact-integrand reference where the finite-difference
+default's 1785 nodes reach 3e-3 (``ddbsc validate`` reports both).
+
 Notes
 -----
 Since ``J = A0 N_i(u) + A1 N_i'(u)`` per disk (``curve.jacobian_coefficients``), a
@@ -20,27 +27,44 @@ precomputed by :class:`AssemblyPlan`.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
 
-from .bspline import basis_derivatives
-from .curve import DiskBSpline, jacobian_coefficients, local_jacobian, region_point
+from .bspline import basis_derivatives, find_span
+from .curve import (
+    DiskBSpline,
+    _coefficient_entries,
+    jacobian_coefficients,
+    local_jacobian,
+    region_point,
+)
 from .errors import CurveError, ParameterError
+from .jets import INDEX, Jet
 from .material import DENSITIES, Material
 
-#: Minimum u-intervals over the domain, and the default nodes along v, of :func:`default_grid`.
+#: Minimum u-intervals over the domain, and the nodes along v, of :func:`finite_difference_grid`.
 MIN_INTERVALS, DEFAULT_NV = 80, 21
-#: Minimum u-intervals per knot span of :func:`default_grid`.
+#: Minimum u-intervals per knot span of :func:`finite_difference_grid`.
 NODES_PER_SPAN = 8
+#: Gauss points per knot span along u, and across v, of :func:`default_grid`.
+GAUSS_U, GAUSS_V = 4, 4
 
 
 def default_grid(curve: DiskBSpline) -> Grid:
-    """Default grid: knot-aligned, ``max(8, ceil(80 / spans))`` intervals per span, 21 in v.
+    """Default grid: :meth:`Grid.gauss`, 4 Gauss points per knot span along u, 4 across v.
 
-    The error of K against the exact-integrand reference at this resolution is shown in
-    the validation report (``ddbsc validate``), beside the convergence study behind it.
+    The error of K against the exact-integrand reference at this resolution, and the
+    convergence of the rule, are shown in the validation report (``ddbsc validate``).
+    """
+    return Grid.gauss(curve.knots, GAUSS_U, GAUSS_V)
+
+
+def finite_difference_grid(curve: DiskBSpline) -> Grid:
+    """The paper's scheme at a matching resolution: knot-aligned, ``max(8, ceil(80 / spans))``
+    intervals per span, 21 nodes in v.
     """
     n_spans = np.unique(curve.knots).size - 1
     per_span = max(NODES_PER_SPAN, -(-MIN_INTERVALS // n_spans))
@@ -116,6 +140,9 @@ class Grid:
     spans : ndarray of int, shape (nu,), or None
         Knot span whose polynomial piece is evaluated at each node (None: the span that
         contains the node, right-continuous at knots).
+    exact : bool
+        True for :meth:`gauss`: the derivatives of J are exact, not differences (``runs``
+        is empty).
     """
 
     u: np.ndarray
@@ -123,6 +150,7 @@ class Grid:
     weights: np.ndarray
     runs: tuple[tuple[int, int], ...]
     spans: np.ndarray | None = None
+    exact: bool = False
 
     @classmethod
     def uniform(cls, domain: tuple[float, float], nu: int, nv: int) -> Grid:
@@ -155,6 +183,33 @@ class Grid:
             spans=np.concatenate(spans),
         )
 
+    @classmethod
+    def gauss(cls, knots: np.ndarray, per_span: int = GAUSS_U, nv: int = GAUSS_V) -> Grid:
+        """Gauss-Legendre points: ``per_span`` in every nonempty knot span, ``nv`` across v.
+
+        The rule with n points is exact for polynomials of degree 2n - 1 per direction;
+        the derivatives of J are taken exactly at the points (:mod:`ddbsc.jets`).
+        """
+        for label, n in (("per_span", per_span), ("nv", nv)):
+            if isinstance(n, bool) or int(n) != n or not 2 <= n <= MAX_GAUSS:
+                raise ParameterError(
+                    f"a Gauss grid needs 2 to {MAX_GAUSS} points per direction, got {label} = {n!r}"
+                )
+        knots = np.asarray(knots, dtype=float)
+        breaks = np.unique(knots)
+        a, half = breaks[:-1, None], 0.5 * np.diff(breaks)[:, None]
+        x, w = np.polynomial.legendre.leggauss(int(per_span))
+        xv, wv = np.polynomial.legendre.leggauss(int(nv))
+        spans = np.searchsorted(knots, breaks[:-1], side="right") - 1
+        return cls(
+            (a + half * (1.0 + x)).ravel(),
+            xv,
+            np.outer((half * w).ravel(), wv),
+            runs=(),
+            spans=np.repeat(spans, int(per_span)),
+            exact=True,
+        )
+
     @property
     def shape(self) -> tuple[int, int]:
         return self.u.size, self.v.size
@@ -167,6 +222,10 @@ class Grid:
     @property
     def dv(self) -> float:
         return float(self.v[1] - self.v[0])
+
+
+#: Most Gauss points per direction of :meth:`Grid.gauss` (a 64-point rule is exact to degree 127).
+MAX_GAUSS = 64
 
 
 def _check_counts(nu, nv) -> None:
@@ -227,16 +286,57 @@ class AssemblyPlan:
         self.strands = int(strands)
         self.material = material
         nu, nv = grid.shape
-        span, ders = basis_derivatives(curve.knots, k, grid.u, 1, grid.spans)
+        span, ders = basis_derivatives(curve.knots, k, grid.u, 3 if grid.exact else 1, grid.spans)
         self.first = span - k  # (nu,) first active disk at each node
-        self.basis = ders  # (nu, 2, k + 1)
+        self.basis = np.ascontiguousarray(ders[:, :2])  # (nu, 2, k + 1)
 
+        uu, vv = np.meshgrid(grid.u, grid.v, indexing="ij")
+        self.densities = {
+            name: np.broadcast_to(material.density(name, uu, vv), (nu, nv)) * grid.weights
+            for name in DENSITIES
+        }
+        self._roots = {name: np.sqrt(w)[:, :, None, None] for name, w in self.densities.items()}
+        self._terms = [t for t in STIFFNESS_TERMS if not material.is_zero(t[2])]
+        # Uniform damping proportional to uniform mass: D = (gamma / mu) M, one product less.
+        mu, gamma = material.mu, material.gamma
+        scalars = isinstance(mu, float) and isinstance(gamma, float)
+        self._damping_ratio = gamma / mu if scalars and mu > 0 else None
+
+        if grid.exact:
+            # One dense block per knot span: every point of a span has the same disks.
+            self._per_cell = int(np.count_nonzero(grid.spans == grid.spans[0]))
+            self._ders = ders  # (nu, 4, k + 1): derivatives 0..3 of the active disks' basis
+            width, lo = k + 1, self.first[:: self._per_cell]
+            # The envelope is checked as densely as on the finite-difference default.
+            self._check_u = np.union1d(grid.u, finite_difference_grid(curve).u)
+        else:
+            self._per_cell = 1
+            lo, width = self._init_differences(grid, ders, nv)
+            self._check_u = grid.u
+        self.window, self.lo = width, lo
+        _, check_ders = basis_derivatives(curve.knots, k, self._check_u, 1)
+        self._check_basis = (check_ders, find_span(curve.knots, k, self._check_u) - k)
+        # The pattern of one strand; a batch's matrix is block-diagonal, so strand s owns
+        # the data slice [s nnz, (s + 1) nnz) of the CSR arrays.
+        self._pattern = _sparsity(3 * n, 3 * lo, 3 * width)
+        self._indices, self._indptr = _block_diagonal(self._pattern, self.strands)
+        inverse = self._pattern[2]
+        if grid.exact:  # the exact kernels order a block's columns (coordinate, disk)
+            order = np.arange(3 * width).reshape(width, 3).T.ravel()
+            inverse = inverse.reshape(-1, 3 * width, 3 * width)[:, order[:, None], order]
+        self._scatter = inverse.ravel()
+        per_strand = nu * nv * 2 * 3 * width * (40 if grid.exact else 4)
+        self.chunk = max(1, min(self.strands, self.CHUNK_FLOATS // per_strand))
+
+    def _init_differences(self, grid: Grid, ders: np.ndarray, nv: int):
+        """Stencils of the finite-difference kernels; returns the node windows (lo, width)."""
+        k, n, nu = self.degree, self.n_disks, grid.shape[0]
         # One window of disks per node, wide enough for every u-stencil at that node.
         stencil_nodes, coefs = _run_stencils(grid)
         firsts = self.first[stencil_nodes]
         width = int((firsts.max(1) - firsts.min(1)).max()) + k + 1
         lo = np.minimum(firsts.min(1), n - width)
-        self.window, self.lo, self.stencil_nodes = width, lo, stencil_nodes
+        self.stencil_nodes = stencil_nodes
 
         # Basis values of the window's disks at the stencil nodes, times the coefficients.
         pos = firsts - lo[:, None]  # (nu, 4) offset of each stencil node's first disk
@@ -251,24 +351,7 @@ class AssemblyPlan:
             for coef in coefs
         ]
         self._vdiff = [difference_matrix(nv, grid.dv, order) for order in (0, 1, 2)]
-
-        uu, vv = np.meshgrid(grid.u, grid.v, indexing="ij")
-        self.densities = {
-            name: np.broadcast_to(material.density(name, uu, vv), (nu, nv)) * grid.weights
-            for name in DENSITIES
-        }
-        self._roots = {name: np.sqrt(w)[:, :, None, None] for name, w in self.densities.items()}
-        self._terms = [t for t in STIFFNESS_TERMS if not material.is_zero(t[2])]
-        # Uniform damping proportional to uniform mass: D = (gamma / mu) M, one product less.
-        mu, gamma = material.mu, material.gamma
-        scalars = isinstance(mu, float) and isinstance(gamma, float)
-        self._damping_ratio = gamma / mu if scalars and mu > 0 else None
-        # The pattern of one strand; a batch's matrix is block-diagonal, so strand s owns
-        # the data slice [s nnz, (s + 1) nnz) of the CSR arrays.
-        self._pattern = _sparsity(3 * n, 3 * lo, 3 * width)
-        self._indices, self._indptr = _block_diagonal(self._pattern, self.strands)
-        per_strand = nu * nv * 2 * 3 * width * 4
-        self.chunk = max(1, min(self.strands, self.CHUNK_FLOATS // per_strand))
+        return lo, width
 
     @property
     def size(self) -> int:
@@ -282,10 +365,10 @@ class AssemblyPlan:
         ]
 
     def _csr_data(self, blocks: np.ndarray) -> np.ndarray:
-        """CSR data of node blocks (S_chunk, nu, m, m) of a chunk of strands."""
-        _, _, inverse, nnz = self._pattern
+        """CSR data of the blocks (S_chunk, cells, m, m) of a chunk of strands."""
+        nnz = self._pattern[3]
         count = blocks.shape[0]
-        index = (inverse[None, :] + nnz * np.arange(count)[:, None]).ravel()
+        index = (self._scatter[None, :] + nnz * np.arange(count)[:, None]).ravel()
         return np.bincount(index, weights=blocks.ravel(), minlength=count * nnz)
 
     def _csr(self, data: np.ndarray) -> sp.csr_array:
@@ -303,15 +386,22 @@ class AssemblyPlan:
         return d[..., 0, :2], d[..., 1, :2], d[..., 0, 2], d[..., 1, 2]
 
     def check(self, p: np.ndarray) -> None:
-        """Raise :class:`CurveError` if the envelope is lost at a grid node."""
-        _, dc, r, dr = self.fields(p)
+        """Raise :class:`CurveError` if the envelope is lost at a grid node.
+
+        On a Gauss grid the nodes of :func:`finite_difference_grid` are checked too.
+        """
+        basis, first = self._check_basis
+        disks = np.asarray(p).reshape(-1, self.n_disks, 3)
+        local = disks[:, first[:, None] + np.arange(self.degree + 1)]
+        d = np.einsum("ndj,snjk->sndk", basis, local)
+        dc, dr = d[..., 1, :2], d[..., 1, 2]
         speed = np.hypot(dc[..., 0], dc[..., 1])
         bad = np.argwhere(~(np.abs(dr) < speed))
         if bad.size:
             s, i = bad[0]
             strand = f"strand {s}: " if self.strands > 1 else ""
             raise CurveError(
-                f"{strand}the envelope does not exist at u = {self.grid.u[i]:.6g}: "
+                f"{strand}the envelope does not exist at u = {self._check_u[i]:.6g}: "
                 f"|r'| = {abs(dr[s, i]):.6g} >= |c'| = {speed[s, i]:.6g}"
             )
 
@@ -358,16 +448,84 @@ class AssemblyPlan:
             k += self._gram(self.windowed(*dv[v_order], u_order), name)
         return m, d, k
 
+    def exact_coefficients(self, p: np.ndarray):
+        """``A0, A1`` and their exact derivatives in (u, v) at every point.
+
+        Returns
+        -------
+        A0, A1 : ndarray, shape (6, S, nu, nv, 2, 3)
+            Derivative of order (a, b) at index ``jets.INDEX[(a, b)]``.
+        """
+        d = np.einsum("ndj,snjk->sndk", self._ders, self.local_disks(p))[:, :, None]
+        dcx, dcy = (Jet(d[..., 1, i], d[..., 2, i], 0, d[..., 3, i]) for i in (0, 1))
+        r = Jet(d[..., 0, 2], d[..., 1, 2], 0, d[..., 2, 2])
+        dr = Jet(d[..., 1, 2], d[..., 2, 2], 0, d[..., 3, 2])
+        ds_dr, ds_ddr, ds_ddc = _coefficient_entries(dcx, dcy, r, dr, Jet(self.grid.v, 0, 1.0))
+        shape = (6,) + d.shape[:2] + (self.grid.v.size, 2, 3)
+        a0, a1 = np.zeros(shape), np.empty(shape)
+        a0[0, ..., 0, 0] = a0[0, ..., 1, 1] = 1.0
+        for c in range(6):
+            for i in range(2):
+                a0[c, ..., i, 2] = ds_dr[i][c]
+                a1[c, ..., i, 2] = ds_ddr[i][c]
+                for k in range(2):
+                    a1[c, ..., i, k] = ds_ddc[i][k][c]
+        return a0, a1
+
+    def _exact_rows(self, a0, a1, terms):
+        """Weighted rows of J's exact derivatives by basis order, shape (S, nu, R, 3, 4).
+
+        ``d^a/du^a d^b/dv^b J_j = sum_i N_j^(i) B_i`` with
+        ``B_i = C(a, i) A0^(a-i, b) + C(a, i-1) A1^(a-i+1, b)``; row block t holds the
+        ``B_i`` of ``terms[t] = (a, b, density)`` times the root of its weighted density.
+        """
+        s, nu, nv = a0.shape[1:4]
+        x = np.zeros((s, nu, len(terms), nv, 2, 3, 4))
+        for t, (a, b, name) in enumerate(terms):
+            root = self._roots[name]
+            for i in range(a + 2):
+                part = 0
+                if i <= a:
+                    part = math.comb(a, i) * a0[INDEX[(a - i, b)]]
+                if i >= 1:
+                    part = part + math.comb(a, i - 1) * a1[INDEX[(a - i + 1, b)]]
+                x[:, :, t, ..., i] = part * root
+        return x.reshape(s, nu, -1, 3, 4)
+
+    def _exact_gram(self, x: np.ndarray) -> np.ndarray:
+        """Span blocks ``sum w J_t^T J_t`` of rows x (S, nu, R, 3, 4): (S, spans, m, m).
+
+        Columns are ordered (coordinate, disk); ``_scatter`` maps them.
+        """
+        s, nu, rows = x.shape[:3]
+        jac = np.matmul(x.reshape(s, nu, rows * 3, 4), self._ders)  # (S, nu, 3 R, k + 1)
+        jac = jac.reshape(s, nu // self._per_cell, -1, 3 * (self.degree + 1))
+        return np.matmul(jac.transpose(0, 1, 3, 2), jac)
+
+    def _exact_matrices(self, p):
+        """Span blocks of M, D and K for one chunk of strands at coordinates p."""
+        a0, a1 = self.exact_coefficients(p)
+        m = self._exact_gram(self._exact_rows(a0, a1, [(0, 0, "mu")]))
+        if self._damping_ratio is not None:
+            d = m * self._damping_ratio
+        else:
+            d = self._exact_gram(self._exact_rows(a0, a1, [(0, 0, "gamma")]))
+        k = self._exact_gram(self._exact_rows(a0, a1, self._terms)) if self._terms else 0 * m
+        return m, d, k
+
     def matrices(self, p: np.ndarray):
         """Assemble ``M, D, K`` (sparse, (S 3N, S 3N)) at coordinates ``p`` (S 3N,).
 
         Returns the three matrices and the node coefficients ``(A0, A1)``.
         """
         a0, a1 = self.coefficients(p)
-        nnz = self._pattern[3]
+        nnz, n = self._pattern[3], 3 * self.n_disks
         data = np.empty((3, self.strands * nnz))
         for sl in self.chunks():
-            blocks = self._local_matrices(a0[sl], a1[sl])
+            if self.grid.exact:
+                blocks = self._exact_matrices(np.asarray(p).reshape(-1, n)[sl].ravel())
+            else:
+                blocks = self._local_matrices(a0[sl], a1[sl])
             for out, b in zip(data, blocks, strict=True):
                 out[sl.start * nnz : sl.stop * nnz] = self._csr_data(b)
         m, d, k = (self._csr(x) for x in data)

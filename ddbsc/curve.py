@@ -18,6 +18,7 @@ from .bspline import (
     validate_knots,
 )
 from .errors import CurveError
+from .jets import sqrt
 
 #: Largest coordinate magnitude accepted: the geometry squares coordinates (|c'|^2).
 MAX_COORDINATE = 1e150
@@ -123,12 +124,13 @@ def _coefficient_entries(dcx, dcy, r, dr, v):
     The matrix form of the notes written out entry by entry on arrays of the leading shape:
     the same arithmetic, but much faster than broadcasting over (..., 2, 2) blocks.
     ``ds/dc' = alpha (outer(N, N) - outer(T, T)) + beta (gamma outer(N, T) - S outer(T, N))``.
+    The arguments may be :class:`ddbsc.jets.Jet` s, which carries the derivatives along.
     """
-    a = np.sqrt(dcx**2 + dcy**2)
+    a = sqrt(dcx**2 + dcy**2)
     t = (dcx / a, dcy / a)
     n = (-t[1], t[0])
     w = v * dr / a
-    root = np.sqrt(1.0 - w**2)
+    root = sqrt(1.0 - w**2)
     alpha = -(v**2) * r * dr / a**2
     beta = v * r / a
     gamma = w**2 / root

@@ -16,8 +16,10 @@ from ddbsc.assembly import (
     default_grid,
     difference_matrix,
     difference_stencil,
+    finite_difference_grid,
     trapezoid_weights,
 )
+from ddbsc.errors import ParameterError
 
 SETTINGS = settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 #: The central identity (fast == dense reference) gets more examples.
@@ -94,11 +96,24 @@ def test_trapezoid_weights():
     assert w @ (3 * x - 1) == pytest.approx(1.5 * (3 * 1.75 - 1))
 
 
-def test_grid_and_default_grid():
-    curve = wave(12)  # 9 knot spans: ceil(80 / 9) = 9 intervals a span
+def test_default_grid_is_gauss_per_knot_span():
+    curve = wave(12)  # 9 knot spans
     g = default_grid(curve)
-    assert g.shape == (9 * 10, 21) and len(g.runs) == 9
-    assert default_grid(wave(14)).shape == (11 * 9, 21)  # 11 spans, 8 intervals each
+    assert g.exact and g.shape == (9 * 4, 4) and g.runs == ()
+    knots = np.unique(curve.knots)
+    for s, (a, b) in enumerate(zip(knots[:-1], knots[1:], strict=True)):
+        u = g.u[4 * s : 4 * s + 4]
+        assert np.all((a < u) & (u < b)) and np.all(curve.knots[g.spans[4 * s : 4 * s + 4]] == a)
+    np.testing.assert_allclose(g.weights.sum(), (curve.domain[1] - curve.domain[0]) * 2.0)
+    with pytest.raises(ParameterError, match="Gauss grid needs 2 to 64"):
+        Grid.gauss(curve.knots, 1, 4)
+
+
+def test_grid_and_finite_difference_grid():
+    curve = wave(12)  # 9 knot spans: ceil(80 / 9) = 9 intervals a span
+    g = finite_difference_grid(curve)
+    assert g.shape == (9 * 10, 21) and len(g.runs) == 9 and not g.exact
+    assert finite_difference_grid(wave(14)).shape == (11 * 9, 21)  # 11 spans, 8 intervals each
     knots = np.unique(curve.knots)
     # Every knot is a node, twice inside (once per side), with the span of its side.
     for (start, stop), a, b in zip(g.runs, knots[:-1], knots[1:], strict=True):

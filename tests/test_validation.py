@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from ddbsc import assemble
-from ddbsc.assembly import default_grid
+from ddbsc.assembly import finite_difference_grid
 from validation import assembly_study, report
 from validation.assembly_study import mixed_derivative, term_material
 from validation.common import bent_curve, fit_order, md_table, relative_error
@@ -68,7 +68,7 @@ def test_assembly_converges_at_second_order(quick):
     assert 1.7 < al.term_tail_orders[3]["beta11"] < 2.3, al.term_tail_orders[3]
     assert al.grids == [(24, 6), (42, 11), (84, 21)]  # 7, 13, 27 intervals per span
     assert a.default["grid"] == (84, 21) and "knot-aligned" in a.default["label"]
-    assert a.default["grid"] == default_grid(bent_curve(3)).shape
+    assert a.default["grid"] == finite_difference_grid(bent_curve(3)).shape
     assert a.default["errors"]["M"] < 5e-3 and a.default["errors"]["K"] < 1e-2
     if "fem_reference" in a.reference:
         assert max(a.reference_self.values()) < 1e-8

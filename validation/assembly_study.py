@@ -16,8 +16,8 @@ from ddbsc.assembly import (
     MIN_INTERVALS,
     NODES_PER_SPAN,
     Grid,
-    default_grid,
     difference_matrix,
+    finite_difference_grid,
 )
 
 from .common import (
@@ -511,7 +511,7 @@ def engine_vs_reference(
             )
         ladders[kind] = lad
 
-    g = default_grid(curve)
+    g = finite_difference_grid(curve)
     return AssemblyConvergence(
         ladders=ladders,
         default={

@@ -58,8 +58,13 @@ def grid_shape(grid) -> tuple[int, int]:
 
 
 def grid_label(grid) -> str:
-    """``"84 x 21 knot-aligned"`` or ``"81 x 21 uniform"`` (an ``(nu, nv)`` pair is uniform)."""
+    """Label of a grid: ``"84 x 21 knot-aligned"``, ``"81 x 21 uniform"`` or ``"20 x 4 Gauss"``.
+
+    A pair ``(nu, nv)`` is uniform.
+    """
     nu, nv = grid_shape(grid)
+    if getattr(grid, "exact", False):
+        return f"{nu} x {nv} Gauss"
     aligned = getattr(grid, "spans", None) is not None
     return f"{nu} x {nv} " + ("knot-aligned" if aligned else "uniform")
 
