@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from . import kernels
 from .bspline import basis_derivatives, find_span
 from .curve import (
     DiskBSpline,
@@ -268,12 +269,26 @@ class AssemblyPlan:
         Default :func:`default_grid`.
     strands : int, default 1
         Number of curves assembled together.
+    kernel : {"auto", "numba", "numpy"}, default "auto"
+        Kernel of a Gauss grid's matrices: the compiled one of :mod:`ddbsc.kernels`
+        ("auto" takes it when numba is installed) or the numpy reference.
     """
 
     #: Upper bound on the floats of one strand chunk's temporaries (about 64 MB).
     CHUNK_FLOATS = 8_000_000
 
-    def __init__(self, curve: DiskBSpline, material: Material, grid=None, strands: int = 1):
+    def __init__(
+        self,
+        curve: DiskBSpline,
+        material: Material,
+        grid=None,
+        strands: int = 1,
+        kernel: str = "auto",
+    ):
+        if kernel not in ("auto", "numba", "numpy"):
+            raise ParameterError(f"kernel must be 'auto', 'numba' or 'numpy', got {kernel!r}")
+        if kernel == "numba" and not kernels.AVAILABLE:
+            raise ParameterError("kernel='numba' needs numba: pip install numba")
         if grid is None:
             grid = default_grid(curve)
         if not isinstance(grid, Grid):
@@ -314,6 +329,17 @@ class AssemblyPlan:
             lo, width = self._init_differences(grid, ders, nv)
             self._check_u = grid.u
         self.window, self.lo = width, lo
+        self.kernel = "numpy"
+        if grid.exact and kernel != "numpy" and kernels.AVAILABLE:
+            self.kernel = "numba"
+            self._terms_array = np.array([t[:2] for t in self._terms], dtype=np.int64)
+            self._terms_array = self._terms_array.reshape(-1, 2)
+            self._w_terms = np.array([self.densities[t[2]] for t in self._terms]).reshape(
+                (-1,) + grid.shape
+            )
+            self._w_gamma = (
+                np.zeros((0, nv)) if self._damping_ratio is not None else self.densities["gamma"]
+            )
         _, check_ders = basis_derivatives(curve.knots, k, self._check_u, 1)
         self._check_basis = (check_ders, find_span(curve.knots, k, self._check_u) - k)
         # The pattern of one strand; a batch's matrix is block-diagonal, so strand s owns
@@ -382,7 +408,7 @@ class AssemblyPlan:
 
     def fields(self, p: np.ndarray):
         """``c, c', r, r'`` at the u-nodes, shapes (S, nu, 2), (S, nu, 2), (S, nu), (S, nu)."""
-        d = np.einsum("ndj,snjk->sndk", self.basis, self.local_disks(p))
+        d = np.matmul(self.basis, self.local_disks(p))
         return d[..., 0, :2], d[..., 1, :2], d[..., 0, 2], d[..., 1, 2]
 
     def check(self, p: np.ndarray) -> None:
@@ -393,7 +419,7 @@ class AssemblyPlan:
         basis, first = self._check_basis
         disks = np.asarray(p).reshape(-1, self.n_disks, 3)
         local = disks[:, first[:, None] + np.arange(self.degree + 1)]
-        d = np.einsum("ndj,snjk->sndk", basis, local)
+        d = np.matmul(basis, local)
         dc, dr = d[..., 1, :2], d[..., 1, 2]
         speed = np.hypot(dc[..., 0], dc[..., 1])
         bad = np.argwhere(~(np.abs(dr) < speed))
@@ -456,7 +482,7 @@ class AssemblyPlan:
         A0, A1 : ndarray, shape (6, S, nu, nv, 2, 3)
             Derivative of order (a, b) at index ``jets.INDEX[(a, b)]``.
         """
-        d = np.einsum("ndj,snjk->sndk", self._ders, self.local_disks(p))[:, :, None]
+        d = np.matmul(self._ders, self.local_disks(p))[:, :, None]
         dcx, dcy = (Jet(d[..., 1, i], d[..., 2, i], 0, d[..., 3, i]) for i in (0, 1))
         r = Jet(d[..., 0, 2], d[..., 1, 2], 0, d[..., 2, 2])
         dr = Jet(d[..., 1, 2], d[..., 2, 2], 0, d[..., 3, 2])
@@ -513,13 +539,35 @@ class AssemblyPlan:
         k = self._exact_gram(self._exact_rows(a0, a1, self._terms)) if self._terms else 0 * m
         return m, d, k
 
+    def _compiled_matrices(self, p: np.ndarray):
+        """:meth:`_exact_matrices` by the compiled kernel; p has shape (S_chunk, 3N)."""
+        disks = np.ascontiguousarray(p.reshape(p.shape[0], self.n_disks, 3), dtype=float)
+        (m, d, k), coef = kernels.gauss_blocks(
+            disks,
+            self.first,
+            self._ders,
+            self.grid.v,
+            np.ascontiguousarray(self.densities["mu"]),
+            np.ascontiguousarray(self._w_gamma),
+            self._terms_array,
+            np.ascontiguousarray(self._w_terms),
+            self._per_cell,
+        )
+        if self._damping_ratio is not None:
+            d = m * self._damping_ratio
+        return (m, d, k), coef
+
     def matrices(self, p: np.ndarray):
         """Assemble ``M, D, K`` (sparse, (S 3N, S 3N)) at coordinates ``p`` (S 3N,).
 
         Returns the three matrices and the node coefficients ``(A0, A1)``.
         """
-        a0, a1 = self.coefficients(p)
         nnz, n = self._pattern[3], 3 * self.n_disks
+        if self.kernel == "numba":  # one pass: its temporaries are per point
+            blocks, (a0, a1) = self._compiled_matrices(np.asarray(p).reshape(-1, n))
+            m, d, k = (self._csr(self._csr_data(b)) for b in blocks)
+            return m, d, k, (a0, a1)
+        a0, a1 = self.coefficients(p)
         data = np.empty((3, self.strands * nnz))
         for sl in self.chunks():
             if self.grid.exact:
@@ -556,9 +604,10 @@ class AssemblyPlan:
         weights : ndarray, shape (nu, nv)
         """
         a0, a1 = coefficients
-        values = np.broadcast_to(values, a0.shape[:-1])
-        g0 = np.einsum("snvik,snvi,nv->snk", a0, values, weights)
-        g1 = np.einsum("snvik,snvi,nv->snk", a1, values, weights)
+        s, nu, nv = a0.shape[:3]
+        fw = (np.broadcast_to(values, a0.shape[:-1]) * weights[:, :, None]).reshape(s, nu, 1, -1)
+        g0 = np.matmul(fw, a0.reshape(s, nu, 2 * nv, 3)).reshape(s, nu, 3)
+        g1 = np.matmul(fw, a1.reshape(s, nu, 2 * nv, 3)).reshape(s, nu, 3)
         return self._to_disks(g0, g1)
 
     def region_points(self, p: np.ndarray) -> np.ndarray:
@@ -580,11 +629,10 @@ class AssemblyPlan:
         """
         pc = np.asarray(p, dtype=complex) + 1j * step * np.asarray(pdot)
         a0, a1 = self.coefficients(pc)
-        rates = np.einsum("ndj,snjk->sndk", self.basis, self.local_disks(pdot))  # (S, nu, 2, 3)
-        return (
-            np.einsum("snvik,snk->snvi", a0.imag, rates[:, :, 0])
-            + np.einsum("snvik,snk->snvi", a1.imag, rates[:, :, 1])
-        ) / step
+        rates = np.matmul(self.basis, self.local_disks(pdot))  # (S, nu, 2, 3)
+        out = np.matmul(a0.imag, rates[:, :, None, 0, :, None])
+        out += np.matmul(a1.imag, rates[:, :, None, 1, :, None])
+        return out[..., 0] / step
 
 
 def _run_stencils(grid: Grid):
