@@ -337,6 +337,7 @@ class AssemblyPlan:
             self._w_terms = np.array([self.densities[t[2]] for t in self._terms]).reshape(
                 (-1,) + grid.shape
             )
+            self._w_mu = np.ascontiguousarray(self.densities["mu"])
             self._w_gamma = (
                 np.zeros((0, nv)) if self._damping_ratio is not None else self.densities["gamma"]
             )
@@ -560,13 +561,14 @@ class AssemblyPlan:
     def matrices(self, p: np.ndarray):
         """Assemble ``M, D, K`` (sparse, (S 3N, S 3N)) at coordinates ``p`` (S 3N,).
 
-        Returns the three matrices and the node coefficients ``(A0, A1)``.
+        Returns the three matrices and the node coefficients ``(A0, A1)`` (from the
+        compiled kernel: one array of shape (2, S, nu, nv, 2, 3), which unpacks alike).
         """
         nnz, n = self._pattern[3], 3 * self.n_disks
         if self.kernel == "numba":  # one pass: its temporaries are per point
-            blocks, (a0, a1) = self._compiled_matrices(np.asarray(p).reshape(-1, n))
+            blocks, coefficients = self._compiled_matrices(np.asarray(p).reshape(-1, n))
             m, d, k = (self._csr(self._csr_data(b)) for b in blocks)
-            return m, d, k, (a0, a1)
+            return m, d, k, coefficients
         a0, a1 = self.coefficients(p)
         data = np.empty((3, self.strands * nnz))
         for sl in self.chunks():
@@ -605,6 +607,10 @@ class AssemblyPlan:
         """
         a0, a1 = coefficients
         s, nu, nv = a0.shape[:3]
+        if self.kernel == "numba" and isinstance(coefficients, np.ndarray):
+            fw = np.broadcast_to(values, a0.shape[:-1]) * weights[:, :, None]
+            out = kernels.integrate_jt(coefficients, fw, self._ders, self.first, self.n_disks)
+            return out.ravel()
         fw = (np.broadcast_to(values, a0.shape[:-1]) * weights[:, :, None]).reshape(s, nu, 1, -1)
         g0 = np.matmul(fw, a0.reshape(s, nu, 2 * nv, 3)).reshape(s, nu, 3)
         g1 = np.matmul(fw, a1.reshape(s, nu, 2 * nv, 3)).reshape(s, nu, 3)
@@ -692,6 +698,11 @@ class Assembly:
     def inertia(self, pdot: np.ndarray) -> np.ndarray:
         """The inertia term ``I p'`` of eq. (19), ``I = int mu J^T J'``; same shape as p."""
         plan, n = self.plan, 3 * self.plan.n_disks
+        if plan.kernel == "numba":
+            shape = (plan.strands, plan.n_disks, 3)
+            rates = np.ascontiguousarray(np.asarray(pdot, dtype=float).reshape(shape))
+            args = (plan._ders, plan.first, plan.grid.v, plan._w_mu)
+            return kernels.inertia(self.p.reshape(shape), rates, self._coefficients, *args).ravel()
         p, pdot = self.p.reshape(-1, n), np.asarray(pdot).reshape(-1, n)
         parts = []
         for sl in plan.chunks():  # the complex step doubles the coefficients' memory

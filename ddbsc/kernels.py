@@ -86,66 +86,65 @@ def _sqrt(a):
     return _chain(a, root, half, -half / (2.0 * a[0]))
 
 
-@_jit(inline="always")
-def _entries(dcx, dcy, r, dr, v):
-    """``curve._coefficient_entries`` on jets: ds/dr (2), ds/dr' (2), ds/dc' (2 x 2)."""
-    a = _sqrt(_add(_mul(dcx, dcx), _mul(dcy, dcy)))
-    inv_a = _recip(a)
-    t0, t1 = _mul(dcx, inv_a), _mul(dcy, inv_a)
-    n0, n1 = _scale(t1, -1.0), t0
-    w = _mul(_mul(v, dr), inv_a)
-    w2 = _mul(w, w)
-    root = _sqrt((1.0 - w2[0], -w2[1], -w2[2], -w2[3], -w2[4], -w2[5]))
-    v2 = _mul(v, v)
-    alpha = _scale(_mul(_mul(_mul(v2, r), dr), _mul(inv_a, inv_a)), -1.0)
-    beta = _mul(_mul(v, r), inv_a)
-    gamma = _mul(_mul(w, w), _recip(root))
-    c_dr = _scale(_mul(_mul(v2, dr), inv_a), -1.0)
-    c_n = _mul(v, root)
-    c_t2 = _scale(_mul(_mul(v2, r), inv_a), -1.0)
-    c_n2 = _scale(_mul(_mul(_mul(v2, r), w), _recip(_mul(a, root))), -1.0)
-    ds_dr = (_add(_mul(c_dr, t0), _mul(c_n, n0)), _add(_mul(c_dr, t1), _mul(c_n, n1)))
-    ds_ddr = (_add(_mul(c_t2, t0), _mul(c_n2, n0)), _add(_mul(c_t2, t1), _mul(c_n2, n1)))
-    beta_gamma = _mul(beta, gamma)
-    beta_root = _scale(_mul(beta, root), -1.0)
-    return (
-        ds_dr,
-        ds_ddr,
-        (
-            _ddc(alpha, beta_gamma, beta_root, t0, n0, t0, n0),
-            _ddc(alpha, beta_gamma, beta_root, t0, n0, t1, n1),
-            _ddc(alpha, beta_gamma, beta_root, t1, n1, t0, n0),
-            _ddc(alpha, beta_gamma, beta_root, t1, n1, t1, n1),
-        ),
-    )
-
-
-@_jit(inline="always")
-def _ddc(alpha, beta_gamma, beta_root, ti, ni, tk, nk):
-    """Entry (i, k) of ds/dc': ``alpha (n_i n_k - t_i t_k) + beta (gamma n_i t_k - S t_i n_k)``."""
-    nn_tt = _add(_mul(ni, nk), _scale(_mul(ti, tk), -1.0))
-    mixed = _add(_mul(beta_gamma, _mul(ni, tk)), _mul(beta_root, _mul(ti, nk)))
-    return _add(_mul(alpha, nn_tt), mixed)
-
-
-@_jit(parallel=False)
-def _point_coefficients(d, v, a0, a1):
-    """Fill a0, a1 (6, 2, 3) at one point from the u-derivatives ``d`` (4, 3) and ``v``."""
+@_jit()
+def _u_factors(d):
+    """Jets of the u-only factors of ``curve._coefficient_entries`` from d (4, 3)."""
     zero = 0.0
     dcx = (d[1, 0], d[2, 0], zero, d[3, 0], zero, zero)
     dcy = (d[1, 1], d[2, 1], zero, d[3, 1], zero, zero)
     r = (d[0, 2], d[1, 2], zero, d[2, 2], zero, zero)
     dr = (d[1, 2], d[2, 2], zero, d[3, 2], zero, zero)
-    vj = (v, zero, 1.0, zero, zero, zero)
-    ds_dr, ds_ddr, ds_ddc = _entries(dcx, dcy, r, dr, vj)
-    for c in range(6):
-        for i in range(2):
+    inv_a = _recip(_sqrt(_add(_mul(dcx, dcx), _mul(dcy, dcy))))
+    t0, t1 = _mul(dcx, inv_a), _mul(dcy, inv_a)
+    n0, n1 = _scale(t1, -1.0), t0
+    t = (t0, t1)
+    n = (n0, n1)
+    # Entry (i, k) of ds/dc' is alpha nn_tt + beta gamma nt - beta S tn.
+    nn_tt = (
+        _add(_mul(n0, n0), _scale(_mul(t0, t0), -1.0)),
+        _add(_mul(n0, n1), _scale(_mul(t0, t1), -1.0)),
+        _add(_mul(n1, n0), _scale(_mul(t1, t0), -1.0)),
+        _add(_mul(n1, n1), _scale(_mul(t1, t1), -1.0)),
+    )
+    nt = (_mul(n0, t0), _mul(n0, t1), _mul(n1, t0), _mul(n1, t1))
+    tn = (_mul(t0, n0), _mul(t0, n1), _mul(t1, n0), _mul(t1, n1))
+    r_a = _mul(r, inv_a)
+    dr_a = _mul(dr, inv_a)
+    r_dr_a2 = _mul(r_a, dr_a)
+    return t, n, nn_tt, nt, tn, r_a, dr_a, r_dr_a2
+
+
+@_jit()
+def _point_coefficients(u_factors, v, a0, a1):
+    """Fill a0, a1 (6, 2, 3): ``A0, A1`` and their derivatives at one point (u, v)."""
+    t, n, nn_tt, nt, tn, r_a, dr_a, r_dr_a2 = u_factors
+    vj = (v, 0.0, 1.0, 0.0, 0.0, 0.0)
+    v2 = (v * v, 0.0, 2.0 * v, 0.0, 0.0, 2.0)
+    w = _mul(vj, dr_a)
+    w2 = _mul(w, w)
+    root = _sqrt((1.0 - w2[0], -w2[1], -w2[2], -w2[3], -w2[4], -w2[5]))
+    inv_root = _recip(root)
+    alpha = _scale(_mul(v2, r_dr_a2), -1.0)
+    beta = _mul(vj, r_a)
+    beta_gamma = _mul(beta, _mul(w2, inv_root))
+    beta_root = _scale(_mul(beta, root), -1.0)
+    c_dr = _scale(_mul(v2, dr_a), -1.0)
+    c_n = _mul(vj, root)
+    c_t2 = _scale(_mul(v2, r_a), -1.0)
+    c_n2 = _mul(c_t2, _mul(w, inv_root))
+    for i in range(2):
+        ds_dr = _add(_mul(c_dr, t[i]), _mul(c_n, n[i]))
+        ds_ddr = _add(_mul(c_t2, t[i]), _mul(c_n2, n[i]))
+        for k in range(2):
+            e = 2 * i + k
+            ddc = _add(_mul(alpha, nn_tt[e]), _add(_mul(beta_gamma, nt[e]), _mul(beta_root, tn[e])))
+            for c in range(6):
+                a1[c, i, k] = ddc[c]
+        for c in range(6):
             a0[c, i, 0] = 0.0
             a0[c, i, 1] = 0.0
-            a0[c, i, 2] = ds_dr[i][c]
-            a1[c, i, 2] = ds_ddr[i][c]
-            a1[c, i, 0] = ds_ddc[2 * i][c]
-            a1[c, i, 1] = ds_ddc[2 * i + 1][c]
+            a0[c, i, 2] = ds_dr[c]
+            a1[c, i, 2] = ds_ddr[c]
     a0[0, 0, 0] = 1.0
     a0[0, 1, 1] = 1.0
 
@@ -156,31 +155,55 @@ _COMB = np.array([[1, 0, 0, 0], [1, 1, 0, 0], [1, 2, 1, 0]], dtype=np.float64)
 
 
 @_jit(inline="always")
-def _accumulate(block, jac, a0, a1, a, b, w, basis, m1):
-    """``block += w J^T J`` for the derivative (a, b) of J at one point.
+def _accumulate(gram, row, a0, a1, a, b, w):
+    """``gram += w B^T B`` (upper triangle) for the derivative (a, b) of J at one point.
 
-    ``basis`` (4, k + 1) holds N^(i) of the active disks; columns are (coordinate, disk);
-    ``jac`` (2, 3 (k + 1)) is work space.
+    ``d^a/du^a d^b/dv^b J_j = sum_i N_j^(i) B_i``; B's columns are (basis order i,
+    coordinate c) at ``3 i + c``, ``i <= a + 1``. ``row`` (12,) is work space.
     """
-    size = 3 * m1
-    jac[:] = 0.0
-    for i in range(a + 2):
-        for r in range(2):
+    size = 3 * (a + 2)
+    for r in range(2):
+        for i in range(a + 2):
             for c in range(3):
                 value = 0.0
                 if i <= a:
                     value += _COMB[a, i] * a0[_INDEX[a - i, b], r, c]
                 if i >= 1:
                     value += _COMB[a, i - 1] * a1[_INDEX[a - i + 1, b], r, c]
-                if value != 0.0:
-                    for j in range(m1):
-                        jac[r, c * m1 + j] += value * basis[i, j]
-    for r in range(2):
+                row[3 * i + c] = value
         for p in range(size):
-            x = w * jac[r, p]
+            x = w * row[p]
             if x != 0.0:
                 for q in range(p, size):
-                    block[p, q] += x * jac[r, q]
+                    gram[p, q] += x * row[q]
+
+
+@_jit(inline="always")
+def _congruence(block, gram, basis, orders, m1, z):
+    """``block += T^T G T`` with ``T[(i, c), (c', j)] = N_j^(i) delta(c, c')``.
+
+    ``gram`` (3 orders, 3 orders) holds its upper triangle; z is work space.
+    """
+    size = 3 * orders
+    for p in range(size):
+        for q in range(p):
+            gram[p, q] = gram[q, p]
+    # z[(i, c), (c', j)] = sum_i' G[(i, c), (i', c')] N_j^(i')
+    for p in range(size):
+        for c in range(3):
+            for j in range(m1):
+                acc = 0.0
+                for i in range(orders):
+                    acc += gram[p, 3 * i + c] * basis[i, j]
+                z[p, c * m1 + j] = acc
+    for c in range(3):
+        for j in range(m1):
+            out = c * m1 + j
+            for q in range(3 * m1):
+                acc = 0.0
+                for i in range(orders):
+                    acc += basis[i, j] * z[3 * i + c, q]
+                block[out, q] += acc
 
 
 def _blocks(disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef):
@@ -188,15 +211,21 @@ def _blocks(disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out,
     n_strands = disks.shape[0]
     nu, _, m1 = ders.shape
     n_cells = nu // per_cell
-    size = 3 * m1
     damping = w_gamma.shape[0] > 0
-    for job in numba.prange(n_strands * n_cells):
+    orders = 2
+    for t in range(terms.shape[0]):
+        orders = max(orders, terms[t, 0] + 2)
+    for job in range(n_strands * n_cells):
         s = job // n_cells
         cell = job % n_cells
         d = np.zeros((4, 3))
         a0 = np.empty((6, 2, 3))
         a1 = np.empty((6, 2, 3))
-        jac = np.empty((2, size))
+        row = np.empty(12)
+        z = np.empty((12, 3 * m1))
+        g_m = np.empty((6, 6))
+        g_d = np.empty((6, 6))
+        g_k = np.empty((12, 12))
         for point in range(cell * per_cell, (cell + 1) * per_cell):
             basis = ders[point]
             d[:] = 0.0
@@ -204,27 +233,104 @@ def _blocks(disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out,
                 for j in range(m1):
                     for c in range(3):
                         d[o, c] += basis[o, j] * disks[s, first[point] + j, c]
+            u_factors = _u_factors(d)
+            g_m[:] = 0.0
+            g_d[:] = 0.0
+            g_k[:] = 0.0
             for iv in range(v.size):
-                _point_coefficients(d, v[iv], a0, a1)
+                _point_coefficients(u_factors, v[iv], a0, a1)
                 coef[0, s, point, iv] = a0[0]
                 coef[1, s, point, iv] = a1[0]
-                _accumulate(out[0, s, cell], jac, a0, a1, 0, 0, w_mu[point, iv], basis, m1)
+                _accumulate(g_m, row, a0, a1, 0, 0, w_mu[point, iv])
                 if damping:
-                    _accumulate(out[1, s, cell], jac, a0, a1, 0, 0, w_gamma[point, iv], basis, m1)
+                    _accumulate(g_d, row, a0, a1, 0, 0, w_gamma[point, iv])
                 for t in range(terms.shape[0]):
-                    a, b = terms[t, 0], terms[t, 1]
                     w = w_terms[t, point, iv]
-                    _accumulate(out[2, s, cell], jac, a0, a1, a, b, w, basis, m1)
-        for k in range(3):
-            blk = out[k, s, cell]
-            for p in range(size):
-                for q in range(p):
-                    blk[p, q] = blk[q, p]
+                    _accumulate(g_k, row, a0, a1, terms[t, 0], terms[t, 1], w)
+            _congruence(out[0, s, cell], g_m, basis, 2, m1, z)
+            if damping:
+                _congruence(out[1, s, cell], g_d, basis, 2, m1, z)
+            if terms.shape[0] > 0:
+                _congruence(out[2, s, cell], g_k, basis, orders, m1, z)
+
+
+@_jit()
+def _spread(out, g0, g1, basis, first, m1):
+    """``out[first + j] += N_j g0 + N_j' g1`` for the active disks of one u-point."""
+    for j in range(m1):
+        for c in range(3):
+            out[first + j, c] += basis[0, j] * g0[c] + basis[1, j] * g1[c]
+
+
+def _integrate_jt(coef, fw, ders, first, out):
+    """Kernel body of :func:`integrate_jt`."""
+    n_strands, nu, nv = fw.shape[:3]
+    m1 = ders.shape[2]
+    for s in range(n_strands):
+        g0 = np.empty(3)
+        g1 = np.empty(3)
+        for point in range(nu):
+            g0[:] = 0.0
+            g1[:] = 0.0
+            for iv in range(nv):
+                for c in range(3):
+                    for i in range(2):
+                        g0[c] += coef[0, s, point, iv, i, c] * fw[s, point, iv, i]
+                        g1[c] += coef[1, s, point, iv, i, c] * fw[s, point, iv, i]
+            _spread(out[s], g0, g1, ders[point], first[point], m1)
+
+
+def _inertia(disks, rates, coef, ders, first, v, w_mu, out):
+    """Kernel body of :func:`inertia`."""
+    n_strands = disks.shape[0]
+    nu, _, m1 = ders.shape
+    for s in range(n_strands):
+        d = np.zeros((2, 3))
+        e = np.zeros((2, 3))
+        g0 = np.empty(3)
+        g1 = np.empty(3)
+        for point in range(nu):
+            basis = ders[point]
+            d[:] = 0.0
+            e[:] = 0.0
+            for o in range(2):
+                for j in range(m1):
+                    for c in range(3):
+                        d[o, c] += basis[o, j] * disks[s, first[point] + j, c]
+                        e[o, c] += basis[o, j] * rates[s, first[point] + j, c]
+            # Jets in the direction p' only (slot 1 first, slot 3 second derivative).
+            dcx = (d[1, 0], e[1, 0], 0.0, 0.0, 0.0, 0.0)
+            dcy = (d[1, 1], e[1, 1], 0.0, 0.0, 0.0, 0.0)
+            r = (d[0, 2], e[0, 2], 0.0, 0.0, 0.0, 0.0)
+            dr = (d[1, 2], e[1, 2], 0.0, 0.0, 0.0, 0.0)
+            inv_a = _recip(_sqrt(_add(_mul(dcx, dcx), _mul(dcy, dcy))))
+            t0, t1 = _mul(dcx, inv_a), _mul(dcy, inv_a)
+            r_dr_a = _mul(_mul(r, dr), inv_a)
+            dr_a = _mul(dr, inv_a)
+            g0[:] = 0.0
+            g1[:] = 0.0
+            for iv in range(v.size):
+                vv = v[iv]
+                w = _scale(dr_a, vv)
+                w2 = _mul(w, w)
+                root = _sqrt((1.0 - w2[0], -w2[1], -w2[2], -w2[3], -w2[4], -w2[5]))
+                along = _scale(r_dr_a, -vv * vv)
+                across = _scale(_mul(r, root), vv)
+                # s = c + along t + across n; c is linear in the direction, so s'' is:
+                sx = _add(_mul(along, t0), _scale(_mul(across, t1), -1.0))[3]
+                sy = _add(_mul(along, t1), _mul(across, t0))[3]
+                fx, fy = w_mu[point, iv] * sx, w_mu[point, iv] * sy
+                for c in range(3):
+                    g0[c] += coef[0, s, point, iv, 0, c] * fx + coef[0, s, point, iv, 1, c] * fy
+                    g1[c] += coef[1, s, point, iv, 0, c] * fx + coef[1, s, point, iv, 1, c] * fy
+            _spread(out[s], g0, g1, basis, first[point], m1)
 
 
 if numba is not None:
-    _serial = numba.njit(cache=True)(_blocks)
-    _parallel = numba.njit(cache=True, parallel=True)(_blocks)
+    # Serial: on a shared two-core machine threads gained nothing measurable.
+    _blocks_serial = numba.njit(cache=True)(_blocks)
+    _integrate_jt_serial = numba.njit(cache=True)(_integrate_jt)
+    _inertia_serial = numba.njit(cache=True)(_inertia)
 
 
 def gauss_blocks(disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell):
@@ -257,10 +363,47 @@ def gauss_blocks(disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell)
     n_strands = disks.shape[0]
     out = np.zeros((3, n_strands, nu // per_cell, 3 * m1, 3 * m1))
     coef = np.empty((2, n_strands, nu, v.size, 2, 3))
-    kernel = _parallel if n_strands * (nu // per_cell) >= PARALLEL_JOBS else _serial
-    kernel(disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef)
+    _blocks_serial(disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef)
     return out, coef
 
 
-#: Jobs (strands x spans) from which the kernel runs on all cores.
-PARALLEL_JOBS = 64
+def integrate_jt(coef, fw, ders, first, n_disks):
+    """``sum w J^T f`` over the points, per strand.
+
+    Parameters
+    ----------
+    coef : ndarray, shape (2, S, nu, nv, 2, 3)
+        ``A0, A1`` at the points.
+    fw : ndarray, shape (S, nu, nv, 2)
+        Values times weights.
+    ders : ndarray, shape (nu, >= 2, k + 1)
+    first : ndarray of int, shape (nu,)
+    n_disks : int
+
+    Returns
+    -------
+    ndarray, shape (S, N, 3)
+    """
+    out = np.zeros((fw.shape[0], n_disks, 3))
+    _integrate_jt_serial(coef, fw, ders, first, out)
+    return out
+
+
+def inertia(disks, rates, coef, ders, first, v, w_mu):
+    """The inertia term ``int mu J^T (J' p')`` per strand, shape (S, N, 3).
+
+    ``J' p' = d^2/de^2 s(p + e p')`` is taken exactly with jets in the direction p'.
+
+    Parameters
+    ----------
+    disks, rates : ndarray, shape (S, N, 3)
+        Coordinates p and velocities p'.
+    coef : ndarray, shape (2, S, nu, nv, 2, 3)
+    ders : ndarray, shape (nu, >= 2, k + 1)
+    first : ndarray of int, shape (nu,)
+    v : ndarray, shape (nv,)
+    w_mu : ndarray, shape (nu, nv)
+    """
+    out = np.zeros_like(disks)
+    _inertia_serial(disks, rates, coef, ders, first, v, w_mu, out)
+    return out
