@@ -10,10 +10,17 @@ import numpy as np
 import pytest
 
 from ddbsc import assemble
-from ddbsc.assembly import finite_difference_grid
-from validation import assembly_study, report
-from validation.assembly_study import mixed_derivative, term_material
-from validation.common import bent_curve, fit_order, md_table, relative_error
+from ddbsc.assembly import Grid, default_grid, finite_difference_grid
+from validation import assembly_study, gauss_study, report
+from validation.assembly_study import force_field, mixed_derivative, term_material
+from validation.common import (
+    bent_curve,
+    fat_curve,
+    fit_order,
+    full_material,
+    md_table,
+    relative_error,
+)
 
 
 @pytest.fixture(scope="module")
@@ -67,9 +74,10 @@ def test_assembly_converges_at_second_order(quick):
     assert 1.7 < al.tail_orders["K"] < 2.3, al.tail_orders["K"]
     assert 1.7 < al.term_tail_orders[3]["beta11"] < 2.3, al.term_tail_orders[3]
     assert al.grids == [(24, 6), (42, 11), (84, 21)]  # 7, 13, 27 intervals per span
-    assert a.default["grid"] == (84, 21) and "knot-aligned" in a.default["label"]
-    assert a.default["grid"] == finite_difference_grid(bent_curve(3)).shape
-    assert a.default["errors"]["M"] < 5e-3 and a.default["errors"]["K"] < 1e-2
+    fd = a.fd_default
+    assert fd["grid"] == (84, 21) and "knot-aligned" in fd["label"]
+    assert fd["grid"] == finite_difference_grid(bent_curve(3)).shape
+    assert fd["errors"]["M"] < 5e-3 and fd["errors"]["K"] < 1e-2
     if "fem_reference" in a.reference:
         assert max(a.reference_self.values()) < 1e-8
 
@@ -96,7 +104,80 @@ def test_stiffness_terms_converge():
                     assert 1.7 < order < 2.2, (degree, term, kind, order)
 
 
-# -- 2. erratum 1 ------------------------------------------------------------------------------
+# -- 2. the Gauss rule of the default grid -----------------------------------------------------
+def test_gauss_rule_equals_fem_reference_with_the_same_rule(quick):
+    g = result(quick, "gauss")
+    assert g.check and g.check_max <= 1e-12, g.check
+
+
+def test_same_rule_check_on_other_degrees_and_the_fat_curve():
+    fem = pytest.importorskip("fem_reference")
+    m = full_material()
+    for curve in (bent_curve(2), bent_curve(5), fat_curve()):
+        for q in (3, 5):
+            assert gauss_study.same_rule_difference(curve, m, q, fem) <= 1e-12
+
+
+def test_gauss_errors_fall_with_the_number_of_points(quick):
+    g = result(quick, "gauss")
+    for r in g.runs.values():
+        for key in ("M", "K", "f"):
+            e = np.array(r.errors[key])
+            e = e[e > gauss_study.RATE_FLOOR]
+            assert np.all(np.diff(np.log(e)) < 0), (r.name, key, r.errors[key])
+            assert r.rates[key] > 2.0, (r.name, key, r.rates[key])
+    # Faster than any fixed power: the log-log slope grows from the first pair to the last.
+    o = g.runs["bent cubic"].orders["K"]
+    assert o[-1] > 1.5 * o[0], o
+
+
+def test_gauss_default_against_the_fd_default(quick):
+    g = result(quick, "gauss")
+    stroke, bent = g.runs["experiment-1 stroke"], g.runs["bent cubic"]
+    for r in (stroke, bent):
+        assert r.default["label"] == f"{5 * 4 if r is stroke else 3 * 4} x 4 Gauss"
+        assert r.default["points"] < r.fd["points"] / 20
+    # The straight, constant-speed stroke: orders of magnitude better than the FD default.
+    for key in ("M", "D", "K", "f"):
+        assert stroke.default["errors"][key] * 100 < stroke.fd["errors"][key], key
+    # The bent 6-disk curve (3 spans, strongly bent): the default's K is only comparable with
+    # the FD default's (measured 2.2e-3 against 2.7e-3); M and f are 10 times better, and
+    # q = 6 beats the FD K by more than 10.
+    assert bent.default["errors"]["K"] < bent.fd["errors"]["K"] < 2 * bent.default["errors"]["K"]
+    for key in ("M", "f"):
+        assert bent.default["errors"][key] * 10 < bent.fd["errors"][key], key
+    assert bent.errors["K"][bent.qs.index(6)] * 10 < bent.fd["errors"]["K"]
+
+
+def test_gauss_study_curves_and_reference():
+    # Reference accuracy and the one-direction refinements on the bent curve, directly.
+    fem = pytest.importorskip("fem_reference")
+    ref = gauss_study.FineReference()
+    assert "fem_reference" in ref.name
+    curve, m = bent_curve(3), full_material()
+    target = ref.assemble(curve, m)
+    assert ref.self_error(curve, m) < 1e-12
+    fine = fem.assemble(curve, m, refine=gauss_study.REFERENCE_REFINE + 1)
+    assert relative_error(target["K"], fine.K) < 1e-12
+    assert relative_error(target["f"], fem.distributed_force(curve, force_field)) < 1e-12
+    # Its error is the u-direction's: more points in v alone change nothing.
+    e44 = gauss_study.engine_errors(curve, m, default_grid(curve), target)["K"]
+    e48 = gauss_study.engine_errors(curve, m, Grid.gauss(curve.knots, 4, 8), target)["K"]
+    e84 = gauss_study.engine_errors(curve, m, Grid.gauss(curve.knots, 8, 4), target)["K"]
+    assert e48 == pytest.approx(e44, rel=1e-3) and e84 < e44 / 100
+    assert gauss_study.envelope_ratio(fat_curve()) == pytest.approx(
+        fem.envelope_ratio(fat_curve()), rel=1e-6
+    )
+
+
+def test_geometric_rate_and_local_orders():
+    q = np.arange(2, 8)
+    assert gauss_study.geometric_rate(q, 3.0 * 10.0**-q) == pytest.approx(10.0)
+    assert np.allclose(gauss_study.local_orders(q, 2.0 * q**-3.0), 3.0)
+    assert np.isnan(gauss_study.geometric_rate(q[:2], [1e-3, 1e-4]))
+
+
+# -- 3. erratum 1 ------------------------------------------------------------------------------
 def test_printed_stencil_diverges(quick):
     s = result(quick, "stencil")
     assert s.engine_check < 1e-12
@@ -107,7 +188,7 @@ def test_printed_stencil_diverges(quick):
     assert np.all(np.diff(s.full_k["central"]) < 0)
 
 
-# -- 3. erratum 2 ------------------------------------------------------------------------------
+# -- 4. erratum 2 ------------------------------------------------------------------------------
 def test_rest_state_stays_at_rest_only_with_the_derived_sign(quick):
     r = result(quick, "rest")
     assert r.engine_max < 1e-10
@@ -115,7 +196,7 @@ def test_rest_state_stays_at_rest_only_with_the_derived_sign(quick):
     assert r.first_step("eq. (23) literal, printed") > 0.1
 
 
-# -- 4. erratum 3 ------------------------------------------------------------------------------
+# -- 5. erratum 3 ------------------------------------------------------------------------------
 def test_consistent_inertia_conserves_energy_and_the_paper_term_does_not(quick):
     i = result(quick, "inertia")
     for radii in ("constant", "free"):
@@ -138,19 +219,26 @@ def test_energy_balance(quick):
         assert rows[("implicit", "consistent", radii)][-2] > drift[-2]  # O(dt) by design
 
 
-# -- 5. analytic physics -----------------------------------------------------------------------
+# -- 6. analytic physics -----------------------------------------------------------------------
 def test_frequencies_match_the_closed_form(quick):
     m = result(quick, "modes")
     assert m.max_error_default < 5e-3
     for row in m.rows:
         if row[2] == "fem_reference":
             assert np.abs(np.array(row[6:9], dtype=float)).max() < 2e-3
+    if m.assembly_errors:
+        # The Gauss default adds (almost) nothing to the B-spline discretisation error; the
+        # FD default adds more than it.
+        assert m.assembly_errors["default"] < 1e-5
+        assert m.assembly_errors["FD default"] > 10 * m.assembly_errors["default"]
 
 
 def test_string_sag_is_the_parabola(quick):
     s = result(quick, "sag")
-    assert s.default_error < 1e-2
+    assert s.default_error < 1e-6 and s.fd_error < 1e-2
     assert s.order > 1.5
+    # The floor of the Gauss default is the finite radius: r^2.
+    assert s.default_error / s.thin_error == pytest.approx(100.0, rel=0.05)
     if s.reference_error is not None:
         assert s.reference_error < 1e-6
 
@@ -160,7 +248,7 @@ def test_modal_damping_ratio(quick):
     assert d.zeta("explicit") == pytest.approx(d.zeta_exact, rel=0.02)
 
 
-# -- 6. Table 1 --------------------------------------------------------------------------------
+# -- 7. Table 1 --------------------------------------------------------------------------------
 def test_table1_free_radii_collapse_and_constant_radii_sag(quick):
     t = result(quick, "table1")
     free, const = t.runs["free"], t.runs["constant"]
@@ -189,3 +277,7 @@ def test_fine_grid_stand_in_reference():
     a = assembly_study.engine_vs_reference(nus=(21, 41), degrees=(), use_fem=False)
     assert "fine grid" in a.reference and not a.reference_self
     assert 1.8 < a.uniform.orders["M"] < 2.2 and 1.8 < a.aligned.orders["M"] < 2.2
+    g = gauss_study.gauss_rules(curves=("bent cubic",), qs=(2, 3, 4), use_fem=False)
+    assert "self-convergence" in g.reference and not g.check
+    assert np.all(np.diff(g.runs["bent cubic"].errors["K"]) < 0)
+    assert "Implementation check not run" in g.to_markdown()

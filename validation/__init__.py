@@ -6,9 +6,12 @@ The tests call the studies with reduced parameters and assert on the numbers.
 
 Studies
 -------
-- :func:`~validation.assembly_study.engine_vs_reference`: M, D, K, force, U against
-  :mod:`fem_reference` over refinements of the uniform and the knot-aligned grid, fitted
-  orders, error at the default grid.
+- :func:`~validation.assembly_study.engine_vs_reference`: the finite-difference (paper's)
+  M, D, K, force, U against :mod:`fem_reference` over refinements of the uniform and the
+  knot-aligned grid, fitted orders, error at the FD default (``finite_difference_grid``).
+- :func:`~validation.gauss_study.gauss_rules`: the Gauss rules of the default grid against
+  the fine :mod:`fem_reference` assembly, beside the FD default; the same rule against
+  :mod:`fem_reference` (implementation check); the measured rate in the number of points.
 - :func:`~validation.assembly_study.misprinted_stencil`: eq. (21)'s printed mixed stencil.
 - :func:`~validation.dynamics_study.rest_state_sign`: the sign of ``G^T M q0`` in eq. (23).
 - :func:`~validation.dynamics_study.inertia_energy`: the inertia term, energy against dt.
@@ -21,11 +24,13 @@ Studies
 from .assembly_study import engine_vs_reference, misprinted_stencil
 from .dynamics_study import energy_balance, inertia_energy, rest_state_sign
 from .experiments import table1
+from .gauss_study import gauss_rules
 from .physics_study import modal_damping, mode_frequencies, string_sag
 
 __all__ = [
     "energy_balance",
     "engine_vs_reference",
+    "gauss_rules",
     "inertia_energy",
     "main",
     "misprinted_stencil",

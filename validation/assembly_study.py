@@ -1,5 +1,10 @@
-"""Studies of the finite-difference assembly: engine against the quadrature reference, and
-the paper's misprinted mixed-derivative stencil (``shared/notes/math.md``, erratum 1)."""
+"""Studies of the finite-difference assembly (the paper's scheme, section 6.1): the engine's
+finite-difference grids against the quadrature reference, and the paper's misprinted
+mixed-derivative stencil (``shared/notes/math.md``, erratum 1).
+
+The engine's default grid is the Gauss rule of :func:`ddbsc.assembly.default_grid`, studied in
+:mod:`validation.gauss_study`; here the finite-difference grids are asked for explicitly
+(``grid=(nu, nv)``, :meth:`Grid.knot_aligned`, :func:`finite_difference_grid`)."""
 
 from __future__ import annotations
 
@@ -114,7 +119,8 @@ class Reference:
 
 
 # -- engine against the reference ---------------------------------------------------------------
-#: The two kinds of grid of the study: the paper's (``grid=(nu, nv)``) and the default kind.
+#: The two kinds of finite-difference grid of the study: the paper's (``grid=(nu, nv)``) and
+#: the knot-aligned kind of :func:`finite_difference_grid`.
 KINDS = ("uniform", "knot-aligned")
 
 
@@ -217,7 +223,7 @@ class Ladder:
         return next((i for i, g in enumerate(self.grids) if g == tuple(shape)), None)
 
     def table(self, default: dict | None = None) -> str:
-        """Markdown table of the full-material errors (and the default grid's row)."""
+        """Markdown table of the full-material errors (and the FD default grid's row)."""
         keys = list(self.errors)
         ms = [1e3 * s for s in self.seconds] or [""] * len(self.grids)
         rows = [
@@ -228,7 +234,7 @@ class Ladder:
         rows.append(["fitted order (last 3)", ""] + [self.tail_orders[k] for k in keys] + [""])
         if default is not None:
             rows.append(
-                [f"**default grid {default['label']}**", default["h"]]
+                [f"**FD default {default['label']}**", default["h"]]
                 + [default["errors"][k] for k in keys]
                 + [""]
             )
@@ -257,16 +263,18 @@ def _where_below(a: Ladder, ea: Sequence[float], eu: Sequence[float]) -> str:
 
 @dataclass
 class AssemblyConvergence:
-    """Relative errors of the engine's assembly against the reference over grid refinements,
-    on the paper's uniform grid and on the knot-aligned grid of :func:`default_grid`.
+    """Relative errors of the engine's finite-difference assembly against the reference over
+    grid refinements, on the paper's uniform grid and on the knot-aligned grid of
+    :func:`finite_difference_grid`.
 
     Attributes
     ----------
     ladders : dict of str to Ladder
         Keys :data:`KINDS`.
-    default : dict
+    fd_default : dict
         ``{"grid": (nu, nv), "label": str, "h": float, "per_span": int, "errors": {key: err}}``
-        at ``default_grid(curve)``.
+        at ``finite_difference_grid(curve)`` (the FD default; the engine's default grid is
+        the Gauss rule, :mod:`validation.gauss_study`).
     reference : str
     reference_self : dict of str to float
         The reference's own change under refinement (``fem_reference.convergence``).
@@ -275,7 +283,7 @@ class AssemblyConvergence:
     """
 
     ladders: dict
-    default: dict
+    fd_default: dict
     reference: str
     reference_self: dict = field(default_factory=dict)
     spans: int = 3
@@ -289,7 +297,7 @@ class AssemblyConvergence:
         return self.ladders["knot-aligned"]
 
     def _default_sentence(self) -> str:
-        a, d = self.aligned, self.default
+        a, d = self.aligned, self.fd_default
         i = a.index_of(d["grid"])
         e = a.errors
         nxt = ""
@@ -302,14 +310,16 @@ class AssemblyConvergence:
                 "times smaller"
             )
         return (
-            f"Default grid: {d['label']} (`default_grid`: knot-aligned, "
+            f"FD default grid: {d['label']} (`finite_difference_grid`, the paper's scheme at "
+            "the resolution the engine used by default before the Gauss rule: knot-aligned, "
             f"max(`NODES_PER_SPAN` = {NODES_PER_SPAN}, ceil(`MIN_INTERVALS` = {MIN_INTERVALS} "
             f"/ spans)) u-intervals per knot span, {d['per_span']} for these {self.spans} spans, "
             f"`DEFAULT_NV` = {DEFAULT_NV} across v) gives M, D to {fmt(d['errors']['M'])}, K to "
             f"{fmt(d['errors']['K'])} and the force vector to {fmt(d['errors']['f'])} "
             f"(relative), well below 1 %{nxt}. U's error follows K's (on the coarse uniform "
             "grids the errors of the five terms partly cancel in U, so its fitted order there is "
-            "not meaningful)."
+            "not meaningful). The engine's default grid is now the Gauss rule of section 2, "
+            "which is compared with this FD default there."
         )
 
     def _comparison(self) -> str:
@@ -372,12 +382,13 @@ class AssemblyConvergence:
             "",
             u.table(),
             "",
-            "**Knot-aligned grid** (`Grid.knot_aligned(knots, m, nv)`, the kind `default_grid` "
-            "returns): m uniform u-intervals in each knot span, each interior knot present twice "
+            "**Knot-aligned grid** (`Grid.knot_aligned(knots, m, nv)`, the kind "
+            "`finite_difference_grid` returns): m uniform u-intervals in each knot span, each "
+            "interior knot present twice "
             "(once per side's polynomial piece), m = round((nu - 1) / spans) for about the node "
             "counts of the uniform ladder.",
             "",
-            a.table(self.default),
+            a.table(self.fd_default),
         ]
         if self.reference_self:
             out += [
@@ -435,11 +446,12 @@ def engine_vs_reference(
     degrees: Sequence[int] = (3, 4),
     use_fem: bool = True,
 ) -> AssemblyConvergence:
-    """Relative errors of M, D, K, a distributed force and U against the reference.
+    """Relative errors of the finite-difference M, D, K, a distributed force and U against the
+    reference.
 
-    Both kinds of grid (:data:`KINDS`) are refined: the uniform one with ``nus`` nodes along
-    u, the knot-aligned one with :func:`per_span_ladder` intervals per span (about as many
-    nodes); nv as in :func:`ladder`.
+    Both kinds of finite-difference grid (:data:`KINDS`) are refined: the uniform one with
+    ``nus`` nodes along u, the knot-aligned one with :func:`per_span_ladder` intervals per
+    span (about as many nodes); nv as in :func:`ladder`.
 
     Parameters
     ----------
@@ -514,7 +526,7 @@ def engine_vs_reference(
     g = finite_difference_grid(curve)
     return AssemblyConvergence(
         ladders=ladders,
-        default={
+        fd_default={
             "grid": g.shape,
             "label": grid_label(g),
             "h": relative_du(curve, g),

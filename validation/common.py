@@ -28,6 +28,16 @@ def bent_curve(degree: int = 3) -> DiskBSpline:
     return DiskBSpline(BENT_DISKS, degree=degree)
 
 
+#: A fat variant of :data:`BENT_DISKS`: same skeleton, radii 0.2 to 2.0, so that
+#: ``max |r'(u)| / |c'(u)|`` is 0.876: close to losing the envelope (which needs it below 1).
+FAT_DISKS = np.column_stack([BENT_DISKS[:, :2], [0.2, 1.1, 2.0, 2.0, 1.1, 0.2]])
+
+
+def fat_curve(degree: int = 3) -> DiskBSpline:
+    """The fat 6-disk test curve (:data:`FAT_DISKS`) with clamped uniform knots."""
+    return DiskBSpline(FAT_DISKS, degree=degree)
+
+
 def full_material() -> Material:
     """A material whose seven densities are all distinct and nonzero."""
     return Material(mu=1.3, gamma=0.7, alpha=(1.0, 0.8), beta=(0.5, 0.3, 0.2))
@@ -193,6 +203,53 @@ def lines(
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=10)
     ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def semilogy(
+    path: Path,
+    series: dict[str, tuple[Sequence[float], Sequence[float]]],
+    xlabel: str,
+    ylabel: str,
+    title: str,
+    levels: dict[str, float] | None = None,
+    mark_x: float | None = None,
+) -> Path:
+    """Write a plot of ``{label: (x, y)}`` with a log y axis (markers at the data).
+
+    ``levels`` draws horizontal grey lines, labelled in the legend (``{label: y}``);
+    ``mark_x`` a dotted vertical line (e.g. the default of the parameter on the x axis).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.0, 4.2))
+    xs_all = []
+    for label, (x, y) in series.items():
+        x, y = np.asarray(x, float), np.asarray(y, float)
+        ok = (y > 0) & np.isfinite(y)
+        ax.semilogy(x[ok], y[ok], "o-", label=label)
+        xs_all.append(x)
+    styles = ("--", ":", "-.")
+    for i, (label, y) in enumerate((levels or {}).items()):
+        if y > 0 and np.isfinite(y):
+            ax.axhline(y, ls=styles[i % len(styles)], lw=1.2, color="0.3", label=label)
+    if mark_x is not None:
+        ax.axvline(mark_x, ls=":", lw=1.0, color="k")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=10)
+    ax.grid(True, which="both", alpha=0.3)
+    if xs_all:
+        ticks = np.unique(np.concatenate(xs_all))
+        ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
     ax.legend(fontsize=8)
     fig.tight_layout()
     path = Path(path)

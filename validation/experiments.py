@@ -26,8 +26,9 @@ from ddbsc import (
     SimulationError,
     static_solve,
 )
+from ddbsc.assembly import default_grid
 
-from .common import fmt, lines, md_table
+from .common import fmt, grid_label, lines, md_table
 
 #: Control disks of the Table 1 runs: x from 0 to 600, y = 0, radii 20-40.
 TABLE1_DISKS = np.column_stack(
@@ -126,7 +127,8 @@ class Table1Study:
         return "\n".join(
             [
                 "mu = 30, gamma = 10, alpha = 40, beta = 10, dt = 0.008, both end disks' positions "
-                f"fixed, {self.scheme} scheme (consistent inertia), default grid; curve: 7 cubic "
+                f"fixed, {self.scheme} scheme (consistent inertia), default grid "
+                f"({grid_label(default_grid(table1_curve()))}); curve: 7 cubic "
                 "disks from (0, 0) to (600, 0), radii 20, 30, 40, 40, 40, 30, 20 (the paper does "
                 "not give its curve). Load: Table 1's f = [0, -1e5, 0] is read as the distributed "
                 "force `Distributed([0, -1e5])` per unit parameter area: the text calls it a "

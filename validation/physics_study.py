@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +21,7 @@ from ddbsc import (
     reduce,
     static_solve,
 )
-from ddbsc.assembly import default_grid
+from ddbsc.assembly import default_grid, finite_difference_grid
 from ddbsc.integrators import solve
 
 from .common import fit_order, fmt, grid_label, lines, loglog, md_table, straight_curve
@@ -72,11 +72,17 @@ class ModeStudy:
     rows : list
         ``[case, n_disks, grid label, omega_1..3, rel. error 1..3]``.
     max_error_default : float
-        Largest relative error at the engine's default grid.
+        Largest relative error against the closed form at the engine's default grid (the
+        Gauss rule of :func:`ddbsc.assembly.default_grid`).
+    assembly_errors : dict of str to float
+        Per engine grid (its row label without the disk count), the largest relative
+        difference of its frequencies from the :mod:`fem_reference` ones on the same curve:
+        the assembly's share of the error (empty without :mod:`fem_reference`).
     """
 
     rows: list
     max_error_default: float
+    assembly_errors: dict = field(default_factory=dict)
 
     def to_markdown(self) -> str:
         head = ["case", "disks", "assembly", "omega_1", "omega_2", "omega_3"]
@@ -87,17 +93,28 @@ class ModeStudy:
                 "(FixEnds), ConstantRadii, x held (transverse problem only; see "
                 "`transverse_constraints`). Closed form omega_n^2 = (alpha (n pi)^2 + "
                 "beta (n pi)^4) / mu. `fem_reference` rows use the exact-quadrature matrices: "
-                "their error is the B-spline discretisation alone, the engine rows add the "
-                "finite-difference assembly.",
+                "their error is the B-spline (cubic Galerkin) discretisation alone. The engine "
+                "rows add the assembly's error: at the default grid (Gauss, `default_grid`), at "
+                "the FD default (`finite_difference_grid`, the paper's scheme, knot-aligned) and "
+                "on a fine uniform FD grid (`grid=(nu, nv)`, the paper's section 6.1).",
                 "",
                 md_table(head, self.rows),
                 "",
-                "The engine's error is dominated by the finite-difference assembly for the string "
-                "and by the B-spline discretisation for the beam with 12 disks (the engine on the "
-                "fine grid approaches the fem_reference row, which is what a cubic Galerkin "
-                "discretisation gives; at the default grid the two errors partly cancel).",
+                *self._assembly_lines(),
             ]
         )
+
+    def _assembly_lines(self) -> list[str]:
+        if not self.assembly_errors:
+            return []
+        rows = [[k, v] for k, v in self.assembly_errors.items()]
+        return [
+            "The assembly's share: largest relative difference of the engine's three "
+            "frequencies from the fem_reference ones, over the three materials and both disk "
+            "counts:",
+            "",
+            md_table(["engine grid", "max abs(omega / omega_fem_reference - 1)"], rows),
+        ]
 
     def plot(self, outdir: Path) -> list[Path]:
         return []
@@ -105,7 +122,7 @@ class ModeStudy:
 
 def mode_frequencies(
     n_disks: Sequence[int] = (12, 24),
-    grids: Sequence = (None, (321, 21)),
+    grids: Sequence = (None, "fd", (321, 21)),
     use_fem: bool = True,
     count: int = 3,
 ) -> ModeStudy:
@@ -114,31 +131,46 @@ def mode_frequencies(
     Parameters
     ----------
     grids : sequence of (nu, nv) or None
-        Engine grids; None is :func:`ddbsc.assembly.default_grid`.
+        Engine grids; None is :func:`ddbsc.assembly.default_grid` (the Gauss rule), ``"fd"``
+        :func:`ddbsc.assembly.finite_difference_grid`.
 
     Returns
     -------
     ModeStudy
     """
-    rows, worst = [], 0.0
+    rows, worst, shares = [], 0.0, {}
     for label, material in MODE_CASES:
         exact = exact_frequencies(material, count)
         rows.append([label, "exact", "closed form", *exact, "", "", ""])
         for n in n_disks:
             curve = straight_curve(n)
+            ref = _reference_frequencies(curve, material, count) if use_fem else None
             for grid in grids:
-                g = default_grid(curve) if grid is None else grid
+                g = _engine_grid(curve, grid)
                 m = modes(curve, material, constraints=transverse_constraints(n), grid=g, count=3)
                 err = m.frequencies / exact - 1.0
-                name = f"engine {grid_label(g)}" + (" (default)" if grid is None else "")
-                rows.append([label, n, name, *m.frequencies, *err])
+                kind = {None: " (default)", "fd": " (FD default)"}.get(grid, "")
+                rows.append([label, n, f"engine {grid_label(g)}{kind}", *m.frequencies, *err])
                 if grid is None:
                     worst = max(worst, float(np.abs(err).max()))
-            if use_fem:
-                ref = _reference_frequencies(curve, material, count)
                 if ref is not None:
-                    rows.append([label, n, "fem_reference", *ref, *(ref / exact - 1.0)])
-    return ModeStudy(rows=rows, max_error_default=worst)
+                    key = {None: "default", "fd": "FD default"}.get(grid, grid_label(g))
+                    diff = float(np.abs(m.frequencies / ref - 1.0).max())
+                    shares[key] = max(shares.get(key, 0.0), diff)
+            if ref is not None:
+                rows.append([label, n, "fem_reference", *ref, *(ref / exact - 1.0)])
+    return ModeStudy(rows=rows, max_error_default=worst, assembly_errors=shares)
+
+
+def _engine_grid(curve, grid):
+    """None: the default grid; ``"fd"``: the FD default; else the grid itself."""
+    if grid is None:
+        return default_grid(curve)
+    if isinstance(grid, str):
+        if grid != "fd":
+            raise ValueError(f"grid must be None, 'fd' or a grid, got {grid!r}")
+        return finite_difference_grid(curve)
+    return grid
 
 
 # -- the string's sag ------------------------------------------------------------------------
@@ -149,14 +181,24 @@ class SagStudy:
     Attributes
     ----------
     grids : list of (nu, nv)
+        The paper's uniform finite-difference grids (``grid=(nu, nv)``) of the refinement.
     errors : list of float
         ``max |y(u) - w(u)| / max |w|`` over 201 parameters.
     order : float
+        Fitted order of ``errors`` against ``du``.
     reference_error : float or None
         The same with the exact-quadrature matrices and force of :mod:`fem_reference`.
     default_grid : str
-        Label of :func:`ddbsc.assembly.default_grid` (shape and kind, see :func:`grid_label`).
+        Label of :func:`ddbsc.assembly.default_grid`, the Gauss rule (see :func:`grid_label`).
     default_error : float
+    fd_grid : str
+        Label of :func:`ddbsc.assembly.finite_difference_grid` (the FD default).
+    fd_error : float
+    thin_radius : float
+        The radius of the check of the error floor.
+    thin_error : float
+        The default grid's error on the same curve with radius ``thin_radius``.
+    radius : float
     q, alpha : float
     """
 
@@ -166,24 +208,41 @@ class SagStudy:
     reference_error: float | None
     default_grid: str
     default_error: float
+    fd_grid: str
+    fd_error: float
+    thin_radius: float
+    thin_error: float
+    radius: float
     q: float
     alpha: float
 
     def to_markdown(self) -> str:
         rows = [[grid_label(g), e] for g, e in zip(self.grids, self.errors, strict=True)]
-        rows.append(["fitted order", self.order])
+        rows.append(["fitted order (uniform FD grids)", self.order])
+        rows.append([f"FD default {self.fd_grid}", self.fd_error])
         rows.append([f"**default {self.default_grid}**", self.default_error])
         if self.reference_error is not None:
             rows.append(["fem_reference matrices and force", self.reference_error])
+        thin = f"default {self.default_grid}, radius {fmt(self.thin_radius)}"
+        rows.append([thin, self.thin_error])
         return "\n".join(
             [
-                f"String (beta = 0, alpha = {self.alpha}), 12 thin cubic disks, pinned ends, "
-                f"ConstantRadii, uniform load f = (0, -{self.q}) per unit parameter area "
-                "(`Distributed`), solved with `static_solve`. Closed form "
-                "w(u) = -q u (1 - u) / (2 alpha), which a cubic B-spline represents exactly, "
-                "so the remaining error is the assembly's. Relative max error of y(u):",
+                f"String (beta = 0, alpha = {self.alpha}), 12 thin cubic disks (radius "
+                f"{fmt(self.radius)}), pinned ends, ConstantRadii, uniform load "
+                f"f = (0, -{self.q}) per unit parameter area (`Distributed`), solved with "
+                "`static_solve`. Closed form w(u) = -q u (1 - u) / (2 alpha), which a cubic "
+                "B-spline represents exactly. The uniform rows are the paper's finite-difference "
+                "grid (`grid=(nu, nv)`), refined; the FD default is `finite_difference_grid`; "
+                "the default is the Gauss rule (`default_grid`). Relative max error of y(u):",
                 "",
                 md_table(["assembly", "max |y - w| / max |w|"], rows),
+                "",
+                "The FD grids' error is the finite-difference assembly's. The Gauss default and "
+                "the exact-quadrature matrices sit at a floor that is not the assembly's: the "
+                "closed form is that of a string of zero width, and the last row (radius "
+                f"{fmt(self.thin_radius)} instead of {fmt(self.radius)}) shows the floor "
+                f"scaling by {fmt(self.default_error / self.thin_error)} for a factor "
+                f"{fmt(self.radius / self.thin_radius)} in the radius, as r^2.",
             ]
         )
 
@@ -195,7 +254,7 @@ class SagStudy:
                 {"engine": (h, self.errors)},
                 "h = du",
                 "max |y - w| / max |w|",
-                "String sag against the parabola",
+                "String sag against the parabola, the paper's uniform FD grid",
                 slopes=(2,),
             )
         ]
@@ -213,6 +272,7 @@ def string_sag(
     q: float = 1.0,
     alpha: float = 1.0,
     use_fem: bool = True,
+    radius: float = 1e-4,
 ) -> SagStudy:
     """Static sag of a thin string under a uniform load, against ``q u (1 - u) / (2 alpha)``.
 
@@ -220,14 +280,14 @@ def string_sag(
     -------
     SagStudy
     """
-    curve = straight_curve(12)
+    curve = straight_curve(12, radius=radius)
     material = Material(mu=1.0, alpha=alpha)
     cons = [FixEnds(), ConstantRadii()]
     load = [Distributed([0.0, -q])]
 
-    def engine_error(grid) -> float:
-        eq = static_solve(curve, material, constraints=cons, forces=load, grid=grid)
-        return _sag_error(curve, lambda u: eq.curve.skeleton(u)[:, 1], q, alpha)
+    def engine_error(grid, c=curve) -> float:
+        eq = static_solve(c, material, constraints=cons, forces=load, grid=grid)
+        return _sag_error(c, lambda u: eq.curve.skeleton(u)[:, 1], q, alpha)
 
     grids = [(int(nu), int(nv)) for nu in nus]
     errors = [engine_error(g) for g in grids]
@@ -245,7 +305,8 @@ def string_sag(
             p = red.expand(solve(red.reduce_matrix(a.K), red.reduce_vector(f - a.K @ red.q0)))
             sol = curve.with_p(p)
             ref_err = _sag_error(curve, lambda u: sol.skeleton(u)[:, 1], q, alpha)
-    g = default_grid(curve)
+    g, fd = default_grid(curve), finite_difference_grid(curve)
+    thin = straight_curve(12, radius=0.1 * radius)
     return SagStudy(
         grids=grids,
         errors=errors,
@@ -253,6 +314,11 @@ def string_sag(
         reference_error=ref_err,
         default_grid=grid_label(g),
         default_error=engine_error(g),
+        fd_grid=grid_label(fd),
+        fd_error=engine_error(fd),
+        thin_radius=0.1 * radius,
+        thin_error=engine_error(default_grid(thin), thin),
+        radius=radius,
         q=q,
         alpha=alpha,
     )
@@ -272,6 +338,8 @@ class DampingStudy:
         ``[scheme, dt, measured omega_d, measured decay rate, measured zeta, rel. error]``.
     histories : dict
         ``scheme -> (t, y(0.5, t))``.
+    grid : str
+        Label of the engine's grid (the default, :func:`ddbsc.assembly.default_grid`).
     """
 
     gamma: float
@@ -280,6 +348,7 @@ class DampingStudy:
     zeta_exact: float
     rows: list
     histories: dict
+    grid: str = ""
 
     def zeta(self, scheme: str) -> float:
         """Measured damping ratio of ``scheme``."""
@@ -289,9 +358,9 @@ class DampingStudy:
         return "\n".join(
             [
                 f"String (mu = {self.mu}, alpha = 1, gamma = {self.gamma}), 12 thin cubic disks, "
-                "pinned ends, ConstantRadii, released from rest in its first mode shape "
-                "(amplitude 0.01). The decay rate and damped frequency come from the peaks of "
-                "y(0.5, t) (parabolic interpolation, log-linear fit); "
+                f"pinned ends, ConstantRadii, default grid ({self.grid}), released from rest in "
+                "its first mode shape (amplitude 0.01). The decay rate and damped frequency "
+                "come from the peaks of y(0.5, t) (parabolic interpolation, log-linear fit); "
                 "zeta = sigma / sqrt(omega_d^2 + sigma^2). Expected "
                 f"zeta_1 = gamma / (2 mu omega_1) = {fmt(self.zeta_exact)} (omega_1 = pi).",
                 "",
@@ -371,4 +440,5 @@ def modal_damping(
         zeta_exact=zeta_exact,
         rows=rows,
         histories=histories,
+        grid=grid_label(default_grid(curve)),
     )

@@ -22,12 +22,13 @@ from pathlib import Path
 
 import numpy as np
 
-from . import assembly_study, dynamics_study, experiments, physics_study
+from . import assembly_study, dynamics_study, experiments, gauss_study, physics_study
 from .common import fmt
 
 #: Study parameters of the full report and of the quick one (tests, smoke runs).
 FULL = {
     "assembly": {},
+    "gauss": {},
     "stencil": {},
     "rest": {},
     "inertia": {},
@@ -39,11 +40,17 @@ FULL = {
 }
 QUICK = {
     "assembly": {"nus": (21, 41, 81), "degrees": (3,)},
+    "gauss": {
+        "curves": ("bent cubic", "experiment-1 stroke"),
+        "qs": (2, 3, 4, 5, 6),
+        "check_degrees": (3,),
+        "check_qs": (2, 4, 7),
+    },
     "stencil": {"nus": (21, 41, 81)},
     "rest": {"n_steps": 5},
     "inertia": {"dts": (2e-3, 1e-3), "duration": 0.04, "implicit_dt": 2e-3},
     "balance": {"dts": (2e-3, 1e-3), "duration": 0.04},
-    "modes": {"n_disks": (12,), "grids": (None,)},
+    "modes": {"n_disks": (12,), "grids": (None, "fd")},
     "sag": {"nus": (41, 81)},
     "damping": {"dt": 2e-2, "duration": 4.5, "schemes": ("explicit",)},
     "table1": {"n_steps": 60},
@@ -63,49 +70,61 @@ class Section:
 SECTIONS = (
     Section(
         "assembly",
-        "1. Engine assembly against the exact-integrand reference",
+        "1. Finite-difference assembly (the paper's scheme) against the exact-integrand reference",
         assembly_study.engine_vs_reference,
         "Relative errors of the engine's finite-difference M, D, K, distributed-force vector and "
-        "potential energy against `fem_reference` (scikit-fem Gauss quadrature of the exact "
+        "potential energy (section 6.1 of the paper, asked for with `grid=(nu, nv)` or "
+        "`Grid.knot_aligned`) against `fem_reference` (scikit-fem Gauss quadrature of the exact "
         "derivatives of J) over five refinements of two kinds of grid, the paper's uniform one "
-        "and the knot-aligned one the engine uses by default, with fitted orders, and the error "
-        "at the engine's default grid (`ddbsc.assembly.default_grid`).",
+        "and the knot-aligned one, with fitted orders, and the error at the FD default "
+        "`ddbsc.assembly.finite_difference_grid` (the engine's default grid before the Gauss "
+        "rule). The engine's default grid is now the Gauss rule of section 2.",
+    ),
+    Section(
+        "gauss",
+        "2. Gauss assembly (the default grid) against the exact-integrand reference",
+        gauss_study.gauss_rules,
+        "The engine's default grid, `ddbsc.assembly.default_grid(curve)` = "
+        "`Grid.gauss(knots, 4, 4)`: 4 Gauss-Legendre points per knot span along u, 4 across v, "
+        "derivatives of J exact (second-order jets). Its errors for q = 2 .. 7 points, beside "
+        "the FD default of section 1 on the same curve, the measured rate in q, and a check of "
+        "the implementation against `fem_reference` with the same rule.",
     ),
     Section(
         "stencil",
-        "2. The printed mixed-derivative stencil of eq. (21) (erratum 1)",
+        "3. The printed mixed-derivative stencil of eq. (21) (erratum 1)",
         assembly_study.misprinted_stencil,
         "",
     ),
     Section(
         "rest",
-        "3. The sign of G^T M q0 in eq. (23) (erratum 2)",
+        "4. The sign of G^T M q0 in eq. (23) (erratum 2)",
         dynamics_study.rest_state_sign,
         "",
     ),
     Section(
         "inertia",
-        "4. The inertia term (erratum 3) and the implicit scheme's dissipation",
+        "5. The inertia term (erratum 3) and the implicit scheme's dissipation",
         dynamics_study.inertia_energy,
         "",
     ),
     Section(
         "balance",
-        "5. Energy balance of each integrator",
+        "6. Energy balance of each integrator",
         dynamics_study.energy_balance,
         "",
     ),
     Section(
         "modes",
-        "6. Vibration frequencies of a string, a beam and both",
+        "7. Vibration frequencies of a string, a beam and both",
         physics_study.mode_frequencies,
         "",
     ),
-    Section("sag", "7. Static sag of a string", physics_study.string_sag, ""),
-    Section("damping", "8. Modal damping", physics_study.modal_damping, ""),
+    Section("sag", "8. Static sag of a string", physics_study.string_sag, ""),
+    Section("damping", "9. Modal damping", physics_study.modal_damping, ""),
     Section(
         "table1",
-        "9. Table 1: Experiments 1 and 2",
+        "10. Table 1: Experiments 1 and 2",
         experiments.table1,
         "",
     ),
@@ -138,21 +157,39 @@ def _git_commit() -> str:
         return "unknown"
 
 
+def _gauss_verdict(g) -> str:
+    """Where the Gauss default is far more accurate for K than the FD default, and where not."""
+    far = [r.name for r in g.runs.values() if r.factor("K") >= 100]
+    near = [r.name for r in g.runs.values() if r.factor("K") < 10]
+    out = ""
+    if far:
+        out += "At least 100 times smaller on the " + " and the ".join(far) + ". "
+    if near:
+        out += (
+            "Within a factor of 10 of the FD default's, or above it, on the "
+            + " and the ".join(near)
+            + " (section 2 measures which direction limits, and the q that reaches the FD "
+            "default). "
+        )
+    return out
+
+
 def summary(results: dict) -> list[str]:
     """Bullet points with the key numbers of the studies that were run."""
     out = []
     if "assembly" in results:
         a = results["assembly"][0]
         u, al = a.uniform, a.aligned
-        d = a.default["errors"]
+        d = a.fd_default["errors"]
         out.append(
-            "Assembly on the paper's uniform grid: M, D and the force vector converge at order "
+            "Finite-difference assembly on the paper's uniform grid: M, D and the force vector "
+            "converge at order "
             f"{fmt(u.orders['M'])}, {fmt(u.orders['D'])}, {fmt(u.orders['f'])}; K at "
             f"{fmt(u.orders['K'])} overall and {fmt(u.tail_orders['K'])} on the last three grids. "
-            "On the knot-aligned grid (the default kind): M, D, f at "
+            "On the knot-aligned grid (the kind of `finite_difference_grid`): M, D, f at "
             f"{fmt(al.orders['M'])}, {fmt(al.orders['D'])}, {fmt(al.orders['f'])}; K at "
             f"{fmt(al.orders['K'])} overall and {fmt(al.tail_orders['K'])} on the last three. "
-            f"At the default grid {a.default['label']}: M {fmt(d['M'])}, K {fmt(d['K'])}, "
+            f"At the FD default {a.fd_default['label']}: M {fmt(d['M'])}, K {fmt(d['K'])}, "
             f"f {fmt(d['f'])}, U {fmt(d['U'])}."
         )
         t3u, t3a = u.term_tail_orders.get(3, {}), al.term_tail_orders.get(3, {})
@@ -173,6 +210,29 @@ def summary(results: dict) -> list[str]:
                     "on the uniform grid too."
                 )
             out.append(line)
+    if "gauss" in results:
+        g = results["gauss"][0]
+        parts = [
+            f"{r.name} {fmt(r.default['errors']['K'])} against {fmt(r.fd['errors']['K'])}"
+            for r in g.runs.values()
+        ]
+        out.append(
+            "Gauss assembly at the default grid (4 x 4 points per knot span): relative K error "
+            "against the FD default's on the same curve: "
+            + "; ".join(parts)
+            + ". "
+            + _gauss_verdict(g)
+            + "Errors fall geometrically in the number of points, K by a factor of "
+            + ", ".join(f"{fmt(r.rates['K'])} ({r.name})" for r in g.runs.values())
+            + " per added point."
+        )
+        if g.check:
+            out.append(
+                "Implementation check: the engine's Gauss rule equals `fem_reference` with the "
+                f"same rule to {fmt(g.check_max)} (relative, M, D, K, f, degrees "
+                + ", ".join(k.split()[-1] for k in g.check if k.startswith("bent"))
+                + " and the fat cubic)."
+            )
     if "stencil" in results:
         s = results["stencil"][0]
         out.append(
@@ -214,13 +274,22 @@ def summary(results: dict) -> list[str]:
         m = results["modes"][0]
         out.append(
             "Frequencies of the first three transverse modes match the closed form to "
-            f"{fmt(m.max_error_default)} (relative, worst case) at the default grid."
+            f"{fmt(m.max_error_default)} (relative, worst case) at the default (Gauss) grid"
+            + (
+                f"; they differ from the exact-quadrature ones by at most "
+                f"{fmt(m.assembly_errors['default'])} (FD default: "
+                f"{fmt(m.assembly_errors.get('FD default'))}), so the error is the B-spline "
+                "discretisation's."
+                if "default" in m.assembly_errors
+                else "."
+            )
         )
     if "sag" in results:
         s = results["sag"][0]
         line = (
-            f"String sag: {fmt(s.default_error)} relative error at the default grid, order "
-            f"{fmt(s.order)} under refinement"
+            f"String sag: {fmt(s.default_error)} relative error at the default (Gauss) grid, "
+            f"{fmt(s.fd_error)} at the FD default, order {fmt(s.order)} under refinement of "
+            "the paper's uniform grid"
         )
         if s.reference_error is not None:
             line += f", {fmt(s.reference_error)} with the exact-quadrature matrices"
@@ -257,7 +326,11 @@ def write_report(results: dict, outdir: Path, quick: bool, total: float) -> Path
         f"Python {platform.python_version()}, numpy {np.__version__}).",
         "Produced by `ddbsc validate` / `python -m validation.report`; every number below is "
         "computed by the code in `validation/` at the time of the run. The errata and the "
-        "analytic benchmarks are those of `shared/notes/math.md`.",
+        "analytic benchmarks are those of `shared/notes/math.md`. Unless a section names "
+        "another grid, the engine runs on its default grid, `ddbsc.assembly.default_grid` "
+        "(Gauss, 4 x 4 points per knot span, exact derivatives of J); 'FD default' is "
+        "`ddbsc.assembly.finite_difference_grid`, the paper's finite-difference scheme at the "
+        "resolution that was the default before.",
         "",
         "## Summary",
         "",
