@@ -34,6 +34,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import kernels
+from .batched import BlockDiagonal
 from .bspline import basis_derivatives, find_span
 from .curve import (
     DiskBSpline,
@@ -52,6 +53,8 @@ MIN_INTERVALS, DEFAULT_NV = 80, 21
 NODES_PER_SPAN = 8
 #: Gauss points per knot span along u, and across v, of :func:`default_grid`.
 GAUSS_U, GAUSS_V = 4, 4
+#: Most coordinates a strand may have for its matrices to be kept as dense blocks too.
+DENSE_MAX = 96
 
 
 def default_grid(curve: DiskBSpline) -> Grid:
@@ -347,11 +350,14 @@ class AssemblyPlan:
         # the data slice [s nnz, (s + 1) nnz) of the CSR arrays.
         self._pattern = _sparsity(3 * n, 3 * lo, 3 * width)
         self._indices, self._indptr = _block_diagonal(self._pattern, self.strands)
-        inverse = self._pattern[2]
+        inverse, flat = self._pattern[2], self._pattern[4]
         if grid.exact:  # the exact kernels order a block's columns (coordinate, disk)
             order = np.arange(3 * width).reshape(width, 3).T.ravel()
             inverse = inverse.reshape(-1, 3 * width, 3 * width)[:, order[:, None], order]
-        self._scatter = inverse.ravel()
+            flat = flat.reshape(-1, 3 * width, 3 * width)[:, order[:, None], order]
+        self._scatter, self._dense_scatter = inverse.ravel(), flat.ravel()
+        #: True if the matrices are also kept as dense per-strand blocks (the fast path).
+        self.dense = bool(grid.exact and 3 * n <= DENSE_MAX)
         per_strand = nu * nv * 2 * 3 * width * (40 if grid.exact else 4)
         self.chunk = max(1, min(self.strands, self.CHUNK_FLOATS // per_strand))
 
@@ -558,24 +564,52 @@ class AssemblyPlan:
             d = m * self._damping_ratio
         return (m, d, k), coef
 
+    def exact_blocks(self, p: np.ndarray):
+        """Span blocks of M, D and K on a Gauss grid, and the point coefficients.
+
+        Returns
+        -------
+        blocks : sequence of 3 ndarrays, each shape (S, spans, m, m)
+            Columns ordered (coordinate, disk), see ``_scatter``.
+        coefficients : (A0, A1), each shape (S, nu, nv, 2, 3)
+            From the compiled kernel one array of shape (2, S, nu, nv, 2, 3), which
+            unpacks alike.
+        """
+        n = 3 * self.n_disks
+        p = np.asarray(p).reshape(-1, n)
+        if self.kernel == "numba":  # one pass: its temporaries are per point
+            return self._compiled_matrices(p)
+        parts = [self._exact_matrices(p[sl].ravel()) for sl in self.chunks()]
+        blocks = [np.concatenate([part[i] for part in parts]) for i in range(3)]
+        return blocks, self.coefficients(p.ravel())
+
+    def sparse(self, blocks: np.ndarray) -> sp.csr_array:
+        """The sparse (S 3N, S 3N) matrix of span blocks (S, spans, m, m)."""
+        return self._csr(self._csr_data(blocks))
+
+    def block_diagonal(self, blocks: np.ndarray) -> BlockDiagonal:
+        """The dense per-strand matrices (S, 3N, 3N) of span blocks (S, spans, m, m)."""
+        size = (3 * self.n_disks) ** 2
+        count = blocks.shape[0]
+        index = (self._dense_scatter[None, :] + size * np.arange(count)[:, None]).ravel()
+        dense = np.bincount(index, weights=blocks.ravel(), minlength=count * size)
+        return BlockDiagonal(dense.reshape(count, 3 * self.n_disks, 3 * self.n_disks))
+
     def matrices(self, p: np.ndarray):
         """Assemble ``M, D, K`` (sparse, (S 3N, S 3N)) at coordinates ``p`` (S 3N,).
 
-        Returns the three matrices and the node coefficients ``(A0, A1)`` (from the
-        compiled kernel: one array of shape (2, S, nu, nv, 2, 3), which unpacks alike).
+        Returns the three matrices and the node coefficients ``(A0, A1)`` (see
+        :meth:`exact_blocks`).
         """
-        nnz, n = self._pattern[3], 3 * self.n_disks
-        if self.kernel == "numba":  # one pass: its temporaries are per point
-            blocks, coefficients = self._compiled_matrices(np.asarray(p).reshape(-1, n))
-            m, d, k = (self._csr(self._csr_data(b)) for b in blocks)
+        if self.grid.exact:
+            blocks, coefficients = self.exact_blocks(p)
+            m, d, k = (self.sparse(b) for b in blocks)
             return m, d, k, coefficients
+        nnz = self._pattern[3]
         a0, a1 = self.coefficients(p)
         data = np.empty((3, self.strands * nnz))
         for sl in self.chunks():
-            if self.grid.exact:
-                blocks = self._exact_matrices(np.asarray(p).reshape(-1, n)[sl].ravel())
-            else:
-                blocks = self._local_matrices(a0[sl], a1[sl])
+            blocks = self._local_matrices(a0[sl], a1[sl])
             for out, b in zip(data, blocks, strict=True):
                 out[sl.start * nnz : sl.stop * nnz] = self._csr_data(b)
         m, d, k = (self._csr(x) for x in data)
@@ -654,18 +688,23 @@ def _run_stencils(grid: Grid):
 
 
 def _sparsity(size: int, starts: np.ndarray, width: int):
-    """CSR pattern and scatter map for dense blocks ``[s, s + width)^2`` at each start."""
+    """CSR pattern and scatter map for dense blocks ``[s, s + width)^2`` at each start.
+
+    Returns ``indices, indptr``, the CSR position of every block entry, the number of
+    nonzeros, and every block entry's flat position ``row * size + col``.
+    """
     idx = starts[:, None] + np.arange(width)
     rows = np.broadcast_to(idx[:, :, None], (starts.size, width, width)).ravel()
     cols = np.broadcast_to(idx[:, None, :], (starts.size, width, width)).ravel()
-    keys, inverse = np.unique(rows * size + cols, return_inverse=True)
+    flat = rows * size + cols
+    keys, inverse = np.unique(flat, return_inverse=True)
     indptr = np.searchsorted(keys // size, np.arange(size + 1))
-    return keys % size, indptr, inverse, keys.size
+    return keys % size, indptr, inverse, keys.size, flat
 
 
 def _block_diagonal(pattern, copies: int):
     """CSR ``indices, indptr`` of ``copies`` diagonal copies of one block's pattern."""
-    indices, indptr, _, nnz = pattern
+    indices, indptr, _, nnz, _ = pattern
     size = indptr.size - 1
     shift = np.arange(copies)[:, None]
     return (
@@ -682,6 +721,9 @@ class Assembly:
     M, D, K : scipy.sparse.csr_array, shape (3N, 3N)
         Mass, damping and stiffness matrices (symmetric, positive semi-definite);
         block-diagonal of shape (S 3N, S 3N) for a batch of S strands.
+    blocks : (M, D, K) as :class:`ddbsc.batched.BlockDiagonal`, or None
+        The same matrices as dense per-strand blocks, when the plan keeps them
+        (``plan.dense``: a Gauss grid and at most ``DENSE_MAX`` coordinates a strand).
     grid : Grid
     p : ndarray, shape (3N,) or (S 3N,)
         Coordinates the matrices were assembled at.
@@ -693,7 +735,31 @@ class Assembly:
         self.p = np.array(p, dtype=float)
         if self.p.shape != (plan.size,):
             raise ParameterError(f"p must have shape ({plan.size},), got {self.p.shape}")
-        self.M, self.D, self.K, self._coefficients = plan.matrices(self.p)
+        self.blocks = None
+        if plan.grid.exact:
+            self._spans, self._coefficients = plan.exact_blocks(self.p)
+            self._sparse = None
+            if plan.dense:
+                self.blocks = tuple(plan.block_diagonal(b) for b in self._spans)
+        else:
+            *self._sparse, self._coefficients = plan.matrices(self.p)
+
+    def _matrices(self):
+        if self._sparse is None:  # built when first asked for
+            self._sparse = [self.plan.sparse(b) for b in self._spans]
+        return self._sparse
+
+    @property
+    def M(self) -> sp.csr_array:
+        return self._matrices()[0]
+
+    @property
+    def D(self) -> sp.csr_array:
+        return self._matrices()[1]
+
+    @property
+    def K(self) -> sp.csr_array:
+        return self._matrices()[2]
 
     def inertia(self, pdot: np.ndarray) -> np.ndarray:
         """The inertia term ``I p'`` of eq. (19), ``I = int mu J^T J'``; same shape as p."""
@@ -761,11 +827,13 @@ class Assembly:
 
     def kinetic_energy(self, pdot: np.ndarray) -> float:
         """``1/2 p'^T M p'``."""
-        return 0.5 * float(pdot @ (self.M @ pdot))
+        m = self.M if self.blocks is None else self.blocks[0]
+        return 0.5 * float(pdot @ (m @ pdot))
 
     def potential_energy(self) -> float:
         """``U = 1/2 p^T K p`` (exact for the discrete functional, see math.md)."""
-        return 0.5 * float(self.p @ (self.K @ self.p))
+        k = self.K if self.blocks is None else self.blocks[2]
+        return 0.5 * float(self.p @ (k @ self.p))
 
 
 def assemble(curve: DiskBSpline, material: Material, grid=None) -> Assembly:

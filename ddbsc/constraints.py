@@ -711,7 +711,7 @@ def stack(reductions) -> Reduction:
     def shifted(name):
         return np.concatenate([getattr(r, name) + o for r, o in zip(reductions, n, strict=True)])
 
-    return Reduction(
+    stacked = Reduction(
         G=sp.csr_array(sp.block_diag([r.G for r in reductions], format="csr")),
         q0=np.concatenate([r.q0 for r in reductions]),
         A=sp.csr_array(sp.block_diag([r.A for r in reductions], format="csr")),
@@ -721,3 +721,5 @@ def stack(reductions) -> Reduction:
         pivot_indices=shifted("pivot_indices"),
         constraints=tuple(c for r in reductions for c in r.constraints),
     )
+    stacked.parts = reductions  # the strands' own reductions, for batched solvers
+    return stacked

@@ -38,6 +38,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from .batched import BlockDiagonal
 from .errors import SimulationError
 
 SCHEMES = ("implicit", "explicit")
@@ -108,12 +109,16 @@ def linear_system(
 def solve(A, b: np.ndarray) -> np.ndarray:
     """Solve the sparse banded system of one step (sparse LU, never a dense inverse).
 
+    A :class:`ddbsc.batched.BlockDiagonal` is solved block by block.
+
     Raises
     ------
     SimulationError
         If the matrix is singular (no mass somewhere, or a coordinate left free of every
         term by the constraints).
     """
+    if isinstance(A, BlockDiagonal):
+        return A.solve(b)
     try:
         lu = spla.splu(sp.csc_matrix(A))
     except RuntimeError as exc:  # scipy: "Factor is exactly singular"

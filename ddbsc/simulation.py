@@ -11,6 +11,7 @@ from functools import cached_property
 import numpy as np
 
 from .assembly import Assembly, AssemblyPlan
+from .batched import BatchedReduction
 from .constraints import Constraint, reduce, stack
 from .curve import DiskBSpline
 from .errors import CheckpointError, ConstraintError, CurveError, ParameterError, SimulationError
@@ -204,6 +205,10 @@ class Simulation:
         self._force_masks = _force_masks(self.forces)
         self.reduction = stack(reduce(c, k) for c, k in zip(self.constraints, curves, strict=True))
         self.plan = AssemblyPlan(curves[0], material, grid, strands=n)
+        # Dense per-strand blocks when the strands are short and reduce alike.
+        self._batched = None
+        if self.plan.dense:
+            self._batched = BatchedReduction.from_parts(self.reduction.parts)
         self._degree, self._knots = curves[0].degree, curves[0].knots
         p0 = np.concatenate([k.p for k in curves])
         p = self.reduction.expand(self.reduction.project(p0))
@@ -273,9 +278,13 @@ class Simulation:
             knots=self._knots,
         )
 
+    def _matrices(self, asm: Assembly, f: np.ndarray) -> Matrices:
+        if self._batched is not None:
+            return Matrices(*asm.blocks, f)
+        return Matrices(asm.M, asm.D, asm.K, f)
+
     def _matrices_at_next(self) -> Matrices:
-        asm = self._asm
-        now = Matrices(asm.M, asm.D, asm.K, self._f)
+        now = self._matrices(self._asm, self._f)
         if self.scheme == "implicit" and self.mass == "extrapolate" and self._prev_matrices:
             old = self._prev_matrices
             return Matrices(2 * now.M - old.M, 2 * now.D - old.D, 2 * now.K - old.K, now.f)
@@ -326,6 +335,8 @@ class Simulation:
             v = velocity_estimate(self.scheme, self.inertia, p, p_prev, self._p_prev2, dt)
             inertia_force = self._asm.inertia(v)
         A, b = linear_system(self.scheme, dt, now, p, p_prev, inertia_force, paper)
+        if self._batched is not None:
+            red = self._batched
         try:
             q = solve(red.reduce_matrix(A), red.reduce_vector(b - A @ red.q0))
         except SimulationError as exc:  # a singular system
@@ -343,7 +354,7 @@ class Simulation:
         if not (math.isfinite(asm.kinetic_energy(v_new)) and math.isfinite(asm.potential_energy())):
             raise self._fail(step, t, "non-finite energy")
         f_old = self._f
-        self._prev_matrices = Matrices(self._asm.M, self._asm.D, self._asm.K, f_old)
+        self._prev_matrices = self._matrices(self._asm, f_old)
         self._asm, self._f = asm, f_new
         dp = p_new - p
         dissipated = s.dissipated + float(dp @ (now.D @ dp)) / dt
@@ -399,7 +410,7 @@ class Simulation:
         if problem is not None:
             raise CheckpointError(f"checkpoint holds an impossible curve: {problem}")
         self._asm, f_prev = self._assemble(p_prev, t - self.dt)
-        self._prev_matrices = Matrices(self._asm.M, self._asm.D, self._asm.K, f_prev)
+        self._prev_matrices = self._matrices(self._asm, f_prev)
         self._asm, self._f = self._assemble(p, t)
         self._p, self._p_prev, self._p_prev2 = p, p_prev, p_prev2
         self.state = self._make_state(int(step), float(t), p, v, float(dissipated), float(work))

@@ -1,0 +1,119 @@
+"""Block-diagonal matrices of small dense blocks: the fast path of a batch of short strands.
+
+A batch of S strands of N disks has block-diagonal M, D and K with S blocks of 3N x 3N.
+When 3N is small (hair: 8 disks, 24 coordinates) a stack of dense blocks, with batched
+matrix products and LU solves, costs a fraction of the general sparse path (whose per-call
+overhead dominates at this size). :class:`BlockDiagonal` supports what the integrators
+use (``+``, ``-``, scalar ``*``, ``@`` on stacked vectors, the constraint reduction
+``G^T A G``, a solve) and converts to sparse for everything else;
+:class:`BatchedReduction` is :class:`ddbsc.constraints.Reduction` on such blocks.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from .errors import SimulationError
+
+
+class BlockDiagonal:
+    """``block_diag(B_0, ..., B_{S-1})`` stored as an array of shape (S, n, n).
+
+    Parameters
+    ----------
+    blocks : ndarray, shape (S, n, n)
+    """
+
+    __array_ufunc__ = None  # numpy defers to the reflected operators
+
+    def __init__(self, blocks: np.ndarray):
+        self.blocks = blocks
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        s, n, m = self.blocks.shape
+        return s * n, s * m
+
+    def __matmul__(self, x):
+        s, n, m = self.blocks.shape
+        x = np.asarray(x)
+        return np.matmul(self.blocks, x.reshape(s, m, 1)).reshape(s * n)
+
+    def __add__(self, other) -> BlockDiagonal:
+        return BlockDiagonal(self.blocks + other.blocks)
+
+    def __sub__(self, other) -> BlockDiagonal:
+        return BlockDiagonal(self.blocks - other.blocks)
+
+    def __mul__(self, scalar) -> BlockDiagonal:
+        return BlockDiagonal(self.blocks * float(scalar))
+
+    __rmul__ = __mul__
+
+    def tocsr(self) -> sp.csr_array:
+        return sp.csr_array(sp.block_diag(list(self.blocks), format="csr"))
+
+    def toarray(self) -> np.ndarray:
+        return self.tocsr().toarray()
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        """``A^{-1} b`` block by block (LU with partial pivoting), shape (S n,).
+
+        Raises
+        ------
+        SimulationError
+            If a block is singular, naming the first one.
+        """
+        s, n, _ = self.blocks.shape
+        try:
+            x = np.linalg.solve(self.blocks, np.asarray(b).reshape(s, n, 1))
+        except np.linalg.LinAlgError:
+            x = None
+        if x is None or not np.all(np.isfinite(x)):
+            bad = _first_singular(self.blocks)
+            where = f" (block {bad} of {s})" if s > 1 else ""
+            raise SimulationError(
+                f"the {s * n} x {s * n} system of the step is singular{where}; is the mass "
+                "density zero somewhere, or do the constraints leave a coordinate that no "
+                "term acts on?"
+            )
+        return x.reshape(s * n)
+
+
+def _first_singular(blocks: np.ndarray) -> int:
+    cond = np.linalg.cond(blocks)
+    bad = np.flatnonzero(~np.isfinite(cond) | (cond > 1.0 / np.finfo(float).eps))
+    return int(bad[0]) if bad.size else 0
+
+
+class BatchedReduction:
+    """``p = G q + q0`` with one dense ``G_s`` (n, f) per strand, all of the same size.
+
+    The methods used by the time steppers, with the meaning of
+    :class:`ddbsc.constraints.Reduction`'s, on :class:`BlockDiagonal` matrices.
+    """
+
+    def __init__(self, G: np.ndarray, q0: np.ndarray):
+        self.G = G  # (S, n, f)
+        self.q0 = q0  # (S n,)
+        self._GT = np.ascontiguousarray(G.transpose(0, 2, 1))
+
+    @classmethod
+    def from_parts(cls, parts) -> BatchedReduction | None:
+        """From per-strand reductions, or None if their reduced sizes differ."""
+        if len({(r.n, r.free) for r in parts}) != 1:
+            return None
+        G = np.stack([r.G.toarray() for r in parts])
+        return cls(G, np.concatenate([r.q0 for r in parts]))
+
+    def reduce_matrix(self, A: BlockDiagonal) -> BlockDiagonal:
+        return BlockDiagonal(np.matmul(self._GT, np.matmul(A.blocks, self.G)))
+
+    def reduce_vector(self, f: np.ndarray) -> np.ndarray:
+        s, n, _ = self.G.shape
+        return np.matmul(self._GT, np.asarray(f).reshape(s, n, 1)).ravel()
+
+    def expand(self, q: np.ndarray) -> np.ndarray:
+        s, _, f = self.G.shape
+        return np.matmul(self.G, np.asarray(q).reshape(s, f, 1)).ravel() + self.q0
