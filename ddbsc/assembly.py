@@ -28,6 +28,7 @@ precomputed by :class:`AssemblyPlan`.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -51,19 +52,38 @@ from .material import DENSITIES, Material
 MIN_INTERVALS, DEFAULT_NV = 80, 21
 #: Minimum u-intervals per knot span of :func:`finite_difference_grid`.
 NODES_PER_SPAN = 8
-#: Gauss points per knot span along u, and across v, of :func:`default_grid`.
+#: Gauss points per knot span along u, and across v, of :func:`default_grid` (at least).
 GAUSS_U, GAUSS_V = 4, 4
+#: Gauss points along the whole domain of :func:`default_grid` (at least).
+GAUSS_TOTAL = 20
+#: (largest |r'|/|c'| of the curve, Gauss points across v) of :func:`default_grid`.
+GAUSS_V_STEPS = ((0.5, GAUSS_V), (0.75, 6), (np.inf, 8))
 #: Most coordinates a strand may have for its matrices to be kept as dense blocks too.
 DENSE_MAX = 96
 
 
 def default_grid(curve: DiskBSpline) -> Grid:
-    """Default grid: :meth:`Grid.gauss`, 4 Gauss points per knot span along u, 4 across v.
+    """Default grid: :meth:`Grid.gauss` with the derivatives of J exact.
 
-    The error of K against the exact-integrand reference at this resolution, and the
-    convergence of the rule, are shown in the validation report (``ddbsc validate``).
+    Along u, ``max(4, ceil(20 / spans))`` points per knot span (a curve of few spans bends
+    more within each); across v, 4 points, or 6 and 8 for fat curves whose largest
+    ``|r'| / |c'|`` passes 0.5 and 0.75 (the integrand's branch points ``v = +-|c'|/|r'|``
+    then come close to ``v = +-1``). The errors of this rule against the exact-integrand
+    reference, beside the finite-difference default's, are in the validation report
+    (``ddbsc validate``).
     """
-    return Grid.gauss(curve.knots, GAUSS_U, GAUSS_V)
+    n_spans = np.unique(curve.knots).size - 1
+    per_span = max(GAUSS_U, -(-GAUSS_TOTAL // n_spans))
+    ratio = envelope_ratio(curve)
+    nv = next(n for bound, n in GAUSS_V_STEPS if ratio < bound)
+    return Grid.gauss(curve.knots, per_span, nv)
+
+
+def envelope_ratio(curve: DiskBSpline) -> float:
+    """Largest ``|r'| / |c'|`` at the nodes of :func:`finite_difference_grid` (< 1)."""
+    u = finite_difference_grid(curve).u
+    dc, dr = curve.skeleton(u, 1), curve.radius(u, 1)
+    return float(np.max(np.abs(dr) / np.hypot(dc[:, 0], dc[:, 1])))
 
 
 def finite_difference_grid(curve: DiskBSpline) -> Grid:
@@ -195,7 +215,8 @@ class Grid:
         the derivatives of J are taken exactly at the points (:mod:`ddbsc.jets`).
         """
         for label, n in (("per_span", per_span), ("nv", nv)):
-            if isinstance(n, bool) or int(n) != n or not 2 <= n <= MAX_GAUSS:
+            number = isinstance(n, numbers.Real) and not isinstance(n, bool)
+            if not (number and 2 <= n <= MAX_GAUSS and int(n) == n):
                 raise ParameterError(
                     f"a Gauss grid needs 2 to {MAX_GAUSS} points per direction, got {label} = {n!r}"
                 )

@@ -27,12 +27,12 @@ def _mul(a, b):
 
 
 def _add(*terms):
-    out = 0
+    out = None
     for t in terms:
         if isinstance(t, int) and t == 0:
             continue
-        out = t if isinstance(out, int) else out + t
-    return out
+        out = t if out is None else out + t
+    return 0 if out is None else out
 
 
 def _neg(a):
