@@ -367,6 +367,7 @@ class AssemblyPlan:
             )
         _, check_ders = basis_derivatives(curve.knots, k, self._check_u, 1)
         self._check_basis = (check_ders, find_span(curve.knots, k, self._check_u) - k)
+        self._check_dbasis = np.ascontiguousarray(check_ders[:, 1])
         # The pattern of one strand; a batch's matrix is block-diagonal, so strand s owns
         # the data slice [s nnz, (s + 1) nnz) of the CSR arrays.
         self._pattern = _sparsity(3 * n, 3 * lo, 3 * width)
@@ -445,11 +446,15 @@ class AssemblyPlan:
         On a Gauss grid the nodes of :func:`finite_difference_grid` are checked too.
         """
         basis, first = self._check_basis
-        disks = np.asarray(p).reshape(-1, self.n_disks, 3)
-        local = disks[:, first[:, None] + np.arange(self.degree + 1)]
-        d = np.matmul(basis, local)
-        dc, dr = d[..., 1, :2], d[..., 1, 2]
-        speed = np.hypot(dc[..., 0], dc[..., 1])
+        disks = np.asarray(p, dtype=float).reshape(-1, self.n_disks, 3)
+        if self.kernel == "numba":
+            dbasis = self._check_dbasis
+            speed, dr = kernels.tangent_and_radius_rate(np.ascontiguousarray(disks), first, dbasis)
+        else:
+            local = disks[:, first[:, None] + np.arange(self.degree + 1)]
+            d = np.matmul(basis, local)
+            dc, dr = d[..., 1, :2], d[..., 1, 2]
+            speed = np.hypot(dc[..., 0], dc[..., 1])
         bad = np.argwhere(~(np.abs(dr) < speed))
         if bad.size:
             s, i = bad[0]
@@ -610,6 +615,8 @@ class AssemblyPlan:
 
     def block_diagonal(self, blocks: np.ndarray) -> BlockDiagonal:
         """The dense per-strand matrices (S, 3N, 3N) of span blocks (S, spans, m, m)."""
+        if self.kernel == "numba":
+            return BlockDiagonal(kernels.dense_blocks(blocks, self.lo, self.n_disks))
         size = (3 * self.n_disks) ** 2
         count = blocks.shape[0]
         index = (self._dense_scatter[None, :] + size * np.arange(count)[:, None]).ravel()

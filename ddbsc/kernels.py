@@ -28,12 +28,15 @@ except ImportError:  # pragma: no cover - exercised where numba is absent
 
 #: True when the compiled kernel can be used.
 AVAILABLE = numba is not None
+#: numba options: IEEE arithmetic kept (no fastmath), but numpy's error model, so that a
+#: division is not a branch (a zero divisor gives inf/nan, which the steps check for).
+OPTIONS = {"cache": True, "error_model": "numpy"}
 
 
 def _jit(**options):
     if numba is None:  # pragma: no cover
         return lambda f: f
-    return numba.njit(cache=True, fastmath=False, **options)
+    return numba.njit(**OPTIONS, **options)
 
 
 @_jit(inline="always")
@@ -326,11 +329,41 @@ def _inertia(disks, rates, coef, ders, first, v, w_mu, out):
             _spread(out[s], g0, g1, basis, first[point], m1)
 
 
+def _derivatives(disks, first, dbasis, speed, dr):
+    """Kernel body of :func:`tangent_and_radius_rate`."""
+    m1 = dbasis.shape[1]
+    for s in range(disks.shape[0]):
+        for point in range(dbasis.shape[0]):
+            x = y = r = 0.0
+            for j in range(m1):
+                b = dbasis[point, j]
+                x += b * disks[s, first[point] + j, 0]
+                y += b * disks[s, first[point] + j, 1]
+                r += b * disks[s, first[point] + j, 2]
+            speed[s, point] = math.sqrt(x * x + y * y)
+            dr[s, point] = r
+
+
+def _dense(blocks, lo, out):
+    """Kernel body of :func:`dense_blocks`."""
+    n_strands, n_cells, size, _ = blocks.shape
+    m1 = size // 3
+    for s in range(n_strands):
+        for cell in range(n_cells):
+            base = 3 * lo[cell]
+            for p in range(size):
+                row = base + 3 * (p % m1) + p // m1  # (coordinate, disk) -> disk-major
+                for q in range(size):
+                    out[s, row, base + 3 * (q % m1) + q // m1] += blocks[s, cell, p, q]
+
+
 if numba is not None:
+    _derivatives_serial = numba.njit(**OPTIONS)(_derivatives)
+    _dense_serial = numba.njit(**OPTIONS)(_dense)
     # Serial: on a shared two-core machine threads gained nothing measurable.
-    _blocks_serial = numba.njit(cache=True)(_blocks)
-    _integrate_jt_serial = numba.njit(cache=True)(_integrate_jt)
-    _inertia_serial = numba.njit(cache=True)(_inertia)
+    _blocks_serial = numba.njit(**OPTIONS)(_blocks)
+    _integrate_jt_serial = numba.njit(**OPTIONS)(_integrate_jt)
+    _inertia_serial = numba.njit(**OPTIONS)(_inertia)
 
 
 def gauss_blocks(disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell):
@@ -406,4 +439,30 @@ def inertia(disks, rates, coef, ders, first, v, w_mu):
     """
     out = np.zeros_like(disks)
     _inertia_serial(disks, rates, coef, ders, first, v, w_mu, out)
+    return out
+
+
+def tangent_and_radius_rate(disks, first, dbasis):
+    """``|c'|`` and ``r'`` at points, each shape (S, n), from u-derivative basis rows.
+
+    Parameters
+    ----------
+    disks : ndarray, shape (S, N, 3)
+    first : ndarray of int, shape (n,)
+    dbasis : ndarray, shape (n, k + 1)
+        First derivatives of the active disks' basis functions.
+    """
+    shape = (disks.shape[0], dbasis.shape[0])
+    speed, dr = np.empty(shape), np.empty(shape)
+    _derivatives_serial(disks, first, dbasis, speed, dr)
+    return speed, dr
+
+
+def dense_blocks(blocks, lo, n_disks):
+    """Per-strand dense matrices (S, 3N, 3N) of span blocks (S, spans, m, m) at disks ``lo``.
+
+    Block columns are ordered (coordinate, disk), as :func:`gauss_blocks` writes them.
+    """
+    out = np.zeros((blocks.shape[0], 3 * n_disks, 3 * n_disks))
+    _dense_serial(np.ascontiguousarray(blocks), lo, out)
     return out
