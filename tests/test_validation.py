@@ -10,7 +10,14 @@ import numpy as np
 import pytest
 
 from ddbsc import assemble
-from ddbsc.assembly import Grid, default_grid, finite_difference_grid
+from ddbsc.assembly import (
+    GAUSS_U,
+    GAUSS_V,
+    Grid,
+    default_grid,
+    envelope_ratio,
+    finite_difference_grid,
+)
 from validation import assembly_study, gauss_study, report
 from validation.assembly_study import force_field, mixed_derivative, term_material
 from validation.common import (
@@ -131,22 +138,66 @@ def test_gauss_errors_fall_with_the_number_of_points(quick):
     assert o[-1] > 1.5 * o[0], o
 
 
+#: ``default_grid`` of the study's curves, (points per knot span, nv): at least GAUSS_TOTAL = 20
+#: points along u, nv = 8 for the fat curve (max abs(r') / abs(c') = 0.876). The margins below
+#: are measured at these grids.
+DEFAULT_RULES = {
+    "bent cubic": (7, 4),
+    "bent quartic": (10, 4),
+    "fat cubic": (7, 8),
+    "experiment-1 stroke": (4, 4),
+    "bench strand": (4, 4),
+}
+#: Smallest FD K error / Gauss default K error accepted (measured 126, 1932, 9.8, 1.1e5, 442).
+K_MARGINS = {
+    "bent cubic": 50,
+    "bent quartic": 500,
+    "fat cubic": 5,
+    "experiment-1 stroke": 1e4,
+    "bench strand": 100,
+}
+
+
 def test_gauss_default_against_the_fd_default(quick):
     g = result(quick, "gauss")
-    stroke, bent = g.runs["experiment-1 stroke"], g.runs["bent cubic"]
-    for r in (stroke, bent):
-        assert r.default["label"] == f"{5 * 4 if r is stroke else 3 * 4} x 4 Gauss"
-        assert r.default["points"] < r.fd["points"] / 20
+    assert set(g.runs) == set(gauss_study.CURVES) == set(DEFAULT_RULES)
+    for name, r in g.runs.items():
+        grid = default_grid(gauss_study.CURVES[name][0]())
+        nu, nv = grid.shape
+        assert (r.default_q, r.default_nv) == (nu // r.spans, nv) == DEFAULT_RULES[name]
+        assert r.default["label"] == f"{nu} x {nv} Gauss"
+        assert r.default["points"] == nu * nv < r.fd["points"] / 10
+        assert r.default_on_ladder == (r.default_q == r.default_nv), name
+        # Better than the FD default on every matrix and the force, by a measured margin.
+        assert r.factor("K") > K_MARGINS[name], (name, r.factor("K"))
+        for key in ("M", "D", "f"):
+            assert r.factor(key) > 50, (name, key, r.factor(key))
+    # Where the rule adds points (few spans, fat), 4 x 4 per span was only comparable with the
+    # FD default (measured FD K / K 1.26, 0.57, 0.88) and the default is more than 10 times
+    # better than it.
+    for name, rule in DEFAULT_RULES.items():
+        r = g.runs[name]
+        e4 = r.errors["K"][r.qs.index(GAUSS_U)]
+        if rule == (GAUSS_U, GAUSS_V):
+            assert r.default["errors"]["K"] == pytest.approx(e4, rel=1e-12)
+        else:
+            assert r.factor_at(GAUSS_U) < 2, (name, r.factor_at(GAUSS_U))
+            assert r.default["errors"]["K"] * 10 < e4, name
+    # The fat curve's default (7 x 8) is u-limited: twice nv changes little (measured 3.03e-3
+    # against 2.99e-3), twice the points per span cut K by 4 (7.66e-4).
+    fat = g.runs["fat cubic"]
+    e = fat.default["errors"]["K"]
+    assert fat.default_doubled["u"] < e / 3 and fat.default_doubled["v"] == pytest.approx(
+        e, rel=0.1
+    )
     # The straight, constant-speed stroke: orders of magnitude better than the FD default.
+    stroke = g.runs["experiment-1 stroke"]
     for key in ("M", "D", "K", "f"):
-        assert stroke.default["errors"][key] * 100 < stroke.fd["errors"][key], key
-    # The bent 6-disk curve (3 spans, strongly bent): the default's K is only comparable with
-    # the FD default's (measured 2.2e-3 against 2.7e-3); M and f are 10 times better, and
-    # q = 6 beats the FD K by more than 10.
-    assert bent.default["errors"]["K"] < bent.fd["errors"]["K"] < 2 * bent.default["errors"]["K"]
-    for key in ("M", "f"):
-        assert bent.default["errors"][key] * 10 < bent.fd["errors"][key], key
-    assert bent.errors["K"][bent.qs.index(6)] * 10 < bent.fd["errors"]["K"]
+        assert stroke.default["errors"][key] * 1000 < stroke.fd["errors"][key], key
+    # The texts follow the rule: no "4 x 4 default", the defaults named per curve.
+    text = g.to_markdown()
+    assert "4 x 4 default" not in text and gauss_study.rule_text() in text
+    assert "**default 7 per span x nv 4**" in text and "**4 (default)**" in text
 
 
 def test_gauss_study_curves_and_reference():
@@ -160,14 +211,27 @@ def test_gauss_study_curves_and_reference():
     fine = fem.assemble(curve, m, refine=gauss_study.REFERENCE_REFINE + 1)
     assert relative_error(target["K"], fine.K) < 1e-12
     assert relative_error(target["f"], fem.distributed_force(curve, force_field)) < 1e-12
-    # Its error is the u-direction's: more points in v alone change nothing.
-    e44 = gauss_study.engine_errors(curve, m, default_grid(curve), target)["K"]
-    e48 = gauss_study.engine_errors(curve, m, Grid.gauss(curve.knots, 4, 8), target)["K"]
-    e84 = gauss_study.engine_errors(curve, m, Grid.gauss(curve.knots, 8, 4), target)["K"]
+
+    def k_error(grid):
+        return gauss_study.engine_errors(curve, m, grid, target)["K"]
+
+    # At 4 x 4 its error is the u-direction's: more points in v alone change nothing.
+    e44, e48, e84 = (k_error(Grid.gauss(curve.knots, *qv)) for qv in ((4, 4), (4, 8), (8, 4)))
     assert e48 == pytest.approx(e44, rel=1e-3) and e84 < e44 / 100
-    assert gauss_study.envelope_ratio(fat_curve()) == pytest.approx(
-        fem.envelope_ratio(fat_curve()), rel=1e-6
-    )
+    # The default (3 spans: ceil(20 / 3) = 7 per span, nv 4) is the u-refined rule, and v is
+    # converged there too (measured 2.17e-5, 100 times below 4 x 4).
+    grid = default_grid(curve)
+    assert grid.shape == (21, 4)
+    e_default = k_error(grid)
+    assert e_default == pytest.approx(k_error(Grid.gauss(curve.knots, 7, 4)), rel=1e-12)
+    assert k_error(Grid.gauss(curve.knots, 7, 8)) == pytest.approx(e_default, rel=1e-3)
+    assert e_default < e44 / 50
+    # The fat curve: the study's envelope ratio is fem_reference's, and default_grid's (on the
+    # FD nodes) is close enough to pick nv = 8.
+    fat = fat_curve()
+    assert gauss_study.envelope_ratio(fat) == pytest.approx(fem.envelope_ratio(fat), rel=1e-6)
+    assert envelope_ratio(fat) == pytest.approx(fem.envelope_ratio(fat), rel=1e-3)
+    assert default_grid(fat).shape == (21, 8)
 
 
 def test_geometric_rate_and_local_orders():

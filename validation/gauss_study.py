@@ -2,12 +2,16 @@
 
 ``Grid.gauss(knots, q, nv)`` puts ``q`` Gauss-Legendre points in every knot span along u and
 ``nv`` across ``v in [-1, 1]``, and takes the derivatives of J exactly (second-order jets).
-Two questions:
+``default_grid(curve)`` chooses ``q = max(GAUSS_U, ceil(GAUSS_TOTAL / spans))`` and ``nv`` from
+``GAUSS_V_STEPS`` by the curve's largest ``|r'| / |c'|`` (:func:`rule_text`); the study reads the
+default's ``q`` and ``nv`` back from the grid of each curve. Two questions:
 
 - accuracy: the errors of M, D, K and of a distributed force against the fine
-  :mod:`fem_reference` assembly, for ``q = nv = 2 .. 7`` and with one direction held at the
-  default 4, beside the finite-difference default (:func:`ddbsc.assembly.finite_difference_grid`,
-  the paper's scheme) on the same curve, and the measured rate at which the errors fall;
+  :mod:`fem_reference` assembly, for ``q = nv = 2 .. 7`` and with one direction held at
+  ``GAUSS_U`` (``GAUSS_V``), the rule's minimum, and at the curve's ``default_grid`` (its own
+  row when it is not on the ``q = nv`` ladder), beside the finite-difference default
+  (:func:`ddbsc.assembly.finite_difference_grid`, the paper's scheme) on the same curve, and
+  the measured rate at which the errors fall;
 - implementation: the engine at ``Grid.gauss(knots, q, q)`` against
   ``fem_reference.assemble(..., order=2q - 1, refine=0, v_elements=1)``, which is the same
   tensor Gauss rule computed by independent code (sympy-derived derivatives of J, scikit-fem
@@ -24,7 +28,15 @@ from pathlib import Path
 import numpy as np
 
 from ddbsc import DiskBSpline, Material, assemble
-from ddbsc.assembly import GAUSS_U, GAUSS_V, Grid, default_grid, finite_difference_grid
+from ddbsc.assembly import (
+    GAUSS_TOTAL,
+    GAUSS_U,
+    GAUSS_V,
+    GAUSS_V_STEPS,
+    Grid,
+    default_grid,
+    finite_difference_grid,
+)
 
 from .assembly_study import force_field, n_spans
 from .common import (
@@ -90,6 +102,31 @@ def envelope_ratio(curve: DiskBSpline, samples: int = 65) -> float:
     dc = np.asarray(curve.skeleton(u, 1))
     dr = np.asarray(curve.radius(u, 1))
     return float(np.max(np.abs(dr) / np.hypot(dc[:, 0], dc[:, 1])))
+
+
+def rule_text() -> str:
+    """The rule of :func:`ddbsc.assembly.default_grid` in words, from its constants."""
+    steps = [
+        f"{n} below {bound:g}" if np.isfinite(bound) else f"{n} above" for bound, n in GAUSS_V_STEPS
+    ]
+    return (
+        f"max({GAUSS_U}, ceil({GAUSS_TOTAL} / spans)) Gauss-Legendre points per knot span along "
+        f"u (`GAUSS_U`, `GAUSS_TOTAL`: at least {GAUSS_TOTAL} along the curve), and nv points "
+        "across v by the curve's largest abs(r') / abs(c') (`ddbsc.assembly.envelope_ratio`): "
+        + _and(steps)
+        + " (`GAUSS_V_STEPS`)"
+    )
+
+
+def _limit(r) -> str:
+    """Which direction limits the default grid of a :class:`CurveRun`, from its doublings."""
+    e, du, dv = r.default["errors"]["K"], r.default_doubled["u"], r.default_doubled["v"]
+    numbers = f"(twice the points per span: K {fmt(du)}, twice nv: {fmt(dv)}, against {fmt(e)})"
+    if du < e / 2 and dv > e / 2:
+        return "u limits " + numbers
+    if dv < e / 2 and du > e / 2:
+        return "v limits " + numbers
+    return "neither doubling alone settles it " + numbers
 
 
 def _and(items) -> str:
@@ -204,12 +241,17 @@ class CurveRun:
     errors : dict of str to list of float
         ``KEYS`` -> errors at ``(q, q)``.
     k_nv : list of float
-        K error at ``(GAUSS_U, nv = q)``: v refined alone.
+        K error at ``(GAUSS_U, nv = q)``: v refined alone from the rule's minimum.
     k_nu : list of float
-        K error at ``(q, GAUSS_V)``: u refined alone.
+        K error at ``(q, GAUSS_V)``: u refined alone from the rule's minimum.
     default : dict
         ``{"label", "points", "errors", "maxabs_K", "seconds"}`` at ``default_grid(curve)``
         (``maxabs_K``: ``max |K - K_ref| / max |K_ref|``).
+    default_q, default_nv : int
+        Points per knot span and across v of ``default_grid(curve)`` (from its shape).
+    default_doubled : dict
+        ``{"u", "v"}`` -> K error at ``(2 default_q, default_nv)`` and at
+        ``(default_q, 2 default_nv)``: which direction limits the default.
     fd : dict
         The same at ``finite_difference_grid(curve)``.
     rates : dict of str to float
@@ -231,10 +273,29 @@ class CurveRun:
     k_nv: list
     k_nu: list
     default: dict
+    default_q: int
+    default_nv: int
+    default_doubled: dict
     fd: dict
     rates: dict
     orders: dict
     reference_self: float | None = None
+
+    @property
+    def default_on_ladder(self) -> bool:
+        """True when the default grid is one of the ``(q, q)`` rules of the study."""
+        return self.default_q == self.default_nv and self.default_q in self.qs
+
+    @property
+    def default_name(self) -> str:
+        """``"7 per span x nv 4"``."""
+        return f"{self.default_q} per span x nv {self.default_nv}"
+
+    def factor_at(self, q: int, key: str = "K") -> float | None:
+        """FD default's error over the ``(q, q)`` rule's (None if q is not in the study)."""
+        if q not in self.qs:
+            return None
+        return self.fd["errors"][key] / self.errors[key][self.qs.index(q)]
 
     def factor(self, key: str = "K") -> float:
         """FD default's error over the Gauss default's (above 1: Gauss is more accurate)."""
@@ -249,12 +310,19 @@ class CurveRun:
     def table(self) -> str:
         rows = []
         for i, q in enumerate(self.qs):
-            is_default = (q, q) == (GAUSS_U, GAUSS_V)
+            is_default = self.default_on_ladder and q == self.default_q
             label = f"**{q} (default)**" if is_default else str(q)
             rows.append(
                 [label, self.points[i]]
                 + [self.errors[k][i] for k in KEYS]
                 + [self.k_nv[i], self.k_nu[i]]
+            )
+        if not self.default_on_ladder:
+            d = self.default
+            rows.append(
+                [f"**default {self.default_name}**", d["points"]]
+                + [d["errors"][k] for k in KEYS]
+                + ["", ""]
             )
         fd = self.fd
         rows.append(
@@ -308,7 +376,7 @@ class GaussStudy:
                     f"{fd['label']}: {fd['points']}",
                     fd["errors"]["M"],
                     fd["errors"]["K"],
-                    f"{d['label']}: {d['points']}",
+                    f"{d['label']} ({r.default_name}): {d['points']}",
                     d["errors"]["M"],
                     d["errors"]["K"],
                     r.factor("K"),
@@ -339,44 +407,83 @@ class GaussStudy:
             d, fd = r.default, r.fd
             head = (
                 f"- {r.name} ({r.spans} spans, max abs(r')/abs(c') = {fmt(r.envelope)}): "
-                f"the Gauss default's K error {fmt(d['errors']['K'])} ({d['points']} points) "
-                f"against the FD default's {fmt(fd['errors']['K'])} ({fd['points']} nodes), "
+                f"the Gauss default ({r.default_name}) has K error {fmt(d['errors']['K'])} "
+                f"({d['points']} points) against the FD default's {fmt(fd['errors']['K'])} "
+                f"({fd['points']} nodes), "
             )
             if factor >= 1:
                 head += f"{fmt(factor)} times smaller"
             else:
                 head += f"{fmt(1 / factor)} times larger"
             head += f"; M {fmt(d['errors']['M'])} against {fmt(fd['errors']['M'])}"
+            base = r.factor_at(GAUSS_U) if GAUSS_U == GAUSS_V else None
+            if (r.default_q, r.default_nv) != (GAUSS_U, GAUSS_V) and base is not None:
+                e4 = r.errors["K"][r.qs.index(GAUSS_U)]
+                head += (
+                    f"; at the rule's minimum {GAUSS_U} x {GAUSS_V} per span K would be "
+                    f"{fmt(e4)} (FD K / K {fmt(base)})"
+                )
             if factor < 100:
                 head += (
                     f"; q = {m} points per span (nv = q) reach the FD default's K"
                     if m is not None
-                    else f"; no q up to {max(r.qs)} reaches the FD default's K"
+                    else f"; no q = nv up to {max(r.qs)} reaches the FD default's K"
                 )
             out.append(head + ".")
-        weak = [r for r in self.runs.values() if r.factor("K") < 10]
-        strong = [r for r in self.runs.values() if r.factor("K") >= 100]
-        if weak:
-            fewer = [r.fd["points"] / r.default["points"] for r in weak]
+        runs = list(self.runs.values())
+        by_factor = sorted(runs, key=lambda r: r.factor("K"))
+        worse = [r for r in runs if r.factor("K") < 1]
+        fewer = [r.fd["points"] / r.default["points"] for r in runs]
+        lo, hi = by_factor[0], by_factor[-1]
+        if worse:
             line = (
-                "So the 4 x 4 default is not uniformly more accurate than the paper's scheme at "
-                "its default resolution: on "
-                + _and(f"the {r.name}" for r in weak)
-                + " its K error is within a factor of 10 of the FD default's or above it (with "
-                f"{fmt(min(fewer))} to {fmt(max(fewer))} times fewer evaluation points)"
+                "The Gauss default's K error is above the FD default's on "
+                + _and(f"the {r.name}" for r in worse)
+                + f"; on the other curves it is smaller, by up to {fmt(hi.factor('K'))} "
+                f"({hi.name})"
             )
-            if strong:
-                line += (
-                    "; on "
-                    + _and(f"the {r.name}" for r in strong)
-                    + " it is at least 100 times smaller"
+        else:
+            line = (
+                "The Gauss default's K error is below the FD default's on every curve of the "
+                f"study, by a factor of {fmt(lo.factor('K'))} ({lo.name}) to "
+                f"{fmt(hi.factor('K'))} ({hi.name})"
+            )
+        line += (
+            f", with {fmt(min(fewer))} to {fmt(max(fewer))} times fewer evaluation points; "
+            "M by a factor of "
+            f"{fmt(min(r.factor('M') for r in runs))} to {fmt(max(r.factor('M') for r in runs))}."
+        )
+        small = [r for r in runs if 1 <= r.factor("K") < 10]
+        if small:
+            line += (
+                " The margin is below 10 on "
+                + _and(f"the {r.name} ({fmt(r.factor('K'))}, nv = {r.default_nv})" for r in small)
+                + "; more accuracy there costs a larger rule (`grid=Grid.gauss(knots, q, nv)`): "
+                + _and(
+                    f"on the {r.name}, twice the points per span ({2 * r.default_q} x "
+                    f"{r.default_nv}) give K {fmt(r.default_doubled['u'])}, twice nv "
+                    f"({r.default_q} x {2 * r.default_nv}) {fmt(r.default_doubled['v'])}"
+                    for r in small
                 )
-            out += [
-                "",
-                line + ". More accuracy costs a larger q (`grid=Grid.gauss(knots, q, q)`), at "
-                "the geometric rates of the tables below.",
-            ]
-        maxabs = ", ".join(f"{r.name} {fmt(r.default['maxabs_K'])}" for r in self.runs.values())
+                + "."
+            )
+        raised = [
+            r
+            for r in runs
+            if (r.default_q, r.default_nv) != (GAUSS_U, GAUSS_V) and r.factor_at(GAUSS_U)
+        ]
+        if raised and GAUSS_U == GAUSS_V:
+            kept = [r.name for r in runs if (r.default_q, r.default_nv) == (GAUSS_U, GAUSS_V)]
+            line += (
+                f" With {GAUSS_U} x {GAUSS_V} per span (the rule's minimum"
+                + (", the default of the " + _and(kept) if kept else "")
+                + ") the factor would be "
+                + _and(f"{fmt(r.factor_at(GAUSS_U))} on the {r.name}" for r in raised)
+                + ": that is what the extra points along u (few spans) and across v (large "
+                "abs(r') / abs(c')) of `default_grid` buy."
+            )
+        out += ["", line]
+        maxabs = ", ".join(f"{r.name} {fmt(r.default['maxabs_K'])}" for r in runs)
         out += [
             "",
             "In the relative max-abs entry norm (max abs(K - K_ref) / max abs(K_ref), the norm "
@@ -401,14 +508,19 @@ class GaussStudy:
                 f"The bent cubic has {bent.spans} spans for a strongly bent skeleton: at q = "
                 f"{bent.qs[i]}, refining u alone (nv = {GAUSS_V}) gives K {fmt(bent.k_nu[i])}, "
                 f"refining both {fmt(bent.errors['K'][i])}, refining v alone "
-                f"(q = {GAUSS_U}) {fmt(bent.k_nv[i])}: its error is the u-direction's."
+                f"(q = {GAUSS_U}) {fmt(bent.k_nv[i])}: its error is the u-direction's, which is "
+                f"why `default_grid` puts at least {GAUSS_TOTAL} points along u "
+                f"({bent.default_name} here: K {fmt(bent.default['errors']['K'])})."
             )
         if fat is not None:
             i = len(fat.qs) - 1
             parts.append(
-                f"On the fat cubic both directions limit: at q = {fat.qs[i]}, u refined alone "
+                f"On the fat cubic both directions limit from {GAUSS_U} x {GAUSS_V}: at q = "
+                f"{fat.qs[i]}, u refined alone "
                 f"leaves K at {fmt(fat.k_nu[i])}, v refined alone at {fmt(fat.k_nv[i])}, both "
-                f"together reach {fmt(fat.errors['K'][i])}."
+                f"together reach {fmt(fat.errors['K'][i])}; its default, {fat.default_name} "
+                f"(abs(r') / abs(c') up to {fmt(fat.envelope)}), has K "
+                f"{fmt(fat.default['errors']['K'])}, and there " + _limit(fat) + "."
             )
         parts.append(
             "The experiment-1 stroke is straight with constant parametric speed (disks at the "
@@ -456,12 +568,16 @@ class GaussStudy:
             "distinct and nonzero) on every curve. Errors are relative: Frobenius for M, D, K, "
             "2-norm for the force vector of the non-uniform load `assembly_study.force_field`. "
             "The Gauss grid `Grid.gauss(knots, q, nv)` has q points per knot span along u and nv "
-            f"across v; the default (`default_grid`) is q = {GAUSS_U}, nv = {GAUSS_V}. The FD "
+            "across v; the default (`default_grid`) has "
+            + rule_text()
+            + ", so it depends on the curve (each table marks it, or gives it its own row when "
+            "it is not one of the q = nv rules). The FD "
             "default is `finite_difference_grid` (the paper's scheme, knot-aligned, section 1). "
             "'points' counts the Gauss points (spans x q x nv), 'nodes' the FD grid's nodes: "
             "each is where J and its derivatives are evaluated.",
             "",
-            "**Summary per curve** (Gauss default = 4 x 4 per span):",
+            "**Summary per curve** (Gauss default = `default_grid(curve)`, points per knot "
+            "span x nv):",
             "",
             self._summary_table(),
             "",
@@ -515,18 +631,22 @@ class GaussStudy:
             series = {f"{k} (q = nv)": (r.qs, r.errors[k]) for k in ("M", "K", "f")}
             series[f"K, u at {GAUSS_U}, nv = q"] = (r.qs, r.k_nv)
             series[f"K, nv at {GAUSS_V}, u = q"] = (r.qs, r.k_nu)
+            series[f"K at the default ({r.default_name})"] = (
+                [r.default_q],
+                [r.default["errors"]["K"]],
+            )
             paths.append(
                 semilogy(
                     outdir / f"gauss_{slug}.png",
                     series,
                     "Gauss points per knot span q",
                     "relative error vs fem_reference",
-                    f"Gauss assembly, {r.name} (dotted: default q = {GAUSS_U})",
+                    f"Gauss assembly, {r.name} (dotted: default, {r.default_name})",
                     levels={
                         f"FD default {r.fd['label']}: K": r.fd["errors"]["K"],
                         "FD default: M": r.fd["errors"]["M"],
                     },
-                    mark_x=GAUSS_U,
+                    mark_x=r.default_q,
                 )
             )
         return paths
@@ -545,6 +665,9 @@ def _run_curve(name: str, ref: FineReference, qs: Sequence[int], material: Mater
     k_nu = [
         engine_errors(curve, material, Grid.gauss(curve.knots, q, GAUSS_V), target)["K"] for q in qs
     ]
+
+    grid = default_grid(curve)
+    default_q, default_nv = grid.shape[0] // spans, grid.shape[1]
 
     def at(grid) -> dict:
         nu, nv = grid.shape
@@ -570,7 +693,17 @@ def _run_curve(name: str, ref: FineReference, qs: Sequence[int], material: Mater
         errors=errors,
         k_nv=k_nv,
         k_nu=k_nu,
-        default=at(default_grid(curve)),
+        default=at(grid),
+        default_q=default_q,
+        default_nv=default_nv,
+        default_doubled={
+            "u": engine_errors(
+                curve, material, Grid.gauss(curve.knots, 2 * default_q, default_nv), target
+            )["K"],
+            "v": engine_errors(
+                curve, material, Grid.gauss(curve.knots, default_q, 2 * default_nv), target
+            )["K"],
+        },
         fd=at(finite_difference_grid(curve)),
         rates={k: geometric_rate(qs, errors[k]) for k in KEYS},
         orders={k: local_orders(qs, errors[k]) for k in KEYS},

@@ -41,7 +41,6 @@ FULL = {
 QUICK = {
     "assembly": {"nus": (21, 41, 81), "degrees": (3,)},
     "gauss": {
-        "curves": ("bent cubic", "experiment-1 stroke"),
         "qs": (2, 3, 4, 5, 6),
         "check_degrees": (3,),
         "check_qs": (2, 4, 7),
@@ -85,10 +84,12 @@ SECTIONS = (
         "2. Gauss assembly (the default grid) against the exact-integrand reference",
         gauss_study.gauss_rules,
         "The engine's default grid, `ddbsc.assembly.default_grid(curve)` = "
-        "`Grid.gauss(knots, 4, 4)`: 4 Gauss-Legendre points per knot span along u, 4 across v, "
-        "derivatives of J exact (second-order jets). Its errors for q = 2 .. 7 points, beside "
-        "the FD default of section 1 on the same curve, the measured rate in q, and a check of "
-        "the implementation against `fem_reference` with the same rule.",
+        "`Grid.gauss(knots, per_span, nv)` with "
+        + gauss_study.rule_text()
+        + "; derivatives of J exact (second-order jets). The errors of the Gauss rules for "
+        "q = 2 .. 7 points and of each curve's default, beside the FD default of section 1 on "
+        "the same curve, the measured rate in q, and a check of the implementation against "
+        "`fem_reference` with the same rule.",
     ),
     Section(
         "stencil",
@@ -158,18 +159,19 @@ def _git_commit() -> str:
 
 
 def _gauss_verdict(g) -> str:
-    """Where the Gauss default is far more accurate for K than the FD default, and where not."""
-    far = [r.name for r in g.runs.values() if r.factor("K") >= 100]
-    near = [r.name for r in g.runs.values() if r.factor("K") < 10]
+    """How much more accurate for K the Gauss default is than the FD default, per curve."""
+    runs = sorted(g.runs.values(), key=lambda r: r.factor("K"))
+    worse = [r.name for r in runs if r.factor("K") < 1]
     out = ""
-    if far:
-        out += "At least 100 times smaller on the " + " and the ".join(far) + ". "
-    if near:
+    if worse:
+        out += "Above the FD default's on the " + " and the ".join(worse) + ". "
+    better = [r for r in runs if r.factor("K") >= 1]
+    if better:
         out += (
-            "Within a factor of 10 of the FD default's, or above it, on the "
-            + " and the ".join(near)
-            + " (section 2 measures which direction limits, and the q that reaches the FD "
-            "default). "
+            ("Smaller on every curve" if not worse else "Smaller on the others")
+            + ", by a factor of "
+            + ", ".join(f"{fmt(r.factor('K'))} ({r.name})" for r in better)
+            + ". "
         )
     return out
 
@@ -213,12 +215,14 @@ def summary(results: dict) -> list[str]:
     if "gauss" in results:
         g = results["gauss"][0]
         parts = [
-            f"{r.name} {fmt(r.default['errors']['K'])} against {fmt(r.fd['errors']['K'])}"
+            f"{r.name} ({r.default_name}) {fmt(r.default['errors']['K'])} against "
+            f"{fmt(r.fd['errors']['K'])}"
             for r in g.runs.values()
         ]
         out.append(
-            "Gauss assembly at the default grid (4 x 4 points per knot span): relative K error "
-            "against the FD default's on the same curve: "
+            "Gauss assembly at the default grid (`default_grid`: "
+            + gauss_study.rule_text()
+            + "): relative K error against the FD default's on the same curve: "
             + "; ".join(parts)
             + ". "
             + _gauss_verdict(g)
@@ -328,7 +332,7 @@ def write_report(results: dict, outdir: Path, quick: bool, total: float) -> Path
         "computed by the code in `validation/` at the time of the run. The errata and the "
         "analytic benchmarks are those of `shared/notes/math.md`. Unless a section names "
         "another grid, the engine runs on its default grid, `ddbsc.assembly.default_grid` "
-        "(Gauss, 4 x 4 points per knot span, exact derivatives of J); 'FD default' is "
+        "(Gauss, " + gauss_study.rule_text() + "; exact derivatives of J); 'FD default' is "
         "`ddbsc.assembly.finite_difference_grid`, the paper's finite-difference scheme at the "
         "resolution that was the default before.",
         "",
