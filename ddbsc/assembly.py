@@ -670,7 +670,7 @@ class AssemblyPlan:
         a0, a1 = coefficients
         s, nu, nv = a0.shape[:3]
         if self.kernel == "numba" and isinstance(coefficients, np.ndarray):
-            fw = np.broadcast_to(values, a0.shape[:-1]) * weights[:, :, None]
+            fw = np.broadcast_to(np.asarray(values) * weights[:, :, None], a0.shape[:-1])
             out = kernels.integrate_jt(coefficients, fw, self._ders, self.first, self.n_disks)
             return out.ravel()
         fw = (np.broadcast_to(values, a0.shape[:-1]) * weights[:, :, None]).reshape(s, nu, 1, -1)

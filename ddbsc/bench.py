@@ -2,7 +2,8 @@
 
 The scene: ``N`` strands from :func:`ddbsc.hair.hair_strands` (length 1, 8 cubic control
 disks, constant radius 0.01, roots spread over 0.5, growing sideways like cantilevers),
-clamped at the root by ``FixDisks([0, 1], "xy")`` with ``ConstantRadii()``, under
+clamped at the root by ``FixDisks([0, 1], "xy")`` with ``ConstantRadii()``, densities
+:data:`MATERIAL`, under
 ``Gravity([0, -9.81])``, stepped by the implicit scheme with ``dt = 0.008`` on the default
 grid, all strands as one batch (one block-diagonal system).
 
@@ -36,6 +37,12 @@ SCENE = (
     "Gravity([0, -9.81]), implicit dt = 0.008, default grid, one batch"
 )
 PYELASTICA_ELEMENTS = 20
+#: Densities of the strands. Bending beta = 20: with beta = 2 the tension alpha (which
+#: contracts, see shared/notes/math.md) folds strands into near-cusps (|c'| down to 1e-4
+#: within 0.2 s), a state where every discretization gives a different trajectory; with
+#: beta = 20 they droop and settle, and the default grid agrees with an 8 x 6 Gauss rule
+#: to 4e-11 after 150 steps.
+MATERIAL = {"mu": 1.0, "gamma": 0.5, "alpha": 5.0, "beta": 20.0}
 
 
 def peak_rss_mb() -> float:
@@ -62,7 +69,7 @@ def strands_simulation(n: int):
         fan=30.0 if n > 1 else 0.0,
         taper=1.0,
     )
-    material = Material(mu=1.0, gamma=0.5, alpha=5.0, beta=2.0)
+    material = Material(**MATERIAL)
     return Simulation(
         curves,
         material,

@@ -140,8 +140,9 @@ class Simulation:
         Eq. (22)/(23) or eq. (24)/(25).
     dt : float
         Time step, > 0.
-    grid : (int, int), optional
-        Assembly grid; default :func:`ddbsc.assembly.default_grid`.
+    grid : (int, int) or Grid, optional
+        Assembly grid; default :func:`ddbsc.assembly.default_grid` (Gauss points, exact
+        derivatives of J); a pair ``(nu, nv)`` is the paper's finite-difference grid.
     inertia : {"consistent", "paper"}
         ``I p'`` in full (default) or the paper's literal ``int mu J^T s(t - dt)``.
     mass : {"current", "extrapolate"}
@@ -149,6 +150,10 @@ class Simulation:
         ``2 M(t) - M(t - dt)``.
     velocity : array_like, shape (3N,) or (S 3N,), optional
         Initial velocity (projected onto the constraints). Default zero.
+    t0 : float
+        Initial time.
+    kernel : {"auto", "numba", "numpy"}
+        Kernels of a Gauss grid (see :class:`ddbsc.assembly.AssemblyPlan`).
 
     Raises
     ------
@@ -183,6 +188,7 @@ class Simulation:
         mass: str = "current",
         velocity=None,
         t0: float = 0.0,
+        kernel: str = "auto",
     ):
         for name, value, allowed in (
             ("scheme", scheme, SCHEMES),
@@ -204,7 +210,7 @@ class Simulation:
         self.forces = _per_strand(forces, n, "forces")
         self._force_masks = _force_masks(self.forces)
         self.reduction = stack(reduce(c, k) for c, k in zip(self.constraints, curves, strict=True))
-        self.plan = AssemblyPlan(curves[0], material, grid, strands=n)
+        self.plan = AssemblyPlan(curves[0], material, grid, strands=n, kernel=kernel)
         # Dense per-strand blocks when the strands are short and reduce alike.
         self._batched = None
         if self.plan.dense:
@@ -264,14 +270,15 @@ class Simulation:
         self._p_prev2 = 2.0 * dt * v - 3.0 * p + 4.0 * self._p_prev
         self.state = self._make_state(0, t0, p, v, 0.0, 0.0)
 
-    def _make_state(self, step, t, p, v, dissipated, work) -> State:
+    def _make_state(self, step, t, p, v, dissipated, work, energies=None) -> State:
+        kinetic, potential = energies or (self._asm.kinetic_energy(v), self._asm.potential_energy())
         return State(
             step=step,
             time=t,
             p=p,
             velocity=v,
-            kinetic=self._asm.kinetic_energy(v),
-            potential=self._asm.potential_energy(),
+            kinetic=kinetic,
+            potential=potential,
             dissipated=dissipated,
             work=work,
             degree=self._degree,
@@ -351,7 +358,8 @@ class Simulation:
             raise self._fail(step, t, str(exc)) from None
         v_new = velocity_estimate(self.scheme, self.inertia, p_new, p, p_prev, dt)
         # Checked before anything is replaced, so that a failed step leaves the last good state.
-        if not (math.isfinite(asm.kinetic_energy(v_new)) and math.isfinite(asm.potential_energy())):
+        energies = asm.kinetic_energy(v_new), asm.potential_energy()
+        if not (math.isfinite(energies[0]) and math.isfinite(energies[1])):
             raise self._fail(step, t, "non-finite energy")
         f_old = self._f
         self._prev_matrices = self._matrices(self._asm, f_old)
@@ -360,7 +368,7 @@ class Simulation:
         dissipated = s.dissipated + float(dp @ (now.D @ dp)) / dt
         work = s.work + 0.5 * float((f_old + self._f) @ dp)
         self._p_prev2, self._p_prev, self._p = p_prev, p, p_new
-        self.state = self._make_state(step, t, p_new, v_new, dissipated, work)
+        self.state = self._make_state(step, t, p_new, v_new, dissipated, work, energies)
         return self.state
 
     def checkpoint(self) -> dict[str, np.ndarray]:

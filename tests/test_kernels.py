@@ -1,0 +1,183 @@
+"""The fast paths against the plain ones: compiled kernels against the numpy kernels, dense
+per-strand blocks against the sparse matrices, and whole simulations run both ways."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ddbsc import DiskBSpline, Gravity, Material, Simulation, assembly, kernels
+from ddbsc.assembly import Assembly, AssemblyPlan, Grid
+from ddbsc.batched import BatchedReduction, BlockDiagonal
+from ddbsc.constraints import ConstantRadii, FixDisks, FixEnds
+from ddbsc.errors import CurveError, ParameterError, SimulationError
+from ddbsc.hair import hair_strands
+
+pytestmark = pytest.mark.skipif(not kernels.AVAILABLE, reason="numba is not installed")
+
+MATERIALS = {
+    "proportional damping": Material(mu=1.0, gamma=0.5, alpha=5.0, beta=2.0),
+    "all terms": Material(mu=1.3, gamma=0.2, alpha=(2.0, 0.7), beta=(0.5, 0.3, 0.2)),
+    "callable densities": Material(
+        mu=lambda u, v: 1.0 + u + 0.1 * v, gamma=lambda u, v: 0.3 + u * u, alpha=1.0, beta=0.1
+    ),
+    "tension only": Material(mu=1.0, alpha=1.0),
+}
+
+
+def curves(count: int = 3, degree: int = 3, disks: int = 7):
+    rng = np.random.default_rng(7)
+    out = []
+    for s in range(count):
+        x = np.linspace(0.0, 3.0, disks)
+        y = 0.4 * np.sin(x + s) + 0.05 * rng.standard_normal(disks)
+        r = 0.15 + 0.05 * rng.random(disks)
+        out.append(DiskBSpline(np.column_stack([x, y, r]), degree=degree))
+    return out
+
+
+def stacked(cs) -> np.ndarray:
+    return np.concatenate([c.p for c in cs])
+
+
+def rel(a, b) -> float:
+    a = a.toarray() if hasattr(a, "toarray") else np.asarray(a)
+    b = b.toarray() if hasattr(b, "toarray") else np.asarray(b)
+    return float(np.abs(a - b).max() / max(np.abs(b).max(), 1e-300))
+
+
+@pytest.mark.parametrize("degree", [2, 3, 4, 5])
+@pytest.mark.parametrize("name", list(MATERIALS))
+def test_compiled_matrices_equal_the_numpy_kernels(degree, name):
+    cs = curves(3, degree)
+    material = MATERIALS[name]
+    grid = Grid.gauss(cs[0].knots, 4, 5)
+    plain = Assembly(AssemblyPlan(cs[0], material, grid, 3, kernel="numpy"), stacked(cs))
+    fast = Assembly(AssemblyPlan(cs[0], material, grid, 3, kernel="numba"), stacked(cs))
+    assert plain.plan.kernel == "numpy" and fast.plan.kernel == "numba"
+    for m in ("M", "D", "K"):
+        assert rel(getattr(fast, m), getattr(plain, m)) < 1e-12, m
+    a0, a1 = plain._coefficients
+    np.testing.assert_allclose(fast._coefficients[0], a0, atol=1e-13)
+    np.testing.assert_allclose(fast._coefficients[1], a1, atol=1e-13)
+
+
+@pytest.mark.parametrize("name", ["all terms", "callable densities"])
+def test_compiled_vectors_equal_the_numpy_kernels(name):
+    cs = curves(4)
+    material = MATERIALS[name]
+    rng = np.random.default_rng(3)
+    pdot = rng.standard_normal(4 * 21)
+    plain = Assembly(AssemblyPlan(cs[0], material, strands=4, kernel="numpy"), stacked(cs))
+    fast = Assembly(AssemblyPlan(cs[0], material, strands=4), stacked(cs))
+    # The inertia term: jets along p' against the complex step of the numpy path.
+    assert rel(fast.inertia(pdot), plain.inertia(pdot)) < 1e-12
+    assert (
+        rel(fast.mass_projection(np.array([0.3, -9.81])), plain.mass_projection([0.3, -9.81]))
+        < 1e-13
+    )
+    field = lambda u, v, t: np.stack([np.cos(3 * u) * v, u + 0 * v], axis=-1)  # noqa: E731
+    assert rel(fast.distributed_force(field), plain.distributed_force(field)) < 1e-13
+    values = rng.standard_normal((4,) + fast.grid.shape + (2,))
+    assert rel(fast.field_force(values), plain.field_force(values)) < 1e-13
+    assert fast.kinetic_energy(pdot) == pytest.approx(plain.kinetic_energy(pdot), rel=1e-12)
+    assert fast.potential_energy() == pytest.approx(plain.potential_energy(), rel=1e-12)
+
+
+def test_dense_blocks_equal_the_sparse_matrices():
+    cs = curves(3)
+    material = MATERIALS["all terms"]
+    for kernel in ("numpy", "numba"):
+        asm = Assembly(AssemblyPlan(cs[0], material, strands=3, kernel=kernel), stacked(cs))
+        assert asm.plan.dense and asm.blocks is not None
+        for name, block in zip("MDK", asm.blocks, strict=True):
+            assert np.abs(block.toarray() - getattr(asm, name).toarray()).max() < 1e-13, name
+    # Long curves and finite-difference grids keep only the sparse matrices.
+    long = DiskBSpline(np.column_stack([np.linspace(0, 9, 40), np.zeros(40), np.full(40, 0.1)]))
+    assert not AssemblyPlan(long, material).dense
+    assert not AssemblyPlan(cs[0], material, (41, 11)).dense
+    assert Assembly(AssemblyPlan(cs[0], material, (41, 11)), cs[0].p).blocks is None
+
+
+def test_check_finds_the_same_loss_on_both_kernels():
+    good = DiskBSpline([[0, 0, 0.5], [1, 0, 0.5], [2, 0, 0.5]], degree=2)
+    bad = np.array([0, 0, 0.5, 5, 0, 0.5, 2, 0, 0.5])  # c'(5/8) = 0
+    for kernel in ("numpy", "numba"):
+        plan = AssemblyPlan(good, Material(mu=1.0, alpha=1.0), kernel=kernel)
+        plan.check(good.p)
+        with pytest.raises(CurveError, match="envelope does not exist at u = 0.625"):
+            plan.check(bad)
+
+
+def test_block_diagonal_algebra_against_dense():
+    rng = np.random.default_rng(0)
+    a, b = rng.standard_normal((2, 3, 4, 4))
+    A, B = BlockDiagonal(a), BlockDiagonal(b)
+    dense = A.toarray()
+    x = rng.standard_normal(12)
+    np.testing.assert_allclose(A @ x, dense @ x, atol=1e-14)
+    np.testing.assert_allclose((2.0 * A - B * 0.5 + A).toarray(), 3 * dense - 0.5 * B.toarray())
+    spd = BlockDiagonal(np.matmul(a, a.transpose(0, 2, 1)) + 4 * np.eye(4))
+    np.testing.assert_allclose(spd.toarray() @ spd.solve(x), x, atol=1e-12)
+    G = rng.standard_normal((3, 4, 2))
+    red = BatchedReduction(G, rng.standard_normal(12))
+    gd = np.zeros((12, 6))
+    for s in range(3):
+        gd[4 * s : 4 * s + 4, 2 * s : 2 * s + 2] = G[s]
+    np.testing.assert_allclose(red.reduce_matrix(A).toarray(), gd.T @ dense @ gd, atol=1e-13)
+    np.testing.assert_allclose(red.reduce_vector(x), gd.T @ x, atol=1e-14)
+    q = rng.standard_normal(6)
+    np.testing.assert_allclose(red.expand(q), gd @ q + red.q0, atol=1e-14)
+
+
+def test_singular_blocks_are_a_simulation_error_naming_the_block():
+    blocks = np.stack([np.eye(3), np.zeros((3, 3)), np.eye(3)])
+    with pytest.raises(SimulationError, match=r"singular \(block 1 of 3\)"):
+        BlockDiagonal(blocks).solve(np.ones(9))
+
+
+def _run(n_steps: int, **kwargs) -> np.ndarray:
+    cs = hair_strands(
+        5, length=1.0, disks=8, spread=0.5, radius=0.02, direction=0.0, fan=30.0, taper=1.0
+    )
+    sim = Simulation(
+        cs,
+        Material(mu=1.0, gamma=0.5, alpha=5.0, beta=20.0),  # no folding: well conditioned
+        constraints=[FixDisks([0, 1], "xy"), ConstantRadii()],
+        forces=[Gravity([0.0, -9.81])],
+        **kwargs,
+    )
+    states = list(sim.run(n_steps))
+    return np.array([s.p for s in states]), np.array([[s.kinetic, s.potential] for s in states])
+
+
+@pytest.mark.parametrize("scheme", ["implicit", "explicit"])
+def test_simulation_fast_path_equals_the_plain_path(scheme, monkeypatch):
+    dt = 0.008 if scheme == "implicit" else 1e-4
+    fast, fast_e = _run(30, scheme=scheme, dt=dt)
+    plain, plain_e = _run(30, scheme=scheme, dt=dt, kernel="numpy")
+    monkeypatch.setattr(assembly, "DENSE_MAX", 0)  # sparse matrices and LU, compiled kernels
+    sparse, sparse_e = _run(30, scheme=scheme, dt=dt)
+    scale = np.abs(plain).max()
+    assert np.abs(fast - plain).max() < 1e-12 * scale
+    assert np.abs(sparse - plain).max() < 1e-12 * scale
+    np.testing.assert_allclose(fast_e, plain_e, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(sparse_e, plain_e, rtol=1e-9, atol=1e-12)
+    assert np.abs(fast[-1] - fast[0]).max() > 1e-3  # the strands did move
+
+
+def test_strands_with_different_constraint_sizes_fall_back_to_sparse():
+    cs = curves(2)
+    sim = Simulation(
+        cs,
+        MATERIALS["all terms"],
+        constraints=[[FixEnds()], [FixDisks([0], "xy")]],
+        forces=[Gravity([0.0, -1.0])],
+    )
+    assert sim._batched is None
+    sim.step()
+
+
+def test_kernel_choice_is_checked():
+    with pytest.raises(ParameterError, match="kernel must be"):
+        AssemblyPlan(curves(1)[0], MATERIALS["all terms"], kernel="fortran")
