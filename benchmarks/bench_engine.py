@@ -7,9 +7,11 @@ Prints medians over ``REPEATS`` runs of
    the same sums with BLAS (``dense_assembly`` below; it agrees with the fast path to
    ~1e-15). Target of issue 3: at N = 50 the fast assembly is >= 20x faster.
 2. One implicit ``Simulation.step`` (FixEnds, gravity, default grid) for N = 10, 50, 200,
-   with ``t(200) / t(50)``. ConstantRadii too: free radii contract under the tension and
-   reach zero within the ~40 steps timed (math.md, "free radii contract"). Target: <= 5
-   (the cost should grow about linearly in N; the default grid has 8 nodes per knot span).
+   with ``t(200) / t(50)``, beside the same step on the paper's finite-difference grid
+   (``finite_difference_grid``), timed interleaved. ConstantRadii too: free radii contract
+   under the tension and reach zero within the ~40 steps timed (math.md, "free radii
+   contract"). Target: <= 5 (the cost should grow about linearly in N; the default grid has
+   4 Gauss points per knot span, at least 20 along u).
 
 Run with ``.venv/bin/python benchmarks/bench_engine.py [--quick] [--profile]``.
 """
@@ -30,6 +32,7 @@ from ddbsc.assembly import (
     AssemblyPlan,
     default_grid,
     difference_matrix,
+    finite_difference_grid,
     trapezoid_weights,
 )
 
@@ -132,7 +135,7 @@ def bench_assembly(repeats: int) -> dict[int, tuple[float, float]]:
     return out
 
 
-def make_simulation(n: int) -> Simulation:
+def make_simulation(n: int, grid=None) -> Simulation:
     return Simulation(
         wavy_curve(n),
         MATERIAL,
@@ -140,25 +143,41 @@ def make_simulation(n: int) -> Simulation:
         forces=[Gravity([0.0, -1.0])],
         scheme="implicit",
         dt=0.005,
+        grid=grid,
     )
 
 
 def bench_steps(repeats: int) -> dict[int, float]:
-    print(f"2. one implicit step (FixEnds, ConstantRadii, gravity, default grid), {STEPS} a run")
-    print(f"{'N':>6} {'grid':>10} {'step [ms]':>11} {'us/node':>9}")
+    print(
+        f"2. one implicit step (FixEnds, ConstantRadii, gravity), {STEPS} a run: the default "
+        "(Gauss) grid, and beside it the paper's finite-difference scheme (finite_difference_grid)"
+    )
+    print(
+        f"{'N':>6} {'grid':>10} {'step [ms]':>11} {'us/point':>9} "
+        f"{'FD grid':>10} {'FD step [ms]':>13} {'FD / default':>13}"
+    )
     out, nodes = {}, {}
     for n in SIZES:
         sim = make_simulation(n)
-        out[n] = median_time(sim.step, repeats, STEPS)
+        fd_grid = finite_difference_grid(sim.state.curve)
+        fd = make_simulation(n, fd_grid)
+        times, fd_times = [], []
+        for _ in range(repeats):  # interleaved, so that both see the same load
+            times.append(median_time(sim.step, 1, STEPS))
+            fd_times.append(median_time(fd.step, 1, STEPS))
+        out[n], fd_time = float(np.median(times)), float(np.median(fd_times))
         grid = default_grid(sim.state.curve)
         nodes[n] = grid.shape[0] * grid.shape[1]
-        shown = "x".join(map(str, grid.shape))
-        print(f"{n:6d} {shown:>10} {out[n] * 1e3:11.2f} {out[n] / nodes[n] * 1e6:9.2f}")
+        shown, fd_shown = ("x".join(map(str, g.shape)) for g in (grid, fd_grid))
+        print(
+            f"{n:6d} {shown:>10} {out[n] * 1e3:11.2f} {out[n] / nodes[n] * 1e6:9.2f} "
+            f"{fd_shown:>10} {fd_time * 1e3:13.2f} {fd_time / out[n]:13.1f}"
+        )
     ratio = out[200] / out[50]
     verdict = "OK" if ratio <= SCALING_TARGET else "MISSED"
     print(
         f"target: t(200) / t(50) <= {SCALING_TARGET:.0f}: {ratio:.2f}, {verdict} "
-        f"(the default grid grows with N: node ratio {nodes[200] / nodes[50]:.2f}; "
+        f"(the default grid grows with N: point ratio {nodes[200] / nodes[50]:.2f}; "
         f"load average now {os.getloadavg()[0]:.2f})\n"
     )
     return out

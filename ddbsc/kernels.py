@@ -54,6 +54,21 @@ def _mul(a, b):
 
 
 @_jit(inline="always")
+def _mul_u(a, g):
+    """``a * g`` for a jet ``g`` that depends on u only (its v components are zero)."""
+    f, fu, fv, fuu, fuv, fvv = a
+    g0, gu, _, guu, _, _ = g
+    return (
+        f * g0,
+        fu * g0 + f * gu,
+        fv * g0,
+        fuu * g0 + 2.0 * fu * gu + f * guu,
+        fuv * g0 + fv * gu,
+        fvv * g0,
+    )
+
+
+@_jit(inline="always")
 def _add(a, b):
     return (a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3], a[4] + b[4], a[5] + b[5])
 
@@ -123,24 +138,26 @@ def _point_coefficients(u_factors, v, a0, a1):
     t, n, nn_tt, nt, tn, r_a, dr_a, r_dr_a2 = u_factors
     vj = (v, 0.0, 1.0, 0.0, 0.0, 0.0)
     v2 = (v * v, 0.0, 2.0 * v, 0.0, 0.0, 2.0)
-    w = _mul(vj, dr_a)
+    w = _mul_u(vj, dr_a)
     w2 = _mul(w, w)
     root = _sqrt((1.0 - w2[0], -w2[1], -w2[2], -w2[3], -w2[4], -w2[5]))
     inv_root = _recip(root)
-    alpha = _scale(_mul(v2, r_dr_a2), -1.0)
-    beta = _mul(vj, r_a)
+    alpha = _scale(_mul_u(v2, r_dr_a2), -1.0)
+    beta = _mul_u(vj, r_a)
     beta_gamma = _mul(beta, _mul(w2, inv_root))
     beta_root = _scale(_mul(beta, root), -1.0)
-    c_dr = _scale(_mul(v2, dr_a), -1.0)
+    c_dr = _scale(_mul_u(v2, dr_a), -1.0)
     c_n = _mul(vj, root)
-    c_t2 = _scale(_mul(v2, r_a), -1.0)
+    c_t2 = _scale(_mul_u(v2, r_a), -1.0)
     c_n2 = _mul(c_t2, _mul(w, inv_root))
     for i in range(2):
-        ds_dr = _add(_mul(c_dr, t[i]), _mul(c_n, n[i]))
-        ds_ddr = _add(_mul(c_t2, t[i]), _mul(c_n2, n[i]))
+        ds_dr = _add(_mul_u(c_dr, t[i]), _mul_u(c_n, n[i]))
+        ds_ddr = _add(_mul_u(c_t2, t[i]), _mul_u(c_n2, n[i]))
         for k in range(2):
             e = 2 * i + k
-            ddc = _add(_mul(alpha, nn_tt[e]), _add(_mul(beta_gamma, nt[e]), _mul(beta_root, tn[e])))
+            ddc = _add(
+                _mul_u(alpha, nn_tt[e]), _add(_mul_u(beta_gamma, nt[e]), _mul_u(beta_root, tn[e]))
+            )
             for c in range(6):
                 a1[c, i, k] = ddc[c]
         for c in range(6):
@@ -209,52 +226,64 @@ def _congruence(block, gram, basis, orders, m1, z):
                 block[out, q] += acc
 
 
-def _blocks(disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef):
-    """Kernel body; see :func:`gauss_blocks`."""
-    n_strands = disks.shape[0]
-    nu, _, m1 = ders.shape
-    n_cells = nu // per_cell
+@_jit()
+def _job(s, cell, disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef):
+    """The blocks of strand s, knot span ``cell``; see :func:`gauss_blocks`."""
+    m1 = ders.shape[2]
     damping = w_gamma.shape[0] > 0
     orders = 2
     for t in range(terms.shape[0]):
         orders = max(orders, terms[t, 0] + 2)
-    for job in range(n_strands * n_cells):
-        s = job // n_cells
-        cell = job % n_cells
-        d = np.zeros((4, 3))
-        a0 = np.empty((6, 2, 3))
-        a1 = np.empty((6, 2, 3))
-        row = np.empty(12)
-        z = np.empty((12, 3 * m1))
-        g_m = np.empty((6, 6))
-        g_d = np.empty((6, 6))
-        g_k = np.empty((12, 12))
-        for point in range(cell * per_cell, (cell + 1) * per_cell):
-            basis = ders[point]
-            d[:] = 0.0
-            for o in range(4):
-                for j in range(m1):
-                    for c in range(3):
-                        d[o, c] += basis[o, j] * disks[s, first[point] + j, c]
-            u_factors = _u_factors(d)
-            g_m[:] = 0.0
-            g_d[:] = 0.0
-            g_k[:] = 0.0
-            for iv in range(v.size):
-                _point_coefficients(u_factors, v[iv], a0, a1)
-                coef[0, s, point, iv] = a0[0]
-                coef[1, s, point, iv] = a1[0]
-                _accumulate(g_m, row, a0, a1, 0, 0, w_mu[point, iv])
-                if damping:
-                    _accumulate(g_d, row, a0, a1, 0, 0, w_gamma[point, iv])
-                for t in range(terms.shape[0]):
-                    w = w_terms[t, point, iv]
-                    _accumulate(g_k, row, a0, a1, terms[t, 0], terms[t, 1], w)
-            _congruence(out[0, s, cell], g_m, basis, 2, m1, z)
+    d = np.zeros((4, 3))
+    a0 = np.empty((6, 2, 3))
+    a1 = np.empty((6, 2, 3))
+    row = np.empty(12)
+    z = np.empty((12, 3 * m1))
+    g_m = np.empty((6, 6))
+    g_d = np.empty((6, 6))
+    g_k = np.empty((12, 12))
+    for point in range(cell * per_cell, (cell + 1) * per_cell):
+        basis = ders[point]
+        d[:] = 0.0
+        for o in range(4):
+            for j in range(m1):
+                for c in range(3):
+                    d[o, c] += basis[o, j] * disks[s, first[point] + j, c]
+        u_factors = _u_factors(d)
+        g_m[:] = 0.0
+        g_d[:] = 0.0
+        g_k[:] = 0.0
+        for iv in range(v.size):
+            _point_coefficients(u_factors, v[iv], a0, a1)
+            coef[0, s, point, iv] = a0[0]
+            coef[1, s, point, iv] = a1[0]
+            _accumulate(g_m, row, a0, a1, 0, 0, w_mu[point, iv])
             if damping:
-                _congruence(out[1, s, cell], g_d, basis, 2, m1, z)
-            if terms.shape[0] > 0:
-                _congruence(out[2, s, cell], g_k, basis, orders, m1, z)
+                _accumulate(g_d, row, a0, a1, 0, 0, w_gamma[point, iv])
+            for t in range(terms.shape[0]):
+                w = w_terms[t, point, iv]
+                _accumulate(g_k, row, a0, a1, terms[t, 0], terms[t, 1], w)
+        _congruence(out[0, s, cell], g_m, basis, 2, m1, z)
+        if damping:
+            _congruence(out[1, s, cell], g_d, basis, 2, m1, z)
+        if terms.shape[0] > 0:
+            _congruence(out[2, s, cell], g_k, basis, orders, m1, z)
+
+
+def _blocks(disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef):
+    """Serial loop over (strand, span) jobs."""
+    n_cells = ders.shape[0] // per_cell
+    for job in range(disks.shape[0] * n_cells):
+        args = (disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef)
+        _job(job // n_cells, job % n_cells, *args)
+
+
+def _blocks_threads(disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef):
+    """The loop of :func:`_blocks` over numba's threads (each job writes its own block)."""
+    n_cells = ders.shape[0] // per_cell
+    for job in numba.prange(disks.shape[0] * n_cells):
+        args = (disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef)
+        _job(job // n_cells, job % n_cells, *args)
 
 
 @_jit()
@@ -360,8 +389,9 @@ def _dense(blocks, lo, out):
 if numba is not None:
     _derivatives_serial = numba.njit(**OPTIONS)(_derivatives)
     _dense_serial = numba.njit(**OPTIONS)(_dense)
-    # Serial: on a shared two-core machine threads gained nothing measurable.
     _blocks_serial = numba.njit(**OPTIONS)(_blocks)
+    # A function of its own, so that its compiled code has its own cache entry.
+    _blocks_parallel = numba.njit(parallel=True, **OPTIONS)(_blocks_threads)
     _integrate_jt_serial = numba.njit(**OPTIONS)(_integrate_jt)
     _inertia_serial = numba.njit(**OPTIONS)(_inertia)
 
@@ -396,7 +426,13 @@ def gauss_blocks(disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell)
     n_strands = disks.shape[0]
     out = np.zeros((3, n_strands, nu // per_cell, 3 * m1, 3 * m1))
     coef = np.empty((2, n_strands, nu, v.size, 2, 3))
-    _blocks_serial(disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef)
+    jobs = n_strands * (nu // per_cell)
+    kernel = (
+        _blocks_parallel
+        if jobs >= PARALLEL_JOBS and numba.get_num_threads() > 1
+        else _blocks_serial
+    )
+    kernel(disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef)
     return out, coef
 
 
@@ -466,3 +502,8 @@ def dense_blocks(blocks, lo, n_disks):
     out = np.zeros((blocks.shape[0], 3 * n_disks, 3 * n_disks))
     _dense_serial(np.ascontiguousarray(blocks), lo, out)
     return out
+
+
+#: (strand, span) jobs from which :func:`gauss_blocks` runs on numba's threads: 2 threads
+#: gave 1.6x on 100 strands on a quiet two-core machine, nothing when the other core is busy.
+PARALLEL_JOBS = 64

@@ -181,3 +181,17 @@ def test_strands_with_different_constraint_sizes_fall_back_to_sparse():
 def test_kernel_choice_is_checked():
     with pytest.raises(ParameterError, match="kernel must be"):
         AssemblyPlan(curves(1)[0], MATERIALS["all terms"], kernel="fortran")
+
+
+def test_threaded_kernel_equals_the_serial_one(monkeypatch):
+    cs = curves(30)  # 30 strands x 4 spans: above and below the threshold
+    material = MATERIALS["all terms"]
+    plan = AssemblyPlan(cs[0], material, strands=30)
+    p = stacked(cs).reshape(30, -1)
+    monkeypatch.setattr(kernels, "PARALLEL_JOBS", 10**9)
+    serial = plan._compiled_matrices(p)
+    monkeypatch.setattr(kernels, "PARALLEL_JOBS", 1)
+    threaded = plan._compiled_matrices(p)
+    for a, b in zip(serial[0], threaded[0], strict=True):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(serial[1], threaded[1])
