@@ -354,6 +354,7 @@ class AssemblyPlan:
             self._check_u = grid.u
         self.window, self.lo = width, lo
         self.kernel = "numpy"
+        self._uniform = {}  # weighted uniform force fields, see _weighted
         if grid.exact and kernel != "numpy" and kernels.AVAILABLE:
             self.kernel = "numba"
             self._terms_array = np.array([t[:2] for t in self._terms], dtype=np.int64)
@@ -613,10 +614,17 @@ class AssemblyPlan:
         """The sparse (S 3N, S 3N) matrix of span blocks (S, spans, m, m)."""
         return self._csr(self._csr_data(blocks))
 
+    def block_diagonals(self, blocks) -> tuple[BlockDiagonal, ...]:
+        """:meth:`block_diagonal` of several matrices' span blocks at once."""
+        if self.kernel == "numba":
+            dense = kernels.dense_blocks(np.stack(blocks), self.lo, self.n_disks)
+            return tuple(BlockDiagonal(d) for d in dense)
+        return tuple(self.block_diagonal(b) for b in blocks)
+
     def block_diagonal(self, blocks: np.ndarray) -> BlockDiagonal:
         """The dense per-strand matrices (S, 3N, 3N) of span blocks (S, spans, m, m)."""
         if self.kernel == "numba":
-            return BlockDiagonal(kernels.dense_blocks(blocks, self.lo, self.n_disks))
+            return BlockDiagonal(kernels.dense_blocks(blocks[None], self.lo, self.n_disks)[0])
         size = (3 * self.n_disks) ** 2
         count = blocks.shape[0]
         index = (self._dense_scatter[None, :] + size * np.arange(count)[:, None]).ravel()
@@ -670,13 +678,25 @@ class AssemblyPlan:
         a0, a1 = coefficients
         s, nu, nv = a0.shape[:3]
         if self.kernel == "numba" and isinstance(coefficients, np.ndarray):
-            fw = np.broadcast_to(np.asarray(values) * weights[:, :, None], a0.shape[:-1])
+            fw = self._weighted(values, weights, a0.shape[:-1])
             out = kernels.integrate_jt(coefficients, fw, self._ders, self.first, self.n_disks)
             return out.ravel()
         fw = (np.broadcast_to(values, a0.shape[:-1]) * weights[:, :, None]).reshape(s, nu, 1, -1)
         g0 = np.matmul(fw, a0.reshape(s, nu, 2 * nv, 3)).reshape(s, nu, 3)
         g1 = np.matmul(fw, a1.reshape(s, nu, 2 * nv, 3)).reshape(s, nu, 3)
         return self._to_disks(g0, g1)
+
+    def _weighted(self, values, weights: np.ndarray, shape) -> np.ndarray:
+        """``values * weights`` broadcast to ``shape``; a uniform field's is kept."""
+        values = np.asarray(values, dtype=float)
+        if values.shape != (2,):
+            return np.broadcast_to(values * weights[:, :, None], shape)
+        key = (values.tobytes(), id(weights))
+        if key not in self._uniform:
+            if len(self._uniform) > 16:
+                self._uniform.clear()
+            self._uniform[key] = (weights, np.broadcast_to(values * weights[:, :, None], shape))
+        return self._uniform[key][1]
 
     def region_points(self, p: np.ndarray) -> np.ndarray:
         """``s(u, v)`` at every node, shape (S, nu, nv, 2)."""
@@ -768,7 +788,7 @@ class Assembly:
             self._spans, self._coefficients = plan.exact_blocks(self.p)
             self._sparse = None
             if plan.dense:
-                self.blocks = tuple(plan.block_diagonal(b) for b in self._spans)
+                self.blocks = plan.block_diagonals(self._spans)
         else:
             *self._sparse, self._coefficients = plan.matrices(self.p)
 

@@ -104,7 +104,7 @@ def _sqrt(a):
     return _chain(a, root, half, -half / (2.0 * a[0]))
 
 
-@_jit()
+@_jit(inline="always")
 def _u_factors(d):
     """Jets of the u-only factors of ``curve._coefficient_entries`` from d (4, 3)."""
     zero = 0.0
@@ -132,7 +132,7 @@ def _u_factors(d):
     return t, n, nn_tt, nt, tn, r_a, dr_a, r_dr_a2
 
 
-@_jit()
+@_jit(inline="always")
 def _point_coefficients(u_factors, v, a0, a1):
     """Fill a0, a1 (6, 2, 3): ``A0, A1`` and their derivatives at one point (u, v)."""
     t, n, nn_tt, nt, tn, r_a, dr_a, r_dr_a2 = u_factors
@@ -229,7 +229,22 @@ def _congruence(block, gram, basis, orders, m1, z):
 @_jit()
 def _job(s, cell, disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef):
     """The blocks of strand s, knot span ``cell``; see :func:`gauss_blocks`."""
-    m1 = ders.shape[2]
+    if ders.shape[2] == 4:  # cubic: loops compiled for 4 active disks
+        _job_body(
+            s, cell, 4, disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef
+        )
+    else:
+        m1 = ders.shape[2]
+        _job_body(
+            s, cell, m1, disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef
+        )
+
+
+@_jit(inline="always")
+def _job_body(
+    s, cell, m1, disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef
+):
+    """Body of :func:`_job` for ``m1`` active disks."""
     damping = w_gamma.shape[0] > 0
     orders = 2
     for t in range(terms.shape[0]):
@@ -261,12 +276,27 @@ def _job(s, cell, disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell
             if damping:
                 _accumulate(g_d, row, a0, a1, 0, 0, w_gamma[point, iv])
             for t in range(terms.shape[0]):
+                # Literal orders, so that each term's loops are compiled for its sizes.
                 w = w_terms[t, point, iv]
-                _accumulate(g_k, row, a0, a1, terms[t, 0], terms[t, 1], w)
+                a, b = terms[t, 0], terms[t, 1]
+                if a == 1 and b == 0:
+                    _accumulate(g_k, row, a0, a1, 1, 0, w)
+                elif a == 0 and b == 1:
+                    _accumulate(g_k, row, a0, a1, 0, 1, w)
+                elif a == 2 and b == 0:
+                    _accumulate(g_k, row, a0, a1, 2, 0, w)
+                elif a == 1 and b == 1:
+                    _accumulate(g_k, row, a0, a1, 1, 1, w)
+                elif a == 0 and b == 2:
+                    _accumulate(g_k, row, a0, a1, 0, 2, w)
+                else:  # pragma: no cover - every term of STIFFNESS_TERMS is listed above
+                    _accumulate(g_k, row, a0, a1, a, b, w)
         _congruence(out[0, s, cell], g_m, basis, 2, m1, z)
         if damping:
             _congruence(out[1, s, cell], g_d, basis, 2, m1, z)
-        if terms.shape[0] > 0:
+        if orders == 4:
+            _congruence(out[2, s, cell], g_k, basis, 4, m1, z)
+        elif terms.shape[0] > 0:
             _congruence(out[2, s, cell], g_k, basis, orders, m1, z)
 
 
@@ -375,15 +405,16 @@ def _derivatives(disks, first, dbasis, speed, dr):
 
 def _dense(blocks, lo, out):
     """Kernel body of :func:`dense_blocks`."""
-    n_strands, n_cells, size, _ = blocks.shape
+    n_mats, n_strands, n_cells, size, _ = blocks.shape
     m1 = size // 3
-    for s in range(n_strands):
-        for cell in range(n_cells):
-            base = 3 * lo[cell]
-            for p in range(size):
-                row = base + 3 * (p % m1) + p // m1  # (coordinate, disk) -> disk-major
-                for q in range(size):
-                    out[s, row, base + 3 * (q % m1) + q // m1] += blocks[s, cell, p, q]
+    for k in range(n_mats):
+        for s in range(n_strands):
+            for cell in range(n_cells):
+                base = 3 * lo[cell]
+                for p in range(size):
+                    row = base + 3 * (p % m1) + p // m1  # (coordinate, disk) -> disk-major
+                    for q in range(size):
+                        out[k, s, row, base + 3 * (q % m1) + q // m1] += blocks[k, s, cell, p, q]
 
 
 if numba is not None:
@@ -495,15 +526,26 @@ def tangent_and_radius_rate(disks, first, dbasis):
 
 
 def dense_blocks(blocks, lo, n_disks):
-    """Per-strand dense matrices (S, 3N, 3N) of span blocks (S, spans, m, m) at disks ``lo``.
+    """Per-strand dense matrices of span blocks at disks ``lo``.
 
-    Block columns are ordered (coordinate, disk), as :func:`gauss_blocks` writes them.
+    Parameters
+    ----------
+    blocks : ndarray, shape (K, S, spans, m, m)
+        Span blocks of K matrices, columns ordered (coordinate, disk), as
+        :func:`gauss_blocks` writes them.
+    lo : ndarray of int, shape (spans,)
+    n_disks : int
+
+    Returns
+    -------
+    ndarray, shape (K, S, 3N, 3N)
     """
-    out = np.zeros((blocks.shape[0], 3 * n_disks, 3 * n_disks))
+    out = np.zeros(blocks.shape[:2] + (3 * n_disks, 3 * n_disks))
     _dense_serial(np.ascontiguousarray(blocks), lo, out)
     return out
 
 
-#: (strand, span) jobs from which :func:`gauss_blocks` runs on numba's threads: 2 threads
-#: gave 1.6x on 100 strands on a quiet two-core machine, nothing when the other core is busy.
-PARALLEL_JOBS = 64
+#: (strand, span) jobs from which :func:`gauss_blocks` runs on numba's threads. On a quiet
+#: two-core machine 2 threads gave 1.95x on 100 strands (500 jobs) and 1.4x on one strand
+#: of 5 spans; nothing when the other core is busy.
+PARALLEL_JOBS = 4
