@@ -104,7 +104,7 @@ def _sqrt(a):
     return _chain(a, root, half, -half / (2.0 * a[0]))
 
 
-@_jit(inline="always")
+@_jit()
 def _u_factors(d):
     """Jets of the u-only factors of ``curve._coefficient_entries`` from d (4, 3)."""
     zero = 0.0
@@ -132,7 +132,7 @@ def _u_factors(d):
     return t, n, nn_tt, nt, tn, r_a, dr_a, r_dr_a2
 
 
-@_jit(inline="always")
+@_jit()
 def _point_coefficients(u_factors, v, a0, a1):
     """Fill a0, a1 (6, 2, 3): ``A0, A1`` and their derivatives at one point (u, v)."""
     t, n, nn_tt, nt, tn, r_a, dr_a, r_dr_a2 = u_factors
@@ -174,7 +174,7 @@ _INDEX = np.array([[0, 2, 5], [1, 4, -1], [3, -1, -1]], dtype=np.int64)
 _COMB = np.array([[1, 0, 0, 0], [1, 1, 0, 0], [1, 2, 1, 0]], dtype=np.float64)
 
 
-@_jit(inline="always")
+@_jit()
 def _accumulate(gram, row, a0, a1, a, b, w):
     """``gram += w B^T B`` (upper triangle) for the derivative (a, b) of J at one point.
 
@@ -198,7 +198,7 @@ def _accumulate(gram, row, a0, a1, a, b, w):
                     gram[p, q] += x * row[q]
 
 
-@_jit(inline="always")
+@_jit()
 def _congruence(block, gram, basis, orders, m1, z):
     """``block += T^T G T`` with ``T[(i, c), (c', j)] = N_j^(i) delta(c, c')``.
 
@@ -240,7 +240,7 @@ def _job(s, cell, disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell
         )
 
 
-@_jit(inline="always")
+@_jit()
 def _job_body(
     s, cell, m1, disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef
 ):
