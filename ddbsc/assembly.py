@@ -450,7 +450,10 @@ class AssemblyPlan:
         disks = np.asarray(p, dtype=float).reshape(-1, self.n_disks, 3)
         if self.kernel == "numba":
             dbasis = self._check_dbasis
-            speed, dr = kernels.tangent_and_radius_rate(np.ascontiguousarray(disks), first, dbasis)
+            found = kernels.tangent_and_radius_rate(np.ascontiguousarray(disks), first, dbasis)
+            speed, dr, first_bad = found
+            if first_bad < 0:
+                return
         else:
             local = disks[:, first[:, None] + np.arange(self.degree + 1)]
             d = np.matmul(basis, local)

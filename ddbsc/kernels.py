@@ -389,8 +389,10 @@ def _inertia(disks, rates, coef, ders, first, v, w_mu, out):
 
 
 def _derivatives(disks, first, dbasis, speed, dr):
-    """Kernel body of :func:`tangent_and_radius_rate`."""
+    """Kernel body of :func:`tangent_and_radius_rate`; returns the first flat index where
+    ``|r'| < |c'|`` fails, or -1."""
     m1 = dbasis.shape[1]
+    bad = -1
     for s in range(disks.shape[0]):
         for point in range(dbasis.shape[0]):
             x = y = r = 0.0
@@ -401,6 +403,9 @@ def _derivatives(disks, first, dbasis, speed, dr):
                 r += b * disks[s, first[point] + j, 2]
             speed[s, point] = math.sqrt(x * x + y * y)
             dr[s, point] = r
+            if bad < 0 and not abs(r) < speed[s, point]:
+                bad = s * dbasis.shape[0] + point
+    return bad
 
 
 def _dense(blocks, lo, out):
@@ -510,7 +515,8 @@ def inertia(disks, rates, coef, ders, first, v, w_mu):
 
 
 def tangent_and_radius_rate(disks, first, dbasis):
-    """``|c'|`` and ``r'`` at points, each shape (S, n), from u-derivative basis rows.
+    """``|c'|`` and ``r'`` at points, each shape (S, n), from u-derivative basis rows, and
+    the first flat index where ``|r'| < |c'|`` fails (-1 if none).
 
     Parameters
     ----------
@@ -521,8 +527,8 @@ def tangent_and_radius_rate(disks, first, dbasis):
     """
     shape = (disks.shape[0], dbasis.shape[0])
     speed, dr = np.empty(shape), np.empty(shape)
-    _derivatives_serial(disks, first, dbasis, speed, dr)
-    return speed, dr
+    bad = _derivatives_serial(disks, first, dbasis, speed, dr)
+    return speed, dr, bad
 
 
 def dense_blocks(blocks, lo, n_disks):
