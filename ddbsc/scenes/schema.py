@@ -424,7 +424,11 @@ SCENE = {
             "dt": Field("number", default=0.008, check=positive),
             "duration": Field("number", check=positive, doc="simulated seconds"),
             "steps": Field("int", check=lambda x: None if x >= 1 else f"must be >= 1, got {x}"),
-            "grid": Field("list", check=_grid, doc="assembly grid [nu, nv]"),
+            "grid": Field(
+                "list",
+                check=_grid,
+                doc="the paper's finite-difference assembly grid [nu, nv] (default: Gauss points)",
+            ),
         },
     ),
     "output": Field(
