@@ -579,7 +579,7 @@ class AssemblyPlan:
     def _compiled_matrices(self, p: np.ndarray):
         """:meth:`_exact_matrices` by the compiled kernel; p has shape (S_chunk, 3N)."""
         disks = np.ascontiguousarray(p.reshape(p.shape[0], self.n_disks, 3), dtype=float)
-        (m, d, k), coef = kernels.gauss_blocks(
+        blocks, coef = kernels.gauss_blocks(
             disks,
             self.first,
             self._ders,
@@ -591,8 +591,8 @@ class AssemblyPlan:
             self._per_cell,
         )
         if self._damping_ratio is not None:
-            d = m * self._damping_ratio
-        return (m, d, k), coef
+            np.multiply(blocks[0], self._damping_ratio, out=blocks[1])
+        return blocks, coef  # blocks: one array (3, S, spans, m, m), unpacks as M, D, K
 
     def exact_blocks(self, p: np.ndarray):
         """Span blocks of M, D and K on a Gauss grid, and the point coefficients.
@@ -620,7 +620,8 @@ class AssemblyPlan:
     def block_diagonals(self, blocks) -> tuple[BlockDiagonal, ...]:
         """:meth:`block_diagonal` of several matrices' span blocks at once."""
         if self.kernel == "numba":
-            dense = kernels.dense_blocks(np.stack(blocks), self.lo, self.n_disks)
+            stacked = blocks if isinstance(blocks, np.ndarray) else np.stack(blocks)
+            dense = kernels.dense_blocks(stacked, self.lo, self.n_disks)
             return tuple(BlockDiagonal(d) for d in dense)
         return tuple(self.block_diagonal(b) for b in blocks)
 
