@@ -488,6 +488,10 @@ every coordinate it fixes is already fixed by #0 FixEnds(coords='xy')
     """
     if isinstance(constraints, Constraint):
         constraints = (constraints,)
+    if isinstance(constraints, str | bytes) or not isinstance(constraints, Iterable):
+        raise ConstraintError(
+            f"constraints must be a Constraint or an iterable of them, got {constraints!r}"
+        )
     constraints = tuple(constraints)
     for i, c in enumerate(constraints):
         if not isinstance(c, Constraint):

@@ -1609,3 +1609,11 @@ def test_cli_resume_with_two_dimensional_checkpoint_arrays_exits_2(
     Simulation.restore; fixed in cf8aa5c, found by the tampered-checkpoint test)."""
     code, err, _ = _resume_with(interrupted_run, tmp_path, capsys, _two_dimensional(key))
     assert code == 2 and len(err.strip().splitlines()) == 1, (code, err)
+
+
+@pytest.mark.parametrize("bad", [None, 3, "abc", b"xy", 2.5])
+def test_reduce_refuses_what_is_not_a_list_of_constraints(bad):
+    """Used to be a bare TypeError ('NoneType' object is not iterable) for None or a number."""
+    curve = DiskBSpline([[0, 0, 0.1], [1, 1, 0.1], [2, 1, 0.1], [3, 0, 0.1]])
+    with pytest.raises(ConstraintError, match="constraints must be a Constraint or an iterable"):
+        reduce(bad, curve)
