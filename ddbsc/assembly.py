@@ -379,6 +379,7 @@ class AssemblyPlan:
             inverse = inverse.reshape(-1, 3 * width, 3 * width)[:, order[:, None], order]
             flat = flat.reshape(-1, 3 * width, 3 * width)[:, order[:, None], order]
         self._scatter, self._dense_scatter = inverse.ravel(), flat.ravel()
+        self._csr_keys = np.unique(self._pattern[4])  # flat positions, in CSR order
         #: True if the matrices are also kept as dense per-strand blocks (the fast path).
         self.dense = bool(grid.exact and 3 * n <= DENSE_MAX)
         per_strand = nu * nv * 2 * 3 * width * (40 if grid.exact else 4)
@@ -576,8 +577,11 @@ class AssemblyPlan:
         k = self._exact_gram(self._exact_rows(a0, a1, self._terms)) if self._terms else 0 * m
         return m, d, k
 
-    def _compiled_matrices(self, p: np.ndarray):
-        """:meth:`_exact_matrices` by the compiled kernel; p has shape (S_chunk, 3N)."""
+    def _compiled_matrices(self, p: np.ndarray, dense: bool = False):
+        """:meth:`_exact_matrices` by the compiled kernel; p has shape (S_chunk, 3N).
+
+        With ``dense`` the blocks are each strand's full matrices (3, S, 3N, 3N).
+        """
         disks = np.ascontiguousarray(p.reshape(p.shape[0], self.n_disks, 3), dtype=float)
         blocks, coef = kernels.gauss_blocks(
             disks,
@@ -589,6 +593,7 @@ class AssemblyPlan:
             self._terms_array,
             np.ascontiguousarray(self._w_terms),
             self._per_cell,
+            dense,
         )
         if self._damping_ratio is not None:
             np.multiply(blocks[0], self._damping_ratio, out=blocks[1])
@@ -616,6 +621,10 @@ class AssemblyPlan:
     def sparse(self, blocks: np.ndarray) -> sp.csr_array:
         """The sparse (S 3N, S 3N) matrix of span blocks (S, spans, m, m)."""
         return self._csr(self._csr_data(blocks))
+
+    def sparse_from_dense(self, dense: np.ndarray) -> sp.csr_array:
+        """The sparse (S 3N, S 3N) matrix of per-strand matrices (S, 3N, 3N)."""
+        return self._csr(dense.reshape(dense.shape[0], -1)[:, self._csr_keys].ravel())
 
     def block_diagonals(self, blocks) -> tuple[BlockDiagonal, ...]:
         """:meth:`block_diagonal` of several matrices' span blocks at once."""
@@ -787,17 +796,26 @@ class Assembly:
         self.p = np.array(p, dtype=float)
         if self.p.shape != (plan.size,):
             raise ParameterError(f"p must have shape ({plan.size},), got {self.p.shape}")
-        self.blocks = None
-        if plan.grid.exact:
+        self.blocks, self._spans, self._sparse = None, None, None
+        direct = plan.kernel == "numba" and plan.strands >= kernels.PARALLEL_JOBS
+        if plan.grid.exact and plan.dense and direct:
+            # The kernel writes each strand's full matrices (a thread per strand); sparse
+            # ones only when asked. Fewer strands: span blocks, a thread per span.
+            full, self._coefficients = plan._compiled_matrices(
+                self.p.reshape(plan.strands, -1), dense=True
+            )
+            self.blocks = tuple(BlockDiagonal(x) for x in full)
+        elif plan.grid.exact:
             self._spans, self._coefficients = plan.exact_blocks(self.p)
-            self._sparse = None
             if plan.dense:
                 self.blocks = plan.block_diagonals(self._spans)
         else:
             *self._sparse, self._coefficients = plan.matrices(self.p)
 
     def _matrices(self):
-        if self._sparse is None:  # built when first asked for
+        if self._sparse is None and self._spans is None:  # built when first asked for
+            self._sparse = [self.plan.sparse_from_dense(b.blocks) for b in self.blocks]
+        elif self._sparse is None:
             self._sparse = [self.plan.sparse(b) for b in self._spans]
         return self._sparse
 

@@ -199,10 +199,12 @@ def _accumulate(gram, row, a0, a1, a, b, w):
 
 
 @_jit()
-def _congruence(block, gram, basis, orders, m1, z):
+def _congruence(block, base, disk_major, gram, basis, orders, m1, z):
     """``block += T^T G T`` with ``T[(i, c), (c', j)] = N_j^(i) delta(c, c')``.
 
-    ``gram`` (3 orders, 3 orders) holds its upper triangle; z is work space.
+    ``gram`` (3 orders, 3 orders) holds its upper triangle; z is work space. The result's
+    entry for (c, j) goes to row ``c m1 + j`` of ``block``, or with ``disk_major`` to row
+    ``base + 3 j + c`` (a strand's full matrix; columns alike).
     """
     size = 3 * orders
     for p in range(size):
@@ -218,31 +220,76 @@ def _congruence(block, gram, basis, orders, m1, z):
                 z[p, c * m1 + j] = acc
     for c in range(3):
         for j in range(m1):
-            out = c * m1 + j
+            out = base + 3 * j + c if disk_major else c * m1 + j
             for q in range(3 * m1):
                 acc = 0.0
                 for i in range(orders):
                     acc += basis[i, j] * z[3 * i + c, q]
-                block[out, q] += acc
+                col = base + 3 * (q % m1) + q // m1 if disk_major else q
+                block[out, col] += acc
 
 
 @_jit()
-def _job(s, cell, disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef):
+def _job(
+    s, cell, disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef, disk_major
+):
     """The blocks of strand s, knot span ``cell``; see :func:`gauss_blocks`."""
     if ders.shape[2] == 4:  # cubic: loops compiled for 4 active disks
         _job_body(
-            s, cell, 4, disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef
+            s,
+            cell,
+            4,
+            disks,
+            first,
+            ders,
+            v,
+            w_mu,
+            w_gamma,
+            terms,
+            w_terms,
+            per_cell,
+            out,
+            coef,
+            disk_major,
         )
     else:
         m1 = ders.shape[2]
         _job_body(
-            s, cell, m1, disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef
+            s,
+            cell,
+            m1,
+            disks,
+            first,
+            ders,
+            v,
+            w_mu,
+            w_gamma,
+            terms,
+            w_terms,
+            per_cell,
+            out,
+            coef,
+            disk_major,
         )
 
 
 @_jit()
 def _job_body(
-    s, cell, m1, disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef
+    s,
+    cell,
+    m1,
+    disks,
+    first,
+    ders,
+    v,
+    w_mu,
+    w_gamma,
+    terms,
+    w_terms,
+    per_cell,
+    out,
+    coef,
+    disk_major,
 ):
     """Body of :func:`_job` for ``m1`` active disks."""
     damping = w_gamma.shape[0] > 0
@@ -291,29 +338,44 @@ def _job_body(
                     _accumulate(g_k, row, a0, a1, 0, 2, w)
                 else:  # pragma: no cover - every term of STIFFNESS_TERMS is listed above
                     _accumulate(g_k, row, a0, a1, a, b, w)
-        _congruence(out[0, s, cell], g_m, basis, 2, m1, z)
+        # out is (3, S spans, m, m) span blocks, or with disk_major (3, S, 3N, 3N) matrices.
+        if disk_major:
+            target, base = s, 3 * first[cell * per_cell]
+        else:
+            target, base = s * (ders.shape[0] // per_cell) + cell, 0
+        _congruence(out[0, target], base, disk_major, g_m, basis, 2, m1, z)
         if damping:
-            _congruence(out[1, s, cell], g_d, basis, 2, m1, z)
+            _congruence(out[1, target], base, disk_major, g_d, basis, 2, m1, z)
         if orders == 4:
-            _congruence(out[2, s, cell], g_k, basis, 4, m1, z)
+            _congruence(out[2, target], base, disk_major, g_k, basis, 4, m1, z)
         elif terms.shape[0] > 0:
-            _congruence(out[2, s, cell], g_k, basis, orders, m1, z)
+            _congruence(out[2, target], base, disk_major, g_k, basis, orders, m1, z)
 
 
-def _blocks(disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef):
+def _blocks(disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef, disk_major):
     """Serial loop over (strand, span) jobs."""
     n_cells = ders.shape[0] // per_cell
     for job in range(disks.shape[0] * n_cells):
         args = (disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef)
-        _job(job // n_cells, job % n_cells, *args)
+        _job(job // n_cells, job % n_cells, *args, disk_major)
 
 
-def _blocks_threads(disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef):
-    """The loop of :func:`_blocks` over numba's threads (each job writes its own block)."""
+def _blocks_threads(
+    disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef, disk_major
+):
+    """The loop of :func:`_blocks` over numba's threads.
+
+    Span blocks: one job per (strand, span), each writing its own block. Full matrices
+    (``disk_major``): one job per strand, its spans in turn, since neighbouring spans
+    add into the same entries.
+    """
     n_cells = ders.shape[0] // per_cell
-    for job in numba.prange(disks.shape[0] * n_cells):
-        args = (disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef)
-        _job(job // n_cells, job % n_cells, *args)
+    per_job = n_cells if disk_major else 1
+    args = (disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef)
+    for job in numba.prange(disks.shape[0] * n_cells // per_job):
+        for k in range(per_job):
+            index = job * per_job + k
+            _job(index // n_cells, index % n_cells, *args, disk_major)
 
 
 @_jit()
@@ -432,7 +494,7 @@ if numba is not None:
     _inertia_serial = numba.njit(**OPTIONS)(_inertia)
 
 
-def gauss_blocks(disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell):
+def gauss_blocks(disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, dense=False):
     """Span blocks of M, D and K on a Gauss grid.
 
     Parameters
@@ -450,25 +512,34 @@ def gauss_blocks(disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell)
     w_terms : ndarray, shape (T, nu, nv)
     per_cell : int
         Points per knot span along u.
+    dense : bool
+        Write each strand's full matrices instead of span blocks.
 
     Returns
     -------
-    blocks : ndarray, shape (3, S, spans, 3 (k + 1), 3 (k + 1))
-        M, D (zeros unless computed) and K blocks, columns ordered (coordinate, disk).
+    blocks : ndarray, shape (3, S, spans, 3 (k + 1), 3 (k + 1)), or (3, S, 3N, 3N) if dense
+        M, D (zeros unless computed) and K: span blocks with columns ordered (coordinate,
+        disk), or full matrices.
     coefficients : ndarray, shape (2, S, nu, nv, 2, 3)
         ``A0, A1`` at the points (as ``curve.jacobian_coefficients``).
     """
     nu, _, m1 = ders.shape
     n_strands = disks.shape[0]
-    out = np.zeros((3, n_strands, nu // per_cell, 3 * m1, 3 * m1))
+    n_cells = nu // per_cell
+    if dense:
+        out = np.zeros((3, n_strands, 3 * disks.shape[1], 3 * disks.shape[1]))
+    else:
+        out = np.zeros((3, n_strands * n_cells, 3 * m1, 3 * m1))
     coef = np.empty((2, n_strands, nu, v.size, 2, 3))
-    jobs = n_strands * (nu // per_cell)
+    jobs = n_strands if dense else n_strands * n_cells
     kernel = (
         _blocks_parallel
         if jobs >= PARALLEL_JOBS and numba.get_num_threads() > 1
         else _blocks_serial
     )
-    kernel(disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef)
+    kernel(disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef, dense)
+    if not dense:
+        out = out.reshape(3, n_strands, n_cells, 3 * m1, 3 * m1)
     return out, coef
 
 

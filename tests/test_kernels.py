@@ -195,3 +195,19 @@ def test_threaded_kernel_equals_the_serial_one(monkeypatch):
     for a, b in zip(serial[0], threaded[0], strict=True):
         np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(serial[1], threaded[1])
+
+
+@pytest.mark.parametrize("threads", [True, False])
+def test_full_matrices_written_by_the_kernel_equal_the_plain_ones(threads, monkeypatch):
+    """From PARALLEL_JOBS strands on, the kernel writes each strand's full matrices (one
+    thread per strand: neighbouring spans add into the same entries)."""
+    cs = curves(12)
+    material = MATERIALS["callable densities"]
+    plain = Assembly(AssemblyPlan(cs[0], material, strands=12, kernel="numpy"), stacked(cs))
+    if not threads:  # the serial loop
+        monkeypatch.setattr(kernels.numba, "get_num_threads", lambda: 1)
+    fast = Assembly(AssemblyPlan(cs[0], material, strands=12), stacked(cs))
+    assert fast._spans is None  # the direct path
+    for name, a, b in zip("MDK", plain.blocks, fast.blocks, strict=True):
+        assert np.abs(a.blocks - b.blocks).max() <= 1e-12 * np.abs(a.blocks).max(), name
+        assert rel(getattr(fast, name), getattr(plain, name)) < 1e-12, name
