@@ -56,6 +56,9 @@ NODES_PER_SPAN = 8
 GAUSS_U, GAUSS_V = 4, 4
 #: Gauss points along the whole domain of :func:`default_grid` (at least).
 GAUSS_TOTAL = 20
+#: Gauss points per radian that the skeleton's tangent turns within a knot span, and the
+#: most points per span that this asks for, in :func:`default_grid`.
+GAUSS_PER_RADIAN, GAUSS_MAX_U = 4, 16
 #: (largest |r'|/|c'| of the curve, Gauss points across v) of :func:`default_grid`.
 GAUSS_V_STEPS = ((0.5, GAUSS_V), (0.75, 6), (np.inf, 8))
 #: Most coordinates a strand may have for its matrices to be kept as dense blocks too.
@@ -65,18 +68,36 @@ DENSE_MAX = 96
 def default_grid(curve: DiskBSpline) -> Grid:
     """Default grid: :meth:`Grid.gauss` with the derivatives of J exact.
 
-    Along u, ``max(4, ceil(20 / spans))`` points per knot span (a curve of few spans bends
-    more within each); across v, 4 points, or 6 and 8 for fat curves whose largest
-    ``|r'| / |c'|`` passes 0.5 and 0.75 (the integrand's branch points ``v = +-|c'|/|r'|``
-    then come close to ``v = +-1``). The errors of this rule against the exact-integrand
-    reference, beside the finite-difference default's, are in the validation report
-    (``ddbsc validate``).
+    Along u, ``max(4, ceil(20 / spans), min(16, ceil(4 turn)))`` points per knot span, where
+    ``turn`` (:func:`span_turning`) bounds the angle in radians that the skeleton's tangent
+    turns within one span (a curve of few spans, or one that turns fast, bends more within
+    each); across v, 4 points, or 6 and 8 for fat curves whose largest ``|r'| / |c'|``
+    passes 0.5 and 0.75 (the integrand's branch points ``v = +-|c'|/|r'|`` then come close to
+    ``v = +-1``). A simulation keeps the grid of its initial curve. The errors of this rule
+    against the exact-integrand reference, beside the finite-difference default's, are in
+    the validation report (``ddbsc validate``).
     """
     n_spans = np.unique(curve.knots).size - 1
-    per_span = max(GAUSS_U, -(-GAUSS_TOTAL // n_spans))
+    turning = min(GAUSS_MAX_U, math.ceil(GAUSS_PER_RADIAN * span_turning(curve)))
+    per_span = max(GAUSS_U, -(-GAUSS_TOTAL // n_spans), turning)
     ratio = envelope_ratio(curve)
     nv = next(n for bound, n in GAUSS_V_STEPS if ratio < bound)
     return Grid.gauss(curve.knots, per_span, nv)
+
+
+def span_turning(curve: DiskBSpline) -> float:
+    """Largest ``max |c' x c''| / |c'|^2`` over a knot span times the span's length.
+
+    An upper bound of the angle (radians) the tangent turns within one span, sampled at the
+    nodes of :func:`finite_difference_grid`.
+    """
+    grid = finite_difference_grid(curve)
+    d1, d2 = curve.skeleton(grid.u, 1), curve.skeleton(grid.u, 2)
+    rate = np.abs(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / np.sum(d1 * d1, axis=1)
+    out = 0.0
+    for start, stop in grid.runs:
+        out = max(out, float(rate[start:stop].max()) * (grid.u[stop - 1] - grid.u[start]))
+    return out
 
 
 def envelope_ratio(curve: DiskBSpline) -> float:

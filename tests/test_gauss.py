@@ -770,6 +770,22 @@ def test_gauss_at_q4_beats_finite_difference_default(name):
     assert frob(fine.K, reference.K) < 1e-6
 
 
+@pytest.mark.parametrize("name", sorted(CURVES))
+def test_default_grid_beats_finite_difference_default_on_every_curve(name):
+    """default_grid adds points where 4 a span are not enough (few spans, a fast-turning
+    tangent, a fat curve): on every curve here, including "curvy", "fat" and "quadratic",
+    its M and K are closer to the reference than the FD default's."""
+    curve = CURVES[name]
+    reference = fr.assemble(curve, ALL)
+    gauss = assemble(curve, ALL)  # default_grid
+    fd = assemble(curve, ALL, finite_difference_grid(curve))
+    assert gauss.grid.exact
+    for key in "MK":
+        g = frob(getattr(gauss, key), getattr(reference, key))
+        f = frob(getattr(fd, key), getattr(reference, key))
+        assert g < f / 2, (key, g, f)
+
+
 # == 6. batches and chunks =====================================================================
 def _strands(count: int, base: DiskBSpline):
     """Different curves on the basis of ``base``."""

@@ -29,6 +29,8 @@ import numpy as np
 
 from ddbsc import DiskBSpline, Material, assemble
 from ddbsc.assembly import (
+    GAUSS_MAX_U,
+    GAUSS_PER_RADIAN,
     GAUSS_TOTAL,
     GAUSS_U,
     GAUSS_V,
@@ -110,8 +112,11 @@ def rule_text() -> str:
         f"{n} below {bound:g}" if np.isfinite(bound) else f"{n} above" for bound, n in GAUSS_V_STEPS
     ]
     return (
-        f"max({GAUSS_U}, ceil({GAUSS_TOTAL} / spans)) Gauss-Legendre points per knot span along "
-        f"u (`GAUSS_U`, `GAUSS_TOTAL`: at least {GAUSS_TOTAL} along the curve), and nv points "
+        f"max({GAUSS_U}, ceil({GAUSS_TOTAL} / spans), min({GAUSS_MAX_U}, ceil({GAUSS_PER_RADIAN} "
+        "turn))) Gauss-Legendre points per knot span along "
+        f"u (`GAUSS_U`, `GAUSS_TOTAL`: at least {GAUSS_TOTAL} along the curve; "
+        "`GAUSS_PER_RADIAN`, `GAUSS_MAX_U`: more where the tangent turns fast, `turn` = "
+        "`ddbsc.assembly.span_turning`, the largest angle it turns within a span), and nv points "
         "across v by the curve's largest abs(r') / abs(c') (`ddbsc.assembly.envelope_ratio`): "
         + _and(steps)
         + " (`GAUSS_V_STEPS`)"
