@@ -1,0 +1,151 @@
+"""Review of the compiled / dense fast paths: reproducers of the bugs found (xfail, strict)
+and coverage of the direct path (kernel-written full matrices) on the shapes the other
+tests do not reach."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from ddbsc import DiskBSpline, Gravity, Material, Simulation, assembly, kernels
+from ddbsc.assembly import Assembly, AssemblyPlan
+from ddbsc.batched import BlockDiagonal
+from ddbsc.constraints import ConstantRadii, FixDisks
+from ddbsc.errors import CurveError, SimulationError
+from ddbsc.hair import hair_strands
+
+pytestmark = pytest.mark.skipif(not kernels.AVAILABLE, reason="numba is not installed")
+
+
+def _strands(count: int, degree: int, disks: int, knots=None):
+    rng = np.random.default_rng(11)
+    out = []
+    for s in range(count):
+        x = np.linspace(0.0, 3.0, disks)
+        y = 0.4 * np.sin(x + s) + 0.05 * rng.standard_normal(disks)
+        r = 0.15 + 0.05 * rng.random(disks)
+        out.append(DiskBSpline(np.column_stack([x, y, r]), degree=degree, knots=knots))
+    return out
+
+
+def _rel(a, b) -> float:
+    a = a.toarray() if hasattr(a, "toarray") else np.asarray(a)
+    b = b.toarray() if hasattr(b, "toarray") else np.asarray(b)
+    return float(np.abs(a - b).max() / max(np.abs(b).max(), 1e-300))
+
+
+def _hair_sim(count: int, **kwargs) -> Simulation:
+    cs = hair_strands(
+        count, length=1.0, disks=8, spread=0.5, radius=0.02, direction=0.0, fan=30.0, taper=1.0
+    )
+    material = kwargs.pop("material", Material(mu=1.0, gamma=0.5, alpha=5.0, beta=20.0))
+    return Simulation(cs, material, constraints=[FixDisks([0, 1], "xy"), ConstantRadii()], **kwargs)
+
+
+# -- bugs ---------------------------------------------------------------------------------
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="BlockDiagonal.solve reports any non-finite solution as a singular system "
+    "(batched.py:73, naming block 0 when no block is singular); the sparse path lets "
+    "Simulation._problem report the non-finite coordinate",
+)
+def test_non_finite_right_hand_side_is_reported_as_non_finite_not_singular():
+    # The force profile becomes infinite after two steps: a non-finite state, not a
+    # singular matrix. DENSE_MAX = 0 (sparse path) says "non-finite coordinate x of disk 2".
+    sim = _hair_sim(2, forces=[Gravity([0.0, -9.81], scale=lambda t: np.inf if t > 0.015 else 1)])
+    assert sim._batched is not None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        with pytest.raises(SimulationError, match="non-finite coordinate"):
+            list(sim.run(5))
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="_first_singular (batched.py:85) calls np.linalg.cond, whose SVD raises "
+    "LinAlgError('SVD did not converge') on a block with nan: not a SimulationError",
+)
+def test_non_finite_block_raises_simulation_error():
+    blocks = np.stack([np.eye(3), np.full((3, 3), np.nan)])
+    with pytest.raises(SimulationError):
+        BlockDiagonal(blocks).solve(np.ones(6))
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="kernels._derivatives (kernels.py:466) takes sqrt(x*x + y*y): |c'|^2 overflows "
+    "to inf and a lost envelope passes; the numpy path uses np.hypot",
+)
+def test_compiled_check_finds_a_lost_envelope_on_large_coordinates():
+    good = DiskBSpline([[0, 0, 1.0], [1, 0, 1.0], [2, 0, 1.0]], degree=2)
+    bad = np.array([0, 0, 1.0, 1, 0, 3.0, 2, 0, 1.0]) * 1e155  # |r'| = 2 |c'| at u = 0
+    numpy_plan = AssemblyPlan(good, Material(mu=1.0, alpha=1.0), kernel="numpy")
+    with pytest.raises(CurveError, match="envelope does not exist"):
+        numpy_plan.check(bad)
+    plan = AssemblyPlan(good, Material(mu=1.0, alpha=1.0), kernel="numba")
+    with pytest.raises(CurveError, match="envelope does not exist"):
+        plan.check(bad)
+
+
+# -- coverage -----------------------------------------------------------------------------
+
+MATERIALS = {
+    "beta22 only": Material(mu=1.0, beta=(0.0, 0.0, 1.0)),
+    "massless, damped": Material(mu=0.0, gamma=0.7, alpha=1.0, beta=0.1),
+    "no stiffness": Material(mu=1.0, gamma=0.2),
+}
+
+
+@pytest.mark.parametrize("name", list(MATERIALS))
+@pytest.mark.parametrize(
+    "degree, disks, uniform",
+    [(2, 3, True), (5, 6, True), (2, 7, False), (5, 9, False)],
+    ids=["quadratic-one-span", "quintic-one-span", "quadratic-nonuniform", "quintic-nonuniform"],
+)
+def test_direct_path_full_matrices_equal_the_numpy_kernels(degree, disks, uniform, name):
+    """From PARALLEL_JOBS strands the kernel writes each strand's full matrices; against the
+    numpy kernels for degrees other than 3, a single span, non-uniform knots, and terms or
+    densities that are missing (no K, no M, D not proportional)."""
+    knots = None
+    if not uniform:
+        inner = np.sort(np.random.default_rng(1).random(disks - degree - 1)) ** 2
+        knots = np.concatenate([np.zeros(degree + 1), inner, np.ones(degree + 1)])
+    strands = max(kernels.PARALLEL_JOBS, 5)
+    cs = _strands(strands, degree, disks, knots)
+    p = np.concatenate([c.p for c in cs])
+    material = MATERIALS[name]
+    plain = Assembly(AssemblyPlan(cs[0], material, strands=strands, kernel="numpy"), p)
+    fast = Assembly(AssemblyPlan(cs[0], material, strands=strands, kernel="numba"), p)
+    assert fast._spans is None and fast.blocks is not None  # the direct path
+    for i, m in enumerate("MDK"):
+        assert _rel(fast.blocks[i].toarray(), getattr(plain, m)) < 1e-12, m
+        assert _rel(getattr(fast, m), getattr(plain, m)) < 1e-12, m
+    pdot = np.random.default_rng(3).standard_normal(p.size)
+    assert _rel(fast.inertia(pdot), plain.inertia(pdot)) < 1e-12
+
+
+def test_singular_batched_step_is_a_simulation_error_with_a_plain_message():
+    sim = _hair_sim(3, material=Material(mu=0.0, gamma=0.0, alpha=0.0))
+    assert sim._batched is not None
+    with pytest.raises(SimulationError, match=r"step 1 .*singular \(block 0 of 3\)") as err:
+        sim.step()
+    assert err.value.__cause__ is None and "LinAlgError" not in str(err.value)
+
+
+def test_batched_and_sparse_paths_agree_with_extrapolated_mass_and_paper_inertia(monkeypatch):
+    def run():
+        sim = _hair_sim(5, forces=[Gravity([0.0, -9.81])], mass="extrapolate")
+        a = np.array([s.p for s in sim.run(6)])
+        sim = _hair_sim(5, forces=[Gravity([0.0, -9.81])], inertia="paper")
+        return a, np.array([s.p for s in sim.run(6)]), sim._batched is not None
+
+    fast_x, fast_p, batched = run()
+    monkeypatch.setattr(assembly, "DENSE_MAX", 0)
+    sparse_x, sparse_p, unbatched = run()
+    assert batched and not unbatched
+    np.testing.assert_allclose(fast_x, sparse_x, rtol=0, atol=1e-12 * np.abs(sparse_x).max())
+    np.testing.assert_allclose(fast_p, sparse_p, rtol=0, atol=1e-12 * np.abs(sparse_p).max())
