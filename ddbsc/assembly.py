@@ -65,8 +65,11 @@ GAUSS_V_STEPS = ((0.5, GAUSS_V), (0.75, 6), (np.inf, 8))
 DENSE_MAX = 96
 
 
-def default_grid(curve: DiskBSpline) -> Grid:
+def default_grid(curve) -> Grid:
     """Default grid: :meth:`Grid.gauss` with the derivatives of J exact.
+
+    ``curve`` is a DiskBSpline, or a sequence of them on one knot vector (a batch of
+    strands), which then gets the largest of their rules.
 
     Along u, ``max(4, ceil(20 / spans), min(16, ceil(4 turn)))`` points per knot span, where
     ``turn`` (:func:`span_turning`) bounds the angle in radians that the skeleton's tangent
@@ -77,12 +80,14 @@ def default_grid(curve: DiskBSpline) -> Grid:
     against the exact-integrand reference, beside the finite-difference default's, are in
     the validation report (``ddbsc validate``).
     """
-    n_spans = np.unique(curve.knots).size - 1
-    turning = min(GAUSS_MAX_U, math.ceil(GAUSS_PER_RADIAN * span_turning(curve)))
+    curves = (curve,) if isinstance(curve, DiskBSpline) else tuple(curve)
+    n_spans = np.unique(curves[0].knots).size - 1
+    turn = max(span_turning(c) for c in curves)
+    turning = min(GAUSS_MAX_U, math.ceil(GAUSS_PER_RADIAN * turn))
     per_span = max(GAUSS_U, -(-GAUSS_TOTAL // n_spans), turning)
-    ratio = envelope_ratio(curve)
+    ratio = max(envelope_ratio(c) for c in curves)
     nv = next(n for bound, n in GAUSS_V_STEPS if ratio < bound)
-    return Grid.gauss(curve.knots, per_span, nv)
+    return Grid.gauss(curves[0].knots, per_span, nv)
 
 
 def span_turning(curve: DiskBSpline) -> float:
@@ -164,21 +169,23 @@ def trapezoid_weights(n: int, h: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Grid:
-    """Node grid over the parameter rectangle: uniform runs along u, uniform along v.
+    """Nodes or quadrature points over the parameter rectangle, with their weights.
 
-    Two kinds are built: :meth:`uniform`, one run over the whole domain (section 6.1 as
-    printed), and :meth:`knot_aligned`, one uniform run per knot span whose end nodes sit
-    on the knots. At an interior knot the latter has two nodes, one for each side's
-    polynomial piece: J_uu of a cubic jumps there, and treating the sides apart keeps the
-    bending term second order (across a jump, the uniform grid's trapezoid sum is only
-    first order).
+    Three kinds are built. :meth:`gauss` (the default through :func:`default_grid`):
+    Gauss-Legendre points in every knot span and across v, where J's derivatives are
+    taken exactly. Two finite-difference grids, uniform along v: :meth:`uniform`, one run
+    over the whole domain (section 6.1 as printed), and :meth:`knot_aligned`, one uniform
+    run per knot span whose end nodes sit on the knots. At an interior knot the latter has
+    two nodes, one for each side's polynomial piece: J_uu of a cubic jumps there, and
+    treating the sides apart keeps the bending term second order (across a jump, the
+    uniform grid's trapezoid sum is only first order).
 
     Attributes
     ----------
     u : ndarray, shape (nu,)
     v : ndarray, shape (nv,)
     weights : ndarray, shape (nu, nv)
-        Tensor-product trapezoid weights (per run along u).
+        Tensor-product weights: trapezoid (per run along u) or Gauss-Legendre.
     runs : tuple of (int, int)
         ``(start, stop)`` node ranges of the uniform runs along u; differences along u
         stay inside a run.
@@ -262,7 +269,7 @@ class Grid:
 
     @property
     def du(self) -> float:
-        """Node spacing along u of the first run."""
+        """Node spacing along u of the first run (finite-difference grids)."""
         return float(self.u[1] - self.u[0])
 
     @property
@@ -308,7 +315,8 @@ class AssemblyPlan:
     Parameters
     ----------
     curve : DiskBSpline
-        Supplies the knot vector and degree (its disks are not used).
+        Supplies the knot vector and degree, and the shape that :func:`default_grid` (and
+        the envelope check's nodes) are chosen for.
     material : Material
     grid : (int, int) or Grid, optional
         Default :func:`default_grid`.
@@ -339,6 +347,7 @@ class AssemblyPlan:
         if not isinstance(grid, Grid):
             nu, nv = grid
             grid = Grid.uniform(curve.domain, nu, nv)
+        _check_grid_knots(grid, curve.knots)
         self.grid = grid
         self.degree = k = curve.degree
         self.knots = curve.knots
@@ -361,6 +370,8 @@ class AssemblyPlan:
         mu, gamma = material.mu, material.gamma
         scalars = isinstance(mu, float) and isinstance(gamma, float)
         self._damping_ratio = gamma / mu if scalars and mu > 0 else None
+        if material.is_zero("gamma"):
+            self._damping_ratio = 0.0
 
         if grid.exact:
             # One dense block per knot span: every point of a span has the same disks.
@@ -755,6 +766,22 @@ class AssemblyPlan:
         out = np.matmul(a0.imag, rates[:, :, None, 0, :, None])
         out += np.matmul(a1.imag, rates[:, :, None, 1, :, None])
         return out[..., 0] / step
+
+
+def _check_grid_knots(grid: Grid, knots: np.ndarray) -> None:
+    """Refuse a grid built for another knot vector (its points outside their spans)."""
+    if grid.spans is None:
+        return
+    spans = np.asarray(grid.spans)
+    tol = 1e-12 * max(1.0, float(np.max(np.abs(knots))))
+    ok = spans.max() < knots.size - 1 and spans.min() >= 0
+    if ok:
+        ok = bool(np.all(knots[spans] - tol <= grid.u) and np.all(grid.u <= knots[spans + 1] + tol))
+    if not ok:
+        raise ParameterError(
+            "the grid was built for another knot vector: build it from this curve's knots "
+            "(Grid.gauss(curve.knots, ...) or Grid.knot_aligned(curve.knots, ...))"
+        )
 
 
 def _run_stencils(grid: Grid):

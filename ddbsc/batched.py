@@ -5,7 +5,7 @@ When 3N is small (hair: 8 disks, 24 coordinates) a stack of dense blocks, with b
 matrix products and LU solves, costs a fraction of the general sparse path (whose per-call
 overhead dominates at this size). :class:`BlockDiagonal` supports what the integrators
 use (``+``, ``-``, scalar ``*``, ``@`` on stacked vectors, the constraint reduction
-``G^T A G``, a solve) and converts to sparse for everything else;
+``G^T A G``, a solve), and ``.tocsr()`` gives the sparse matrix;
 :class:`BatchedReduction` is :class:`ddbsc.constraints.Reduction` on such blocks.
 """
 
@@ -60,31 +60,41 @@ class BlockDiagonal:
     def solve(self, b: np.ndarray) -> np.ndarray:
         """``A^{-1} b`` block by block (LU with partial pivoting), shape (S n,).
 
+        A non-finite right-hand side gives a non-finite solution, returned as it is (the
+        caller's state checks name it); a matrix with non-finite entries is an error.
+
         Raises
         ------
         SimulationError
-            If a block is singular, naming the first one.
+            If a block is singular or not finite, naming the first one.
         """
         s, n, _ = self.blocks.shape
+        finite = np.isfinite(self.blocks).all(axis=(1, 2))
+        if not finite.all():
+            raise self._error(int(np.flatnonzero(~finite)[0]), "has non-finite entries")
         try:
             x = np.linalg.solve(self.blocks, np.asarray(b).reshape(s, n, 1))
         except np.linalg.LinAlgError:
-            x = None
-        if x is None or not np.all(np.isfinite(x)):
-            bad = _first_singular(self.blocks)
-            where = f" (block {bad} of {s})" if s > 1 else ""
-            raise SimulationError(
-                f"the {s * n} x {s * n} system of the step is singular{where}; is the mass "
-                "density zero somewhere, or do the constraints leave a coordinate that no "
-                "term acts on?"
-            )
+            raise self._error(_first_singular(self.blocks), "is singular") from None
         return x.reshape(s * n)
+
+    def _error(self, block: int, what: str) -> SimulationError:
+        s, n, _ = self.blocks.shape
+        where = f" (block {block} of {s})" if s > 1 else ""
+        return SimulationError(
+            f"the {s * n} x {s * n} system of the step {what}{where}; is the mass density "
+            "zero somewhere, or do the constraints leave a coordinate that no term acts on?"
+        )
 
 
 def _first_singular(blocks: np.ndarray) -> int:
-    cond = np.linalg.cond(blocks)
-    bad = np.flatnonzero(~np.isfinite(cond) | (cond > 1.0 / np.finfo(float).eps))
-    return int(bad[0]) if bad.size else 0
+    """The first block whose LU fails (blocks are finite here)."""
+    for i, block in enumerate(blocks):
+        try:
+            np.linalg.solve(block, np.ones(block.shape[0]))
+        except np.linalg.LinAlgError:
+            return i
+    return 0
 
 
 class BatchedReduction:

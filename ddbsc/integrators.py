@@ -48,11 +48,14 @@ MASS = ("current", "extrapolate")
 
 @dataclass
 class Matrices:
-    """The matrices and vectors one step needs, at the current instant."""
+    """The matrices and vectors one step needs, at the current instant.
 
-    M: sp.csr_array
-    D: sp.csr_array
-    K: sp.csr_array
+    The matrices are sparse, or :class:`ddbsc.batched.BlockDiagonal` on the dense path.
+    """
+
+    M: sp.csr_array | BlockDiagonal
+    D: sp.csr_array | BlockDiagonal
+    K: sp.csr_array | BlockDiagonal
     f: np.ndarray
 
 
@@ -83,7 +86,8 @@ def linear_system(
 
     Returns
     -------
-    A : sparse matrix, shape (3N, 3N)
+    A : sparse matrix or :class:`ddbsc.batched.BlockDiagonal`, shape (3N, 3N)
+        Of the kind of ``now``'s matrices.
     b : ndarray, shape (3N,)
     """
     M, D, K, f = now.M, now.D, now.K, now.f

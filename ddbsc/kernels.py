@@ -1,12 +1,16 @@
-"""Compiled (numba) kernel of the Gauss assembly; the numpy kernels in ``assembly`` are the
-reference it is tested against.
+"""Compiled (numba) kernels of the Gauss assembly; the numpy kernels in ``assembly`` are the
+reference they are tested against (``tests/test_kernels.py``).
 
 :func:`gauss_blocks` computes, for every strand and knot span, the dense blocks
-``sum w J_t^T J_t`` of M, D and K on a :meth:`ddbsc.assembly.Grid.gauss` grid: the same
-arithmetic as ``AssemblyPlan.exact_coefficients``, ``_exact_rows`` and ``_exact_gram``,
-but point by point in scalar code, with the jets of :mod:`ddbsc.jets` written out as
-6-tuples ``(f, f_u, f_v, f_uu, f_uv, f_vv)``. It skips the temporaries of the numpy path,
-which dominate its cost for one strand (hundreds of small array operations per step).
+``sum w J_t^T J_t`` of M, D and K on a :meth:`ddbsc.assembly.Grid.gauss` grid (or adds them
+straight into each strand's full matrices): the same arithmetic as
+``AssemblyPlan.exact_coefficients``, ``_exact_rows`` and ``_exact_gram``, but point by point
+in scalar code, with the jets of :mod:`ddbsc.jets` written out as 6-tuples
+``(f, f_u, f_v, f_uu, f_uv, f_vv)``. It skips the temporaries of the numpy path, which
+dominate its cost for one strand (hundreds of small array operations per step).
+:func:`inertia`, :func:`integrate_jt`, :func:`tangent_and_radius_rate` and
+:func:`dense_blocks` do the same for the inertia term, ``int J^T f``, the envelope check and
+the scatter of span blocks.
 
 numba is optional: without it (or with ``DDBSC_KERNEL=numpy`` in the environment)
 :data:`AVAILABLE` is False and the plans use the numpy kernels.
@@ -29,7 +33,8 @@ except ImportError:  # pragma: no cover - exercised where numba is absent
 #: True when the compiled kernel can be used.
 AVAILABLE = numba is not None
 #: numba options: IEEE arithmetic kept (no fastmath), but numpy's error model, so that a
-#: division is not a branch (a zero divisor gives inf/nan, which the steps check for).
+#: division is not a branch (a zero divisor gives inf/nan: the state checks of a step find
+#: non-finite coordinates and energies, and a solve refuses non-finite matrices).
 OPTIONS = {"cache": True, "error_model": "numpy"}
 
 
@@ -463,7 +468,7 @@ def _derivatives(disks, first, dbasis, speed, dr):
                 x += b * disks[s, first[point] + j, 0]
                 y += b * disks[s, first[point] + j, 1]
                 r += b * disks[s, first[point] + j, 2]
-            speed[s, point] = math.sqrt(x * x + y * y)
+            speed[s, point] = math.hypot(x, y)  # no overflow of x^2 + y^2
             dr[s, point] = r
             if bad < 0 and not abs(r) < speed[s, point]:
                 bad = s * dbasis.shape[0] + point
@@ -622,7 +627,8 @@ def dense_blocks(blocks, lo, n_disks):
     return out
 
 
-#: (strand, span) jobs from which :func:`gauss_blocks` runs on numba's threads. On a quiet
+#: Jobs from which :func:`gauss_blocks` runs on numba's threads (a job is a (strand, span)
+#: pair, or a strand when it writes full matrices). On a quiet
 #: two-core machine 2 threads gave 1.95x on 100 strands (500 jobs) and 1.4x on one strand
 #: of 5 spans; nothing when the other core is busy.
 PARALLEL_JOBS = 4

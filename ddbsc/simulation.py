@@ -10,7 +10,7 @@ from functools import cached_property
 
 import numpy as np
 
-from .assembly import Assembly, AssemblyPlan
+from .assembly import Assembly, AssemblyPlan, default_grid
 from .batched import BatchedReduction
 from .constraints import Constraint, reduce, stack
 from .curve import DiskBSpline
@@ -210,6 +210,8 @@ class Simulation:
         self.forces = _per_strand(forces, n, "forces")
         self._force_masks = _force_masks(self.forces)
         self.reduction = stack(reduce(c, k) for c, k in zip(self.constraints, curves, strict=True))
+        if grid is None:  # the rule of the most demanding strand
+            grid = default_grid(curves)
         self.plan = AssemblyPlan(curves[0], material, grid, strands=n, kernel=kernel)
         # Dense per-strand blocks when the strands are short and reduce alike.
         self._batched = None

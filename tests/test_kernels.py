@@ -211,3 +211,21 @@ def test_full_matrices_written_by_the_kernel_equal_the_plain_ones(threads, monke
     for name, a, b in zip("MDK", plain.blocks, fast.blocks, strict=True):
         assert np.abs(a.blocks - b.blocks).max() <= 1e-12 * np.abs(a.blocks).max(), name
         assert rel(getattr(fast, name), getattr(plain, name)) < 1e-12, name
+
+
+def test_batch_default_grid_is_the_most_demanding_strands_rule():
+    """The grid of a batch does not depend on the order of its strands."""
+    thin = DiskBSpline([[0, 0, 0.1], [1, 0.2, 0.1], [2, 0, 0.1], [3, 0.2, 0.1]])
+    fat = DiskBSpline([[0, 0, 0.2], [1, 0.3, 0.5], [2, 0, 1.0], [3, 0.3, 0.3]])
+    m = MATERIALS["all terms"]
+    shapes = {Simulation(cs, m).plan.grid.shape for cs in ([thin, fat], [fat, thin])}
+    assert shapes == {assembly.default_grid(fat).shape}
+
+
+def test_a_grid_of_another_knot_vector_is_refused():
+    a = DiskBSpline([[0, 0, 0.1], [1, 0.2, 0.1], [2, 0, 0.1], [3, 0.2, 0.1], [4, 0, 0.1]])
+    b = DiskBSpline(a.disks, knots=[0, 0, 0, 0, 0.8, 1, 1, 1, 1])
+    for grid in (Grid.gauss(a.knots, 4, 4), Grid.knot_aligned(a.knots, 8, 5)):
+        with pytest.raises(ParameterError, match="another knot vector"):
+            AssemblyPlan(b, MATERIALS["all terms"], grid)
+        AssemblyPlan(a, MATERIALS["all terms"], grid)

@@ -1,4 +1,4 @@
-"""Review of the compiled / dense fast paths: reproducers of the bugs found (xfail, strict)
+"""Review of the compiled / dense fast paths: regression tests of the bugs found (fixed)
 and coverage of the direct path (kernel-written full matrices) on the shapes the other
 tests do not reach."""
 
@@ -44,15 +44,9 @@ def _hair_sim(count: int, **kwargs) -> Simulation:
     return Simulation(cs, material, constraints=[FixDisks([0, 1], "xy"), ConstantRadii()], **kwargs)
 
 
-# -- bugs ---------------------------------------------------------------------------------
+# -- bugs found in review (fixed; regression tests) ----------------------------------------
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="BlockDiagonal.solve reports any non-finite solution as a singular system "
-    "(batched.py:73, naming block 0 when no block is singular); the sparse path lets "
-    "Simulation._problem report the non-finite coordinate",
-)
 def test_non_finite_right_hand_side_is_reported_as_non_finite_not_singular():
     # The force profile becomes infinite after two steps: a non-finite state, not a
     # singular matrix. DENSE_MAX = 0 (sparse path) says "non-finite coordinate x of disk 2".
@@ -64,22 +58,12 @@ def test_non_finite_right_hand_side_is_reported_as_non_finite_not_singular():
             list(sim.run(5))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="_first_singular (batched.py:85) calls np.linalg.cond, whose SVD raises "
-    "LinAlgError('SVD did not converge') on a block with nan: not a SimulationError",
-)
 def test_non_finite_block_raises_simulation_error():
     blocks = np.stack([np.eye(3), np.full((3, 3), np.nan)])
     with pytest.raises(SimulationError):
         BlockDiagonal(blocks).solve(np.ones(6))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="kernels._derivatives (kernels.py:466) takes sqrt(x*x + y*y): |c'|^2 overflows "
-    "to inf and a lost envelope passes; the numpy path uses np.hypot",
-)
 def test_compiled_check_finds_a_lost_envelope_on_large_coordinates():
     good = DiskBSpline([[0, 0, 1.0], [1, 0, 1.0], [2, 0, 1.0]], degree=2)
     bad = np.array([0, 0, 1.0, 1, 0, 3.0, 2, 0, 1.0]) * 1e155  # |r'| = 2 |c'| at u = 0
