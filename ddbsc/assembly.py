@@ -896,7 +896,7 @@ class Assembly:
         return np.concatenate(parts)
 
     def mass_projection(self, s: np.ndarray) -> np.ndarray:
-        """``int mu J^T s`` for values ``s`` on the grid, shape ((S,) nu, nv, 2).
+        """``int mu J^T s`` for values ``s`` on the grid, shape ((S,) nu, nv, 2), or (2,).
 
         This is the literal last term of eqs. (22)-(25) when ``s`` is ``s(t - dt)``, and the
         generalized force of a gravity-like field ``s = g``.
@@ -917,12 +917,13 @@ class Assembly:
         if callable(f):
             uu, vv = np.meshgrid(self.grid.u, self.grid.v, indexing="ij")
             values = np.broadcast_to(np.asarray(f(uu, vv, t), dtype=float), (nu, nv, 2))
-        else:
-            values = np.broadcast_to(np.asarray(f, dtype=float), (nu, nv, 2))
+        else:  # a uniform field, kept as shape (2,)
+            values = np.broadcast_to(np.asarray(f, dtype=float), (2,))
         return self.field_force(values)
 
     def field_force(self, values: np.ndarray) -> np.ndarray:
-        """``int J^T f`` for force values on the grid, shape ((S,) nu, nv, 2); same shape as p."""
+        """``int J^T f`` for force values on the grid, shape ((S,) nu, nv, 2) or (2,); same
+        shape as p."""
         return self.plan.integrate_jt(self._coefficients, values, self.grid.weights)
 
     def point_force(self, u: float, v: float, force) -> np.ndarray:

@@ -86,8 +86,7 @@ class Gravity:
         object.__setattr__(self, "g", _vector(self.g, 2, "gravity"))
 
     def generalized(self, curve, asm: Assembly, t: float) -> np.ndarray:
-        values = np.broadcast_to(self.g, asm.grid.shape + (2,))
-        return self.scale(t) * asm.mass_projection(values)
+        return self.scale(t) * asm.mass_projection(self.g)  # a uniform field: shape (2,)
 
 
 @dataclass(frozen=True)
