@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 import os
+import threading
 
 import numpy as np
 
@@ -29,6 +30,8 @@ try:
     import numba
 except ImportError:  # pragma: no cover - exercised where numba is absent
     numba = None
+
+_PARALLEL_LOCK = threading.Lock()
 
 #: True when the compiled kernel can be used.
 AVAILABLE = numba is not None
@@ -542,7 +545,13 @@ def gauss_blocks(disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell,
         if jobs >= PARALLEL_JOBS and numba.get_num_threads() > 1
         else _blocks_serial
     )
-    kernel(disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef, dense)
+    if kernel is _blocks_serial:
+        kernel(disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef, dense)
+    else:
+        # numba's fallback threading layer (workqueue) aborts on concurrent parallel calls
+        # from several Python threads (a threaded Dask worker, say): one at a time.
+        with _PARALLEL_LOCK:
+            kernel(disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef, dense)
     if not dense:
         out = out.reshape(3, n_strands, n_cells, 3 * m1, 3 * m1)
     return out, coef

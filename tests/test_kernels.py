@@ -229,3 +229,36 @@ def test_a_grid_of_another_knot_vector_is_refused():
         with pytest.raises(ParameterError, match="another knot vector"):
             AssemblyPlan(b, MATERIALS["all terms"], grid)
         AssemblyPlan(a, MATERIALS["all terms"], grid)
+
+
+def test_simulations_in_several_python_threads_agree_with_one_alone():
+    """Threaded callers (a threaded Dask worker) share the compiled kernels safely."""
+    import threading
+
+    def run(sims):
+        for sim in sims:
+            for _ in range(5):
+                sim.step()
+
+    ref = _hair_simulation()
+    run([ref])
+    sims = [_hair_simulation() for _ in range(4)]
+    threads = [threading.Thread(target=run, args=([s],)) for s in sims]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for sim in sims:
+        np.testing.assert_array_equal(sim.state.p, ref.state.p)
+
+
+def _hair_simulation() -> Simulation:
+    cs = hair_strands(
+        8, length=1.0, disks=8, spread=0.5, radius=0.02, direction=0.0, fan=30.0, taper=1.0
+    )
+    return Simulation(
+        cs,
+        Material(mu=1.0, gamma=0.5, alpha=5.0, beta=20.0),
+        constraints=[FixDisks([0, 1], "xy"), ConstantRadii()],
+        forces=[Gravity([0.0, -9.81])],
+    )
