@@ -395,7 +395,7 @@ class AssemblyPlan:
                 (-1,) + grid.shape
             )
             self._w_mu = np.ascontiguousarray(self.densities["mu"])
-            self._w_gamma = (
+            self._w_gamma = np.ascontiguousarray(
                 np.zeros((0, nv)) if self._damping_ratio is not None else self.densities["gamma"]
             )
         _, check_ders = basis_derivatives(curve.knots, k, self._check_u, 1)
@@ -620,10 +620,10 @@ class AssemblyPlan:
             self.first,
             self._ders,
             self.grid.v,
-            np.ascontiguousarray(self.densities["mu"]),
-            np.ascontiguousarray(self._w_gamma),
+            self._w_mu,
+            self._w_gamma,
             self._terms_array,
-            np.ascontiguousarray(self._w_terms),
+            self._w_terms,
             self._per_cell,
             dense,
         )

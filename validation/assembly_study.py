@@ -27,6 +27,7 @@ from ddbsc.assembly import (
 
 from .common import (
     bent_curve,
+    fem_reference_module,
     fit_order,
     fmt,
     full_material,
@@ -74,13 +75,7 @@ class Reference:
     """
 
     def __init__(self, use_fem: bool = True):
-        self.fem = None
-        if use_fem:
-            try:
-                import fem_reference
-            except ImportError:  # pragma: no cover - depends on the checkout
-                fem_reference = None
-            self.fem = fem_reference
+        self.fem = fem_reference_module(use_fem)
         self.exact = self.fem is not None
         if self.exact:
             self.name = (

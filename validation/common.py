@@ -23,6 +23,17 @@ BENT_DISKS = np.array(
 )
 
 
+def fem_reference_module(use_fem: bool = True):
+    """:mod:`fem_reference` if wanted and importable (it needs the ``fem`` extra), else None."""
+    if not use_fem:
+        return None
+    try:
+        import fem_reference
+    except ImportError:  # pragma: no cover - depends on the checkout
+        return None
+    return fem_reference
+
+
 def bent_curve(degree: int = 3) -> DiskBSpline:
     """The 6-disk test curve (:data:`BENT_DISKS`) with clamped uniform knots."""
     return DiskBSpline(BENT_DISKS, degree=degree)
@@ -132,6 +143,35 @@ def md_table(header: Sequence[str], rows: Sequence[Sequence]) -> str:
     return "\n".join(lines)
 
 
+def _figure():
+    """A new figure and axes of the report's size, on the Agg backend."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt.subplots(figsize=(6.0, 4.2))
+
+
+def _labels(ax, xlabel: str, ylabel: str, title: str, which: str = "major") -> None:
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=10)
+    ax.grid(True, which=which, alpha=0.3)
+
+
+def _save(fig, ax, path: Path) -> Path:
+    """Legend, layout, write the PNG and close the figure."""
+    import matplotlib.pyplot as plt
+
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def loglog(
     path: Path,
     series: dict[str, tuple[Sequence[float], Sequence[float]]],
@@ -141,13 +181,9 @@ def loglog(
     slopes: Sequence[float] = (),
 ) -> Path:
     """Write a log-log plot of ``{label: (x, y)}`` with optional reference slopes."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from matplotlib.ticker import NullFormatter
 
-    fig, ax = plt.subplots(figsize=(6.0, 4.2))
+    fig, ax = _figure()
     xs_all = []
     for label, (x, y) in series.items():
         x, y = np.asarray(x, float), np.asarray(y, float)
@@ -164,20 +200,12 @@ def loglog(
             anchor = x0 if s > 0 else x1  # the line starts at the lowest data point
             ax.loglog(xx, y_low * (xx / anchor) ** s, "k:", lw=0.8)
             ax.annotate(f"slope {s:g}", (xx[1], y_low * (xx[1] / anchor) ** s), fontsize=8)
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    ax.set_title(title, fontsize=10)
-    ax.grid(True, which="both", alpha=0.3)
+    _labels(ax, xlabel, ylabel, title, which="both")
     if xs_all:  # label the measured abscissae: minor labels of a short decade overlap
         ticks = np.unique(np.concatenate(xs_all))
         ax.set_xticks(ticks, [f"{t:.3g}" for t in ticks], fontsize=8)
         ax.xaxis.set_minor_formatter(NullFormatter())
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, ax, path)
 
 
 def lines(
@@ -189,26 +217,13 @@ def lines(
     logy: bool = False,
 ) -> Path:
     """Write a line plot of ``{label: (x, y)}``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6.0, 4.2))
+    fig, ax = _figure()
     for label, (x, y) in series.items():
         ax.plot(x, y, "-", label=label)
     if logy:
         ax.set_yscale("log")
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    ax.set_title(title, fontsize=10)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    _labels(ax, xlabel, ylabel, title)
+    return _save(fig, ax, path)
 
 
 def semilogy(
@@ -225,12 +240,7 @@ def semilogy(
     ``levels`` draws horizontal grey lines, labelled in the legend (``{label: y}``);
     ``mark_x`` a dotted vertical line (e.g. the default of the parameter on the x axis).
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6.0, 4.2))
+    fig, ax = _figure()
     xs_all = []
     for label, (x, y) in series.items():
         x, y = np.asarray(x, float), np.asarray(y, float)
@@ -243,16 +253,8 @@ def semilogy(
             ax.axhline(y, ls=styles[i % len(styles)], lw=1.2, color="0.3", label=label)
     if mark_x is not None:
         ax.axvline(mark_x, ls=":", lw=1.0, color="k")
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    ax.set_title(title, fontsize=10)
-    ax.grid(True, which="both", alpha=0.3)
+    _labels(ax, xlabel, ylabel, title, which="both")
     if xs_all:
         ticks = np.unique(np.concatenate(xs_all))
         ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, ax, path)

@@ -45,6 +45,7 @@ from .common import (
     bent_curve,
     dense,
     fat_curve,
+    fem_reference_module,
     fmt,
     full_material,
     grid_label,
@@ -151,13 +152,7 @@ class FineReference:
     """
 
     def __init__(self, use_fem: bool = True):
-        self.fem = None
-        if use_fem:
-            try:
-                import fem_reference
-            except ImportError:  # pragma: no cover - depends on the checkout
-                fem_reference = None
-            self.fem = fem_reference
+        self.fem = fem_reference_module(use_fem)
         self.exact = self.fem is not None
         if self.exact:
             self.name = (

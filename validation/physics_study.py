@@ -24,7 +24,16 @@ from ddbsc import (
 from ddbsc.assembly import default_grid, finite_difference_grid
 from ddbsc.integrators import solve
 
-from .common import fit_order, fmt, grid_label, lines, loglog, md_table, straight_curve
+from .common import (
+    fem_reference_module,
+    fit_order,
+    fmt,
+    grid_label,
+    lines,
+    loglog,
+    md_table,
+    straight_curve,
+)
 
 #: Materials of the frequency study: (label, material).
 MODE_CASES = (
@@ -52,9 +61,8 @@ def transverse_constraints(n_disks: int) -> list:
 
 
 def _reference_frequencies(curve, material, count: int) -> np.ndarray | None:
-    try:
-        import fem_reference
-    except ImportError:  # pragma: no cover - depends on the checkout
+    fem_reference = fem_reference_module()
+    if fem_reference is None:  # pragma: no cover - depends on the checkout
         return None
     a = fem_reference.assemble(curve, material)
     red = reduce(transverse_constraints(curve.n_disks), curve)
@@ -292,19 +300,15 @@ def string_sag(
     grids = [(int(nu), int(nv)) for nu in nus]
     errors = [engine_error(g) for g in grids]
     ref_err = None
-    if use_fem:
-        try:
-            import fem_reference
-        except ImportError:  # pragma: no cover
-            fem_reference = None
-        if fem_reference is not None:
-            # Thin straight string: K and f do not depend on p, one linear solve is exact.
-            a = fem_reference.assemble(curve, material)
-            f = fem_reference.distributed_force(curve, np.array([0.0, -q]))
-            red = reduce(cons, curve)
-            p = red.expand(solve(red.reduce_matrix(a.K), red.reduce_vector(f - a.K @ red.q0)))
-            sol = curve.with_p(p)
-            ref_err = _sag_error(curve, lambda u: sol.skeleton(u)[:, 1], q, alpha)
+    fem_reference = fem_reference_module(use_fem)
+    if fem_reference is not None:
+        # Thin straight string: K and f do not depend on p, one linear solve is exact.
+        a = fem_reference.assemble(curve, material)
+        f = fem_reference.distributed_force(curve, np.array([0.0, -q]))
+        red = reduce(cons, curve)
+        p = red.expand(solve(red.reduce_matrix(a.K), red.reduce_vector(f - a.K @ red.q0)))
+        sol = curve.with_p(p)
+        ref_err = _sag_error(curve, lambda u: sol.skeleton(u)[:, 1], q, alpha)
     g, fd = default_grid(curve), finite_difference_grid(curve)
     thin = straight_curve(12, radius=0.1 * radius)
     return SagStudy(
