@@ -18,7 +18,6 @@ from .bspline import (
     validate_knots,
 )
 from .errors import CurveError
-from .jets import sqrt
 
 #: Largest coordinate magnitude accepted: the geometry squares coordinates (|c'|^2).
 MAX_COORDINATE = 1e150
@@ -89,7 +88,7 @@ def region_point(c, dc, r, dr, v):
 def jacobian_coefficients(dc, r, dr, v):
     """Per-disk Jacobian coefficients ``A0, A1`` with ``J_i = A0 N_i(u) + A1 N_i'(u)``.
 
-    The closed form is the one recorded in ``shared/notes/math.md``.
+    The closed form is derived in ``docs/math.md``, "The Jacobian in closed form".
 
     Parameters
     ----------
@@ -121,16 +120,18 @@ def jacobian_coefficients(dc, r, dr, v):
 def _coefficient_entries(dcx, dcy, r, dr, v):
     """Entries of ``ds/dr``, ``ds/dr'`` (2 each) and ``ds/dc'`` (2 x 2), as separate arrays.
 
-    The matrix form of the notes written out entry by entry on arrays of the leading shape:
-    the same arithmetic, but much faster than broadcasting over (..., 2, 2) blocks.
+    The matrix form (``docs/math.md``, "The Jacobian in closed form") written out entry by
+    entry on arrays of the leading shape: the same arithmetic, but much faster than
+    broadcasting over (..., 2, 2) blocks.
     ``ds/dc' = alpha (outer(N, N) - outer(T, T)) + beta (gamma outer(N, T) - S outer(T, N))``.
-    The arguments may be :class:`ddbsc.jets.Jet` s, which carries the derivatives along.
+    The jets of the Gauss assembly (``ddbsc.assembly.integrands.point_coefficients``) are
+    the same formula with derivatives carried along; a test holds the two together.
     """
-    a = sqrt(dcx**2 + dcy**2)
+    a = np.sqrt(dcx**2 + dcy**2)
     t = (dcx / a, dcy / a)
     n = (-t[1], t[0])
     w = v * dr / a
-    root = sqrt(1.0 - w**2)
+    root = np.sqrt(1.0 - w**2)
     alpha = -(v**2) * r * dr / a**2
     beta = v * r / a
     gamma = w**2 / root

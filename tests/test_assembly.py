@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from ddbsc import DiskBSpline, DiskForce, Distributed, Gravity, Material, PointForce, assemble
 from ddbsc.assembly import (
     AssemblyPlan,
+    GaussGrid,
     Grid,
     default_grid,
     difference_matrix,
@@ -99,7 +100,7 @@ def test_trapezoid_weights():
 def test_default_grid_is_gauss_per_knot_span():
     curve = wave(12)  # 9 knot spans
     g = default_grid(curve)
-    assert g.exact and g.shape == (9 * 4, 4) and g.runs == ()
+    assert isinstance(g, GaussGrid) and g.shape == (9 * 4, 4) and g.per_span == 4
     knots = np.unique(curve.knots)
     for s, (a, b) in enumerate(zip(knots[:-1], knots[1:], strict=True)):
         u = g.u[4 * s : 4 * s + 4]

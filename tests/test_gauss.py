@@ -1,7 +1,7 @@
-"""The Gauss assembly (``Grid.gauss``) and its second-order jets (``ddbsc.jets``).
+"""The Gauss assembly (``Grid.gauss``) and its second-order jets (``ddbsc.assembly.integrands``).
 
-* :class:`ddbsc.jets.Jet` against sympy's exact derivatives and against complex-step and
-  central differences, on random expressions of ``+ - * / **2 sqrt``;
+* the jet arithmetic of ``ddbsc.assembly.integrands`` against sympy's exact derivatives and
+  against complex-step and central differences, on random expressions of ``+ - * / **2 sqrt``;
 * ``AssemblyPlan.exact_coefficients`` against central differences of
   ``curve.jacobian_coefficients`` at shifted ``(u, v)``;
 * the engine's Gauss ``M, D, K`` and distributed force, by both kernels (numpy and, where
@@ -23,26 +23,28 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import fem_reference as fr
-from ddbsc import DiskBSpline, Gravity, Material, Simulation, assemble, kernels
+from ddbsc import DiskBSpline, Gravity, Material, Simulation, assemble
 from ddbsc.assembly import (
     GAUSS_U,
     GAUSS_V,
     MAX_GAUSS,
     Assembly,
     AssemblyPlan,
+    GaussGrid,
     Grid,
     default_grid,
     finite_difference_grid,
 )
+from ddbsc.assembly import integrands as I
+from ddbsc.assembly.backends import numba_gauss as kernels
+from ddbsc.assembly.integrands import COMPONENTS, INDEX
 from ddbsc.curve import jacobian_coefficients
 from ddbsc.errors import CurveError, ParameterError
-from ddbsc.jets import COMPONENTS, INDEX, Jet
-from ddbsc.jets import sqrt as jet_sqrt
 
 SETTINGS = settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
-#: (a, b) derivative orders in (u, v), in the storage order of a Jet.
-ORDERS = sorted(INDEX, key=INDEX.get)
+#: (a, b) derivative orders in (u, v), in the storage order of a jet.
+ORDERS = sorted(((a, b) for a in range(3) for b in range(3) if a + b <= 2), key=lambda k: INDEX[k])
 
 #: The kernels of a Gauss plan; the compiled one only where numba is installed.
 KERNELS = [
@@ -74,11 +76,6 @@ def frob(a, b) -> float:
     a = a.toarray() if hasattr(a, "toarray") else np.asarray(a)
     b = b.toarray() if hasattr(b, "toarray") else np.asarray(b)
     return float(np.linalg.norm(a - b) / np.linalg.norm(b))
-
-
-def is_zero(x) -> bool:
-    """True for the integer 0 that a Jet stores for an identically zero component."""
-    return isinstance(x, int) and not isinstance(x, bool) and x == 0
 
 
 # -- curves ------------------------------------------------------------------------------------
@@ -223,14 +220,67 @@ def values_at(exprs, u, v) -> list[np.ndarray]:
     return [np.broadcast_to(np.asarray(x, dtype=float), u.shape) for x in out]
 
 
+class Jet:
+    """Operators over the jet functions of ``ddbsc.assembly.integrands`` (the code the
+    kernels run), so that expression trees can be evaluated on jets."""
+
+    __array_ufunc__ = None  # numpy defers to the reflected operators
+
+    def __init__(self, *c):
+        c = c + (0.0,) * (6 - len(c))
+        self.c = tuple(np.asarray(x, dtype=float) for x in c)
+
+    @staticmethod
+    def lift(x):
+        return x if isinstance(x, Jet) else Jet(x)
+
+    def __getitem__(self, i):
+        return self.c[i]
+
+    def __add__(self, o):
+        return Jet(*I.jet_add(self.c, Jet.lift(o).c))
+
+    __radd__ = __add__
+
+    def __neg__(self):
+        return Jet(*I.jet_scale(self.c, -1.0))
+
+    def __sub__(self, o):
+        return self + (-Jet.lift(o))
+
+    def __rsub__(self, o):
+        return Jet.lift(o) + (-self)
+
+    def __mul__(self, o):
+        if not isinstance(o, Jet):
+            return Jet(*I.jet_scale(self.c, o))
+        return Jet(*I.jet_mul(self.c, o.c))
+
+    __rmul__ = __mul__
+
+    def __truediv__(self, o):
+        if not isinstance(o, Jet):
+            return self * (1.0 / o)
+        return Jet(*I.jet_mul(self.c, I.jet_recip(o.c)))
+
+    def __rtruediv__(self, o):
+        return Jet(*I.jet_recip(self.c)) * o
+
+    def __pow__(self, n):
+        assert n == 2
+        return self * self
+
+
+def jet_sqrt(x):
+    return Jet(*I.jet_sqrt(x.c)) if isinstance(x, Jet) else np.sqrt(x)
+
+
 @functools.cache
 def input_jet(case: str, which: int) -> Jet:
-    """The Jet of input ``which`` of ``INPUTS[case]`` at POINTS, with the integer 0 where
-    sympy's derivative is identically 0."""
+    """The Jet of input ``which`` of ``INPUTS[case]`` at POINTS."""
     u, v = POINTS
-    ders = sympy_derivatives(INPUTS[case][which])
-    values = values_at(ders, u, v)
-    return Jet(*(0 if d == 0 else x for d, x in zip(ders, values, strict=True)))
+    values = values_at(sympy_derivatives(INPUTS[case][which]), u, v)
+    return Jet(*values)
 
 
 def numpy_function(expr):
@@ -253,14 +303,9 @@ def test_jet_matches_sympy_derivatives(tree, case):
     for c, want in enumerate(values):
         got = np.broadcast_to(jet[c], u.shape)
         np.testing.assert_allclose(got, want, rtol=1e-11, atol=1e-12 * scale, err_msg=COMPONENTS[c])
-    # The value is the expression evaluated on plain arrays (jets.sqrt = np.sqrt there).
+    # The value is the expression evaluated on plain arrays.
     xv, yv = (numpy_function(e)(u, v) for e in (xs, ys))
-    np.testing.assert_allclose(jet[0], evaluate(tree, xv, yv, jet_sqrt), rtol=1e-13)
-    # Identically zero components are the integer 0, as they are in the inputs.
-    if case == "u-only":
-        assert all(is_zero(jet[INDEX[k]]) for k in ((0, 1), (1, 1), (0, 2))), jet.c
-    if case == "v-only":
-        assert all(is_zero(jet[INDEX[k]]) for k in ((1, 0), (2, 0), (1, 1))), jet.c
+    np.testing.assert_allclose(jet[0], evaluate(tree, xv, yv, np.sqrt), rtol=1e-13)
 
 
 def _d4(func, x, h):
@@ -306,7 +351,7 @@ def test_jet_matches_complex_step_and_central_differences(tree, case):
         )
     # the mixed derivative the other way round
     np.testing.assert_allclose(
-        jet[INDEX[(1, 1)]] * np.ones(u.shape), _d4(lambda x: cs_v(x, v), u, h), atol=1e-7 * scale
+        jet[INDEX[1, 1]] * np.ones(u.shape), _d4(lambda x: cs_v(x, v), u, h), atol=1e-7 * scale
     )
 
 
@@ -324,10 +369,6 @@ def test_jet_is_exact_for_polynomials_built_from_coordinate_jets(tree, case):
     for c, want in enumerate(values):
         got = np.broadcast_to(jet[c], u.shape)
         np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * scale, err_msg=COMPONENTS[c])
-    if case == "u-only":
-        assert all(is_zero(jet[i]) for i in (2, 4, 5)), jet.c
-    if case == "v-only":
-        assert all(is_zero(jet[i]) for i in (1, 3, 4)), jet.c
 
 
 def test_jet_rules_by_hand():
@@ -335,78 +376,25 @@ def test_jet_rules_by_hand():
     assert ORDERS == [(0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2)]
     assert COMPONENTS == ("f", "u", "v", "uu", "uv", "vv")
     x = np.array([0.5, 1.0, 2.0])
-    a = Jet(x, 1.0, 0, 0.5)  # u-only
-    b = Jet(x + 1, 0, 2.0, 0, 0, -1.0)  # v-only
-    prod = a * b
-    np.testing.assert_allclose(prod[INDEX[(1, 1)]], 1.0 * 2.0)  # a_u b_v
-    np.testing.assert_allclose(prod[INDEX[(2, 0)]], 0.5 * (x + 1))
-    np.testing.assert_allclose(prod[INDEX[(0, 2)]], -x)
-    inv = a.reciprocal()
+    a = (x, 1.0, 0.0, 0.5, 0.0, 0.0)  # u-only
+    b = (x + 1, 0.0, 2.0, 0.0, 0.0, -1.0)  # v-only
+    prod = I.jet_mul(a, b)
+    np.testing.assert_allclose(prod[INDEX[1, 1]], 1.0 * 2.0)  # a_u b_v
+    np.testing.assert_allclose(prod[INDEX[2, 0]], 0.5 * (x + 1))
+    np.testing.assert_allclose(prod[INDEX[0, 2]], -x)
+    for c in range(6):  # the u-only product skips the v terms of its second factor
+        np.testing.assert_array_equal(I.jet_mul_u(b, a)[c], I.jet_mul(b, a)[c])
+    inv = I.jet_recip(a)
     np.testing.assert_allclose(inv[0], 1 / x)
     np.testing.assert_allclose(inv[1], -1 / x**2)
     np.testing.assert_allclose(inv[3], 2 / x**3 - 0.5 / x**2)
-    root = jet_sqrt(a)
+    root = I.jet_sqrt(a)
     np.testing.assert_allclose(root[1], 0.5 / np.sqrt(x))
     np.testing.assert_allclose(root[3], -0.25 * x**-1.5 + 0.25 / np.sqrt(x))
-    assert all(is_zero(root[i]) for i in (2, 4, 5)) and all(is_zero(inv[i]) for i in (2, 4, 5))
-    sq = a**2
-    for c in range(6):
-        np.testing.assert_array_equal(np.asarray(sq[c]), np.asarray((a * a)[c]))
-    np.testing.assert_array_equal((a**2.0)[1], (a * a)[1])  # a float 2 is the power 2
-    np.testing.assert_array_equal(jet_sqrt(x), np.sqrt(x))  # arrays pass through
-    assert Jet.array(a, INDEX[(0, 1)], (2, 3)).shape == (2, 3)
-    assert not Jet.array(a, INDEX[(0, 1)], (2, 3)).any()
-    np.testing.assert_array_equal(a.array(1, (2, 3)), np.ones((2, 3)))
-
-
-@pytest.mark.parametrize("n", [3, 0.5, 1, -1, 2.5])
-def test_jet_power_other_than_two_raises(n):
-    with pytest.raises(ValueError, match="only the power 2"):
-        _ = Jet(np.ones(2), 1.0) ** n
-
-
-def test_numpy_on_the_left_defers_to_jet():
-    x = np.arange(1.0, 4.0)
-    j = Jet(x, 1.0, 0, 0.0, 0, 0)
-    left = np.array([2.0, 3.0, 4.0])
-    for result, value, du in (
-        (left * j, left * x, left),
-        (left + j, left + x, np.ones(3)),
-        (left - j, left - x, -np.ones(3)),
-        (left / j, left / x, -left / x**2),
-        (np.float64(2.0) * j, 2.0 * x, 2.0 * np.ones(3)),
-        (np.float64(2.0) - j, 2.0 - x, -np.ones(3)),
-    ):
-        assert isinstance(result, Jet), type(result)
-        np.testing.assert_allclose(result[0], value)
-        np.testing.assert_allclose(result[1] * np.ones(3), du)
-        assert is_zero(result[2]) and is_zero(result[4]) and is_zero(result[5])
-    # the numpy array is not turned into an object array of Jets
-    assert isinstance(np.ones(3) * j, Jet)
-
-
-def test_jet_zero_components_cost_nothing():
-    """u-only jets stay u-only through every operation; constants lift with zero derivatives."""
-    x = np.linspace(0.5, 1.5, 4)
-    a = Jet(x, np.cos(x), 0, -np.sin(x))
-    out = jet_sqrt((a * a + 1.0) / (2.5 - a) + 0.5 * a) ** 2 + 1.0 / (a**2 + 1.0)
-    assert all(is_zero(out[i]) for i in (2, 4, 5)), out.c
-    assert all(not is_zero(out[i]) for i in (0, 1, 3))
-    const = Jet(np.ones(3)) + 2.0
-    assert all(is_zero(const[i]) for i in range(1, 6))
-    zero = a * 0
-    assert all(is_zero(zero[i]) for i in range(6))
-
-
-def test_jet_sum_with_integer_components():
-    """Nonzero Python ints as components are summed, not overwritten (6a07d87 kept only the
-    last term once the running sum was a nonzero int: Jet(x, 1) + Jet(x, 1) had f_u = 1)."""
-    x = np.array([1.0, 2.0])
-    assert (Jet(x, 1) + Jet(x, 1))[1] == 2
-    assert (Jet(2) + Jet(3))[0] == 5
-    assert (Jet(2) + 3)[0] == 5
-    assert (Jet(x, 1) - Jet(x, 3))[1] == -2
-    assert (Jet(x, 1, 2) * Jet(x, 1, 1))[INDEX[(1, 1)]] == 3  # fu gv + fv gu
+    assert all(not np.any(root[i]) for i in (2, 4, 5)) and all(
+        not np.any(inv[i]) for i in (2, 4, 5)
+    )
+    np.testing.assert_allclose(I.one_minus(a)[0], 1 - x)
 
 
 # == 2. exact coefficients ======================================================================
@@ -467,7 +455,7 @@ def test_exact_coefficients_are_derivatives_of_jacobian_coefficients(name, q, nv
     cs = jacobian_coefficients(dc, r, dr, v[None, :] + 1j * step)
     for k in range(2):
         want = cs[k].imag / step
-        got = exact[INDEX[(0, 1)], k]
+        got = exact[INDEX[0, 1], k]
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-13 * np.abs(want).max())
 
 
@@ -931,7 +919,11 @@ def test_gauss_grid_refuses_non_numbers_with_parameter_error(bad, which):
 def test_gauss_grid_accepts_integral_counts(good):
     g = Grid.gauss(KNOTS, good, good)
     spans = np.unique(KNOTS).size - 1
-    assert g.shape == (spans * int(good), int(good)) and g.exact and g.runs == ()
+    assert (
+        g.shape == (spans * int(good), int(good))
+        and isinstance(g, GaussGrid)
+        and g.per_span == int(good)
+    )
     np.testing.assert_allclose(g.weights.sum(), 2.0 * (KNOTS[-1] - KNOTS[0]), rtol=1e-13)
     # exact for polynomials of degree 2 q - 1 in u and (even) 2 q - 2 in v
     pu, pv = 2 * int(good) - 1, 2 * int(good) - 2

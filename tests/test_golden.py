@@ -12,6 +12,11 @@ import pytest
 
 #: Relative to the largest entry of each array (matrices mix entries of very different size).
 TOL = 1e-12
+#: Looser bounds, each with its reason. The numpy reference kernel now evaluates the same
+#: pointwise integrands as the compiled one (``ddbsc.assembly.integrands``) instead of its
+#: own arithmetic; on the batch's 10 steps round-off grows to about 1e-11, the level at
+#: which the two kernels already disagreed when the numbers were recorded (1.1e-11).
+LOOSER = {"sim/batch/numpy": 5e-11}
 
 
 @pytest.fixture(scope="module")
@@ -39,7 +44,7 @@ def test_numbers_unchanged(numbers, recorded, group):
         scale = max(float(np.max(np.abs(then), initial=0.0)), 1e-300)
         if now.shape != then.shape:
             bad.append(f"{key}: shape {now.shape} != {then.shape}")
-        elif not np.max(np.abs(now - then), initial=0.0) <= TOL * scale:
+        elif not np.max(np.abs(now - then), initial=0.0) <= LOOSER.get(key, TOL) * scale:
             err = float(np.max(np.abs(now - then)) / scale)
             bad.append(f"{key}: relative difference {err:.3g}")
     assert not bad, "\n".join(bad[:20])

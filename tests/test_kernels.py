@@ -6,8 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ddbsc import DiskBSpline, Gravity, Material, Simulation, assembly, kernels
+from ddbsc import DiskBSpline, Gravity, Material, Simulation, assembly
 from ddbsc.assembly import Assembly, AssemblyPlan, Grid
+from ddbsc.assembly.backends import numba_gauss as kernels
 from ddbsc.batched import BatchedReduction, BlockDiagonal
 from ddbsc.constraints import ConstantRadii, FixDisks, FixEnds
 from ddbsc.errors import CurveError, ParameterError, SimulationError
@@ -57,9 +58,9 @@ def test_compiled_matrices_equal_the_numpy_kernels(degree, name):
     assert plain.plan.kernel == "numpy" and fast.plan.kernel == "numba"
     for m in ("M", "D", "K"):
         assert rel(getattr(fast, m), getattr(plain, m)) < 1e-12, m
-    a0, a1 = plain._coefficients
-    np.testing.assert_allclose(fast._coefficients[0], a0, atol=1e-13)
-    np.testing.assert_allclose(fast._coefficients[1], a1, atol=1e-13)
+    a0, a1 = plain.coefficients
+    np.testing.assert_allclose(fast.coefficients[0], a0, atol=1e-13)
+    np.testing.assert_allclose(fast.coefficients[1], a1, atol=1e-13)
 
 
 @pytest.mark.parametrize("name", ["all terms", "callable densities"])
@@ -156,7 +157,7 @@ def test_simulation_fast_path_equals_the_plain_path(scheme, monkeypatch):
     dt = 0.008 if scheme == "implicit" else 1e-4
     fast, fast_e = _run(30, scheme=scheme, dt=dt)
     plain, plain_e = _run(30, scheme=scheme, dt=dt, kernel="numpy")
-    monkeypatch.setattr(assembly, "DENSE_MAX", 0)  # sparse matrices and LU, compiled kernels
+    monkeypatch.setattr(assembly.plan, "DENSE_MAX", 0)  # sparse matrices and LU, compiled kernels
     sparse, sparse_e = _run(30, scheme=scheme, dt=dt)
     scale = np.abs(plain).max()
     assert np.abs(fast - plain).max() < 1e-12 * scale
@@ -189,9 +190,9 @@ def test_threaded_kernel_equals_the_serial_one(monkeypatch):
     plan = AssemblyPlan(cs[0], material, strands=30)
     p = stacked(cs).reshape(30, -1)
     monkeypatch.setattr(kernels, "PARALLEL_JOBS", 10**9)
-    serial = plan._compiled_matrices(p)
+    serial = plan.backend.compiled(p)
     monkeypatch.setattr(kernels, "PARALLEL_JOBS", 1)
-    threaded = plan._compiled_matrices(p)
+    threaded = plan.backend.compiled(p)
     for a, b in zip(serial[0], threaded[0], strict=True):
         np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(serial[1], threaded[1])
@@ -207,7 +208,7 @@ def test_full_matrices_written_by_the_kernel_equal_the_plain_ones(threads, monke
     if not threads:  # the serial loop
         monkeypatch.setattr(kernels.numba, "get_num_threads", lambda: 1)
     fast = Assembly(AssemblyPlan(cs[0], material, strands=12), stacked(cs))
-    assert fast._spans is None  # the direct path
+    assert fast.plan.backend.direct  # the direct path
     for name, a, b in zip("MDK", plain.blocks, fast.blocks, strict=True):
         assert np.abs(a.blocks - b.blocks).max() <= 1e-12 * np.abs(a.blocks).max(), name
         assert rel(getattr(fast, name), getattr(plain, name)) < 1e-12, name

@@ -9,8 +9,9 @@ import warnings
 import numpy as np
 import pytest
 
-from ddbsc import DiskBSpline, Gravity, Material, Simulation, assembly, kernels
+from ddbsc import DiskBSpline, Gravity, Material, Simulation, assembly
 from ddbsc.assembly import Assembly, AssemblyPlan
+from ddbsc.assembly.backends import numba_gauss as kernels
 from ddbsc.batched import BlockDiagonal
 from ddbsc.constraints import ConstantRadii, FixDisks
 from ddbsc.errors import CurveError, SimulationError
@@ -104,7 +105,7 @@ def test_direct_path_full_matrices_equal_the_numpy_kernels(degree, disks, unifor
     material = MATERIALS[name]
     plain = Assembly(AssemblyPlan(cs[0], material, strands=strands, kernel="numpy"), p)
     fast = Assembly(AssemblyPlan(cs[0], material, strands=strands, kernel="numba"), p)
-    assert fast._spans is None and fast.blocks is not None  # the direct path
+    assert fast.plan.backend.direct and fast.blocks is not None  # the direct path
     for i, m in enumerate("MDK"):
         assert _rel(fast.blocks[i].toarray(), getattr(plain, m)) < 1e-12, m
         assert _rel(getattr(fast, m), getattr(plain, m)) < 1e-12, m
@@ -128,7 +129,7 @@ def test_batched_and_sparse_paths_agree_with_extrapolated_mass_and_paper_inertia
         return a, np.array([s.p for s in sim.run(6)]), sim._batched is not None
 
     fast_x, fast_p, batched = run()
-    monkeypatch.setattr(assembly, "DENSE_MAX", 0)
+    monkeypatch.setattr(assembly.plan, "DENSE_MAX", 0)
     sparse_x, sparse_p, unbatched = run()
     assert batched and not unbatched
     np.testing.assert_allclose(fast_x, sparse_x, rtol=0, atol=1e-12 * np.abs(sparse_x).max())

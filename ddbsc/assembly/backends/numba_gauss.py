@@ -1,28 +1,38 @@
-"""Compiled (numba) kernels of the Gauss assembly; the numpy kernels in ``assembly`` are the
-reference they are tested against (``tests/test_kernels.py``).
+"""Gauss grids by compiled (numba) kernels: the default backend.
 
 :func:`gauss_blocks` computes, for every strand and knot span, the dense blocks
-``sum w J_t^T J_t`` of M, D and K on a :meth:`ddbsc.assembly.Grid.gauss` grid (or adds them
-straight into each strand's full matrices): the same arithmetic as
-``AssemblyPlan.exact_coefficients``, ``_exact_rows`` and ``_exact_gram``, but point by point
-in scalar code, with the jets of :mod:`ddbsc.jets` written out as 6-tuples
-``(f, f_u, f_v, f_uu, f_uv, f_vv)``. It skips the temporaries of the numpy path, which
-dominate its cost for one strand (hundreds of small array operations per step).
-:func:`inertia`, :func:`integrate_jt`, :func:`tangent_and_radius_rate` and
-:func:`dense_blocks` do the same for the inertia term, ``int J^T f``, the envelope check and
-the scatter of span blocks.
+``sum w (D J)^T (D J)`` of M, D and K (or adds them straight into each strand's full
+matrices), point by point in scalar code. What is integrated comes from
+:mod:`ddbsc.assembly.integrands` (the same functions the numpy reference runs on arrays)
+and the terms from :mod:`ddbsc.assembly.terms`; only the loops are here. This skips the
+temporaries of the numpy path, which dominate its cost for one strand (hundreds of small
+array operations per step). :func:`inertia`, :func:`integrate_jt`,
+:func:`tangent_and_radius_rate` and :func:`dense_blocks` do the same for the inertia term,
+``int J^T f``, the envelope check and the scatter of span blocks.
 
-numba is optional: without it (or with ``DDBSC_KERNEL=numpy`` in the environment)
-:data:`AVAILABLE` is False and the plans use the numpy kernels.
+Without numba (or with ``DDBSC_KERNEL=numpy`` in the environment) :data:`AVAILABLE` is
+False and plans use :class:`~ddbsc.assembly.backends.numpy_gauss.NumpyGauss`.
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
 import os
 import threading
+from pathlib import Path
 
 import numpy as np
+
+from ...batched import BlockDiagonal
+from ..integrands import (
+    derivative_row,
+    point_coefficients,
+    second_variation,
+    u_factors,
+    variation_factors,
+)
+from . import Backend, Blocks
 
 try:
     if os.environ.get("DDBSC_KERNEL", "").lower() == "numpy":
@@ -32,6 +42,36 @@ except ImportError:  # pragma: no cover - exercised where numba is absent
     numba = None
 
 _PARALLEL_LOCK = threading.Lock()
+
+
+def _drop_stale_cache() -> None:
+    """Delete this module's numba cache if the integrands it compiles in have changed.
+
+    numba keys a cached kernel on its own source file only: an edit of
+    ``integrands.py`` (where what the kernels integrate is written) would otherwise leave
+    the old kernels in the cache. A digest of both files is kept beside the cache.
+    """
+    here = Path(__file__)
+    cache = here.parent / "__pycache__"
+    sources = (here, here.parent.parent / "integrands.py")
+    digest = hashlib.sha256(b"".join(f.read_bytes() for f in sources)).hexdigest()
+    stamp = cache / f"{here.stem}.sources"
+    try:
+        if stamp.read_text() == digest:
+            return
+    except OSError:
+        pass
+    try:  # where the package folder is not writable numba caches elsewhere; leave it
+        for old in cache.glob(f"{here.stem}.*.nb[ic]"):
+            old.unlink()
+        cache.mkdir(exist_ok=True)
+        stamp.write_text(digest)
+    except OSError:
+        pass
+
+
+if numba is not None:
+    _drop_stale_cache()
 
 #: True when the compiled kernel can be used.
 AVAILABLE = numba is not None
@@ -47,141 +87,6 @@ def _jit(**options):
     return numba.njit(**OPTIONS, **options)
 
 
-@_jit(inline="always")
-def _mul(a, b):
-    f, fu, fv, fuu, fuv, fvv = a
-    g, gu, gv, guu, guv, gvv = b
-    return (
-        f * g,
-        fu * g + f * gu,
-        fv * g + f * gv,
-        fuu * g + 2.0 * fu * gu + f * guu,
-        fuv * g + fu * gv + fv * gu + f * guv,
-        fvv * g + 2.0 * fv * gv + f * gvv,
-    )
-
-
-@_jit(inline="always")
-def _mul_u(a, g):
-    """``a * g`` for a jet ``g`` that depends on u only (its v components are zero)."""
-    f, fu, fv, fuu, fuv, fvv = a
-    g0, gu, _, guu, _, _ = g
-    return (
-        f * g0,
-        fu * g0 + f * gu,
-        fv * g0,
-        fuu * g0 + 2.0 * fu * gu + f * guu,
-        fuv * g0 + fv * gu,
-        fvv * g0,
-    )
-
-
-@_jit(inline="always")
-def _add(a, b):
-    return (a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3], a[4] + b[4], a[5] + b[5])
-
-
-@_jit(inline="always")
-def _scale(a, s):
-    return (a[0] * s, a[1] * s, a[2] * s, a[3] * s, a[4] * s, a[5] * s)
-
-
-@_jit(inline="always")
-def _chain(a, d0, d1, d2):
-    _, fu, fv, fuu, fuv, fvv = a
-    return (
-        d0,
-        d1 * fu,
-        d1 * fv,
-        d2 * fu * fu + d1 * fuu,
-        d2 * fu * fv + d1 * fuv,
-        d2 * fv * fv + d1 * fvv,
-    )
-
-
-@_jit(inline="always")
-def _recip(a):
-    inv = 1.0 / a[0]
-    return _chain(a, inv, -inv * inv, 2.0 * inv * inv * inv)
-
-
-@_jit(inline="always")
-def _sqrt(a):
-    root = math.sqrt(a[0])
-    half = 0.5 / root
-    return _chain(a, root, half, -half / (2.0 * a[0]))
-
-
-@_jit()
-def _u_factors(d):
-    """Jets of the u-only factors of ``curve._coefficient_entries`` from d (4, 3)."""
-    zero = 0.0
-    dcx = (d[1, 0], d[2, 0], zero, d[3, 0], zero, zero)
-    dcy = (d[1, 1], d[2, 1], zero, d[3, 1], zero, zero)
-    r = (d[0, 2], d[1, 2], zero, d[2, 2], zero, zero)
-    dr = (d[1, 2], d[2, 2], zero, d[3, 2], zero, zero)
-    inv_a = _recip(_sqrt(_add(_mul(dcx, dcx), _mul(dcy, dcy))))
-    t0, t1 = _mul(dcx, inv_a), _mul(dcy, inv_a)
-    n0, n1 = _scale(t1, -1.0), t0
-    t = (t0, t1)
-    n = (n0, n1)
-    # Entry (i, k) of ds/dc' is alpha nn_tt + beta gamma nt - beta S tn.
-    nn_tt = (
-        _add(_mul(n0, n0), _scale(_mul(t0, t0), -1.0)),
-        _add(_mul(n0, n1), _scale(_mul(t0, t1), -1.0)),
-        _add(_mul(n1, n0), _scale(_mul(t1, t0), -1.0)),
-        _add(_mul(n1, n1), _scale(_mul(t1, t1), -1.0)),
-    )
-    nt = (_mul(n0, t0), _mul(n0, t1), _mul(n1, t0), _mul(n1, t1))
-    tn = (_mul(t0, n0), _mul(t0, n1), _mul(t1, n0), _mul(t1, n1))
-    r_a = _mul(r, inv_a)
-    dr_a = _mul(dr, inv_a)
-    r_dr_a2 = _mul(r_a, dr_a)
-    return t, n, nn_tt, nt, tn, r_a, dr_a, r_dr_a2
-
-
-@_jit()
-def _point_coefficients(u_factors, v, a0, a1):
-    """Fill a0, a1 (6, 2, 3): ``A0, A1`` and their derivatives at one point (u, v)."""
-    t, n, nn_tt, nt, tn, r_a, dr_a, r_dr_a2 = u_factors
-    vj = (v, 0.0, 1.0, 0.0, 0.0, 0.0)
-    v2 = (v * v, 0.0, 2.0 * v, 0.0, 0.0, 2.0)
-    w = _mul_u(vj, dr_a)
-    w2 = _mul(w, w)
-    root = _sqrt((1.0 - w2[0], -w2[1], -w2[2], -w2[3], -w2[4], -w2[5]))
-    inv_root = _recip(root)
-    alpha = _scale(_mul_u(v2, r_dr_a2), -1.0)
-    beta = _mul_u(vj, r_a)
-    beta_gamma = _mul(beta, _mul(w2, inv_root))
-    beta_root = _scale(_mul(beta, root), -1.0)
-    c_dr = _scale(_mul_u(v2, dr_a), -1.0)
-    c_n = _mul(vj, root)
-    c_t2 = _scale(_mul_u(v2, r_a), -1.0)
-    c_n2 = _mul(c_t2, _mul(w, inv_root))
-    for i in range(2):
-        ds_dr = _add(_mul_u(c_dr, t[i]), _mul_u(c_n, n[i]))
-        ds_ddr = _add(_mul_u(c_t2, t[i]), _mul_u(c_n2, n[i]))
-        for k in range(2):
-            e = 2 * i + k
-            ddc = _add(
-                _mul_u(alpha, nn_tt[e]), _add(_mul_u(beta_gamma, nt[e]), _mul_u(beta_root, tn[e]))
-            )
-            for c in range(6):
-                a1[c, i, k] = ddc[c]
-        for c in range(6):
-            a0[c, i, 0] = 0.0
-            a0[c, i, 1] = 0.0
-            a0[c, i, 2] = ds_dr[c]
-            a1[c, i, 2] = ds_ddr[c]
-    a0[0, 0, 0] = 1.0
-    a0[0, 1, 1] = 1.0
-
-
-# Component index of the derivative of order (a, b), as jets.INDEX.
-_INDEX = np.array([[0, 2, 5], [1, 4, -1], [3, -1, -1]], dtype=np.int64)
-_COMB = np.array([[1, 0, 0, 0], [1, 1, 0, 0], [1, 2, 1, 0]], dtype=np.float64)
-
-
 @_jit()
 def _accumulate(gram, row, a0, a1, a, b, w):
     """``gram += w B^T B`` (upper triangle) for the derivative (a, b) of J at one point.
@@ -193,12 +98,7 @@ def _accumulate(gram, row, a0, a1, a, b, w):
     for r in range(2):
         for i in range(a + 2):
             for c in range(3):
-                value = 0.0
-                if i <= a:
-                    value += _COMB[a, i] * a0[_INDEX[a - i, b], r, c]
-                if i >= 1:
-                    value += _COMB[a, i - 1] * a1[_INDEX[a - i + 1, b], r, c]
-                row[3 * i + c] = value
+                row[3 * i + c] = derivative_row(a0, a1, a, b, r, i, c)
         for p in range(size):
             x = w * row[p]
             if x != 0.0:
@@ -262,12 +162,12 @@ def _job(
             for j in range(m1):
                 for c in range(3):
                     d[o, c] += basis[o, j] * disks[s, first[point] + j, c]
-        u_factors = _u_factors(d)
+        factors = u_factors(d)
         g_m[:] = 0.0
         g_d[:] = 0.0
         g_k[:] = 0.0
         for iv in range(v.size):
-            _point_coefficients(u_factors, v[iv], a0, a1)
+            point_coefficients(factors, v[iv], a0, a1)
             coef[0, s, point, iv] = a0[0]
             coef[1, s, point, iv] = a1[0]
             _accumulate(g_m, row, a0, a1, 0, 0, w_mu[point, iv])
@@ -374,27 +274,11 @@ def _inertia(disks, rates, coef, ders, first, v, w_mu, out):
                     for c in range(3):
                         d[o, c] += basis[o, j] * disks[s, first[point] + j, c]
                         e[o, c] += basis[o, j] * rates[s, first[point] + j, c]
-            # Jets in the direction p' only (slot 1 first, slot 3 second derivative).
-            dcx = (d[1, 0], e[1, 0], 0.0, 0.0, 0.0, 0.0)
-            dcy = (d[1, 1], e[1, 1], 0.0, 0.0, 0.0, 0.0)
-            r = (d[0, 2], e[0, 2], 0.0, 0.0, 0.0, 0.0)
-            dr = (d[1, 2], e[1, 2], 0.0, 0.0, 0.0, 0.0)
-            inv_a = _recip(_sqrt(_add(_mul(dcx, dcx), _mul(dcy, dcy))))
-            t0, t1 = _mul(dcx, inv_a), _mul(dcy, inv_a)
-            r_dr_a = _mul(_mul(r, dr), inv_a)
-            dr_a = _mul(dr, inv_a)
+            factors = variation_factors(d, e)
             g0[:] = 0.0
             g1[:] = 0.0
             for iv in range(v.size):
-                vv = v[iv]
-                w = _scale(dr_a, vv)
-                w2 = _mul(w, w)
-                root = _sqrt((1.0 - w2[0], -w2[1], -w2[2], -w2[3], -w2[4], -w2[5]))
-                along = _scale(r_dr_a, -vv * vv)
-                across = _scale(_mul(r, root), vv)
-                # s = c + along t + across n; c is linear in the direction, so s'' is:
-                sx = _add(_mul(along, t0), _scale(_mul(across, t1), -1.0))[3]
-                sy = _add(_mul(along, t1), _mul(across, t0))[3]
+                sx, sy = second_variation(factors, v[iv])
                 fx, fy = w_mu[point, iv] * sx, w_mu[point, iv] * sy
                 for c in range(3):
                     g0[c] += coef[0, s, point, iv, 0, c] * fx + coef[0, s, point, iv, 1, c] * fy
@@ -585,3 +469,92 @@ def dense_blocks(blocks, lo, n_disks):
 #: two-core machine 2 threads gave 1.95x on 100 strands (500 jobs) and 1.4x on one strand
 #: of 5 spans; nothing when the other core is busy.
 PARALLEL_JOBS = 4
+
+
+class NumbaGauss(Backend):
+    """The Gauss assembly by the compiled kernels (see :mod:`ddbsc.assembly.backends`).
+
+    With many strands of short ones (``plan.dense`` and at least :data:`PARALLEL_JOBS`
+    strands) the kernel writes each strand's full matrices, a thread per strand; otherwise
+    one block per (strand, knot span), a thread per span.
+    """
+
+    name = "numba"
+
+    def __init__(self, plan):
+        super().__init__(plan)
+        grid, terms = plan.grid, plan.terms
+        self.per_span = grid.per_span
+        self.terms = np.array([t.derivative for t in terms], dtype=np.int64).reshape(-1, 2)
+        self.w_terms = np.array([plan.densities[t.density] for t in terms]).reshape(
+            (-1,) + grid.shape
+        )
+        self.w_mu = np.ascontiguousarray(plan.densities["mu"])
+        self.w_gamma = np.ascontiguousarray(
+            np.zeros((0, grid.shape[1]))
+            if plan.damping_ratio is not None
+            else plan.densities["gamma"]
+        )
+        self.ders = np.ascontiguousarray(plan.ders)
+        self.direct = plan.dense and plan.strands >= PARALLEL_JOBS
+        self._uniform = {}  # weighted uniform force fields, see weighted
+
+    def compiled(self, p: np.ndarray, dense: bool = False):
+        """Blocks of M, D, K and the point coefficients; p has shape (S, 3N).
+
+        Returns :func:`gauss_blocks`' arrays: span blocks (3, S, spans, m, m), or with
+        ``dense`` each strand's full matrices (3, S, 3N, 3N), and (2, S, nu, nv, 2, 3).
+        """
+        plan = self.plan
+        disks = np.ascontiguousarray(p.reshape(p.shape[0], self.n_disks, 3), dtype=float)
+        blocks, coef = gauss_blocks(
+            disks,
+            plan.first,
+            self.ders,
+            plan.grid.v,
+            self.w_mu,
+            self.w_gamma,
+            self.terms,
+            self.w_terms,
+            self.per_span,
+            dense,
+        )
+        if plan.damping_ratio is not None:
+            np.multiply(blocks[0], plan.damping_ratio, out=blocks[1])
+        return blocks, coef
+
+    def matrices(self, p: np.ndarray) -> Blocks:
+        blocks, coef = self.compiled(np.asarray(p).reshape(self.plan.strands, -1), self.direct)
+        return Blocks(coef, full=blocks) if self.direct else Blocks(coef, cells=blocks)
+
+    def weighted(self, values, weights: np.ndarray, shape) -> np.ndarray:
+        """``values * weights`` broadcast to ``shape``; a uniform field's is kept."""
+        values = np.asarray(values, dtype=float)
+        if values.shape != (2,):
+            return np.broadcast_to(values * weights[:, :, None], shape)
+        key = (values.tobytes(), id(weights))
+        if key not in self._uniform:
+            if len(self._uniform) > 16:
+                self._uniform.clear()
+            self._uniform[key] = (weights, np.broadcast_to(values * weights[:, :, None], shape))
+        return self._uniform[key][1]
+
+    def integrate(self, coefficients, values, weights):
+        fw = self.weighted(values, weights, coefficients.shape[1:-1])
+        return integrate_jt(coefficients, fw, self.ders, self.plan.first, self.n_disks).ravel()
+
+    def inertia(self, p, pdot, coefficients):
+        plan = self.plan
+        shape = (plan.strands, self.n_disks, 3)
+        rates = np.ascontiguousarray(np.asarray(pdot, dtype=float).reshape(shape))
+        disks = np.asarray(p).reshape(shape)
+        args = (self.ders, plan.first, plan.grid.v, self.w_mu)
+        return inertia(disks, rates, coefficients, *args).ravel()
+
+    def envelope(self, disks: np.ndarray, first: np.ndarray, dbasis: np.ndarray):
+        return tangent_and_radius_rate(np.ascontiguousarray(disks), first, dbasis)
+
+    def dense(self, cells: np.ndarray) -> tuple[BlockDiagonal, ...]:
+        return tuple(
+            BlockDiagonal(d) for d in dense_blocks(cells, self.plan.scatter.lo, self.n_disks)
+        )

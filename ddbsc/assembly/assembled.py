@@ -1,0 +1,170 @@
+"""The matrices and generalized vectors of one curve (or batch) at one instant."""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..batched import BlockDiagonal
+from ..bspline import basis_derivatives
+from ..curve import DiskBSpline, jacobian_coefficients, local_jacobian
+from ..errors import ParameterError
+from ..material import Material
+from .plan import AssemblyPlan
+
+
+class Assembly:
+    """Matrices and generalized vectors of one curve (or one batch) at one instant.
+
+    Parameters
+    ----------
+    plan : AssemblyPlan
+    p : ndarray, shape (S 3N,)
+        Coordinates to assemble at.
+
+    Attributes
+    ----------
+    M, D, K : scipy.sparse.csr_array, shape (3N, 3N)
+        Mass, damping and stiffness matrices (symmetric, positive semi-definite);
+        block-diagonal of shape (S 3N, S 3N) for a batch of S strands. Built when first
+        asked for if the plan keeps dense blocks.
+    blocks : (M, D, K) as :class:`ddbsc.batched.BlockDiagonal`, or None
+        The same matrices as dense per-strand blocks, when the plan keeps them
+        (``plan.dense``).
+    coefficients : ndarray, shape (2, S, nu, nv, 2, 3)
+        ``A0, A1`` at the grid's points (``J_i = A0 N_i + A1 N_i'``).
+    grid : Grid
+    p : ndarray, shape (3N,) or (S 3N,)
+    """
+
+    def __init__(self, plan: AssemblyPlan, p: np.ndarray):
+        self.plan = plan
+        self.grid = plan.grid
+        self.p = np.array(p, dtype=float)
+        if self.p.shape != (plan.size,):
+            raise ParameterError(f"p must have shape ({plan.size},), got {self.p.shape}")
+        found = plan.backend.matrices(self.p)
+        self.coefficients = found.coefficients
+        self.blocks: tuple[BlockDiagonal, ...] | None = None
+        self._cells, self._sparse = found.cells, None
+        if found.full is not None:
+            self.blocks = tuple(BlockDiagonal(x) for x in found.full)
+        elif found.csr is not None:
+            self._sparse = [plan.scatter.csr(x) for x in found.csr]
+        elif plan.dense:
+            self.blocks = plan.backend.dense(found.cells)
+
+    def _matrices(self) -> list[sp.csr_array]:
+        if self._sparse is None:  # built when first asked for
+            scatter = self.plan.scatter
+            if self._cells is not None:
+                self._sparse = [scatter.sparse(b) for b in self._cells]
+            else:
+                self._sparse = [scatter.sparse_from_dense(b.blocks) for b in self.blocks]
+        return self._sparse
+
+    @property
+    def M(self) -> sp.csr_array:
+        return self._matrices()[0]
+
+    @property
+    def D(self) -> sp.csr_array:
+        return self._matrices()[1]
+
+    @property
+    def K(self) -> sp.csr_array:
+        return self._matrices()[2]
+
+    def _matrix(self, index: int):
+        """The sparse matrix, or its dense blocks when kept (cheaper to apply)."""
+        return self._matrices()[index] if self.blocks is None else self.blocks[index]
+
+    def inertia(self, pdot: np.ndarray) -> np.ndarray:
+        """The inertia term ``I p'`` of eq. (19), ``I = int mu J^T J'``; same shape as p."""
+        return self.plan.backend.inertia(self.p, np.asarray(pdot), self.coefficients)
+
+    def mass_projection(self, s: np.ndarray) -> np.ndarray:
+        """``int mu J^T s`` for values ``s`` on the grid, shape ((S,) nu, nv, 2), or (2,).
+
+        This is the literal last term of eqs. (22)-(25) when ``s`` is ``s(t - dt)``, and the
+        generalized force of a gravity-like field ``s = g``.
+        """
+        return self.plan.integrate_jt(self.coefficients, s, self.plan.densities["mu"])
+
+    def distributed_force(self, f, t: float = 0.0) -> np.ndarray:
+        """Generalized force ``int J^T f`` of a distributed force field; same shape as p.
+
+        Parameters
+        ----------
+        f : array_like, shape (2,), or callable ``f(u, v, t) -> (..., 2)``
+            Force per unit parameter area (the same field on every strand).
+        t : float
+            Time passed to a callable ``f``.
+        """
+        nu, nv = self.grid.shape
+        if callable(f):
+            uu, vv = np.meshgrid(self.grid.u, self.grid.v, indexing="ij")
+            values = np.broadcast_to(np.asarray(f(uu, vv, t), dtype=float), (nu, nv, 2))
+        else:  # a uniform field, kept as shape (2,)
+            values = np.broadcast_to(np.asarray(f, dtype=float), (2,))
+        return self.field_force(values)
+
+    def field_force(self, values: np.ndarray) -> np.ndarray:
+        """``int J^T f`` for force values on the grid, shape ((S,) nu, nv, 2) or (2,); same
+        shape as p."""
+        return self.plan.integrate_jt(self.coefficients, values, self.grid.weights)
+
+    def point_force(self, u: float, v: float, force) -> np.ndarray:
+        """``J(u, v)^T F`` on every strand for a force ``F`` (2,) at region point (u, v)."""
+        plan = self.plan
+        span, ders = basis_derivatives(plan.knots, plan.degree, np.array([u]), 1)
+        first = int(span[0]) - plan.degree
+        disks = self.p.reshape(plan.strands, plan.n_disks, 3)[:, first : first + plan.degree + 1]
+        d = np.einsum("dj,sjk->sdk", ders[0], disks)
+        a0, a1 = jacobian_coefficients(d[:, 1, :2], d[:, 0, 2], d[:, 1, 2], np.asarray(v, float))
+        jac = local_jacobian(ders[0, 0], ders[0, 1], a0, a1)  # (S, 2, 3 (degree + 1))
+        out = np.zeros((plan.strands, 3 * plan.n_disks))
+        out[:, 3 * first : 3 * (first + plan.degree + 1)] = np.einsum("sim,i->sm", jac, force)
+        return out.ravel()
+
+    def tangents(self) -> np.ndarray:
+        """Unit skeleton tangents at the u-points, shape (S, nu, 2)."""
+        _, dc, _, _ = self.plan.fields(self.p)
+        return dc / np.hypot(dc[..., 0], dc[..., 1])[..., None]
+
+    def kinetic_energy(self, pdot: np.ndarray) -> float:
+        """``1/2 p'^T M p'``."""
+        return 0.5 * float(pdot @ (self._matrix(0) @ pdot))
+
+    def potential_energy(self) -> float:
+        """``U = 1/2 p^T K p`` (exact for the discrete functional, see ``docs/math.md``)."""
+        return 0.5 * float(self.p @ (self._matrix(2) @ self.p))
+
+
+def assemble(curve: DiskBSpline, material: Material, grid=None) -> Assembly:
+    """Assemble mass, damping and stiffness matrices of ``curve``.
+
+    Parameters
+    ----------
+    curve : DiskBSpline
+    material : Material
+    grid : Grid or (int, int), optional
+        Default :func:`~ddbsc.assembly.default_grid` (Gauss points, exact derivatives of
+        J); a pair ``(nu, nv)`` is the paper's uniform finite-difference grid.
+
+    Returns
+    -------
+    Assembly
+        With ``.M``, ``.D``, ``.K`` (sparse, 3N x 3N), ``.inertia(pdot)`` and
+        ``.distributed_force(f, t)``.
+
+    Examples
+    --------
+    >>> from ddbsc import DiskBSpline, Material, assemble
+    >>> curve = DiskBSpline([[0, 0, 0.1], [1, 0.5, 0.1], [2, 0, 0.1], [3, 0.5, 0.1]])
+    >>> asm = assemble(curve, Material(mu=1, alpha=1, beta=0.1))
+    >>> asm.K.shape
+    (12, 12)
+    """
+    plan = AssemblyPlan(curve, material, grid)
+    return Assembly(plan, curve.p)

@@ -1,0 +1,86 @@
+"""Gauss grids in numpy: every point at once; the reference of the compiled kernels."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..integrands import COMB, INDEX, point_coefficients, u_factors
+from ..terms import DAMPING, MASS
+from . import Backend, Blocks
+
+
+class NumpyGauss(Backend):
+    """The Gauss assembly as array code over all points (see :mod:`ddbsc.assembly.backends`).
+
+    One dense block per knot span: every point of a span has the same active disks.
+    """
+
+    name = "numpy"
+
+    def __init__(self, plan):
+        super().__init__(plan)
+        self.per_span = plan.grid.per_span
+
+    def jets(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``A0, A1`` and their exact derivatives in (u, v) at every point.
+
+        Returns
+        -------
+        A0, A1 : ndarray, shape (6, S, nu, nv, 2, 3)
+            Derivative of order (a, b) at index ``integrands.INDEX[a, b]``.
+        """
+        d = np.moveaxis(self.derivatives(p, 3), (2, 3), (0, 1))[..., None]  # (4, 3, S, nu, 1)
+        v = self.plan.grid.v
+        shape = (6, 2, 3) + d.shape[2:4] + v.shape
+        a0, a1 = np.zeros(shape), np.empty(shape)
+        point_coefficients(u_factors(d), v, a0, a1)
+        return np.moveaxis(a0, (1, 2), (-2, -1)), np.moveaxis(a1, (1, 2), (-2, -1))
+
+    def rows(self, a0: np.ndarray, a1: np.ndarray, terms) -> np.ndarray:
+        """Weighted rows of J's derivatives by basis order, shape (S, nu, R, 3, 4).
+
+        Row block t holds the ``B_i`` (``integrands.derivative_row``) of ``terms[t]`` times
+        the root of its weighted density.
+        """
+        s, nu, nv = a0.shape[1:4]
+        x = np.zeros((s, nu, len(terms), nv, 2, 3, 4))
+        for t, term in enumerate(terms):
+            a, b = term.derivative
+            root = self.plan.roots[term.density]
+            for i in range(a + 2):
+                part = 0
+                if i <= a:
+                    part = COMB[a, i] * a0[INDEX[a - i, b]]
+                if i >= 1:
+                    part = part + COMB[a, i - 1] * a1[INDEX[a - i + 1, b]]
+                x[:, :, t, ..., i] = part * root
+        return x.reshape(s, nu, -1, 3, 4)
+
+    def gram(self, x: np.ndarray) -> np.ndarray:
+        """Span blocks ``sum w (D J)^T (D J)`` of rows x (S, nu, R, 3, 4): (S, spans, m, m).
+
+        Columns are ordered (coordinate, disk).
+        """
+        s, nu, rows = x.shape[:3]
+        jac = np.matmul(x.reshape(s, nu, rows * 3, 4), self.plan.ders)  # (S, nu, 3 R, k + 1)
+        jac = jac.reshape(s, nu // self.per_span, -1, 3 * (self.degree + 1))
+        return np.matmul(jac.transpose(0, 1, 3, 2), jac)
+
+    def _chunk(self, p: np.ndarray):
+        a0, a1 = self.jets(p)
+        plan = self.plan
+        m = self.gram(self.rows(a0, a1, [MASS]))
+        if plan.damping_ratio is not None:
+            d = m * plan.damping_ratio
+        else:
+            d = self.gram(self.rows(a0, a1, [DAMPING]))
+        k = self.gram(self.rows(a0, a1, plan.terms)) if plan.terms else 0 * m
+        return np.stack([m, d, k]), np.stack([a0[0], a1[0]])
+
+    def matrices(self, p: np.ndarray) -> Blocks:
+        n = 3 * self.n_disks
+        p = np.asarray(p).reshape(-1, n)
+        parts = [self._chunk(p[sl]) for sl in self.plan.chunks()]
+        cells = np.concatenate([part[0] for part in parts], axis=1)
+        coefficients = np.concatenate([part[1] for part in parts], axis=1)
+        return Blocks(coefficients, cells=cells)

@@ -1,0 +1,281 @@
+"""The pointwise integrands of the Gauss assembly, written once.
+
+Every function here is ordinary Python on numbers *or* numpy arrays, and is also
+registered with numba (:func:`numba.extending.register_jitable`): the compiled kernels
+(:mod:`ddbsc.assembly.backends.gauss_numba`) call it on scalars, point by point, and the
+numpy reference backend (:mod:`ddbsc.assembly.backends.gauss_numpy`) calls the very same
+code on arrays of all points at once. So the two backends cannot disagree about what is
+integrated; they differ only in how the sums are organised (``tests/test_kernels.py``
+holds them together to 1e-12).
+
+Jets
+----
+A *jet* is a 6-tuple ``(f, f_u, f_v, f_uu, f_uv, f_vv)``: a value with its exact first and
+second partial derivatives in (u, v). The arithmetic below propagates them by the chain
+and Leibniz rules, so that eq. (4) and the closed form of J, written as jet arithmetic,
+give ``J_u, J_v, J_uu, J_uv, J_vv`` exactly: no finite differences, no symbolic algebra.
+Components may be numbers or arrays of broadcastable shapes (a quantity of u alone has a
+length-1 v axis).
+
+The closed form is that of ``DiskBSpline.jacobian_coefficients`` (see ``docs/math.md``,
+"The Jacobian in closed form"); ``tests/test_gauss.py`` checks the value components
+against it and the derivatives against sympy and complex steps.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+try:
+    from numba.extending import register_jitable
+except ImportError:  # pragma: no cover - numba is a core dependency
+
+    def register_jitable(*args, **kwargs):
+        return args[0] if args and callable(args[0]) else (lambda f: f)
+
+
+#: Names of the six jet components, in storage order.
+COMPONENTS = ("f", "u", "v", "uu", "uv", "vv")
+#: ``INDEX[a, b]``: component of the derivative of order (a, b) in (u, v), -1 if none.
+INDEX = np.array([[0, 2, 5], [1, 4, -1], [3, -1, -1]], dtype=np.int64)
+#: ``COMB[a, i]``: binomial coefficient C(a, i) for a <= 2.
+COMB = np.array([[1, 0, 0, 0], [1, 1, 0, 0], [1, 2, 1, 0]], dtype=np.float64)
+
+
+# -- jet arithmetic ---------------------------------------------------------------------
+@register_jitable
+def jet_mul(a, b):
+    """Product of two jets."""
+    f, fu, fv, fuu, fuv, fvv = a
+    g, gu, gv, guu, guv, gvv = b
+    return (
+        f * g,
+        fu * g + f * gu,
+        fv * g + f * gv,
+        fuu * g + 2.0 * fu * gu + f * guu,
+        fuv * g + fu * gv + fv * gu + f * guv,
+        fvv * g + 2.0 * fv * gv + f * gvv,
+    )
+
+
+@register_jitable
+def jet_mul_u(a, g):
+    """``a * g`` for a jet ``g`` of u alone (its v components are zero): fewer terms."""
+    f, fu, fv, fuu, fuv, fvv = a
+    g0, gu, _, guu, _, _ = g
+    return (
+        f * g0,
+        fu * g0 + f * gu,
+        fv * g0,
+        fuu * g0 + 2.0 * fu * gu + f * guu,
+        fuv * g0 + fv * gu,
+        fvv * g0,
+    )
+
+
+@register_jitable
+def jet_add(a, b):
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3], a[4] + b[4], a[5] + b[5])
+
+
+@register_jitable
+def jet_scale(a, s):
+    """``s * a`` for a number (or array) ``s`` without derivatives."""
+    return (a[0] * s, a[1] * s, a[2] * s, a[3] * s, a[4] * s, a[5] * s)
+
+
+@register_jitable
+def jet_chain(a, d0, d1, d2):
+    """``phi(a)`` from ``phi, phi', phi''`` at the value of ``a``."""
+    _, fu, fv, fuu, fuv, fvv = a
+    return (
+        d0,
+        d1 * fu,
+        d1 * fv,
+        d2 * fu * fu + d1 * fuu,
+        d2 * fu * fv + d1 * fuv,
+        d2 * fv * fv + d1 * fvv,
+    )
+
+
+@register_jitable
+def jet_recip(a):
+    inv = 1.0 / a[0]
+    return jet_chain(a, inv, -inv * inv, 2.0 * inv * inv * inv)
+
+
+@register_jitable
+def jet_sqrt(a):
+    root = np.sqrt(a[0])
+    half = 0.5 / root
+    return jet_chain(a, root, half, -half / (2.0 * a[0]))
+
+
+@register_jitable
+def one_minus(a):
+    """``1 - a``."""
+    return (1.0 - a[0], -a[1], -a[2], -a[3], -a[4], -a[5])
+
+
+# -- the integrands -------------------------------------------------------------------
+@register_jitable
+def u_factors(d):
+    """Jets of the factors of ``A0, A1`` that depend on u alone.
+
+    Parameters
+    ----------
+    d : array, shape (4, 3, ...)
+        ``[x, y, r]`` and their u-derivatives of orders 0..3 at the u-points.
+
+    Returns
+    -------
+    tuple
+        ``t, n, nn_tt, nt, tn, r_a, dr_a, r_dr_a2``: the unit tangent and normal, the
+        products ``N_i N_k - T_i T_k``, ``N_i T_k``, ``T_i N_k`` (index ``2 i + k``),
+        ``r / a``, ``r' / a`` and ``r r' / a^2`` (``a = |c'|``).
+    """
+    zero = 0.0
+    dcx = (d[1, 0], d[2, 0], zero, d[3, 0], zero, zero)
+    dcy = (d[1, 1], d[2, 1], zero, d[3, 1], zero, zero)
+    r = (d[0, 2], d[1, 2], zero, d[2, 2], zero, zero)
+    dr = (d[1, 2], d[2, 2], zero, d[3, 2], zero, zero)
+    inv_a = jet_recip(jet_sqrt(jet_add(jet_mul(dcx, dcx), jet_mul(dcy, dcy))))
+    t0, t1 = jet_mul(dcx, inv_a), jet_mul(dcy, inv_a)
+    n0, n1 = jet_scale(t1, -1.0), t0
+    nn_tt = (
+        jet_add(jet_mul(n0, n0), jet_scale(jet_mul(t0, t0), -1.0)),
+        jet_add(jet_mul(n0, n1), jet_scale(jet_mul(t0, t1), -1.0)),
+        jet_add(jet_mul(n1, n0), jet_scale(jet_mul(t1, t0), -1.0)),
+        jet_add(jet_mul(n1, n1), jet_scale(jet_mul(t1, t1), -1.0)),
+    )
+    nt = (jet_mul(n0, t0), jet_mul(n0, t1), jet_mul(n1, t0), jet_mul(n1, t1))
+    tn = (jet_mul(t0, n0), jet_mul(t0, n1), jet_mul(t1, n0), jet_mul(t1, n1))
+    r_a = jet_mul(r, inv_a)
+    dr_a = jet_mul(dr, inv_a)
+    return (t0, t1), (n0, n1), nn_tt, nt, tn, r_a, dr_a, jet_mul(r_a, dr_a)
+
+
+@register_jitable
+def point_coefficients(factors, v, a0, a1):
+    """Fill ``a0, a1`` with the jets of ``A0, A1`` (``J_i = A0 N_i + A1 N_i'``) at (u, v).
+
+    Parameters
+    ----------
+    factors : tuple
+        :func:`u_factors` at the u-point(s).
+    v : number or array
+        Cross parameter(s), broadcastable against the u-points.
+    a0, a1 : array, shape (6, 2, 3, ...)
+        Output: component ``c`` (see :data:`COMPONENTS`), row (x, y of s), column (the
+        disk coordinate x, y, r).
+
+    Notes
+    -----
+    With ``w = v r'/a`` and ``S = sqrt(1 - w^2)``: ``ds/dr = -(v^2 r'/a) T + v S N``,
+    ``ds/dr' = -(v^2 r/a) T - (v^2 r w/(a S)) N`` and
+    ``ds/dc' = alpha (N N^T - T T^T) + beta (gamma N T^T - S T N^T)`` with
+    ``alpha = -v^2 r r'/a^2``, ``beta = v r/a``, ``gamma = w^2/S``.
+    """
+    t, n, nn_tt, nt, tn, r_a, dr_a, r_dr_a2 = factors
+    vj = (v, 0.0, 1.0, 0.0, 0.0, 0.0)
+    v2 = (v * v, 0.0, 2.0 * v, 0.0, 0.0, 2.0)
+    w = jet_mul_u(vj, dr_a)
+    w2 = jet_mul(w, w)
+    root = jet_sqrt(one_minus(w2))
+    inv_root = jet_recip(root)
+    alpha = jet_scale(jet_mul_u(v2, r_dr_a2), -1.0)
+    beta = jet_mul_u(vj, r_a)
+    beta_gamma = jet_mul(beta, jet_mul(w2, inv_root))
+    beta_root = jet_scale(jet_mul(beta, root), -1.0)
+    c_dr = jet_scale(jet_mul_u(v2, dr_a), -1.0)
+    c_n = jet_mul(vj, root)
+    c_t2 = jet_scale(jet_mul_u(v2, r_a), -1.0)
+    c_n2 = jet_mul(c_t2, jet_mul(w, inv_root))
+    for i in range(2):
+        ds_dr = jet_add(jet_mul_u(c_dr, t[i]), jet_mul_u(c_n, n[i]))
+        ds_ddr = jet_add(jet_mul_u(c_t2, t[i]), jet_mul_u(c_n2, n[i]))
+        for k in range(2):
+            e = 2 * i + k
+            ddc = jet_add(
+                jet_mul_u(alpha, nn_tt[e]),
+                jet_add(jet_mul_u(beta_gamma, nt[e]), jet_mul_u(beta_root, tn[e])),
+            )
+            for c in range(6):
+                a1[c, i, k] = ddc[c]
+        for c in range(6):
+            a0[c, i, 0] = 0.0
+            a0[c, i, 1] = 0.0
+            a0[c, i, 2] = ds_dr[c]
+            a1[c, i, 2] = ds_ddr[c]
+    a0[0, 0, 0] = 1.0
+    a0[0, 1, 1] = 1.0
+
+
+# Inlined in numba's IR, so that the kernels' literal orders (a, b) fold the tables below
+# into constants (measured: 2x on the whole kernel against a call).
+@register_jitable(inline="always")
+def derivative_row(a0, a1, a, b, r, i, c):
+    """Entry (row r, basis order i, coordinate c) of ``d^a/du^a d^b/dv^b J``.
+
+    ``d^a/du^a d^b/dv^b J_j = sum_i N_j^(i) B_i`` (Leibniz on ``A0 N_j + A1 N_j'``) with
+    ``B_i = C(a, i) A0^(a-i, b) + C(a, i-1) A1^(a-i+1, b)``, ``i = 0 .. a + 1``; this is
+    ``B_i[r, c]``, from the jets ``a0, a1`` of :func:`point_coefficients`.
+    """
+    value = 0.0
+    if i <= a:
+        value = value + COMB[a, i] * a0[INDEX[a - i, b], r, c]
+    if i >= 1:
+        value = value + COMB[a, i - 1] * a1[INDEX[a - i + 1, b], r, c]
+    return value
+
+
+@register_jitable
+def variation_factors(d, e):
+    """The factors of :func:`second_variation` that depend on u alone.
+
+    Parameters
+    ----------
+    d, e : array, shape (2, 3, ...)
+        ``[x, y, r]`` and their u-derivative at the u-points, for the coordinates (``d``)
+        and for the velocity (``e``).
+
+    Notes
+    -----
+    Jets in the one direction p' (slot 1 the first, slot 3 the second derivative).
+    """
+    zero = 0.0
+    dcx = (d[1, 0], e[1, 0], zero, zero, zero, zero)
+    dcy = (d[1, 1], e[1, 1], zero, zero, zero, zero)
+    r = (d[0, 2], e[0, 2], zero, zero, zero, zero)
+    dr = (d[1, 2], e[1, 2], zero, zero, zero, zero)
+    inv_a = jet_recip(jet_sqrt(jet_add(jet_mul(dcx, dcx), jet_mul(dcy, dcy))))
+    return jet_mul(dcx, inv_a), jet_mul(dcy, inv_a), r, jet_mul(dr, inv_a)
+
+
+@register_jitable
+def second_variation(factors, v):
+    """``J' p'``: the second derivative of s along the velocity, ``d^2/de^2 s(p + e p')``.
+
+    Parameters
+    ----------
+    factors : tuple
+        :func:`variation_factors` at the u-point(s).
+    v : number or array
+
+    Returns
+    -------
+    (sx, sy)
+        The two components; the inertia term is ``I p' = int mu J^T (J' p')``.
+
+    Notes
+    -----
+    The skeleton point is linear in p, so only ``-v^2 (r r'/a) T + v r S N`` contributes.
+    """
+    t0, t1, r, dr_a = factors
+    w = jet_scale(dr_a, v)
+    root = jet_sqrt(one_minus(jet_mul(w, w)))
+    along = jet_scale(jet_mul(r, dr_a), -v * v)
+    across = jet_scale(jet_mul(r, root), v)
+    sx = jet_add(jet_mul(along, t0), jet_scale(jet_mul(across, t1), -1.0))[3]
+    sy = jet_add(jet_mul(along, t1), jet_mul(across, t0))[3]
+    return sx, sy
