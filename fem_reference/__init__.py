@@ -8,8 +8,11 @@ This package re-derives the mass, damping and stiffness matrices of the paper,
 over ``[u_min, u_max] x [-1, 1]``, without any of the engine's discretisation: the region and
 the exact derivatives of its Jacobian are derived symbolically (:mod:`fem_reference.symbolic`),
 the B-spline basis comes from scipy, and the integrals use scikit-fem's Gauss quadrature on a
-knot-aligned quad mesh (:mod:`fem_reference.assembly`). It exists to check the engine's
-finite-difference matrices.
+knot-aligned quad mesh (:mod:`fem_reference.assembly`). It is the yardstick for both of the
+engine's integrations: at its defaults (a fine rule, converged to about 1e-15) it measures the
+error of the engine's default Gauss grid and of the paper's finite-difference grids, and at the
+engine's own Gauss rule (``order = 2 q - 1, refine = 0, v_elements = 1``) it must agree with the
+engine to round-off, which checks the engine's code rather than its rule.
 
 Examples
 --------

@@ -25,10 +25,13 @@ The B-spline basis is evaluated with :class:`scipy.interpolate.BSpline`, and ``J
 derivatives come from :mod:`fem_reference.symbolic`; nothing of the engine's discretisation
 is used.
 
-Densities given as grid arrays of shape ``(nu, nv)`` are read as values on the engine's
-uniform grid ``linspace(u_min, u_max, nu) x linspace(-1, 1, nv)`` and interpolated
-bilinearly (:class:`scipy.interpolate.RegularGridInterpolator`, ``method="linear"``) to the
-quadrature points; the result is then only as accurate as that interpolation.
+Densities given as grid arrays of shape ``(nu, nv)`` are read as values on the uniform grid
+``linspace(u_min, u_max, nu) x linspace(-1, 1, nv)`` and interpolated bilinearly
+(:class:`scipy.interpolate.RegularGridInterpolator`, ``method="linear"``) to the quadrature
+points; the result is then only as accurate as that interpolation. This matches the engine
+only when the engine assembles on that uniform grid (``grid=(nu, nv)``, the paper's
+finite-difference grid): the engine reads such an array as values at the nodes of whatever
+grid it assembles on, and its default grid is a Gauss rule, whose points are not uniform.
 """
 
 from __future__ import annotations
@@ -594,7 +597,7 @@ def order_study(
     v_elements: int | None = DEFAULT_V_ELEMENTS,
     reference: tuple[int, int] | None = None,
 ) -> dict[str, list]:
-    """Relative error of ``M, D, K`` against quadrature order, for the validation report.
+    """Relative error of ``M, D, K`` against the quadrature order (a self-convergence study).
 
     Parameters
     ----------

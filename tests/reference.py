@@ -1,12 +1,13 @@
-"""The slow, obviously-correct dense assembly that the fast engine is held against.
+"""The slow, obviously-correct dense assembly that the engine's finite-difference grids are
+held against (the Gauss default is held against ``fem_reference`` at the same rule instead).
 
 Nothing here reuses the engine's stencils or weights: the finite differences are written
 out node by node, the quadrature is the plain trapezoid rule, and J is the dense analytic
 Jacobian ``curve.jacobian(u, v)`` evaluated at every node. Only the geometry (``curve``)
 and the material densities are shared with the engine.
 
-Finite differences (section 6.1 of the paper, with the *correct* mixed stencil, erratum 1 of
-``shared/notes/math.md``): central inside; second-order one-sided at the two ends::
+Finite differences (section 6.1 of the paper, with the *correct* mixed stencil:
+``docs/math.md``, "Erratum 1"): central inside; second-order one-sided at the two ends::
 
     f'(x0)  ~ (-3 f0 + 4 f1 - f2) / (2 h)
     f''(x0) ~ (2 f0 - 5 f1 + 4 f2 - f3) / h^2

@@ -1,4 +1,5 @@
-"""Textbook benchmarks of ``shared/notes/math.md`` for a thin straight D-DBSC on u in [0, 1].
+"""Textbook benchmarks (``docs/math.md``, "Analytic benchmarks") for a thin straight D-DBSC on
+u in [0, 1].
 
 With tiny constant radii, s ~ c(u) and J no longer depends on p: the system is linear and
 x and y decouple with the same operator, so every frequency appears once per axis. With the

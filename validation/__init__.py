@@ -1,8 +1,10 @@
 """Validation studies of ddbsc and the report behind ``ddbsc validate`` (issue 4).
 
 Each study is a function returning a dataclass of plain numbers with ``to_markdown()`` and
-``plot(outdir)``; :func:`validation.report.main` runs them all and writes ``report.md``.
-The tests call the studies with reduced parameters and assert on the numbers.
+``plot(outdir)``; :func:`validation.report.main` runs them all and writes ``report.md``, which
+opens with the claims each section tests (:data:`validation.report.SECTIONS` declares them with
+their bounds) and their verdicts. The tests call the studies with reduced parameters and assert
+on the numbers. The derivations behind the studies are in ``docs/math.md``.
 
 Studies
 -------

@@ -1,5 +1,5 @@
-"""Textbook physics a thin straight D-DBSC must reproduce (``shared/notes/math.md``,
-"Analytic benchmarks"): string and beam frequencies, the string's sag parabola, modal damping."""
+"""Textbook physics a thin straight D-DBSC must reproduce (``docs/math.md``, "Analytic
+benchmarks"): string and beam frequencies, the string's sag parabola, modal damping."""
 
 from __future__ import annotations
 
