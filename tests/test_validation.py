@@ -24,6 +24,7 @@ from validation.common import (
     bent_curve,
     fat_curve,
     fit_order,
+    fmt,
     full_material,
     md_table,
     relative_error,
@@ -345,3 +346,34 @@ def test_fine_grid_stand_in_reference():
     assert "self-convergence" in g.reference and not g.check
     assert np.all(np.diff(g.runs["bent cubic"].errors["K"]) < 0)
     assert "Implementation check not run" in g.to_markdown()
+
+
+def test_report_claims_hold_and_open_the_report(quick, tmp_path):
+    rows = report.verdicts(quick)
+    assert len(rows) == sum(len(s.claims) for s in report.SECTIONS) > 20
+    assert all(s.claims for s in report.SECTIONS)
+    bad = [(number, claim.text, value) for _, number, claim, value, v in rows if v != "pass"]
+    assert not bad, bad
+    text = report.write_report(quick, tmp_path, quick=True, total=0.0).read_text()
+    summary = text[text.index("## Summary") : text.index("## 1. ")]
+    for _, number, claim, value, _ in rows:
+        assert f"| {number} | {claim.text} | {claim.quantity} | {fmt(value)} |" in summary
+    assert f"{len(rows)} claims tested: {len(rows)} pass." in summary
+    assert text.count("**Verdict: pass**") == len(report.SECTIONS)
+    # The default Gauss rule is spelled out once, in section 2.
+    assert text.count(gauss_study.rule_text()) == 1
+    assert "shared/notes" not in text
+
+
+def test_claim_verdicts_and_a_failing_section():
+    claim = report.Claim("x is small", "x", lambda r: r, report.Bound(high=1.0))
+    assert claim.evaluate(0.5) == (0.5, "pass")
+    assert claim.evaluate(2.0) == (2.0, "FAIL")
+    assert claim.evaluate(None) == (None, "not run")
+    assert claim.evaluate(float("nan")) == (None, "not run")
+    assert report.Bound(0.8, 1.6).text() == "0.8 to 1.6" and report.Bound(1.8).text() == ">= 1.8"
+    assert report.Bound(high=1e-12).text() == "<= 1e-12"
+    section = report.Section("k", "11. Test", lambda: None, "", (claim,), "It holds.")
+    assert report.section_verdict(section, 0.5) == "**Verdict: pass** (claim 11.1). It holds."
+    failed = report.section_verdict(section, 2.0)
+    assert failed.startswith("**Verdict: FAIL** (11.1: x 2") and "It holds" not in failed

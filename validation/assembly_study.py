@@ -1,6 +1,6 @@
 """Studies of the finite-difference assembly (the paper's scheme, section 6.1): the engine's
 finite-difference grids against the quadrature reference, and the paper's misprinted
-mixed-derivative stencil (``shared/notes/math.md``, erratum 1).
+mixed-derivative stencil (``docs/math.md``, "Erratum 1").
 
 The engine's default grid is the Gauss rule of :func:`ddbsc.assembly.default_grid`, studied in
 :mod:`validation.gauss_study`; here the finite-difference grids are asked for explicitly
@@ -218,16 +218,23 @@ class Ladder:
         return next((i for i, g in enumerate(self.grids) if g == tuple(shape)), None)
 
     def table(self, default: dict | None = None) -> str:
-        """Markdown table of the full-material errors (and the FD default grid's row)."""
+        """Markdown table of the full-material errors.
+
+        ``default`` (the FD default of :class:`AssemblyConvergence`) marks its row when the
+        FD default is on this ladder, and adds a row for it otherwise.
+        """
         keys = list(self.errors)
         ms = [1e3 * s for s in self.seconds] or [""] * len(self.grids)
+        at = None if default is None else self.index_of(default["grid"])
         rows = [
-            [label, h] + [self.errors[k][i] for k in keys] + [ms[i]]
+            [f"**{label} (FD default)**" if i == at else label, h]
+            + [self.errors[k][i] for k in keys]
+            + [ms[i]]
             for i, (label, h) in enumerate(zip(self.labels, self.h, strict=True))
         ]
         rows.append(["fitted order (all grids)", ""] + [self.orders[k] for k in keys] + [""])
         rows.append(["fitted order (last 3)", ""] + [self.tail_orders[k] for k in keys] + [""])
-        if default is not None:
+        if default is not None and at is None:
             rows.append(
                 [f"**FD default {default['label']}**", default["h"]]
                 + [default["errors"][k] for k in keys]
@@ -298,51 +305,50 @@ class AssemblyConvergence:
         nxt = ""
         if i is not None and i + 1 < len(a.grids) and a.seconds:
             nxt = (
-                f"; the next grid ({a.grids[i + 1][0]} x {a.grids[i + 1][1]}) costs "
+                f" The next grid ({a.grids[i + 1][0]} x {a.grids[i + 1][1]}) costs "
                 f"{fmt(a.seconds[i + 1] / a.seconds[i])} times as much per assembly (and the "
                 "assembly runs every time step) for errors "
                 f"{fmt(e['M'][i] / e['M'][i + 1])} (M) and {fmt(e['K'][i] / e['K'][i + 1])} (K) "
-                "times smaller"
+                "times smaller."
             )
+        where = "the row marked in the table" if i is not None else "its own row"
         return (
-            f"FD default grid: {d['label']} (`finite_difference_grid`, the paper's scheme at "
-            "the resolution the engine used by default before the Gauss rule: knot-aligned, "
-            f"max(`NODES_PER_SPAN` = {NODES_PER_SPAN}, ceil(`MIN_INTERVALS` = {MIN_INTERVALS} "
-            f"/ spans)) u-intervals per knot span, {d['per_span']} for these {self.spans} spans, "
-            f"`DEFAULT_NV` = {DEFAULT_NV} across v) gives M, D to {fmt(d['errors']['M'])}, K to "
-            f"{fmt(d['errors']['K'])} and the force vector to {fmt(d['errors']['f'])} "
-            f"(relative), well below 1 %{nxt}. U's error follows K's (on the coarse uniform "
-            "grids the errors of the five terms partly cancel in U, so its fitted order there is "
-            "not meaningful). The engine's default grid is now the Gauss rule of section 2, "
-            "which is compared with this FD default there."
+            f"The FD default, {d['label']}, is `finite_difference_grid`: the paper's scheme on "
+            f"a knot-aligned grid with max(`NODES_PER_SPAN` = {NODES_PER_SPAN}, "
+            f"ceil(`MIN_INTERVALS` = {MIN_INTERVALS} / spans)) u-intervals per knot span "
+            f"({d['per_span']} for these {self.spans} spans) and `DEFAULT_NV` = {DEFAULT_NV} "
+            f"nodes across v ({where}). Section 2 compares the Gauss default with it.{nxt} "
+            "U's error follows K's (on the coarse uniform grids the errors of the five terms "
+            "partly cancel in U, so its fitted order there is not meaningful)."
         )
 
     def _comparison(self) -> str:
         u, a = self.uniform, self.aligned
-        out = (
-            f"K on the last three grids: order {fmt(u.tail_orders['K'])} on the uniform grid, "
-            f"{fmt(a.tail_orders['K'])} on the knot-aligned one."
-        )
+        out = ""
         t_u, t_a = u.term_tail_orders.get(3), a.term_tail_orders.get(3)
         if t_u and t_a:
             others = min(v for k, v in t_u.items() if k != "beta11")
-            out += (
-                " On the uniform grid the cubic beta11 term sets it (order "
-                f"{fmt(t_u['beta11'])} on the last three grids, every other term "
-                f"{fmt(others)} or better): J_uu contains N_i''', which jumps at every knot of "
-                "a cubic B-spline, and the uniform grid's differences and trapezoid sum straddle "
-                "the jump, an O(1) error on O(h) of the domain. The knot-aligned grid keeps the "
-                "two sides of each knot apart, and cubic beta11 converges at "
-                f"{fmt(t_a['beta11'])} (every term {fmt(min(t_a.values()))} or better)."
-            )
-            if 4 in u.term_tail_orders:
+            if t_u["beta11"] < 1.5 <= others and min(t_a.values()) >= 1.5:
                 out += (
-                    " With degree 4 (N_i''' continuous) beta11 is second order on both "
-                    f"({fmt(u.term_tail_orders[4]['beta11'])} uniform, "
-                    f"{fmt(a.term_tail_orders[4]['beta11'])} knot-aligned)."
+                    "In the per-term tables below, the cubic beta11 term is the only one that "
+                    "converges at first order on the uniform grid, and it holds K there to first "
+                    "order; on the knot-aligned grid every term is second order. The reason, "
+                    'J_uu jumping at the knots of a cubic, is in `docs/math.md`, "Why the '
+                    'knot-aligned grid is second order".'
                 )
+            else:
+                out += (
+                    "Cubic beta11 term, order on the last three grids: "
+                    f"{fmt(t_u['beta11'])} uniform (other terms {fmt(others)} or better), "
+                    f"{fmt(t_a['beta11'])} knot-aligned (every term {fmt(min(t_a.values()))} or "
+                    "better)."
+                )
+            deg4 = [lad.term_tail_orders.get(4, {}).get("beta11") for lad in (u, a)]
+            if None not in deg4 and min(deg4) >= 1.5:
+                out += " With degree 4 (N_i''' continuous) beta11 is second order on both grids."
         where_k = _where_below(a, a.errors["K"], u.errors["K"])
-        out += " At about the same node count, the knot-aligned K error is below the uniform one "
+        out += (" " if out else "") + "At about the same node count, the knot-aligned K error "
+        out += "is below the uniform one "
         if t_u and t_a:
             be_u, be_a = u.term_errors[3]["beta11"], a.term_errors[3]["beta11"]
             where_b = _where_below(a, be_a, be_u)
@@ -655,10 +661,12 @@ class StencilStudy:
                 "",
                 "Check: the dense central beta12 term equals the engine's to "
                 f"{fmt(self.engine_check)} (relative).",
-                "math.md erratum 1 measured 0.03, 0.12, 0.54, 2.3, 9.5 (printed) against "
-                "0.034, 0.0089, 0.0023, 0.0006, 0.00017 (central) on the same grids; the printed "
-                "stencil approximates (2 du J_u - dv J_v) / (4 du dv), not J_uv, and diverges as "
-                "the grid is refined.",
+                "",
+                "The printed stencil approximates (2 du J_u - dv J_v) / (4 du dv) + J_uv / 4, "
+                "not J_uv: its beta12 term grows like h^-2. With the central stencil the beta12 "
+                "term converges at second order; the whole K converges more slowly only "
+                "because, on this uniform grid, its cubic beta11 term is first order (section "
+                "1).",
             ]
         )
 

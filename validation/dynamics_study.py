@@ -1,5 +1,6 @@
-"""Studies of the time integration: the rest state under eq. (23) (erratum 2), the inertia
-term (erratum 3), the implicit scheme's dissipation and the energy balance of each scheme."""
+"""Studies of the time integration: the rest state under eq. (23) (``docs/math.md``,
+"Erratum 2"), the inertia term ("Erratum 3"), the implicit scheme's dissipation and the energy
+balance of each scheme."""
 
 from __future__ import annotations
 
@@ -123,7 +124,7 @@ class RestStateStudy:
                 "very first step, a jump of the size of the curve that here already makes a "
                 "radius negative; with + G^T M q0, as in eq. (25), and in every engine run "
                 "(both schemes, both inertia forms, with and without constraints) it stays at "
-                "rest to round-off (math.md erratum 2).",
+                "rest to round-off.",
             ]
         )
 
@@ -260,14 +261,11 @@ class InertiaStudy:
                 "",
                 md_table(head, rows),
                 "",
-                "math.md erratum 3: the literal term keeps only half of I p' in the explicit "
-                "scheme, so its energy error does not vanish as dt -> 0, while the consistent "
-                "term converges. Its numbers (another 6-disk curve, 0.15 s, dt = 1e-3, 5e-4, "
-                "2.5e-4): paper 5.5e-3, 5.4e-3, 5.4e-3 against consistent 2.2e-4, 9.6e-5, 5.1e-5 "
-                "(constant radii), 5.8e-2, 5.7e-2, 5.7e-2 against 1.2e-2, 6.1e-3, 3.0e-3 (free "
-                "radii), absolute spreads. Here the consistent form converges at second order "
-                "and the paper's stalls (its fitted order is the slope of a curve flattening "
-                "towards a nonzero limit).",
+                "The literal term stands for only half of I p' in the explicit scheme, so the "
+                "scheme converges to another equation, which does not conserve T + U: its "
+                "spread stalls at a nonzero limit as dt -> 0 (its fitted order is the slope of "
+                "a curve flattening out), while with the consistent term it falls at second "
+                "order.",
                 "",
                 f"Implicit scheme (22)/(23), same runs at dt = {self.implicit_dt}: the largest "
                 "increase of T + U from one step to the next (relative to E(0); <= 0 means "
@@ -282,15 +280,15 @@ class InertiaStudy:
         )
 
     def monotone_sentence(self) -> str:
-        """Which implicit runs dissipated monotonically (math.md expects all of them)."""
+        """Which implicit runs dissipated monotonically."""
         mono = [f"{i}/{r}" for i, r, inc, _ in self.implicit if inc <= 0]
         not_mono = [f"{i}/{r}" for i, r, inc, _ in self.implicit if inc > 0]
         out = "Monotone dissipation: " + (", ".join(mono) or "none") + "."
         if not_mono:
             out += (
-                " Not monotone (T + U rose in some step): " + ", ".join(not_mono) + "; math.md "
-                "reported monotone dissipation in both variants for its runs, so this depends on "
-                "the setup (the literal term is not a consistent force, so nothing guarantees it)."
+                " Not monotone (T + U rose in some step): " + ", ".join(not_mono) + ". The "
+                "consistent scheme is dissipative by construction; the literal term is not a "
+                "consistent force, so nothing guarantees it."
             )
         return out
 
@@ -376,7 +374,7 @@ class EnergyBalanceStudy:
                 "The implicit scheme is first order and dissipative: its numerical dissipation is "
                 "not part of `dissipated`, so its drift is O(dt) by design; the consistent "
                 "explicit scheme balances to O(dt^2); with the paper's inertia term the balance "
-                "does not converge (erratum 3).",
+                "does not converge (section 5).",
             ]
         )
 

@@ -5,8 +5,8 @@ The paper does not give the curve of Figure 2; :data:`TABLE1_DISKS` is a horizon
 the distributed force ``Distributed([0, -1e5])`` per unit parameter area (the paper calls it a
 "uniform distributed force" and Figure 2 a "gravity-like force"; with uniform ``mu = 30`` it is
 the same as ``Gravity([0, -1e5 / 30])``). A distributed force on the region is a 2-vector, so
-the third entry can only be a generalized force on a radius (math.md, erratum 4); it is 0, so
-under that reading it adds nothing.
+the third entry can only be a generalized force on a radius (``docs/math.md``, "Erratum 4"); it
+is 0, so under that reading it adds nothing.
 """
 
 from __future__ import annotations
@@ -134,20 +134,20 @@ class Table1Study:
                 "force `Distributed([0, -1e5])` per unit parameter area: the text calls it a "
                 "'uniform distributed force' and Figure 2 a 'gravity-like force' (with uniform "
                 "mu = 30 it equals `Gravity([0, -1e5 / 30])`); a distributed force on the region "
-                "is a 2-vector, so the third entry can only be a generalized force on a radius "
-                "(math.md, item 4), and it is 0. "
+                "is a 2-vector, so the third entry can only be a generalized force on a radius, "
+                "and it is 0. "
                 f"{self.n_steps} steps asked for.",
                 "",
                 md_table(head, [[fmt(x) if x is not None else "never" for x in r] for r in rows]),
                 "",
-                "Free radii shrink under tension (math.md, 'free radii contract'): the alpha22 "
-                "energy alpha22 r^2 per unit area is smallest at r = 0, and nothing in the load "
-                "holds the width (a uniform force's generalized force on r_i integrates to zero "
-                "over v). The radii also redistribute at once (the end radii grow, the middle "
+                "Free radii change under tension: the alpha22 energy, alpha22 r^2 per unit "
+                "length for a constant radius, is smallest at r = 0, and a uniform load normal "
+                "to the skeleton does not hold the width (its generalized force on r_i is "
+                "zero). The radii also redistribute at once (the end radii grow, the middle "
                 "ones shrink: the 10 % level is passed in the first steps). Experiment 1 "
-                "therefore stops when the first radius reaches zero, at "
-                "the time in the table; the engine detects it and reports the step. With "
-                "ConstantRadii the curve sags and oscillates about the static equilibrium, "
+                "therefore stops when the first radius reaches zero, at the time in the table; "
+                "the engine detects it and reports the step. With ConstantRadii the curve sags "
+                "and oscillates about the static equilibrium, "
                 f"whose midpoint deflection (`static_solve`) is {fmt(self.static_deflection)}.",
             ]
         )
@@ -209,18 +209,18 @@ def run_experiment(radii: str, n_steps: int, scheme: str = "implicit") -> Run:
     w = ders[0]
     r0 = curve.p[2::3]
     y0 = float(w @ curve.p[idx])
-    t, defl, dr, radii = [0.0], [0.0], [0.0], [r0]
+    t, defl, dr, history = [0.0], [0.0], [0.0], [r0]
     failure = None
     try:
         for s in sim.run(n_steps):
             t.append(s.time)
             defl.append(float(w @ s.p[idx]) - y0)
             dr.append(float(np.max(np.abs(s.p[2::3] - r0) / r0)))
-            radii.append(s.p[2::3])
+            history.append(s.p[2::3])
     except SimulationError as exc:
         failure = str(exc)
     name = "Experiment 1 (free radii)" if radii == "free" else "Experiment 2 (constant radii)"
-    return Run(name, np.array(t), np.array(defl), np.array(dr), np.array(radii), failure)
+    return Run(name, np.array(t), np.array(defl), np.array(dr), np.array(history), failure)
 
 
 def table1(n_steps: int = 1000, scheme: str = "implicit") -> Table1Study:

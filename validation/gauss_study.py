@@ -1,10 +1,10 @@
 """Study of the Gauss assembly, the engine's default grid (``ddbsc.assembly.default_grid``).
 
 ``Grid.gauss(knots, q, nv)`` puts ``q`` Gauss-Legendre points in every knot span along u and
-``nv`` across ``v in [-1, 1]``, and takes the derivatives of J exactly (second-order jets).
-``default_grid(curve)`` chooses ``q = max(GAUSS_U, ceil(GAUSS_TOTAL / spans))`` and ``nv`` from
-``GAUSS_V_STEPS`` by the curve's largest ``|r'| / |c'|`` (:func:`rule_text`); the study reads the
-default's ``q`` and ``nv`` back from the grid of each curve. Two questions:
+``nv`` across ``v in [-1, 1]``, and takes the derivatives of J exactly (second-order jets; see
+``docs/math.md``, "Gauss points with exact derivatives"). ``default_grid(curve)`` chooses ``q``
+and ``nv`` per curve (:func:`rule_text` says how, from the engine's constants); the study reads
+the default's ``q`` and ``nv`` back from the grid of each curve. Two questions:
 
 - accuracy: the errors of M, D, K and of a distributed force against the fine
   :mod:`fem_reference` assembly, for ``q = nv = 2 .. 7`` and with one direction held at
@@ -373,100 +373,44 @@ class GaussStudy:
                     r.name,
                     r.spans,
                     r.envelope,
-                    f"{fd['label']}: {fd['points']}",
-                    fd["errors"]["M"],
-                    fd["errors"]["K"],
                     f"{d['label']} ({r.default_name}): {d['points']}",
-                    d["errors"]["M"],
-                    d["errors"]["K"],
+                    f"{fd['label']}: {fd['points']}",
+                    fd["points"] / d["points"],
+                    r.factor("M"),
                     r.factor("K"),
                     match if match is not None else f"> {max(r.qs)}",
-                    r.rates["K"],
                 ]
             )
         head = [
             "curve",
             "spans",
             "max abs(r') / abs(c')",
-            "FD default: nodes",
-            "FD M",
-            "FD K",
             "Gauss default: points",
-            "Gauss M",
-            "Gauss K",
-            "FD K / Gauss K",
-            "q with K <= FD K",
-            "K factor per point",
+            "FD default: nodes",
+            "nodes / points",
+            "FD M error / Gauss M error",
+            "FD K error / Gauss K error",
+            "q = nv with K error <= FD K error",
         ]
         return md_table(head, rows)
 
     def _findings(self) -> list[str]:
-        out = []
-        for r in self.runs.values():
-            factor, m = r.factor("K"), r.q_to_match_fd("K")
-            d, fd = r.default, r.fd
-            head = (
-                f"- {r.name} ({r.spans} spans, max abs(r')/abs(c') = {fmt(r.envelope)}): "
-                f"the Gauss default ({r.default_name}) has K error {fmt(d['errors']['K'])} "
-                f"({d['points']} points) against the FD default's {fmt(fd['errors']['K'])} "
-                f"({fd['points']} nodes), "
-            )
-            if factor >= 1:
-                head += f"{fmt(factor)} times smaller"
-            else:
-                head += f"{fmt(1 / factor)} times larger"
-            head += f"; M {fmt(d['errors']['M'])} against {fmt(fd['errors']['M'])}"
-            base = r.factor_at(GAUSS_U) if GAUSS_U == GAUSS_V else None
-            if (r.default_q, r.default_nv) != (GAUSS_U, GAUSS_V) and base is not None:
-                e4 = r.errors["K"][r.qs.index(GAUSS_U)]
-                head += (
-                    f"; at the rule's minimum {GAUSS_U} x {GAUSS_V} per span K would be "
-                    f"{fmt(e4)} (FD K / K {fmt(base)})"
-                )
-            if factor < 100:
-                head += (
-                    f"; q = {m} points per span (nv = q) reach the FD default's K"
-                    if m is not None
-                    else f"; no q = nv up to {max(r.qs)} reaches the FD default's K"
-                )
-            out.append(head + ".")
+        """What the per-curve summary table shows, in words (its numbers are not repeated)."""
         runs = list(self.runs.values())
-        by_factor = sorted(runs, key=lambda r: r.factor("K"))
         worse = [r for r in runs if r.factor("K") < 1]
-        fewer = [r.fd["points"] / r.default["points"] for r in runs]
-        lo, hi = by_factor[0], by_factor[-1]
         if worse:
             line = (
                 "The Gauss default's K error is above the FD default's on "
                 + _and(f"the {r.name}" for r in worse)
-                + f"; on the other curves it is smaller, by up to {fmt(hi.factor('K'))} "
-                f"({hi.name})"
+                + ", below it on the other curves."
             )
         else:
-            line = (
-                "The Gauss default's K error is below the FD default's on every curve of the "
-                f"study, by a factor of {fmt(lo.factor('K'))} ({lo.name}) to "
-                f"{fmt(hi.factor('K'))} ({hi.name})"
-            )
+            line = "The Gauss default's K error is below the FD default's on every curve."
+        smallest = min(runs, key=lambda r: r.factor("K"))
         line += (
-            f", with {fmt(min(fewer))} to {fmt(max(fewer))} times fewer evaluation points; "
-            "M by a factor of "
-            f"{fmt(min(r.factor('M') for r in runs))} to {fmt(max(r.factor('M') for r in runs))}."
+            f" The margin is smallest on the {smallest.name} (nv = {smallest.default_nv}); "
+            "'Where the error comes from' below says which direction limits it there."
         )
-        small = [r for r in runs if 1 <= r.factor("K") < 10]
-        if small:
-            line += (
-                " The margin is below 10 on "
-                + _and(f"the {r.name} ({fmt(r.factor('K'))}, nv = {r.default_nv})" for r in small)
-                + "; more accuracy there costs a larger rule (`grid=Grid.gauss(knots, q, nv)`): "
-                + _and(
-                    f"on the {r.name}, twice the points per span ({2 * r.default_q} x "
-                    f"{r.default_nv}) give K {fmt(r.default_doubled['u'])}, twice nv "
-                    f"({r.default_q} x {2 * r.default_nv}) {fmt(r.default_doubled['v'])}"
-                    for r in small
-                )
-                + "."
-            )
         raised = [
             r
             for r in runs
@@ -475,21 +419,20 @@ class GaussStudy:
         if raised and GAUSS_U == GAUSS_V:
             kept = [r.name for r in runs if (r.default_q, r.default_nv) == (GAUSS_U, GAUSS_V)]
             line += (
-                f" With {GAUSS_U} x {GAUSS_V} per span (the rule's minimum"
+                f" With {GAUSS_U} x {GAUSS_V} points per span (the rule's minimum"
                 + (", the default of the " + _and(kept) if kept else "")
-                + ") the factor would be "
+                + ") the ratio FD K error / Gauss K error would be "
                 + _and(f"{fmt(r.factor_at(GAUSS_U))} on the {r.name}" for r in raised)
                 + ": that is what the extra points along u (few spans) and across v (large "
                 "abs(r') / abs(c')) of `default_grid` buy."
             )
-        out += ["", line]
         maxabs = ", ".join(f"{r.name} {fmt(r.default['maxabs_K'])}" for r in runs)
-        out += [
+        return [
+            line,
             "",
             "In the relative max-abs entry norm (max abs(K - K_ref) / max abs(K_ref), the norm "
             f"the engine's docstrings quote) the Gauss default's K errors are: {maxabs}.",
         ]
-        return out
 
     def _why(self) -> str:
         bent, fat = self.runs.get("bent cubic"), self.runs.get("fat cubic")
@@ -510,7 +453,7 @@ class GaussStudy:
                 f"refining both {fmt(bent.errors['K'][i])}, refining v alone "
                 f"(q = {GAUSS_U}) {fmt(bent.k_nv[i])}: its error is the u-direction's, which is "
                 f"why `default_grid` puts at least {GAUSS_TOTAL} points along u "
-                f"({bent.default_name} here: K {fmt(bent.default['errors']['K'])})."
+                f"({bent.default_name} here)."
             )
         if fat is not None:
             i = len(fat.qs) - 1
@@ -518,9 +461,9 @@ class GaussStudy:
                 f"On the fat cubic both directions limit from {GAUSS_U} x {GAUSS_V}: at q = "
                 f"{fat.qs[i]}, u refined alone "
                 f"leaves K at {fmt(fat.k_nu[i])}, v refined alone at {fmt(fat.k_nv[i])}, both "
-                f"together reach {fmt(fat.errors['K'][i])}; its default, {fat.default_name} "
-                f"(abs(r') / abs(c') up to {fmt(fat.envelope)}), has K "
-                f"{fmt(fat.default['errors']['K'])}, and there " + _limit(fat) + "."
+                f"together reach {fmt(fat.errors['K'][i])}; at its default, {fat.default_name}, "
+                + _limit(fat)
+                + "."
             )
         parts.append(
             "The experiment-1 stroke is straight with constant parametric speed (disks at the "
@@ -571,10 +514,9 @@ class GaussStudy:
             "across v; the default (`default_grid`) has "
             + rule_text()
             + ", so it depends on the curve (each table marks it, or gives it its own row when "
-            "it is not one of the q = nv rules). The FD "
-            "default is `finite_difference_grid` (the paper's scheme, knot-aligned, section 1). "
-            "'points' counts the Gauss points (spans x q x nv), 'nodes' the FD grid's nodes: "
-            "each is where J and its derivatives are evaluated.",
+            "it is not one of the q = nv rules). 'points' counts the Gauss points "
+            "(spans x q x nv), 'nodes' the FD grid's nodes: each is where J and its "
+            "derivatives are evaluated.",
             "",
             "**Summary per curve** (Gauss default = `default_grid(curve)`, points per knot "
             "span x nv):",
@@ -595,8 +537,8 @@ class GaussStudy:
             ]
         for r in self.runs.values():
             out += [
-                f"**{r.name}**: {r.description}; {r.n_disks} disks, degree {r.degree}, "
-                f"{r.spans} spans, max abs(r') / abs(c') = {fmt(r.envelope)}. Assembly time "
+                f"**{r.name}**: {r.description}; {r.n_disks} disks, degree {r.degree}. "
+                "Assembly time "
                 f"(best of 5): Gauss default {fmt(1e3 * r.default['seconds'])} ms, FD default "
                 f"{fmt(1e3 * r.fd['seconds'])} ms.",
                 "",

@@ -6,11 +6,16 @@ Usage::
 
 or ``ddbsc validate -o DIR``. The report and its PNG plots go to ``DIR`` (default
 ``results/validation``, which git ignores).
+
+The report opens with a table of the claims it tests: each :class:`Section` declares its
+claims (:class:`Claim`: what is claimed, how it is measured from the study's result, and the
+bound it must meet), and the verdicts are computed from the results of the run.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import platform
 import subprocess
 import sys
@@ -23,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from . import assembly_study, dynamics_study, experiments, gauss_study, physics_study
-from .common import fmt
+from .common import fit_order, fmt, md_table
 
 #: Study parameters of the full report and of the quick one (tests, smoke runs).
 FULL = {
@@ -57,13 +62,132 @@ QUICK = {
 
 
 @dataclass(frozen=True)
+class Bound:
+    """An interval ``[low, high]`` (either end may be open) that a measured value must lie in."""
+
+    low: float | None = None
+    high: float | None = None
+
+    def holds(self, value: float) -> bool:
+        return (self.low is None or value >= self.low) and (self.high is None or value <= self.high)
+
+    def text(self) -> str:
+        if self.low is not None and self.high is not None:
+            return f"{_number(self.low)} to {_number(self.high)}"
+        if self.low is not None:
+            return f">= {_number(self.low)}"
+        return f"<= {_number(self.high)}"
+
+
+def _number(x: float) -> str:
+    """``1e-12``, ``0.005``, ``1.8``: the shortest plain form of a bound."""
+    return f"{x:g}".replace("e-0", "e-").replace("e+0", "e")
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One claim of a section, checked against a study's result.
+
+    Attributes
+    ----------
+    text : str
+        The claim, as a statement.
+    quantity : str
+        What is measured, e.g. ``"fitted order"``.
+    measure : callable
+        ``measure(result) -> float or None``; None when the claim could not be measured in
+        this run (e.g. without :mod:`fem_reference`).
+    bound : Bound
+    """
+
+    text: str
+    quantity: str
+    measure: Callable
+    bound: Bound
+
+    def evaluate(self, result) -> tuple[float | None, str]:
+        """``(value, verdict)``, the verdict ``"pass"``, ``"FAIL"`` or ``"not run"``."""
+        value = self.measure(result)
+        if value is None or (isinstance(value, float) and math.isnan(value)):
+            return None, "not run"
+        value = float(value)
+        return value, "pass" if self.bound.holds(value) else "FAIL"
+
+
+@dataclass(frozen=True)
 class Section:
-    """One study of the report."""
+    """One study of the report.
+
+    ``intro`` says what is compared against what; ``claims`` are checked on the study's
+    result; ``conclusion`` is what the section establishes when all of them hold.
+    """
 
     key: str
     title: str
     run: Callable
     intro: str
+    claims: tuple = ()
+    conclusion: str = ""
+
+    @property
+    def number(self) -> str:
+        return self.title.split(".")[0]
+
+
+# -- measures of the claims (each reads one study's result) -------------------------------------
+def _smallest(values) -> float:
+    return float(min(values))
+
+
+def _last_pair_order(h, errors) -> float:
+    """Order between the last two grids of a refinement."""
+    return fit_order(h[-2:], errors[-2:])
+
+
+def _reference_change(a) -> float | None:
+    return max(a.reference_self.values()) if a.reference_self else None
+
+
+def _gauss_reference_change(g) -> float | None:
+    values = [r.reference_self for r in g.runs.values() if r.reference_self is not None]
+    return max(values) if values else None
+
+
+def _spread_ratio(i) -> float:
+    """Smallest ratio, over the radii, of the paper's to the consistent energy spread at the
+    smallest dt."""
+    return min(
+        i.spread[("paper", radii)][-1] / i.spread[("consistent", radii)][-1]
+        for radii in ("constant", "free")
+    )
+
+
+def _balance(b, scheme: str, inertia: str) -> list:
+    """Rows of one scheme and inertia form: ``[scheme, inertia, radii, drifts..., order]``."""
+    return [r for r in b.rows if r[0] == scheme and r[1] == inertia]
+
+
+def _balance_ratio(b) -> float:
+    paper = {r[2]: r[-2] for r in _balance(b, "explicit", "paper")}
+    return min(paper[r[2]] / r[-2] for r in _balance(b, "explicit", "consistent"))
+
+
+def _stop_time(run) -> float:
+    """Time at which a run stopped because a radius reached zero (inf if it did not)."""
+    return float(run.t[-1]) if run.failure and "radius" in run.failure else math.inf
+
+
+def _unchanged_radii(run) -> float:
+    """Largest relative radius change of a completed run (inf if it stopped)."""
+    return float(run.radius_change.max()) if run.failure is None else math.inf
+
+
+def _implicit_increase(i) -> float:
+    return max(r[2] for r in i.implicit if r[0] == "consistent")
+
+
+SECOND_ORDER = Bound(1.8)
+ROUND_OFF = Bound(high=1e-12)
 
 
 SECTIONS = (
@@ -71,63 +195,341 @@ SECTIONS = (
         "assembly",
         "1. Finite-difference assembly (the paper's scheme) against the exact-integrand reference",
         assembly_study.engine_vs_reference,
-        "Relative errors of the engine's finite-difference M, D, K, distributed-force vector and "
-        "potential energy (section 6.1 of the paper, asked for with `grid=(nu, nv)` or "
-        "`Grid.knot_aligned`) against `fem_reference` (scikit-fem Gauss quadrature of the exact "
-        "derivatives of J) over five refinements of two kinds of grid, the paper's uniform one "
-        "and the knot-aligned one, with fitted orders, and the error at the FD default "
-        "`ddbsc.assembly.finite_difference_grid` (the engine's default grid before the Gauss "
-        "rule). The engine's default grid is now the Gauss rule of section 2.",
+        "The engine's finite-difference M, D, K, distributed-force vector and potential energy "
+        "(section 6.1 of the paper; `grid=(nu, nv)` or `Grid.knot_aligned`) against "
+        "`fem_reference`, an independent scikit-fem quadrature of the exact derivatives of J, "
+        "over five refinements of the paper's uniform grid and of the knot-aligned grid, with "
+        "fitted orders of convergence.",
+        (
+            Claim(
+                "Uniform grid: M, D and f converge at second order",
+                "smallest fitted order",
+                lambda a: _smallest(a.uniform.orders[k] for k in ("M", "D", "f")),
+                SECOND_ORDER,
+            ),
+            Claim(
+                "Knot-aligned grid: M, D and f converge at second order",
+                "smallest fitted order",
+                lambda a: _smallest(a.aligned.orders[k] for k in ("M", "D", "f")),
+                SECOND_ORDER,
+            ),
+            Claim(
+                "Knot-aligned grid: K converges at second order",
+                "fitted order",
+                lambda a: a.aligned.orders["K"],
+                SECOND_ORDER,
+            ),
+            Claim(
+                "Knot-aligned grid: every stiffness term of the cubic converges at second order",
+                "smallest fitted order, last 3 grids",
+                lambda a: _smallest(a.aligned.term_tail_orders[3].values()),
+                SECOND_ORDER,
+            ),
+            Claim(
+                "Uniform grid: the cubic beta11 term converges at first order only",
+                "order between the last 2 grids",
+                lambda a: _last_pair_order(a.uniform.term_h[3], a.uniform.term_errors[3]["beta11"]),
+                Bound(0.8, 1.6),
+            ),
+            Claim(
+                "FD default (`finite_difference_grid`): K within 1 % of the reference",
+                "relative K error",
+                lambda a: a.fd_default["errors"]["K"],
+                Bound(high=1e-2),
+            ),
+            Claim(
+                "The reference is converged",
+                "largest change at order + 4, refine + 1",
+                _reference_change,
+                ROUND_OFF,
+            ),
+        ),
+        "The paper's finite-difference scheme converges to the exact integrals at second order on "
+        "the knot-aligned grid; on the paper's own uniform grid K of a cubic curve converges at "
+        "first order only.",
     ),
     Section(
         "gauss",
         "2. Gauss assembly (the default grid) against the exact-integrand reference",
         gauss_study.gauss_rules,
-        "The engine's default grid, `ddbsc.assembly.default_grid(curve)` = "
-        "`Grid.gauss(knots, per_span, nv)` with "
-        + gauss_study.rule_text()
-        + "; derivatives of J exact (second-order jets). The errors of the Gauss rules for "
-        "q = 2 .. 7 points and of each curve's default, beside the FD default of section 1 on "
-        "the same curve, the measured rate in q, and a check of the implementation against "
-        "`fem_reference` with the same rule.",
+        "The engine's default grid (Gauss points in every knot span, derivatives of J exact; "
+        '`docs/math.md`, "Gauss points with exact derivatives") against a fine `fem_reference` '
+        "assembly on five curves, beside the FD default of section 1 on the same curves; then "
+        "the engine against `fem_reference` at the same Gauss rule, where the two must agree to "
+        "round-off.",
+        (
+            Claim(
+                "The engine's Gauss rule equals fem_reference at the same rule",
+                "largest relative difference",
+                lambda g: g.check_max if g.check else None,
+                ROUND_OFF,
+            ),
+            Claim(
+                "Gauss default: K error at least 5 times below the FD default's, on every curve",
+                "smallest ratio",
+                lambda g: _smallest(r.factor("K") for r in g.runs.values()),
+                Bound(5.0),
+            ),
+            Claim(
+                "Gauss default: M, D and f errors at least 50 times below the FD default's",
+                "smallest ratio",
+                lambda g: _smallest(r.factor(k) for r in g.runs.values() for k in ("M", "D", "f")),
+                Bound(50.0),
+            ),
+            Claim(
+                "Gauss default: at least 10 times fewer points than the FD default has nodes",
+                "smallest ratio",
+                lambda g: _smallest(r.fd["points"] / r.default["points"] for r in g.runs.values()),
+                Bound(10.0),
+            ),
+            Claim(
+                "Gauss errors fall geometrically in the points per span q",
+                "smallest factor per added point (M, K, f)",
+                lambda g: _smallest(r.rates[k] for r in g.runs.values() for k in ("M", "K", "f")),
+                Bound(2.0),
+            ),
+            Claim(
+                "The fine reference is converged",
+                "largest change at order + 4, refine + 1",
+                _gauss_reference_change,
+                ROUND_OFF,
+            ),
+        ),
+        "The default Gauss rule is computed correctly (an independent implementation of the same "
+        "rule agrees to round-off), and on every test curve it is more accurate than the FD "
+        "default with at least ten times fewer points.",
     ),
     Section(
         "stencil",
         "3. The printed mixed-derivative stencil of eq. (21) (erratum 1)",
         assembly_study.misprinted_stencil,
-        "",
+        "K with the mixed-derivative stencil of eq. (21) as printed, and with the central "
+        "stencil ddbsc uses, against `fem_reference` over five refinements of the uniform grid "
+        '(`docs/math.md`, "Erratum 1").',
+        (
+            Claim(
+                "Printed stencil: the beta12 term diverges under refinement",
+                "fitted order",
+                lambda s: fit_order(s.h, s.term["paper"]),
+                Bound(high=-1.0),
+            ),
+            Claim(
+                "Printed stencil: the whole K diverges under refinement",
+                "fitted order",
+                lambda s: s.orders["paper"],
+                Bound(high=0.0),
+            ),
+            Claim(
+                "Central stencil: the beta12 term converges at second order",
+                "fitted order",
+                lambda s: fit_order(s.h, s.term["central"]),
+                SECOND_ORDER,
+            ),
+            Claim(
+                "The dense central beta12 term equals the engine's",
+                "relative difference",
+                lambda s: s.engine_check,
+                ROUND_OFF,
+            ),
+        ),
+        "The mixed stencil of eq. (21) as printed is inconsistent and makes K diverge; the central"
+        " stencil converges.",
     ),
     Section(
         "rest",
         "4. The sign of G^T M q0 in eq. (23) (erratum 2)",
         dynamics_study.rest_state_sign,
-        "",
+        "A body put at rest, stepped by every engine scheme and by eq. (23) as printed and with "
+        'its sign corrected: does it stay at rest? (`docs/math.md`, "Erratum 2").',
+        (
+            Claim(
+                "Engine: a body at rest stays at rest (both schemes, both inertia forms, with "
+                "and without constraints)",
+                "largest displacement",
+                lambda r: r.engine_max,
+                Bound(high=1e-10),
+            ),
+            Claim(
+                "Eq. (23) with + G^T M q0: a body at rest stays at rest",
+                "first-step displacement",
+                lambda r: r.first_step("eq. (23) literal, corrected"),
+                Bound(high=1e-10),
+            ),
+            Claim(
+                "Eq. (23) as printed: a body at rest moves",
+                "first-step displacement",
+                lambda r: r.first_step("eq. (23) literal, printed"),
+                Bound(0.1),
+            ),
+        ),
+        "Eq. (23) needs + G^T M q0: with it, and in every engine run, a body at rest stays at "
+        "rest.",
     ),
     Section(
         "inertia",
         "5. The inertia term (erratum 3) and the implicit scheme's dissipation",
         dynamics_study.inertia_energy,
-        "",
+        "Conservation of T + U without damping or force, with the paper's literal inertia term "
+        "and with the consistent I p' that ddbsc uses, as dt is refined (explicit scheme), and "
+        'whether the implicit scheme dissipates at every step (`docs/math.md`, "Erratum 3").',
+        (
+            Claim(
+                "Explicit scheme, consistent term: the energy error converges at second order",
+                "smallest fitted order (constant, free radii)",
+                lambda i: _smallest(i.orders[("consistent", r)] for r in ("constant", "free")),
+                SECOND_ORDER,
+            ),
+            Claim(
+                "Explicit scheme, the paper's term: the energy error stalls instead",
+                "largest fitted order (constant, free radii)",
+                lambda i: max(i.orders[("paper", r)] for r in ("constant", "free")),
+                Bound(high=1.2),
+            ),
+            Claim(
+                "Explicit scheme, smallest dt: the paper's term's energy error is at least 10 "
+                "times the consistent term's",
+                "smallest ratio of the spreads",
+                _spread_ratio,
+                Bound(10.0),
+            ),
+            Claim(
+                "Implicit scheme, consistent term: T + U never rises",
+                "largest step increase / E(0)",
+                _implicit_increase,
+                ROUND_OFF,
+            ),
+        ),
+        "With the paper's inertia term the explicit scheme converges to an equation that does not "
+        "conserve energy; with the consistent term it conserves it to second order, and the "
+        "implicit scheme dissipates at every step.",
     ),
     Section(
         "balance",
         "6. Energy balance of each integrator",
         dynamics_study.energy_balance,
-        "",
+        "The balance T + U + dissipated - work, which the continuous equations keep constant, "
+        "for each scheme and inertia form with damping and a load, at two time steps.",
+        (
+            Claim(
+                "Explicit scheme, consistent term: the balance closes at second order",
+                "smallest observed order",
+                lambda b: _smallest(r[-1] for r in _balance(b, "explicit", "consistent")),
+                SECOND_ORDER,
+            ),
+            Claim(
+                "Explicit scheme, consistent term: drift at the finest dt below 5e-3",
+                "largest drift",
+                lambda b: max(r[-2] for r in _balance(b, "explicit", "consistent")),
+                Bound(high=5e-3),
+            ),
+            Claim(
+                "Explicit scheme, the paper's term: drift at least 5 times the consistent one's",
+                "smallest ratio",
+                _balance_ratio,
+                Bound(5.0),
+            ),
+        ),
+        "With the consistent inertia term the explicit scheme keeps the energy balance to second "
+        "order in dt; with the paper's term it does not.",
     ),
     Section(
         "modes",
         "7. Vibration frequencies of a string, a beam and both",
         physics_study.mode_frequencies,
-        "",
+        "The lowest transverse frequencies of a thin straight curve, from the engine's K and M "
+        "and from the exact-quadrature ones of `fem_reference`, against the closed form "
+        '(`docs/math.md`, "String and beam frequencies").',
+        (
+            Claim(
+                "Default grid: the first three frequencies match the closed form",
+                "largest relative error",
+                lambda m: m.max_error_default,
+                Bound(high=5e-3),
+            ),
+            Claim(
+                "Default grid: the assembly adds nothing measurable to the B-spline "
+                "discretisation's error",
+                "largest difference from the exact-quadrature frequencies",
+                lambda m: m.assembly_errors.get("default"),
+                Bound(high=1e-5),
+            ),
+        ),
+        "The engine reproduces the string and beam frequencies to the accuracy of the cubic "
+        "B-spline discretisation.",
     ),
-    Section("sag", "8. Static sag of a string", physics_study.string_sag, ""),
-    Section("damping", "9. Modal damping", physics_study.modal_damping, ""),
+    Section(
+        "sag",
+        "8. Static sag of a string",
+        physics_study.string_sag,
+        "The static shape of a thin string under a uniform load against the parabola "
+        '(`docs/math.md`, "Sag of a string").',
+        (
+            Claim(
+                "Default grid: the sag is the parabola",
+                "relative max error",
+                lambda s: s.default_error,
+                Bound(high=1e-6),
+            ),
+            Claim(
+                "Uniform FD grid: the sag error converges",
+                "fitted order",
+                lambda s: s.order,
+                Bound(1.5),
+            ),
+            Claim(
+                "The default grid's remaining error is the finite radius's, as r^2",
+                "error ratio for a 10 times thinner curve",
+                lambda s: s.default_error / s.thin_error,
+                Bound(95.0, 105.0),
+            ),
+        ),
+        "The engine reproduces the string's parabola; what remains at the default grid is the "
+        "effect of the curve's finite width.",
+    ),
+    Section(
+        "damping",
+        "9. Modal damping",
+        physics_study.modal_damping,
+        "The damping ratio of the first string mode, measured from a simulated free decay, "
+        'against gamma / (2 mu omega_1) (`docs/math.md`, "Modal damping").',
+        (
+            Claim(
+                "Explicit scheme: the measured damping ratio is gamma / (2 mu omega_1)",
+                "relative error",
+                lambda d: abs(d.zeta("explicit") / d.zeta_exact - 1.0),
+                Bound(high=0.02),
+            ),
+        ),
+        "The damping matrix gives the textbook modal damping ratio.",
+    ),
     Section(
         "table1",
         "10. Table 1: Experiments 1 and 2",
         experiments.table1,
-        "",
+        "The two experiments of the paper's Table 1, free radii and `ConstantRadii`, on a curve "
+        'of our own (`docs/math.md`, "Free radii contract" and "Erratum 4").',
+        (
+            Claim(
+                "Experiment 1 (free radii): the radii change by more than 50 %",
+                "largest relative change",
+                lambda t: t.runs["free"].radius_change.max(),
+                Bound(0.5),
+            ),
+            Claim(
+                "Experiment 1: a radius reaches zero and the engine stops the run",
+                "time at which the engine stopped it",
+                lambda t: _stop_time(t.runs["free"]),
+                Bound(high=0.5),
+            ),
+            Claim(
+                "Experiment 2 (ConstantRadii): the run completes with the radii unchanged",
+                "largest relative radius change",
+                lambda t: _unchanged_radii(t.runs["constant"]),
+                ROUND_OFF,
+            ),
+        ),
+        "Under Table 1's load free radii collapse and the engine stops the run when one reaches "
+        "zero; with ConstantRadii the same experiment runs to the end.",
     ),
 )
 
@@ -158,163 +560,69 @@ def _git_commit() -> str:
         return "unknown"
 
 
-def _gauss_verdict(g) -> str:
-    """How much more accurate for K the Gauss default is than the FD default, per curve."""
-    runs = sorted(g.runs.values(), key=lambda r: r.factor("K"))
-    worse = [r.name for r in runs if r.factor("K") < 1]
-    out = ""
-    if worse:
-        out += "Above the FD default's on the " + " and the ".join(worse) + ". "
-    better = [r for r in runs if r.factor("K") >= 1]
-    if better:
-        out += (
-            ("Smaller on every curve" if not worse else "Smaller on the others")
-            + ", by a factor of "
-            + ", ".join(f"{fmt(r.factor('K'))} ({r.name})" for r in better)
-            + ". "
-        )
+def verdicts(results: dict) -> list[tuple]:
+    """``(section, number, claim, value, verdict)`` of every claim of the studies that were run.
+
+    ``number`` is ``"<section>.<i>"``, e.g. ``"1.3"``.
+    """
+    out = []
+    for section in SECTIONS:
+        if section.key not in results:
+            continue
+        result = results[section.key][0]
+        for i, claim in enumerate(section.claims, start=1):
+            value, verdict = claim.evaluate(result)
+            out.append((section, f"{section.number}.{i}", claim, value, verdict))
     return out
 
 
 def summary(results: dict) -> list[str]:
-    """Bullet points with the key numbers of the studies that were run."""
-    out = []
-    if "assembly" in results:
-        a = results["assembly"][0]
-        u, al = a.uniform, a.aligned
-        d = a.fd_default["errors"]
-        out.append(
-            "Finite-difference assembly on the paper's uniform grid: M, D and the force vector "
-            "converge at order "
-            f"{fmt(u.orders['M'])}, {fmt(u.orders['D'])}, {fmt(u.orders['f'])}; K at "
-            f"{fmt(u.orders['K'])} overall and {fmt(u.tail_orders['K'])} on the last three grids. "
-            "On the knot-aligned grid (the kind of `finite_difference_grid`): M, D, f at "
-            f"{fmt(al.orders['M'])}, {fmt(al.orders['D'])}, {fmt(al.orders['f'])}; K at "
-            f"{fmt(al.orders['K'])} overall and {fmt(al.tail_orders['K'])} on the last three. "
-            f"At the FD default {a.fd_default['label']}: M {fmt(d['M'])}, K {fmt(d['K'])}, "
-            f"f {fmt(d['f'])}, U {fmt(d['U'])}."
-        )
-        t3u, t3a = u.term_tail_orders.get(3, {}), al.term_tail_orders.get(3, {})
-        t4u = u.term_tail_orders.get(4, {})
-        if t3u and t3a:
-            others = min(v for k, v in t3u.items() if k != "beta11")
-            line = (
-                "Cubic bending term beta11, order on the last three grids: "
-                f"{fmt(t3u['beta11'])} on the uniform grid (every other term {fmt(others)} or "
-                f"better), {fmt(t3a['beta11'])} on the knot-aligned grid. J_uu contains N_i''', "
-                "which jumps at every knot of a cubic B-spline; the uniform grid's differences "
-                "and trapezoid sum straddle the jump (an O(1) error on O(h) of the domain), the "
-                "knot-aligned grid keeps the two sides of each knot apart."
+    """The report's summary: one table row per claim, with its measured value and verdict."""
+    rows = verdicts(results)
+    failed = [r for r in rows if r[4] == "FAIL"]
+    skipped = [r for r in rows if r[4] == "not run"]
+    head = f"{len(rows)} claims tested: {len(rows) - len(failed) - len(skipped)} pass"
+    head += f", {len(failed)} fail" if failed else ""
+    head += f", {len(skipped)} not run (fem_reference missing)" if skipped else ""
+    table = md_table(
+        ["#", "claim", "measured", "value", "bound", "verdict"],
+        [
+            [
+                number,
+                claim.text,
+                claim.quantity,
+                value,
+                claim.bound.text(),
+                "**FAIL**" if verdict == "FAIL" else verdict,
+            ]
+            for _, number, claim, value, verdict in rows
+        ],
+    )
+    return [head + ".", "", table]
+
+
+def section_verdict(section: Section, result) -> str:
+    """The verdict that closes a section: pass with its conclusion, or what failed."""
+    if not section.claims:
+        return ""
+    checked = [(i, c, *c.evaluate(result)) for i, c in enumerate(section.claims, start=1)]
+    failed = [(i, c, v) for i, c, v, verdict in checked if verdict == "FAIL"]
+    if failed:
+        return (
+            "**Verdict: FAIL** ("
+            + "; ".join(
+                f"{section.number}.{i}: {c.quantity} {fmt(v)}, bound {c.bound.text()}"
+                for i, c, v in failed
             )
-            if t4u:
-                line += (
-                    f" With degree 4 (N_i''' continuous) beta11 converges at {fmt(t4u['beta11'])} "
-                    "on the uniform grid too."
-                )
-            out.append(line)
-    if "gauss" in results:
-        g = results["gauss"][0]
-        parts = [
-            f"{r.name} ({r.default_name}) {fmt(r.default['errors']['K'])} against "
-            f"{fmt(r.fd['errors']['K'])}"
-            for r in g.runs.values()
-        ]
-        out.append(
-            "Gauss assembly at the default grid (`default_grid`: "
-            + gauss_study.rule_text()
-            + "): relative K error against the FD default's on the same curve: "
-            + "; ".join(parts)
-            + ". "
-            + _gauss_verdict(g)
-            + "Errors fall geometrically in the number of points, K by a factor of "
-            + ", ".join(f"{fmt(r.rates['K'])} ({r.name})" for r in g.runs.values())
-            + " per added point."
+            + ")."
         )
-        if g.check:
-            out.append(
-                "Implementation check: the engine's Gauss rule equals `fem_reference` with the "
-                f"same rule to {fmt(g.check_max)} (relative, M, D, K, f, degrees "
-                + ", ".join(k.split()[-1] for k in g.check if k.startswith("bent"))
-                + " and the fat cubic)."
-            )
-    if "stencil" in results:
-        s = results["stencil"][0]
-        out.append(
-            "Erratum 1: with the printed mixed stencil the relative error of K goes "
-            + ", ".join(fmt(e) for e in s.full_k["paper"])
-            + f" (fitted order {fmt(s.orders['paper'])}: it diverges); with the central stencil "
-            + ", ".join(fmt(e) for e in s.full_k["central"])
-            + "."
-        )
-    if "rest" in results:
-        r = results["rest"][0]
-        out.append(
-            f"Erratum 2: a body at rest moves by at most {fmt(r.engine_max)} in every engine run; "
-            "eq. (23) with the printed sign moves it by "
-            f"{fmt(r.first_step('eq. (23) literal, printed'))} in the first step, with + G^T M q0 "
-            f"by {fmt(r.first_step('eq. (23) literal, corrected'))}."
-        )
-    if "inertia" in results:
-        i = results["inertia"][0]
-        o = i.orders
-        out.append(
-            "Erratum 3: energy spread of the explicit scheme against dt, fitted order "
-            f"{fmt(o[('paper', 'constant')])} / {fmt(o[('paper', 'free')])} with the paper's term "
-            f"(constant / free radii) against {fmt(o[('consistent', 'constant')])} / "
-            f"{fmt(o[('consistent', 'free')])} with the consistent one; at the smallest dt "
-            f"{fmt(i.spread[('paper', 'constant')][-1])} / {fmt(i.spread[('paper', 'free')][-1])} "
-            f"against {fmt(i.spread[('consistent', 'constant')][-1])} / "
-            f"{fmt(i.spread[('consistent', 'free')][-1])}."
-        )
-        mono = [f"{r[0]}/{r[1]}: {fmt(r[2])}" for r in i.implicit]
-        out.append(
-            "Implicit scheme, largest step increase of T + U / E(0): " + "; ".join(mono) + "."
-        )
-    if "balance" in results:
-        b = results["balance"][0]
-        parts = [f"{r[0]}/{r[1]}/{r[2]} {fmt(r[-2])}" for r in b.rows]
-        out.append(f"Energy balance drift at dt = {b.dts[-1]}: " + "; ".join(parts) + ".")
-    if "modes" in results:
-        m = results["modes"][0]
-        out.append(
-            "Frequencies of the first three transverse modes match the closed form to "
-            f"{fmt(m.max_error_default)} (relative, worst case) at the default (Gauss) grid"
-            + (
-                f"; they differ from the exact-quadrature ones by at most "
-                f"{fmt(m.assembly_errors['default'])} (FD default: "
-                f"{fmt(m.assembly_errors.get('FD default'))}), so the error is the B-spline "
-                "discretisation's."
-                if "default" in m.assembly_errors
-                else "."
-            )
-        )
-    if "sag" in results:
-        s = results["sag"][0]
-        line = (
-            f"String sag: {fmt(s.default_error)} relative error at the default (Gauss) grid, "
-            f"{fmt(s.fd_error)} at the FD default, order {fmt(s.order)} under refinement of "
-            "the paper's uniform grid"
-        )
-        if s.reference_error is not None:
-            line += f", {fmt(s.reference_error)} with the exact-quadrature matrices"
-        out.append(line + ".")
-    if "damping" in results:
-        d = results["damping"][0]
-        out.append(
-            f"Modal damping: zeta_1 measured {fmt(d.zeta('explicit'))} (explicit) against "
-            f"gamma / (2 mu omega_1) = {fmt(d.zeta_exact)}."
-        )
-    if "table1" in results:
-        t = results["table1"][0]
-        free = t.runs["free"]
-        out.append(
-            "Table 1: with free radii (Experiment 1) the radii change by up to "
-            f"{fmt(free.radius_change.max())} (relative) and the run stops at t = "
-            f"{fmt(free.t[-1])} when a radius reaches zero; with ConstantRadii (Experiment 2) "
-            f"the midpoint oscillates about the static deflection {fmt(t.static_deflection)} "
-            f"(last value {fmt(t.runs['constant'].deflection[-1])})."
-        )
-    return ["- " + line for line in out]
+    if all(verdict == "not run" for *_, verdict in checked):
+        return "**Verdict: not run.**"
+    if len(checked) == 1:
+        numbers = f"claim {section.number}.1"
+    else:
+        numbers = f"claims {section.number}.1-{section.number}.{len(checked)}"
+    return f"**Verdict: pass** ({numbers}). {section.conclusion}".rstrip()
 
 
 def write_report(results: dict, outdir: Path, quick: bool, total: float) -> Path:
@@ -329,14 +637,18 @@ def write_report(results: dict, outdir: Path, quick: bool, total: float) -> Path
         f"({'quick' if quick else 'full'} run, {total:.1f} s on {platform.machine()}, "
         f"Python {platform.python_version()}, numpy {np.__version__}).",
         "Produced by `ddbsc validate` / `python -m validation.report`; every number below is "
-        "computed by the code in `validation/` at the time of the run. The errata and the "
-        "analytic benchmarks are those of `shared/notes/math.md`. Unless a section names "
-        "another grid, the engine runs on its default grid, `ddbsc.assembly.default_grid` "
-        "(Gauss, " + gauss_study.rule_text() + "; exact derivatives of J); 'FD default' is "
-        "`ddbsc.assembly.finite_difference_grid`, the paper's finite-difference scheme at the "
-        "resolution that was the default before.",
+        "computed by the code in `validation/` at the time of the run. The derivations behind "
+        "the comparisons, the paper's errata and the analytic benchmarks are in `docs/math.md`. "
+        "Unless a section names another grid, the engine runs on its default grid, the Gauss "
+        "rule of section 2 (`ddbsc.assembly.default_grid`); 'FD default' is "
+        "`ddbsc.assembly.finite_difference_grid`, the paper's finite-difference scheme on a "
+        "knot-aligned grid (section 1).",
         "",
         "## Summary",
+        "",
+        "Each row is a claim that a section tests: the value measured in this run and the "
+        "bound it must meet (the bounds are declared with the sections, in "
+        "`validation/report.py`).",
         "",
         *summary(results),
         "",
@@ -353,6 +665,9 @@ def write_report(results: dict, outdir: Path, quick: bool, total: float) -> Path
         if section.intro:
             lines += [section.intro, ""]
         lines += [result.to_markdown(), ""]
+        verdict = section_verdict(section, result)
+        if verdict:
+            lines += [verdict, ""]
         for path in result.plot(outdir):
             lines += [f"![{path.stem}]({path.name})", ""]
     report = outdir / "report.md"
