@@ -9,7 +9,7 @@ Prints medians over ``REPEATS`` runs of
 2. One implicit ``Simulation.step`` (FixEnds, gravity, default grid) for N = 10, 50, 200,
    with ``t(200) / t(50)``, beside the same step on the paper's finite-difference grid
    (``finite_difference_grid``), timed interleaved. ConstantRadii too: free radii contract
-   under the tension and reach zero within the ~40 steps timed (math.md, "free radii
+   under the tension and reach zero within the ~40 steps timed (docs/math.md, "Free radii
    contract"). Target: <= 5 (the cost should grow about linearly in N; the default grid has
    4 Gauss points per knot span, at least 20 along u).
 

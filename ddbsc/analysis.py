@@ -57,8 +57,8 @@ def static_solve(
     ------
     SimulationError
         If an iterate loses the region or a radius, or the iteration does not converge.
-        Free radii under tension have no equilibrium with positive radius (math.md,
-        "free radii contract"): fix them with ``ConstantRadii()``.
+        Free radii under tension have no equilibrium with positive radius (docs/math.md,
+        "Free radii contract"): fix them with ``ConstantRadii()``.
     """
     forces = tuple(forces)
     red = reduce(tuple(constraints), curve)

@@ -4,7 +4,7 @@ Both schemes are two-step recurrences in positions, ``(p_{n-1}, p_n) -> p_{n+1}`
 full coordinates as ``A p_{n+1} = b``. Under constraints ``p = G q + q0`` they are reduced
 as ``(G^T A G) q_{n+1} = G^T (b - A q0)``: this *derives* eqs. (23) and (25) from (22) and
 (24), and it carries ``+ G^T M q0`` where the paper's eq. (23) prints a minus sign
-(``shared/notes/math.md``, erratum 2).
+(``docs/math.md``, "Erratum 2").
 
 The inertia term
 ----------------

@@ -318,7 +318,7 @@ def test_potential_energy_equals_fd_energy_of_s(curve, grid, kinds, seed):
 @SETTINGS
 @given(curve=valid_curves(max_extra=4), seed=st.integers(0, 2**31))
 def test_gradient_of_fd_energy_is_k_p(curve, seed):
-    """dU_h/dp = K_h p: the (dK/dp) term of eq. (18) vanishes (math.md)."""
+    """dU_h/dp = K_h p: the (dK/dp) term of eq. (18) vanishes (docs/math.md)."""
     material = Material(mu=1.0, alpha=(1.0, 0.5), beta=(0.2, 0.3, 0.1))
     grid = (33, 9)
     kp = assemble(curve, material, grid).K @ curve.p

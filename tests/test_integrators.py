@@ -323,7 +323,7 @@ def test_radius_driven_to_zero_names_the_disk():
 
 
 def test_free_radii_under_strong_tension_lose_the_region():
-    """math.md, "free radii contract": tension shrinks the radii until the envelope is lost."""
+    """docs/math.md, "Free radii contract": tension shrinks the radii until the envelope is lost."""
     sim = Simulation(
         wave(),
         Material(mu=1.0, alpha=20.0),
