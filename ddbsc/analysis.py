@@ -11,10 +11,11 @@ import scipy.linalg as sla
 from .assembly import Assembly, AssemblyPlan
 from .constraints import Constraint, reduce
 from .curve import DiskBSpline
-from .errors import CurveError, SimulationError
+from .errors import SimulationError
 from .forces import total_force
 from .integrators import solve
 from .material import Material
+from .validity import StateCheck
 
 
 @dataclass(frozen=True)
@@ -63,13 +64,14 @@ def static_solve(
     forces = tuple(forces)
     red = reduce(tuple(constraints), curve)
     plan = AssemblyPlan(curve, material, grid)
+    validity = StateCheck(curve.knots, curve.degree)
     p = red.expand(red.project(curve.p))
     scale = max(np.ptp(curve.disks[:, :2], axis=0).max(), curve.disks[:, 2].max())
     for iteration in range(1, max_iter + 1):
         asm, f = _assemble(plan, p, curve, forces, t)
         rhs = red.reduce_vector(f - asm.K @ red.q0)
         p_new = red.expand(solve(red.reduce_matrix(asm.K), rhs))
-        _check(plan, p_new, iteration)
+        _check(validity, p_new, iteration)
         step = np.abs(p_new - p).max()
         p = p_new
         if step <= tol * scale:
@@ -89,25 +91,16 @@ def static_solve(
 
 def _assemble(plan: AssemblyPlan, p, curve, forces, t):
     asm = Assembly(plan, p)
-    trusted = DiskBSpline._trusted(p.reshape(-1, 3), curve.degree, curve.knots)
+    trusted = DiskBSpline.construct_fast(p.reshape(-1, 3), curve.degree, curve.knots)
     return asm, total_force(forces, trusted, asm, t)
 
 
-def _check(plan: AssemblyPlan, p: np.ndarray, iteration: int) -> None:
-    where = f"static solve, iteration {iteration}"
-    if not np.all(np.isfinite(p)):
-        raise SimulationError(f"{where}: non-finite coordinates")
-    radii = p[2::3]
-    if np.any(radii <= 0):
-        i = int(np.argmin(radii))
-        raise SimulationError(
-            f"{where}: radius of disk {i} reached {radii[i]:.3g} <= 0; free radii shrink under "
-            "tension, use ConstantRadii()"
-        )
-    try:
-        plan.check(p)
-    except CurveError as exc:
-        raise SimulationError(f"{where}: region lost: {exc}") from None
+def _check(validity: StateCheck, p: np.ndarray, iteration: int) -> None:
+    problem = validity.problem(p)
+    if problem is None:
+        return
+    hint = "; free radii shrink under tension, use ConstantRadii()" if "radius" in problem else ""
+    raise SimulationError(f"static solve, iteration {iteration}: {problem}{hint}")
 
 
 @dataclass(frozen=True)

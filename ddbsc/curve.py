@@ -39,15 +39,19 @@ CHECK_POINTS_PER_SPAN = 33
 ENVELOPE_MAX_DEPTH = 40
 
 
-def _bernstein_from_values(g):
-    """Bernstein coefficients, shape (n, m + 1), of the degree-``m`` polynomials on [0, 1]
-    whose values at the nodes ``(j + 1/2) / (m + 1)`` are the rows of ``g`` (n, m + 1)."""
-    m = g.shape[-1] - 1
+def bernstein_matrix(m: int) -> np.ndarray:
+    """Values ``B_k^m(tau_j)`` of the degree-``m`` Bernstein basis at the nodes
+    ``tau_j = (j + 1/2) / (m + 1)``, shape (m + 1, m + 1) (row j, column k)."""
     tau = (np.arange(m + 1) + 0.5) / (m + 1)
     k = np.arange(m + 1)
     binom = np.array([math.comb(m, i) for i in k], dtype=float)
-    matrix = binom * tau[:, None] ** k * (1.0 - tau[:, None]) ** (m - k)
-    return np.linalg.solve(matrix, g.T).T
+    return binom * tau[:, None] ** k * (1.0 - tau[:, None]) ** (m - k)
+
+
+def _bernstein_from_values(g):
+    """Bernstein coefficients, shape (n, m + 1), of the degree-``m`` polynomials on [0, 1]
+    whose values at the nodes ``(j + 1/2) / (m + 1)`` are the rows of ``g`` (n, m + 1)."""
+    return np.linalg.solve(bernstein_matrix(g.shape[-1] - 1), g.T).T
 
 
 def _halve(coef):
@@ -270,10 +274,17 @@ class DiskBSpline:
         return self._disks.ravel().copy()
 
     @classmethod
-    def _trusted(cls, disks: np.ndarray, degree: int, knots: np.ndarray) -> DiskBSpline:
-        """A curve from arrays already known to be valid (the time loop checks its own)."""
+    def construct_fast(cls, disks: np.ndarray, degree: int, knots: np.ndarray) -> DiskBSpline:
+        """A curve from arrays already known to be valid, without any check.
+
+        Like scipy's ``BSpline.construct_fast``: for code that has checked the state itself
+        (the time loop does, with :class:`ddbsc.validity.StateCheck`, which accepts exactly
+        what ``__init__`` accepts). Nothing is copied or validated: ``disks`` (N, 3) float,
+        ``knots`` (N + degree + 1,) float and ``degree`` must be what ``__init__`` would
+        have made of them, or the curve's methods give wrong results.
+        """
         curve = object.__new__(cls)
-        curve._disks, curve._degree, curve._knots = disks, degree, knots
+        curve._disks, curve._degree, curve._knots = disks, int(degree), knots
         return curve
 
     def with_p(self, p) -> DiskBSpline:

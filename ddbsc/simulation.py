@@ -14,10 +14,11 @@ from .assembly import Assembly, AssemblyPlan, default_grid
 from .batched import BatchedReduction
 from .constraints import Constraint, reduce, stack
 from .curve import DiskBSpline
-from .errors import CheckpointError, ConstraintError, CurveError, ParameterError, SimulationError
+from .errors import CheckpointError, ConstraintError, ParameterError, SimulationError
 from .forces import total_force
 from .integrators import INERTIA, MASS, SCHEMES, Matrices, linear_system, solve, velocity_estimate
 from .material import Material
+from .validity import StateCheck
 
 HINT = "try a smaller dt, the implicit scheme, or ConstantRadii()"
 
@@ -220,7 +221,9 @@ class Simulation:
         self._degree, self._knots = curves[0].degree, curves[0].knots
         p0 = np.concatenate([k.p for k in curves])
         p = self.reduction.expand(self.reduction.project(p0))
-        problem = self._problem(p)
+        #: The one test of a state (``ddbsc.validity``): what the curve constructor accepts.
+        self.validity = StateCheck(self._knots, self._degree, n)
+        problem = self.validity.problem(p)
         if problem is not None:
             raise ConstraintError(
                 f"the constraints move the initial curve to an impossible one: {problem}"
@@ -236,7 +239,7 @@ class Simulation:
         asm = Assembly(self.plan, p)
         n = self.plan.n_disks
         curves = tuple(
-            DiskBSpline._trusted(q.reshape(-1, 3), self._degree, self._knots)
+            DiskBSpline.construct_fast(q.reshape(-1, 3), self._degree, self._knots)
             for q in p.reshape(self.n_strands, 3 * n)
         )
         if self._force_masks is None:
@@ -299,33 +302,13 @@ class Simulation:
             return Matrices(2 * now.M - old.M, 2 * now.D - old.D, 2 * now.K - old.K, now.f)
         return now
 
-    def _disk(self, i: int) -> str:
-        """Name of disk ``i`` of the stacked coordinates."""
-        n = self.plan.n_disks
-        return f"disk {i}" if self.n_strands == 1 else f"disk {i % n} of strand {i // n}"
-
     def _fail(self, step: int, t: float, what: str) -> SimulationError:
         return SimulationError(
             f"simulation failed at step {step} (t = {t:.6g}): {what}; {HINT}", step=step, time=t
         )
 
-    def _problem(self, p: np.ndarray) -> str | None:
-        """What makes coordinates ``p`` an impossible curve, or None."""
-        if not np.all(np.isfinite(p)):
-            bad = np.flatnonzero(~np.isfinite(p))[0]
-            return f"non-finite coordinate {'xyr'[bad % 3]} of {self._disk(bad // 3)}"
-        radii = p[2::3]
-        if np.any(radii <= 0):
-            i = int(np.argmin(radii))
-            return f"radius of {self._disk(i)} reached {radii[i]:.3g} <= 0"
-        try:
-            self.plan.check(p)
-        except CurveError as exc:
-            return f"region lost: {exc}"
-        return None
-
     def _check(self, p: np.ndarray, step: int, t: float) -> None:
-        problem = self._problem(p)
+        problem = self.validity.problem(p)
         if problem is not None:
             raise self._fail(step, t, problem)
 
@@ -416,7 +399,7 @@ class Simulation:
             raise CheckpointError("checkpoint holds non-finite values")
         if step < 0 or not float(step).is_integer():
             raise CheckpointError(f"checkpoint step must be a whole number >= 0, got {step}")
-        problem = self._problem(p)
+        problem = self.validity.problem(p)
         if problem is not None:
             raise CheckpointError(f"checkpoint holds an impossible curve: {problem}")
         self._asm, f_prev = self._assemble(p_prev, t - self.dt)

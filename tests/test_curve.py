@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import curve_and_points, polygon_disks, valid_curves
-from hypothesis import given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import BSpline
 
@@ -397,7 +397,7 @@ def test_envelope_loss_between_check_samples_is_found(last_radius, match):
     With constant radii ``r' = 0`` there as well; with a slightly growing last radius,
     ``|r'| > |c'|`` on a window about 1e-5 wide around it. Both must be found."""
     disks = polygon_disks([0.0, 0.0], 0.0, [1.0] * 3, [0.0, np.pi], [0.2, 0.2, 0.2, last_radius])
-    curve = DiskBSpline._trusted(disks, 2, np.array([0, 0, 0, 0.5, 1, 1, 1.0]))
+    curve = DiskBSpline.construct_fast(disks, 2, np.array([0, 0, 0, 0.5, 1, 1, 1.0]))
     curve.check_region(curve.check_points())  # the samples alone miss it
     with pytest.raises(CurveError, match=match):
         DiskBSpline(disks, degree=2)
@@ -417,3 +417,31 @@ def test_random_curves_are_valid_and_dense_check_agrees(curve):
     speed = np.linalg.norm(curve.skeleton(u, 1), axis=-1)
     assert np.all(np.abs(curve.radius(u, 1)) < 0.6 * speed)
     assert np.all(curve.radius(u) > 0)
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    curve=valid_curves(),
+    seed=st.integers(0, 2**32 - 1),
+    size=st.sampled_from([0.0, 0.1, 0.3, 1.0, 3.0]),
+    strands=st.integers(1, 3),
+)
+def test_state_check_accepts_exactly_what_the_curve_accepts(curve, seed, size, strands):
+    """The one validity check of the time step, the solvers and export is the constructor's:
+    a state is accepted by ``StateCheck`` if and only if ``DiskBSpline`` accepts its curves."""
+    from ddbsc.errors import CurveError
+    from ddbsc.validity import StateCheck
+
+    rng = np.random.default_rng(seed)
+    ps = [curve.p + size * rng.standard_normal(curve.p.size) for _ in range(strands)]
+    accepted = []
+    for p in ps:
+        try:
+            DiskBSpline(p.reshape(-1, 3), curve.degree, curve.knots)
+            accepted.append(True)
+        except CurveError:
+            accepted.append(False)
+    problem = StateCheck(curve.knots, curve.degree, strands).problem(np.concatenate(ps))
+    assert (problem is None) == all(accepted), problem
+    if problem is not None and strands > 1 and "region lost" in problem:
+        assert f"strand {accepted.index(False)}" in problem

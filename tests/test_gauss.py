@@ -40,6 +40,7 @@ from ddbsc.assembly.backends import numba_gauss as kernels
 from ddbsc.assembly.integrands import COMPONENTS, INDEX
 from ddbsc.curve import jacobian_coefficients
 from ddbsc.errors import CurveError, ParameterError
+from ddbsc.validity import StateCheck
 
 SETTINGS = settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -857,7 +858,7 @@ def test_batched_simulation_on_the_gauss_default_equals_single_runs():
 BAD_QUADRATIC = np.array([[0, 0, 0.5], [5, 0, 0.5], [2, 0, 0.5]], dtype=float)  # c'(5/8) = 0
 
 
-def test_plan_check_finds_a_vanishing_tangent_between_gauss_points():
+def test_state_check_finds_a_vanishing_tangent_between_gauss_points():
     good = DiskBSpline([[0, 0, 0.5], [5, 0, 0.5], [10, 0, 0.5]], degree=2)
     with pytest.raises(CurveError):
         DiskBSpline(BAD_QUADRATIC, degree=2)
@@ -867,16 +868,17 @@ def test_plan_check_finds_a_vanishing_tangent_between_gauss_points():
     assert np.all(np.abs(5.0 / 8.0 - gauss_u) > 0.04)
     bad_speed = np.abs(10.0 - 16.0 * gauss_u)
     assert bad_speed.min() > 0.7
-    plan.check(good.p)  # no error
-    with pytest.raises(CurveError, match="envelope does not exist"):
-        plan.check(BAD_QUADRATIC.ravel())
-    batch = AssemblyPlan(good, ALL, strands=2)
+    check = StateCheck(good.knots, good.degree)
+    check.check(good.p)  # no error
+    with pytest.raises(CurveError, match="envelope does not exist|zero-length tangent"):
+        check.check(BAD_QUADRATIC.ravel())
+    batch = StateCheck(good.knots, good.degree, strands=2)
     batch.check(np.concatenate([good.p, good.p]))
     with pytest.raises(CurveError, match="strand 1"):
         batch.check(np.concatenate([good.p, BAD_QUADRATIC.ravel()]))
 
 
-def test_plan_check_finds_a_lost_envelope_between_gauss_points():
+def test_state_check_finds_a_lost_envelope_between_gauss_points():
     """A hairpin: x' = 2 (1 - 2 u), y' = 0.2, r' = 0.3, so |r'| > |c'| for |u - 1/2| < 0.056,
     a stretch that holds no Gauss point of a 2-point rule (u = 0.21, 0.79)."""
     good = DiskBSpline([[0, 0, 0.5], [1, 0, 0.5], [2, 0, 0.5]], degree=2)
@@ -888,9 +890,10 @@ def test_plan_check_finds_a_lost_envelope_between_gauss_points():
     speed, slope = np.hypot(2 * (1 - 2 * u), 0.2), np.full(u.size, 0.3)
     np.testing.assert_allclose(good.with_p(good.p).skeleton(u, 1)[:, 0], 2.0)  # sanity
     assert np.all(slope < 0.5 * speed)  # fine at the Gauss points
-    plan.check(good.p)
+    check = StateCheck(good.knots, good.degree)
+    check.check(good.p)
     with pytest.raises(CurveError, match="envelope does not exist"):
-        plan.check(bad.ravel())
+        check.check(bad.ravel())
 
 
 # == 8. argument checks ========================================================================

@@ -13,6 +13,7 @@ from ddbsc.batched import BatchedReduction, BlockDiagonal
 from ddbsc.constraints import ConstantRadii, FixDisks, FixEnds
 from ddbsc.errors import CurveError, ParameterError, SimulationError
 from ddbsc.hair import hair_strands
+from ddbsc.validity import StateCheck
 
 pytestmark = pytest.mark.skipif(not kernels.AVAILABLE, reason="numba is not installed")
 
@@ -100,14 +101,16 @@ def test_dense_blocks_equal_the_sparse_matrices():
     assert Assembly(AssemblyPlan(cs[0], material, (41, 11)), cs[0].p).blocks is None
 
 
-def test_check_finds_the_same_loss_on_both_kernels():
+def test_state_check_finds_a_vanishing_tangent_the_curve_refuses():
     good = DiskBSpline([[0, 0, 0.5], [1, 0, 0.5], [2, 0, 0.5]], degree=2)
     bad = np.array([0, 0, 0.5, 5, 0, 0.5, 2, 0, 0.5])  # c'(5/8) = 0
-    for kernel in ("numpy", "numba"):
-        plan = AssemblyPlan(good, Material(mu=1.0, alpha=1.0), kernel=kernel)
-        plan.check(good.p)
-        with pytest.raises(CurveError, match="envelope does not exist at u = 0.625"):
-            plan.check(bad)
+    check = StateCheck(good.knots, good.degree)
+    check.check(good.p)
+    with pytest.raises(CurveError, match="at u = 0.625") as err:
+        check.check(bad)
+    with pytest.raises(CurveError) as direct:
+        DiskBSpline(bad.reshape(-1, 3), degree=2)
+    assert str(direct.value) in str(err.value)  # the curve's own message
 
 
 def test_block_diagonal_algebra_against_dense():

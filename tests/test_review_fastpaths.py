@@ -16,6 +16,7 @@ from ddbsc.batched import BlockDiagonal
 from ddbsc.constraints import ConstantRadii, FixDisks
 from ddbsc.errors import CurveError, SimulationError
 from ddbsc.hair import hair_strands
+from ddbsc.validity import StateCheck
 
 pytestmark = pytest.mark.skipif(not kernels.AVAILABLE, reason="numba is not installed")
 
@@ -65,15 +66,14 @@ def test_non_finite_block_raises_simulation_error():
         BlockDiagonal(blocks).solve(np.ones(6))
 
 
-def test_compiled_check_finds_a_lost_envelope_on_large_coordinates():
+def test_state_check_refuses_coordinates_whose_squares_overflow():
+    """|r'| = 2 |c'| at u = 0, at a scale where |c'|^2 overflows: refused either way."""
     good = DiskBSpline([[0, 0, 1.0], [1, 0, 1.0], [2, 0, 1.0]], degree=2)
-    bad = np.array([0, 0, 1.0, 1, 0, 3.0, 2, 0, 1.0]) * 1e155  # |r'| = 2 |c'| at u = 0
-    numpy_plan = AssemblyPlan(good, Material(mu=1.0, alpha=1.0), kernel="numpy")
-    with pytest.raises(CurveError, match="envelope does not exist"):
-        numpy_plan.check(bad)
-    plan = AssemblyPlan(good, Material(mu=1.0, alpha=1.0), kernel="numba")
-    with pytest.raises(CurveError, match="envelope does not exist"):
-        plan.check(bad)
+    check = StateCheck(good.knots, good.degree)
+    for scale in (1e155, 1e149):
+        bad = np.array([0, 0, 1.0, 1, 0, 3.0, 2, 0, 1.0]) * scale
+        with pytest.raises(CurveError, match="passed 1e\\+150|envelope does not exist"):
+            check.check(bad)
 
 
 # -- coverage -----------------------------------------------------------------------------

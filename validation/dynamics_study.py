@@ -13,8 +13,8 @@ import numpy as np
 from ddbsc import ConstantRadii, FixEnds, Gravity, Material, Simulation, SimulationError
 from ddbsc.assembly import Assembly, AssemblyPlan
 from ddbsc.constraints import reduce
-from ddbsc.errors import CurveError
 from ddbsc.integrators import solve
+from ddbsc.validity import StateCheck
 
 from .common import bent_curve, fit_order, fmt, lines, loglog, md_table
 
@@ -53,6 +53,7 @@ def paper_eq23_run(curve, material: Material, constraints, dt: float, n_steps: i
     """
     red = reduce(tuple(constraints), curve)
     plan = AssemblyPlan(curve, material)
+    validity = StateCheck(curve.knots, curve.degree)
     G, q0 = red.G, red.q0
     p = red.expand(red.project(curve.p))
     p_prev = p.copy()
@@ -68,22 +69,10 @@ def paper_eq23_run(curve, material: Material, constraints, dt: float, n_steps: i
         b += sign * (G.T @ (asm.M @ q0)) - last
         p_prev, p = p, red.expand(solve(a, b))
         out.append(p)
-        failure = _failure(plan, p)
+        failure = validity.problem(p)
         if failure:
             return np.array(out), f"step {len(out) - 1}: {failure}"
     return np.array(out), None
-
-
-def _failure(plan: AssemblyPlan, p: np.ndarray) -> str | None:
-    if not np.all(np.isfinite(p)):
-        return "non-finite coordinates"
-    if np.any(p[2::3] <= 0):
-        return f"radius reached {p[2::3].min():.3g}"
-    try:
-        plan.check(p)
-    except CurveError as exc:
-        return f"region lost ({exc})"
-    return None
 
 
 @dataclass

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..bspline import basis_derivatives, find_span
+from ..bspline import basis_derivatives
 from ..curve import DiskBSpline
-from ..errors import CurveError, ParameterError
+from ..errors import ParameterError
 from ..material import DENSITIES, Material
 from .backends import Backend, make_backend
-from .grids import GaussGrid, finite_difference_grid, resolve_grid
+from .grids import GaussGrid, resolve_grid
 from .scatter import Scatter
 from .terms import STIFFNESS
 
@@ -115,12 +115,6 @@ class AssemblyPlan:
         per_strand = nu * nv * 2 * 3 * width * (40 if gauss else 4)
         self.chunk = max(1, min(self.strands, self.CHUNK_FLOATS // per_strand))
         self.scatter = Scatter(n, lo, width, self.strands, self.backend.order)
-        # The envelope is checked at the points, and on a Gauss grid as densely as on the
-        # finite-difference default too.
-        self.check_u = grid.u if not gauss else np.union1d(grid.u, finite_difference_grid(curve).u)
-        _, check_ders = basis_derivatives(curve.knots, k, self.check_u, 1)
-        self._check_first = find_span(curve.knots, k, self.check_u) - k
-        self._check_dbasis = np.ascontiguousarray(check_ders[:, 1])
 
     @property
     def size(self) -> int:
@@ -179,19 +173,3 @@ class AssemblyPlan:
         weights : ndarray, shape (nu, nv)
         """
         return self.backend.integrate(np.asarray(coefficients), values, weights)
-
-    def check(self, p: np.ndarray) -> None:
-        """Raise :class:`CurveError` if the envelope is lost at a check point.
-
-        On a Gauss grid the nodes of :func:`finite_difference_grid` are checked too.
-        """
-        disks = np.asarray(p, dtype=float).reshape(-1, self.n_disks, 3)
-        speed, dr, bad = self.backend.envelope(disks, self._check_first, self._check_dbasis)
-        if bad < 0:
-            return
-        s, i = divmod(bad, self.check_u.size)
-        strand = f"strand {s}: " if self.strands > 1 else ""
-        raise CurveError(
-            f"{strand}the envelope does not exist at u = {self.check_u[i]:.6g}: "
-            f"|r'| = {abs(dr[s, i]):.6g} >= |c'| = {speed[s, i]:.6g}"
-        )

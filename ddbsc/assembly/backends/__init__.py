@@ -132,23 +132,6 @@ class Backend:
             parts.append(self.integrate(coefficients[:, sl], jdp, plan.densities["mu"]))
         return np.concatenate(parts)
 
-    def envelope(self, disks: np.ndarray, first: np.ndarray, dbasis: np.ndarray):
-        """``|c'|`` and ``r'`` at points, each (S, n), and the first flat index where
-        ``|r'| < |c'|`` fails (-1 if none).
-
-        Parameters
-        ----------
-        disks : ndarray, shape (S, N, 3)
-        first : ndarray of int, shape (n,)
-        dbasis : ndarray, shape (n, k + 1)
-            First derivatives of the active disks' basis functions at the points.
-        """
-        local = disks[:, first[:, None] + np.arange(self.degree + 1)]
-        d = np.einsum("nj,snjc->snc", dbasis, local)
-        speed = np.hypot(d[..., 0], d[..., 1])
-        bad = np.flatnonzero(~(np.abs(d[..., 2]) < speed))
-        return speed, d[..., 2], int(bad[0]) if bad.size else -1
-
     def dense(self, cells: np.ndarray) -> tuple:
         """Per-strand dense matrices (:class:`~ddbsc.batched.BlockDiagonal`) of cell blocks
         (K, S, cells, m, m)."""

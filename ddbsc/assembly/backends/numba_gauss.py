@@ -6,9 +6,9 @@ matrices), point by point in scalar code. What is integrated comes from
 :mod:`ddbsc.assembly.integrands` (the same functions the numpy reference runs on arrays)
 and the terms from :mod:`ddbsc.assembly.terms`; only the loops are here. This skips the
 temporaries of the numpy path, which dominate its cost for one strand (hundreds of small
-array operations per step). :func:`inertia`, :func:`integrate_jt`,
-:func:`tangent_and_radius_rate` and :func:`dense_blocks` do the same for the inertia term,
-``int J^T f``, the envelope check and the scatter of span blocks.
+array operations per step). :func:`inertia`, :func:`integrate_jt` and
+:func:`dense_blocks` do the same for the inertia term, ``int J^T f`` and the scatter of span
+blocks.
 
 Without numba (or with ``DDBSC_KERNEL=numpy`` in the environment) :data:`AVAILABLE` is
 False and plans use :class:`~ddbsc.assembly.backends.numpy_gauss.NumpyGauss`.
@@ -17,7 +17,6 @@ False and plans use :class:`~ddbsc.assembly.backends.numpy_gauss.NumpyGauss`.
 from __future__ import annotations
 
 import hashlib
-import math
 import os
 import threading
 from pathlib import Path
@@ -286,26 +285,6 @@ def _inertia(disks, rates, coef, ders, first, v, w_mu, out):
             _spread(out[s], g0, g1, basis, first[point], m1)
 
 
-def _derivatives(disks, first, dbasis, speed, dr):
-    """Kernel body of :func:`tangent_and_radius_rate`; returns the first flat index where
-    ``|r'| < |c'|`` fails, or -1."""
-    m1 = dbasis.shape[1]
-    bad = -1
-    for s in range(disks.shape[0]):
-        for point in range(dbasis.shape[0]):
-            x = y = r = 0.0
-            for j in range(m1):
-                b = dbasis[point, j]
-                x += b * disks[s, first[point] + j, 0]
-                y += b * disks[s, first[point] + j, 1]
-                r += b * disks[s, first[point] + j, 2]
-            speed[s, point] = math.hypot(x, y)  # no overflow of x^2 + y^2
-            dr[s, point] = r
-            if bad < 0 and not abs(r) < speed[s, point]:
-                bad = s * dbasis.shape[0] + point
-    return bad
-
-
 def _dense(blocks, lo, out):
     """Kernel body of :func:`dense_blocks`."""
     n_mats, n_strands, n_cells, size, _ = blocks.shape
@@ -321,7 +300,6 @@ def _dense(blocks, lo, out):
 
 
 if numba is not None:
-    _derivatives_serial = numba.njit(**OPTIONS)(_derivatives)
     _dense_serial = numba.njit(**OPTIONS)(_dense)
     _blocks_serial = numba.njit(**OPTIONS)(_blocks)
     # A function of its own, so that its compiled code has its own cache entry.
@@ -425,23 +403,6 @@ def inertia(disks, rates, coef, ders, first, v, w_mu):
     out = np.zeros_like(disks)
     _inertia_serial(disks, rates, coef, ders, first, v, w_mu, out)
     return out
-
-
-def tangent_and_radius_rate(disks, first, dbasis):
-    """``|c'|`` and ``r'`` at points, each shape (S, n), from u-derivative basis rows, and
-    the first flat index where ``|r'| < |c'|`` fails (-1 if none).
-
-    Parameters
-    ----------
-    disks : ndarray, shape (S, N, 3)
-    first : ndarray of int, shape (n,)
-    dbasis : ndarray, shape (n, k + 1)
-        First derivatives of the active disks' basis functions.
-    """
-    shape = (disks.shape[0], dbasis.shape[0])
-    speed, dr = np.empty(shape), np.empty(shape)
-    bad = _derivatives_serial(disks, first, dbasis, speed, dr)
-    return speed, dr, bad
 
 
 def dense_blocks(blocks, lo, n_disks):
@@ -550,9 +511,6 @@ class NumbaGauss(Backend):
         disks = np.asarray(p).reshape(shape)
         args = (self.ders, plan.first, plan.grid.v, self.w_mu)
         return inertia(disks, rates, coefficients, *args).ravel()
-
-    def envelope(self, disks: np.ndarray, first: np.ndarray, dbasis: np.ndarray):
-        return tangent_and_radius_rate(np.ascontiguousarray(disks), first, dbasis)
 
     def dense(self, cells: np.ndarray) -> tuple[BlockDiagonal, ...]:
         return tuple(
