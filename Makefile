@@ -17,7 +17,7 @@ demo: $(STAMP)
 	$(BIN)/ddbsc render results/experiment-1
 
 lint: $(STAMP)
-	$(BIN)/ruff check ddbsc fem_reference validation tests benchmarks
+	$(BIN)/ruff check ddbsc fem_reference validation tests benchmarks tools
 
 test: lint
 	$(BIN)/python -m pytest -q

@@ -26,13 +26,8 @@ from __future__ import annotations
 
 import numpy as np
 
-try:
-    from numba.extending import register_jitable
-except ImportError:  # pragma: no cover - numba is a core dependency
-
-    def register_jitable(*args, **kwargs):
-        return args[0] if args and callable(args[0]) else (lambda f: f)
-
+from .jit import register_jitable
+from .tangent_code import rotated_lambda_hessian
 
 #: Names of the six jet components, in storage order.
 COMPONENTS = ("f", "u", "v", "uu", "uv", "vv")
@@ -279,3 +274,50 @@ def second_variation(factors, v):
     sx = jet_add(jet_mul(along, t0), jet_scale(jet_mul(across, t1), -1.0))[3]
     sy = jet_add(jet_mul(along, t1), jet_mul(across, t0))[3]
     return sx, sy
+
+
+@register_jitable
+def rotate_pairs(m, c, s):
+    """``m <- B^T m B`` for ``m`` (12, 12) in the (basis order, coordinate) table, ``B`` the
+    rotation ``(x, y) -> (c x + s y, -s x + c y)`` of every (x, y) pair."""
+    for i in range(4):
+        for p in range(12):  # columns: m B
+            mx, my = m[p, 3 * i], m[p, 3 * i + 1]
+            m[p, 3 * i] = c * mx - s * my
+            m[p, 3 * i + 1] = s * mx + c * my
+        for q in range(12):  # rows: B^T (m B)
+            mx, my = m[3 * i, q], m[3 * i + 1, q]
+            m[3 * i, q] = c * mx - s * my
+            m[3 * i + 1, q] = s * mx + c * my
+
+
+@register_jitable
+def lambda_hessian(d, v, lam, work):
+    """``d^2 Lambda / dX^2`` at one point into ``work`` (12, 12): the geometric stiffness.
+
+    Parameters
+    ----------
+    d : array, shape (4, 3)
+        The local jet ``X``: ``[x, y, r]`` and their u-derivatives 0..3.
+    v : float
+    lam : array, shape (12,)
+        ``lambda_J`` pairs (weighted ``D_J s``, or a load) for J = 1, u, v, uu, uv, vv.
+    work : array, shape (12, 12)
+        Output, indexed 3 i + c (basis order i, coordinate c); overwritten.
+
+    Notes
+    -----
+    ``tangent_code.rotated_lambda_hessian`` (generated with sympy) works where
+    ``c' = (a, 0)``; here the jet and the lambdas are rotated there and the Hessian back.
+    """
+    a = np.sqrt(d[1, 0] * d[1, 0] + d[1, 1] * d[1, 1])
+    c, s = d[1, 0] / a, d[1, 1] / a
+    x2, y2 = c * d[2, 0] + s * d[2, 1], -s * d[2, 0] + c * d[2, 1]
+    x3, y3 = c * d[3, 0] + s * d[3, 1], -s * d[3, 0] + c * d[3, 1]
+    rotated = np.empty(12)
+    for k in range(6):
+        rotated[2 * k] = c * lam[2 * k] + s * lam[2 * k + 1]
+        rotated[2 * k + 1] = -s * lam[2 * k] + c * lam[2 * k + 1]
+    work[:, :] = 0.0
+    rotated_lambda_hessian(a, d[0, 2], d[1, 2], x2, y2, d[2, 2], x3, y3, d[3, 2], v, rotated, work)
+    rotate_pairs(work, c, s)

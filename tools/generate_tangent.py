@@ -1,0 +1,171 @@
+"""Write ``ddbsc/assembly/tangent_code.py``: the pointwise Hessian behind the tangent stiffness.
+
+The elastic force is ``K(p) p``; its derivative, the tangent stiffness, is
+``H = K + G`` with the geometric part ``G`` from the second derivatives of s in p
+(``docs/math.md``, "Linearisation"). At one quadrature point, s and its (u, v)-derivatives
+depend on the control disks only through the local jet
+``X = (c', c'', c''', r, r', r'', r''')`` at that u, so ``G``'s contribution there is
+``T^T (d^2 Lambda / dX^2) T`` with ``T`` the basis-derivative table and
+
+    Lambda(X) = sum_J lambda_J . (D_J s)(X),   J in {1, u, v, uu, uv, vv},
+
+where ``lambda_J = w_J D_J s`` are held fixed (``w_J`` the weighted density of the term;
+``lambda_1`` a distributed load for the load stiffness). This script derives
+``d^2 Lambda / dX^2`` with sympy from eq. (4) alone and writes it as straight-line code.
+
+Because Lambda is invariant when the plane and the lambdas rotate together, the code works
+in the frame where ``c' = (a, 0)`` (``a > 0``): ``y1 = 0`` is substituted after
+differentiating, which shortens the expressions several times. The kernels rotate in and
+out (``ddbsc.assembly.integrands.lambda_hessian``).
+
+Run from the repository root (about 30 s)::
+
+    .venv/bin/python tools/generate_tangent.py
+
+and commit the result. The tests hold the generated code to an independent derivation
+(complex steps through the jets of ``integrands``) and to differences of ``K(p) p``.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import sympy as sp
+from sympy.printing.pycode import PythonCodePrinter
+
+OUT = Path(__file__).resolve().parent.parent / "ddbsc" / "assembly" / "tangent_code.py"
+
+#: The local jet, in the order of the kernels' (basis order i, coordinate c) table: index
+#: 3 i + c for c in (x, y, r); c itself (i = 0, c in x, y) does not enter.
+VARIABLES = {
+    "x1": 3,
+    "y1": 4,
+    "r0": 2,
+    "r1": 5,
+    "x2": 6,
+    "y2": 7,
+    "r2": 8,
+    "x3": 9,
+    "y3": 10,
+    "r3": 11,
+}
+#: (u-order, v-order) of each lambda pair, in the order of the ``lam`` argument.
+DERIVATIVES = ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2))
+
+
+class _Printer(PythonCodePrinter):
+    """Plain arithmetic that numba and numpy both run: powers as products, sqrt of numpy."""
+
+    def _print_Pow(self, expr, rational=False):
+        base, exp = expr.as_base_exp()
+        b = self.parenthesize(base, 100)
+        if exp.is_Integer and 1 <= abs(int(exp)) <= 8:
+            n = abs(int(exp))
+            prod = " * ".join([b] * n)
+            return f"({prod})" if exp > 0 else f"(1.0 / ({prod}))"
+        if exp == sp.Rational(1, 2):
+            return f"np.sqrt({self._print(base)})"
+        if exp == -sp.Rational(1, 2):
+            return f"(1.0 / np.sqrt({self._print(base)}))"
+        if exp.is_Rational and exp.q == 2:
+            n = abs(int(exp.p))
+            root = f"np.sqrt({self._print(base)})"
+            prod = " * ".join([root] * n)
+            return f"({prod})" if exp > 0 else f"(1.0 / ({prod}))"
+        raise ValueError(f"unexpected power {expr}")
+
+    def _print_Float(self, expr):
+        return repr(float(expr))
+
+    def _print_Rational(self, expr):
+        return f"({float(expr.p)} / {float(expr.q)})"
+
+    def _print_Integer(self, expr):
+        return f"{float(expr)}"
+
+
+def derive():
+    u, v = sp.symbols("u v", real=True)
+    x1 = sp.Symbol("x1", positive=True)
+    y1, x2, y2, x3, y3, r0, r1, r2, r3 = sp.symbols("y1 x2 y2 x3 y3 r0 r1 r2 r3", real=True)
+    lam = sp.symbols("l0:12", real=True)
+    # The skeleton and radius near the point as their Taylor polynomials in u.
+    cx = x1 * u + x2 * u**2 / 2 + x3 * u**3 / 6
+    cy = y1 * u + y2 * u**2 / 2 + y3 * u**3 / 6
+    r = r0 + r1 * u + r2 * u**2 / 2 + r3 * u**3 / 6
+    dcx, dcy, dr = sp.diff(cx, u), sp.diff(cy, u), sp.diff(r, u)
+    a = sp.sqrt(dcx**2 + dcy**2)
+    tx, ty = dcx / a, dcy / a
+    root = sp.sqrt(1 - (v * dr / a) ** 2)
+    sx = cx - v**2 * r * dr / a * tx + v * r * root * (-ty)
+    sy = cy - v**2 * r * dr / a * ty + v * r * root * tx
+    big_lambda = 0
+    for k, (p, q) in enumerate(DERIVATIVES):
+        dsx, dsy = sx, sy
+        if p:
+            dsx, dsy = sp.diff(dsx, u, p), sp.diff(dsy, u, p)
+        if q:
+            dsx, dsy = sp.diff(dsx, v, q), sp.diff(dsy, v, q)
+        big_lambda += lam[2 * k] * dsx + lam[2 * k + 1] * dsy
+    big_lambda = big_lambda.subs(u, 0)
+    symbols = {"x1": x1, "y1": y1, "r0": r0, "r1": r1, "x2": x2, "y2": y2, "r2": r2}
+    symbols |= {"x3": x3, "y3": y3, "r3": r3}
+    names = list(VARIABLES)
+    entries, exprs = [], []
+    for i, a_name in enumerate(names):
+        for b_name in names[i:]:
+            e = sp.diff(big_lambda, symbols[a_name], symbols[b_name]).subs(y1, 0)
+            entries.append((VARIABLES[a_name], VARIABLES[b_name]))
+            exprs.append(e)
+    return entries, exprs
+
+
+def write(entries, exprs) -> str:
+    replacements, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("t"), optimizations="basic")
+    printer = _Printer()
+    lines = []
+    for sym, expr in replacements:
+        lines.append(f"    {sym} = {printer.doprint(expr)}")
+    for (i, j), expr in zip(entries, reduced, strict=True):
+        lines.append(f"    h = {printer.doprint(expr)}")
+        lines.append(f"    out[{i}, {j}] += h")
+        if i != j:
+            lines.append(f"    out[{j}, {i}] += h")
+    body = "\n".join(lines)
+    header = f'''"""Generated by ``tools/generate_tangent.py`` from eq. (4) with sympy: do not edit.
+
+:func:`rotated_lambda_hessian` adds ``d^2 Lambda / dX^2`` (see the generator) to ``out``
+(12, 12), indexed 3 i + c by basis order i and coordinate c (x, y, r), in the frame where
+``c' = (x1, 0)``. ``lam`` (12,) holds the lambda pairs of D_J s for
+J = {", ".join(f"({p}, {q})" for p, q in DERIVATIVES)} (u-order, v-order).
+{len(replacements)} common subexpressions. Excluded from ruff (generated).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .jit import register_jitable
+
+
+@register_jitable
+def rotated_lambda_hessian(x1, r0, r1, x2, y2, r2, x3, y3, r3, v, lam, out):
+    l0, l1, l2, l3, l4, l5, l6, l7, l8, l9, l10, l11 = (
+        lam[0], lam[1], lam[2], lam[3], lam[4], lam[5],
+        lam[6], lam[7], lam[8], lam[9], lam[10], lam[11],
+    )
+'''
+    return header + body + "\n"
+
+
+def main() -> int:
+    entries, exprs = derive()
+    text = write(entries, exprs)
+    OUT.write_text(text)
+    print(f"wrote {OUT} ({text.count(chr(10))} lines)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
