@@ -1,4 +1,7 @@
-"""``ddbsc bench strands``: steps per second of a batch of clamped strands under gravity.
+"""The strands benchmark: steps per second of a batch of clamped strands under gravity.
+
+:func:`bench_strands` is what ``ddbsc bench strands`` prints (the command is
+:mod:`ddbsc.cli.bench`).
 
 The scene: ``N`` strands from :func:`ddbsc.hair.hair_strands` (length 1, 8 cubic control
 disks, constant radius 0.01, roots spread over 0.5, growing sideways like cantilevers),
@@ -21,7 +24,6 @@ bounded wall time.
 
 from __future__ import annotations
 
-import json
 import resource
 import statistics
 import sys
@@ -197,77 +199,6 @@ def pyelastica_strands(n: int, seconds: float = 3.0, elements: int = PYELASTICA_
         "setup_s": setup,
         "finite": finite,
     }
-
-
-# -- command line ---------------------------------------------------------------------------
-def add_parser(subparsers) -> None:
-    """Register ``ddbsc bench``."""
-    p = subparsers.add_parser("bench", help="time the engine (bench strands --strands N)")
-    p.add_argument("what", choices=("strands",), help="the benchmark: strands")
-    p.add_argument("--strands", type=int, default=100, metavar="N", help="strands (100)")
-    p.add_argument("--repeats", type=int, default=5, metavar="R", help="timed blocks (5)")
-    p.add_argument("--steps", type=int, metavar="K", help="steps per block (auto: ~0.3 s)")
-    p.add_argument("--warmup", type=int, default=2, metavar="W", help="untimed steps (2)")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument(
-        "--pyelastica",
-        choices=("auto", "off"),
-        default="auto",
-        help="also time PyElastica on the equivalent scene when installed (auto)",
-    )
-    p.add_argument(
-        "--pyelastica-seconds", type=float, default=3.0, metavar="S", help="its timed wall (3)"
-    )
-
-
-def command(args) -> int:
-    """``ddbsc bench strands``."""
-    from .errors import DDBSCError
-
-    if args.strands < 1 or args.repeats < 1 or args.warmup < 0:
-        raise DDBSCError("bench: --strands and --repeats must be >= 1, --warmup >= 0")
-    if args.steps is not None and args.steps < 1:
-        raise DDBSCError("bench: --steps must be >= 1")
-    result = bench_strands(args.strands, args.repeats, args.steps, args.warmup)
-    pe = None
-    if args.pyelastica == "auto":
-        pe = pyelastica_strands(args.strands, seconds=args.pyelastica_seconds)
-    if pe is not None:
-        result["pyelastica_real_time_factor"] = pe["real_time_factor"]
-        result["pyelastica"] = pe
-    if args.json:
-        print(json.dumps(result))
-        return 0
-    r = result
-    print(f"ddbsc bench strands: {r['scene']}")
-    print(f"  grid per strand   {r['grid'][0]} x {r['grid'][1]}")
-    print(
-        f"  steps/s           {r['steps_per_second']:.4g}  (median of {r['repeats']} blocks of "
-        f"{r['steps_per_repeat']} steps)"
-    )
-    print(f"  time per step     {_duration(r['seconds_per_step'])}")
-    print(f"  real-time factor  {r['real_time_factor']:.4g}x")
-    print(f"  peak RSS          {r['peak_rss_mb']:.0f} MB")
-    if pe is not None:
-        print(
-            f"PyElastica {pe['version']}: {pe['rods']} Cosserat rod(s) x {pe['elements']} "
-            f"elements, clamped, gravity, PositionVerlet dt = {pe['dt']:.2g}"
-        )
-        print(f"  steps/s           {pe['steps_per_second']:.4g}")
-        print(f"  real-time factor  {pe['real_time_factor']:.4g}x")
-        ratio = r["real_time_factor"] / pe["real_time_factor"]
-        print(f"ddbsc / PyElastica real-time factor: {ratio:.3g}")
-    elif args.pyelastica == "auto":
-        print('PyElastica: not installed (pip install "ddbsc[bench]"); not compared')
-    return 0
-
-
-def _duration(seconds: float) -> str:
-    if seconds >= 1:
-        return f"{seconds:.3g} s"
-    if seconds >= 1e-3:
-        return f"{1e3 * seconds:.3g} ms"
-    return f"{1e6 * seconds:.3g} us"
 
 
 __all__ = ["bench_strands", "peak_rss_mb", "pyelastica_strands", "strands_simulation"]

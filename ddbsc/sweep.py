@@ -1,12 +1,14 @@
-"""Parameter sweeps on Dask: every combination of ``--set key=v1,v2,...`` is one task.
+"""Parameter sweeps on Dask: every combination of the swept values is one task.
 
-``ddbsc sweep SCENE --set material.alpha=10,20,40 --set material.beta=1,2 -o DIR`` builds
-the 6 combinations as scene-loader overrides, submits one task per variant to a
-``dask.distributed`` client (a ``LocalCluster`` of two single-threaded worker processes by
-default, or the scheduler at ``--scheduler ADDRESS``), and gathers the results as they
-complete. Each task runs the scene into ``DIR/<label>/`` with the ordinary runner and
-returns a small summary; a variant that fails (bad value, simulation failure, lost worker)
-is reported with its parameters and the others are kept.
+:func:`sweep` with ``{"material.alpha": [10, 20, 40], "material.beta": [1, 2]}`` (what
+``ddbsc sweep SCENE --set material.alpha=10,20,40 --set material.beta=1,2 -o DIR`` passes,
+see :func:`parse_sets`; the command is :mod:`ddbsc.cli.sweep`) builds the 6 combinations as
+scene-loader overrides, submits one task per variant to a ``dask.distributed`` client (a
+``LocalCluster`` of two single-threaded worker processes by default, or a running
+scheduler), and gathers the results as they complete. Each task runs the scene into
+``DIR/<label>/`` with the ordinary runner and returns a small summary; a variant that fails
+(bad value, simulation failure, lost worker) is reported with its parameters and the others
+are kept.
 
 Output (``DIR``)::
 
@@ -25,7 +27,6 @@ import csv
 import itertools
 import math
 import re
-import sys
 import time
 import tomllib
 from pathlib import Path
@@ -436,70 +437,3 @@ def final_frames(records: list[dict], outdir: Path, path: Path, columns: int = 4
     fig.savefig(path, facecolor=BACKGROUND, dpi=100)
     plt.close(fig)
     return path
-
-
-# -- command line ---------------------------------------------------------------------------
-def add_parser(subparsers) -> None:
-    """Register ``ddbsc sweep``."""
-    p = subparsers.add_parser(
-        "sweep", help="run every combination of --set values as tasks on Dask"
-    )
-    p.add_argument("scene", metavar="SCENE_OR_FILE", help="built-in scene name or TOML file")
-    p.add_argument(
-        "--set",
-        dest="sets",
-        action="append",
-        default=[],
-        metavar="KEY=V1,V2",
-        help="a key path and its values (repeatable; every combination is run)",
-    )
-    p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler (default: local)")
-    p.add_argument("--workers", type=int, default=2, metavar="N", help="local workers (2)")
-    p.add_argument("-o", "--output", metavar="DIR", help="output folder (results/NAME-sweep)")
-    p.add_argument("--steps", type=int, metavar="N", help="number of steps of every variant")
-    p.add_argument("--dt", type=float, metavar="DT", help="time step of every variant")
-    p.add_argument("--every", type=int, metavar="K", help="save every K-th step")
-
-
-def command(args) -> int:
-    """``ddbsc sweep``: 0 if every variant completed, 1 if one failed, 2 on bad input."""
-    from .scenes import load_scene
-
-    sets = parse_sets(args.sets)
-    if not sets:
-        raise SceneError("sweep: give at least one --set KEY=V1,V2,...")
-    if args.workers < 1:
-        raise SceneError("sweep: --workers must be >= 1")
-    from .cli import run_overrides
-
-    base = run_overrides(args)
-    scene = load_scene(args.scene, base)
-    outdir = Path(args.output or Path("results") / f"{scene.name}-sweep")
-    n = math.prod(len(v) for v in sets.values())
-    where = args.scheduler or f"a local cluster of {args.workers} workers"
-    print(f"sweep of {scene.name}: {n} variants on {where}", file=sys.stderr)
-
-    def report(r):
-        if r["status"] == "completed":
-            print(f"  done    {r['label']}  ({r['wall_s']:.1f} s)", file=sys.stderr)
-        else:
-            print(f"  FAILED  {r['label']} {r['values']}: {r['error']}", file=sys.stderr)
-
-    start = time.perf_counter()
-    records = sweep(
-        args.scene,
-        sets,
-        outdir,
-        scheduler=args.scheduler,
-        n_workers=args.workers,
-        base=base,
-        report=report,
-    )
-    failed = [r for r in records if r["status"] != "completed"]
-    print(
-        f"wrote {outdir / 'sweep.csv'}, sweep.md and sweep.png: {len(records) - len(failed)} of "
-        f"{len(records)} variants completed in {time.perf_counter() - start:.1f} s"
-    )
-    for r in failed:
-        print(f"ddbsc: failed variant {r['label']} {r['values']}: {r['error']}", file=sys.stderr)
-    return 1 if failed else 0

@@ -6,10 +6,13 @@ import importlib.machinery
 import json
 import sys
 import types
+from pathlib import Path
 
 import pytest
 
 from ddbsc import cli
+from ddbsc.cli import run as run_command
+from ddbsc.cli import validate as validate_command
 from ddbsc.export import SERIES, read_pvd
 from ddbsc.scenes import builtin_scenes
 
@@ -130,7 +133,7 @@ def test_simulation_error_exits_1_and_keeps_frames(capsys, tmp_path):
 
 
 def test_ctrl_c_exits_130_with_finished_frames(capsys, tmp_path, monkeypatch):
-    real = cli.run_scene
+    real = run_command.run_scene
 
     def interrupted(scene, outdir, progress, on_frame):
         def hook(frame):
@@ -140,7 +143,7 @@ def test_ctrl_c_exits_130_with_finished_frames(capsys, tmp_path, monkeypatch):
 
         return real(scene, outdir, progress, hook)
 
-    monkeypatch.setattr(cli, "run_scene", interrupted)
+    monkeypatch.setattr(run_command, "run_scene", interrupted)
     out_dir = tmp_path / "out"
     code, _, err = run(capsys, "run", str(scene_file(tmp_path, GOOD)), "-o", str(out_dir), "-q")
     assert code == 130
@@ -149,10 +152,37 @@ def test_ctrl_c_exits_130_with_finished_frames(capsys, tmp_path, monkeypatch):
         assert len(read_pvd(out_dir / f"{series}.pvd")) == 2
 
 
-def test_validate_without_the_suite_exits_2(capsys, monkeypatch):
-    monkeypatch.setattr(cli.importlib.util, "find_spec", lambda name: None)
-    code, _, err = run(capsys, "validate", "-o", "somewhere")
-    assert code == 2 and "validation.report" in err
+def test_validate_without_the_suite_exits_2(capsys, monkeypatch, tmp_path):
+    """An installed ddbsc has no validation/ beside it: one error line, exit code 2."""
+    monkeypatch.setattr(validate_command, "suite_roots", lambda: [tmp_path / "site", tmp_path])
+    code, out, err = run(capsys, "validate", "-o", str(tmp_path / "out"))
+    assert code == 2 and out == ""
+    assert err.startswith("ddbsc: error: the validation suite (validation/report.py) is not in ")
+    assert str(tmp_path) in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()
+
+
+def test_validate_finds_the_suite_of_the_checkout(monkeypatch, tmp_path):
+    """Beside the ddbsc package of a source checkout (editable install), else in the cwd."""
+    checkout = Path(__file__).resolve().parents[1]
+    assert validate_command.suite_roots() == [checkout, Path.cwd()]
+    assert validate_command.find_suite(validate_command.suite_roots()) == checkout
+    assert validate_command.find_suite([tmp_path]) is None
+    (tmp_path / "validation").mkdir()
+    (tmp_path / "validation" / "report.py").write_text("")
+    assert validate_command.find_suite([tmp_path / "nothing", tmp_path]) == tmp_path
+    monkeypatch.chdir(tmp_path)
+    assert validate_command.suite_roots()[-1] == tmp_path
+
+
+def test_validate_refuses_a_validation_package_from_elsewhere(capsys, monkeypatch, tmp_path):
+    """A ``validation`` package that is not the checkout's is not run."""
+    other = types.ModuleType("validation.report")
+    other.__file__ = str(tmp_path / "site-packages" / "validation" / "report.py")
+    other.main = lambda *args, **kwargs: pytest.fail("ran another validation package")
+    monkeypatch.setitem(sys.modules, "validation.report", other)
+    code, _, err = run(capsys, "validate", "-o", str(tmp_path))
+    assert code == 2 and "cannot import the validation suite" in err and "site-packages" in err
 
 
 def test_validate_calls_the_report(capsys, monkeypatch, tmp_path):

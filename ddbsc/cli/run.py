@@ -1,0 +1,79 @@
+"""``ddbsc run SCENE``: run a scene and write its VTU/PVD frames and ``summary.json``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ..errors import SimulationError
+from .common import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, error, run_overrides
+
+HELP = "run a scene and write VTU/PVD frames and summary.json"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The scene, the output folder, the overrides and ``--resume``."""
+    parser.add_argument("scene", metavar="SCENE_OR_FILE", help="built-in scene name or TOML file")
+    parser.add_argument("-o", "--output", metavar="DIR", help="output folder (results/NAME)")
+    parser.add_argument(
+        "--steps", type=int, metavar="N", help="number of steps (replaces duration)"
+    )
+    parser.add_argument("--dt", type=float, metavar="DT", help="time step")
+    parser.add_argument("--every", type=int, metavar="K", help="save every K-th step")
+    parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--resume",
+        metavar="DIR",
+        help="continue the interrupted run in DIR from its last checkpoint (same SCENE, options)",
+    )
+
+
+def run_scene(scene, outdir: Path, progress: bool, on_frame, resume: bool = False) -> list[dict]:
+    """The runner this command calls (:func:`ddbsc.scenes.run_scene`); tests replace it."""
+    from ..scenes import run_scene as runner
+
+    return runner(scene, outdir, progress=progress, on_frame=on_frame, resume=resume)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the scene; 0 when it completed, 1 when the simulation failed, 130 on Ctrl-C."""
+    from ..scenes import load_scene
+
+    scene = load_scene(args.scene, run_overrides(args))
+    if args.resume is not None:
+        if args.output is not None and Path(args.output).resolve() != Path(args.resume).resolve():
+            error(f"--resume {args.resume} and -o {args.output}: give one output folder")
+            return EXIT_USAGE
+        if not Path(args.resume).is_dir():
+            error(f"--resume {args.resume}: no such folder")
+            return EXIT_USAGE
+        args.output = args.resume
+    outdir = Path(args.output or Path("results") / scene.name)
+    try:
+        outdir.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        error(f"cannot create the output folder {outdir}: {err.strerror or err}")
+        return EXIT_USAGE
+    frames = []
+    try:
+        resume = {"resume": True} if args.resume is not None else {}
+        summaries = run_scene(scene, outdir, not args.quiet, frames.append, **resume)
+    except KeyboardInterrupt:
+        newline = "\n" if sys.stderr.isatty() else ""  # end the progress bar's line
+        print(
+            f"{newline}interrupted: {len(frames)} finished frames and valid .pvd collections "
+            f"kept in {outdir}",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
+    except SimulationError as err:
+        error(f"{err} ({len(frames)} frames written so far kept in {outdir})")
+        return EXIT_FAILED
+    except OSError as err:
+        error(f"cannot write to {outdir}: {err.strerror or err}")
+        return EXIT_USAGE
+    wall = sum(s["timings"]["wall_s"] for s in summaries)
+    more = " more" if args.resume is not None else ""
+    print(f"wrote {len(frames)}{more} frames of {scene.name} to {outdir} in {wall:.2f} s")
+    return EXIT_OK

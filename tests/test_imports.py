@@ -1,0 +1,160 @@
+"""The package's import structure: no cycle, every module importable first, layers kept.
+
+The import graph counts every ``import`` statement of a module, at its top and inside its
+functions alike (a lazy import is still a dependency), except under ``if TYPE_CHECKING:``.
+"""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGE = ROOT / "ddbsc"
+
+
+def modules() -> dict[str, Path]:
+    """Dotted name -> file of every module of ddbsc."""
+    out = {}
+    for path in sorted(PACKAGE.rglob("*.py")):
+        parts = list(path.relative_to(ROOT).with_suffix("").parts)
+        if parts[-1] == "__init__":
+            parts.pop()
+        out[".".join(parts)] = path
+    return out
+
+
+MODULES = modules()
+
+
+def _type_checking(node: ast.AST) -> bool:
+    test = getattr(node, "test", None)
+    return isinstance(node, ast.If) and (
+        (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING")
+        or (isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
+    )
+
+
+def _imports(node: ast.AST):
+    for child in ast.iter_child_nodes(node):
+        if _type_checking(child):
+            for other in child.orelse:
+                yield from _imports(other)
+            continue
+        if isinstance(child, ast.Import | ast.ImportFrom):
+            yield child
+        yield from _imports(child)
+
+
+def imported(name: str) -> set[str]:
+    """The modules (of ddbsc or not) that module ``name`` imports anywhere in its code."""
+    path = MODULES[name]
+    package = name.split(".") if path.name == "__init__.py" else name.split(".")[:-1]
+    out = set()
+    for node in _imports(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            out.update(alias.name for alias in node.names)
+            continue
+        if node.level:
+            base = package[: len(package) - node.level + 1]
+            target = ".".join(base + ([node.module] if node.module else []))
+        else:
+            target = node.module
+        for alias in node.names:
+            sub = f"{target}.{alias.name}"
+            out.add(sub if sub in MODULES else target)
+    return out - {name}
+
+
+def graph() -> dict[str, set[str]]:
+    """Module -> the ddbsc modules it imports."""
+    return {name: imported(name) & MODULES.keys() for name in MODULES}
+
+
+def cycles(edges: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components with more than one module (Tarjan)."""
+    index, low, stack, on_stack, out = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(edges[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                out.append(sorted(component))
+
+    for v in sorted(edges):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_the_graph_sees_the_package():
+    edges = graph()
+    assert {"ddbsc", "ddbsc.cli", "ddbsc.cli.run", "ddbsc.scenes.schema"} <= edges.keys()
+    assert "ddbsc.cli.run" in edges["ddbsc.cli"]  # `from . import run`
+    assert "ddbsc.scenes" in edges["ddbsc.cli.run"]  # a function's `from ..scenes import`
+    assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+
+
+def test_no_import_cycle():
+    assert cycles(graph()) == []
+
+
+@pytest.mark.parametrize("library", ["ddbsc.sweep", "ddbsc.bench"])
+def test_sweep_and_bench_are_libraries(library):
+    """The commands import them, never the other way round; argparse is the commands'."""
+    names = imported(library)
+    assert "argparse" not in names
+    assert not any(n == "ddbsc.cli" or n.startswith("ddbsc.cli.") for n in names)
+
+
+def test_only_the_cli_parses_arguments():
+    users = {
+        name
+        for name, path in MODULES.items()
+        if "argparse" in imported(name) or ".add_argument(" in path.read_text()
+    }
+    assert users and all(name.startswith("ddbsc.cli") for name in users), users
+
+
+def test_every_module_imports_first():
+    """Each module imported into an interpreter holding no module of ddbsc (nor the repo's
+    tools): an import-order cycle fails here even where the static graph has none."""
+    skip = {"ddbsc.__main__", "ddbsc.cli.__main__"}  # they run the command
+    code = (
+        "import importlib, sys\n"
+        f"names = {sorted(set(MODULES) - skip)!r}\n"
+        "mine = ('ddbsc', 'validation', 'fem_reference')\n"
+        "failed = []\n"
+        "for name in names:\n"
+        "    for key in [k for k in sys.modules if k.split('.')[0] in mine]:\n"
+        "        del sys.modules[key]\n"
+        "    try:\n"
+        "        importlib.import_module(name)\n"
+        "    except BaseException as err:\n"
+        "        failed.append(f'{name}: {type(err).__name__}: {err}')\n"
+        "print('\\n'.join(failed))\n"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=300
+    )
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == ""
