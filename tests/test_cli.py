@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib.machinery
 import json
+import subprocess
 import sys
 import types
 from pathlib import Path
@@ -173,6 +174,46 @@ def test_validate_finds_the_suite_of_the_checkout(monkeypatch, tmp_path):
     assert validate_command.find_suite([tmp_path / "nothing", tmp_path]) == tmp_path
     monkeypatch.chdir(tmp_path)
     assert validate_command.suite_roots()[-1] == tmp_path
+
+
+def installed_copy(tmp_path) -> Path:
+    """A copy of the ddbsc package alone in a site folder, as a wheel installs it."""
+    import shutil
+
+    site = tmp_path / "site"
+    package = Path(cli.__file__).resolve().parents[1]
+    shutil.copytree(package, site / "ddbsc", ignore=shutil.ignore_patterns("__pycache__"))
+    return site
+
+
+def run_installed(site: Path, cwd: Path, *argv: str) -> subprocess.CompletedProcess:
+    code = f"import sys; sys.path.insert(0, {str(site)!r}); from ddbsc.cli import main; "
+    code += f"sys.exit(main({list(argv)!r}))"
+    return subprocess.run(
+        [sys.executable, "-c", code], cwd=cwd, capture_output=True, text=True, timeout=120
+    )
+
+
+def test_validate_of_an_installed_ddbsc(tmp_path):
+    """Installed without a checkout: one error line, exit 2; in a checkout's folder: runs."""
+    site = installed_copy(tmp_path)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    result = run_installed(site, elsewhere, "validate", "-o", "out")
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.startswith("ddbsc: error: the validation suite")
+    assert len(result.stderr.strip().splitlines()) == 1 and str(site) in result.stderr
+    checkout = tmp_path / "checkout"
+    (checkout / "validation").mkdir(parents=True)
+    (checkout / "validation" / "__init__.py").write_text("")
+    (checkout / "validation" / "report.py").write_text(
+        "import ddbsc\n"
+        "def main(outdir, quick=False):\n"
+        "    return f'{outdir}/report.md quick={quick} ddbsc from {ddbsc.__file__}'\n"
+    )
+    result = run_installed(site, checkout, "validate", "-o", "out", "--quick")
+    assert result.returncode == 0, result.stderr
+    assert result.stdout == f"wrote out/report.md quick=True ddbsc from {site}/ddbsc/__init__.py\n"
 
 
 def test_validate_refuses_a_validation_package_from_elsewhere(capsys, monkeypatch, tmp_path):
