@@ -40,7 +40,7 @@ SCENE = (
 )
 PYELASTICA_ELEMENTS = 20
 #: Densities of the strands. Bending beta = 20: with beta = 2 the tension alpha (which
-#: contracts, see shared/notes/math.md) folds strands into near-cusps (|c'| down to 1e-4
+#: contracts, see docs/math.md) folds strands into near-cusps (|c'| down to 1e-4
 #: within 0.2 s), a state where every discretization gives a different trajectory; with
 #: beta = 20 they droop and settle, and the default grid agrees with an 8 x 6 Gauss rule
 #: to 4e-11 after 150 steps.

@@ -76,10 +76,17 @@ def write_text(path: str | os.PathLike, text: str) -> Path:
 
 def write_json(path: str | os.PathLike, data) -> Path:
     """Atomically write ``data`` as indented JSON (numpy scalars and arrays are converted)."""
-    return write_text(path, json.dumps(data, indent=1, default=_json_default) + "\n")
+    return write_text(path, json.dumps(data, indent=1, default=json_default) + "\n")
 
 
-def _json_default(obj):
+def json_default(obj):
+    """``json.dumps``'s ``default``: numpy arrays and scalars and paths as JSON values.
+
+    Raises
+    ------
+    TypeError
+        For any other object.
+    """
     if isinstance(obj, np.ndarray):
         return obj.tolist()
     if isinstance(obj, np.generic):

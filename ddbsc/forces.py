@@ -12,7 +12,7 @@ need only the assembly, and apply the same force to every strand of a batch):
 - :class:`NormalLoad`: a follower load along the current skeleton normal.
 
 Table 1 of the paper gives its force as ``[0, -1e5, 0]``: a distributed force is a 2-vector,
-so the third entry reads as a generalized force on a radius (``shared/notes/math.md``).
+so the third entry reads as a generalized force on a radius (``docs/math.md``, errata).
 Both readings can be built from these classes.
 """
 

@@ -68,7 +68,7 @@ def load_run(folder: Path, label: str = "") -> Series:
     n = min(len(v) for v in lists.values())
     if n == 0:
         raise RenderError(f"{folder}: the run has no completed frame")
-    frames = [{name: _read_mesh(folder / lists[name][k][1]) for name in SERIES} for k in range(n)]
+    frames = [{name: read_frame(folder / lists[name][k][1]) for name in SERIES} for k in range(n)]
     times = [t for t, _ in lists["region"][:n]]
     summary_path = folder / "summary.json"
     summary = {}
@@ -82,7 +82,14 @@ def load_run(folder: Path, label: str = "") -> Series:
     return Series(label, folder, times, frames, summary)
 
 
-def _read_mesh(path: Path):
+def read_frame(path: Path):
+    """One frame file (VTU) of a run folder as a ``meshio.Mesh``.
+
+    Raises
+    ------
+    RenderError
+        If the file is missing, unreadable or holds an empty mesh.
+    """
     import meshio
 
     if not path.is_file():

@@ -401,14 +401,14 @@ def final_frames(records: list[dict], outdir: Path, path: Path, columns: int = 4
     except ImportError:
         return None
     from .export import SERIES, read_pvd
-    from .render import BACKGROUND, _read_mesh, draw_frame
+    from .render import BACKGROUND, draw_frame, read_frame
 
     panels = []
     for r in records:
         folder = outdir / r["dir"]
         try:
             last = {s: read_pvd(folder / f"{s}.pvd")[-1] for s in SERIES}
-            frame = {s: _read_mesh(folder / f) for s, (_, f) in last.items()}
+            frame = {s: read_frame(folder / f) for s, (_, f) in last.items()}
         except Exception:  # no frame written: no panel
             continue
         title = r["label"] + ("" if r["status"] == "completed" else f" ({r['status']})")

@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import CheckpointError
-from ..export import SERIES, FrameWriter, _json_default, atomic_write, write_json
+from ..export import SERIES, FrameWriter, atomic_write, json_default, write_json
 from .loader import Run, Scene
 
 ENERGIES = ("kinetic", "potential", "dissipated", "work")
@@ -125,7 +125,7 @@ def _clean(outdir: Path, keep: int = 0) -> None:
 
 def scene_hash(run: Run) -> str:
     """SHA-256 of a run's validated scene document: what a checkpoint must belong to."""
-    text = json.dumps(run.document, sort_keys=True, default=_json_default)
+    text = json.dumps(run.document, sort_keys=True, default=json_default)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
