@@ -21,6 +21,10 @@ Policy on conflicts and repetitions
   :class:`ConstraintError`, naming the constraint and the constraints it depends on. The
   constraint reported is the later one in the list (coordinate fixes are applied first).
 * Constraints that leave no free coordinate are an error too.
+
+Each constraint type declares its scene file table next to its class
+(:func:`~ddbsc.scenes.registry.scene_type`: name, fields, builder, example), in the order
+the scene reference and the error messages list them.
 """
 
 from __future__ import annotations
@@ -32,6 +36,8 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from .errors import ConstraintError, CurveError
+from .scenes.registry import scene_type
+from .scenes.schema import Field, coordinate_letters, disk_indices, finite, matrix, numbers
 
 #: Relative size below which a reduced equation counts as zero (linearly dependent).
 RANK_TOL = 1e-10
@@ -111,6 +117,112 @@ class Constraint:
         return a, -np.asarray(val, dtype=float)
 
 
+@scene_type(
+    "constraint",
+    "fix_ends",
+    fields={
+        "coords": Field(
+            "str",
+            default="xy",
+            check=coordinate_letters,
+            doc="coordinates held of the first and the last disk: any of x, y, r",
+        )
+    },
+    build=lambda spec, body: FixEnds(coords=spec["coords"]),
+    example={"coords": "xyr"},
+)
+class FixEnds(Constraint):
+    """Hold chosen coordinates of the first and the last control disk at their current values.
+
+    For a clamped basis these are the two end points (and end radii) of the curve.
+
+    Parameters
+    ----------
+    coords : str, default "xy"
+        Any of ``"x"``, ``"y"``, ``"r"``.
+    """
+
+    def __init__(self, coords: str = "xy"):
+        self._offsets = _parse_coords(coords, "FixEnds")
+        self.coords = coords
+
+    def fixed(self, curve):
+        return FixDisks([0, curve.n_disks - 1], self.coords).fixed(curve)
+
+    def __repr__(self) -> str:
+        return f"FixEnds(coords={self.coords!r})"
+
+
+@scene_type(
+    "constraint",
+    "fix_middle",
+    fields={
+        "coords": Field(
+            "str",
+            default="xy",
+            check=coordinate_letters,
+            doc="coordinates held of the middle of the curve: any of x, y, r",
+        )
+    },
+    build=lambda spec, body: FixMiddle(coords=spec["coords"]),
+    example={"coords": "x"},
+)
+class FixMiddle(Constraint):
+    """Hold the middle of the curve (Figs. 4 and 6 of the paper fix the centre of a pole).
+
+    For an odd number of disks N this fixes the chosen coordinates of the middle disk
+    ``N // 2``, a pure coordinate fix. For even N there is no middle disk, so it holds the
+    skeleton point ``c(u_mid)`` (and the radius ``r(u_mid)`` if ``"r"`` is in ``coords``) at
+    the middle ``u_mid`` of the parameter domain at its current value: a general equation on
+    the ``degree + 1`` disks active there.
+
+    Parameters
+    ----------
+    coords : str, default "xy"
+        Any of ``"x"``, ``"y"``, ``"r"``.
+    """
+
+    def __init__(self, coords: str = "xy"):
+        self._offsets = _parse_coords(coords, "FixMiddle")
+        self.coords = coords
+
+    def fixed(self, curve):
+        if curve.n_disks % 2 == 0:
+            return None
+        return FixDisks([curve.n_disks // 2], self.coords).fixed(curve)
+
+    def equations(self, curve):
+        if curve.n_disks % 2:
+            return super().equations(curve)
+        lo, hi = curve.domain
+        return _point_equations(curve, 0.5 * (lo + hi), self._offsets, None, repr(self))
+
+    def __repr__(self) -> str:
+        return f"FixMiddle(coords={self.coords!r})"
+
+
+@scene_type(
+    "constraint",
+    "fix_disks",
+    fields={
+        "disks": Field(
+            "list",
+            required=True,
+            check=disk_indices,
+            doc="indices of the disks held (negative: from the end)",
+        ),
+        "coords": Field(
+            "str",
+            default="xyr",
+            check=coordinate_letters,
+            doc="coordinates held of each of them: any of x, y, r",
+        ),
+    },
+    build=lambda spec, body: FixDisks(
+        [d % body.curve.n_disks for d in spec["disks"]], coords=spec["coords"]
+    ),
+    example={"disks": [0, -1], "coords": "xy"},
+)
 class FixDisks(Constraint):
     """Hold chosen coordinates of chosen control disks.
 
@@ -153,28 +265,13 @@ class FixDisks(Constraint):
         return f"FixDisks({disks}, coords={self.coords!r}{extra})"
 
 
-class FixEnds(Constraint):
-    """Hold chosen coordinates of the first and the last control disk at their current values.
-
-    For a clamped basis these are the two end points (and end radii) of the curve.
-
-    Parameters
-    ----------
-    coords : str, default "xy"
-        Any of ``"x"``, ``"y"``, ``"r"``.
-    """
-
-    def __init__(self, coords: str = "xy"):
-        self._offsets = _parse_coords(coords, "FixEnds")
-        self.coords = coords
-
-    def fixed(self, curve):
-        return FixDisks([0, curve.n_disks - 1], self.coords).fixed(curve)
-
-    def __repr__(self) -> str:
-        return f"FixEnds(coords={self.coords!r})"
-
-
+@scene_type(
+    "constraint",
+    "constant_radii",
+    fields={},
+    build=lambda spec, body: ConstantRadii(),
+    example={},
+)
 class ConstantRadii(Constraint):
     """Hold every control radius at its current value (Experiment 2 of the paper)."""
 
@@ -185,6 +282,25 @@ class ConstantRadii(Constraint):
         return "ConstantRadii()"
 
 
+@scene_type(
+    "constraint",
+    "pin_point",
+    fields={
+        "u": Field(
+            "number",
+            required=True,
+            check=finite,
+            doc="parameter of the pinned skeleton point (in the domain)",
+        ),
+        "position": Field(
+            "list", check=numbers(2), doc="where to hold it, [x, y] (default: where it is)"
+        ),
+    },
+    build=lambda spec, body: PinPoint(
+        spec["u"], position=None if spec.get("position") is None else np.array(spec["position"])
+    ),
+    example={"u": 0.5, "position": [2.0, 0.5]},
+)
 class PinPoint(Constraint):
     """Pin the skeleton point ``c(u0) = sum_i N_i(u0) [x_i, y_i]`` (linear in ``p``).
 
@@ -224,40 +340,36 @@ class PinPoint(Constraint):
         return f"PinPoint({self.u0!r}{pos})"
 
 
-class FixMiddle(Constraint):
-    """Hold the middle of the curve (Figs. 4 and 6 of the paper fix the centre of a pole).
-
-    For an odd number of disks N this fixes the chosen coordinates of the middle disk
-    ``N // 2``, a pure coordinate fix. For even N there is no middle disk, so it holds the
-    skeleton point ``c(u_mid)`` (and the radius ``r(u_mid)`` if ``"r"`` is in ``coords``) at
-    the middle ``u_mid`` of the parameter domain at its current value: a general equation on
-    the ``degree + 1`` disks active there.
-
-    Parameters
-    ----------
-    coords : str, default "xy"
-        Any of ``"x"``, ``"y"``, ``"r"``.
-    """
-
-    def __init__(self, coords: str = "xy"):
-        self._offsets = _parse_coords(coords, "FixMiddle")
-        self.coords = coords
-
-    def fixed(self, curve):
-        if curve.n_disks % 2 == 0:
-            return None
-        return FixDisks([curve.n_disks // 2], self.coords).fixed(curve)
-
-    def equations(self, curve):
-        if curve.n_disks % 2:
-            return super().equations(curve)
-        lo, hi = curve.domain
-        return _point_equations(curve, 0.5 * (lo + hi), self._offsets, None, repr(self))
-
-    def __repr__(self) -> str:
-        return f"FixMiddle(coords={self.coords!r})"
+def _linear_sizes(spec: dict, body) -> tuple[str, str] | None:
+    """A ``linear`` table's sizes against the curve: 3 columns per disk, one b per row."""
+    n = body.curve.n_disks
+    a, b = spec["A"], spec["b"]
+    if len(a[0]) != 3 * n:
+        return "A", f"needs {3 * n} columns (3 per disk)"
+    if len(b) != len(a):
+        return "b", f"needs {len(a)} entries (rows of A)"
+    return None
 
 
+@scene_type(
+    "constraint",
+    "linear",
+    fields={
+        "A": Field(
+            "list",
+            required=True,
+            check=matrix(),
+            hint="rows of A in A p + b = 0",
+            doc="rows of A in A p + b = 0, 3 columns per disk (x, y, r)",
+        ),
+        "b": Field("list", required=True, check=numbers(), doc="b in A p + b = 0, one per row"),
+    },
+    build=lambda spec, body: LinearConstraint(
+        np.array(spec["A"], dtype=float), np.array(spec["b"], float)
+    ),
+    example={"A": [[0.0, 1.0, 0.0] + [0.0] * 9 + [0.0, -1.0, 0.0]], "b": [0.0]},
+    check=_linear_sizes,
+)
 class LinearConstraint(Constraint):
     """General linear equations ``A p + b = 0``.
 

@@ -14,6 +14,10 @@ need only the assembly, and apply the same force to every strand of a batch):
 Table 1 of the paper gives its force as ``[0, -1e5, 0]``: a distributed force is a 2-vector,
 so the third entry reads as a generalized force on a radius (``docs/math.md``, errata).
 Both readings can be built from these classes.
+
+Each force type and time profile declares its scene file table next to it
+(:func:`~ddbsc.scenes.registry.scene_type`: name, fields, builder, example), in the order
+the scene reference and the error messages list them.
 """
 
 from __future__ import annotations
@@ -25,15 +29,42 @@ import numpy as np
 
 from .assembly import Assembly
 from .errors import ParameterError
+from .scenes.registry import scene_type
+from .scenes.schema import PROFILE_FIELD, Field, finite, numbers, positive
 
 Profile = Callable[[float], float]
 
 
+def _constant_table(spec: dict) -> Profile:
+    """The profile of a ``constant`` table: its ``value`` at every time."""
+    value = spec["value"]
+    return lambda t: value
+
+
+@scene_type(
+    "profile",
+    "constant",
+    fields={"value": Field("number", default=1.0, check=finite, doc="the factor at every time")},
+    build=_constant_table,
+    example={"value": 0.5},
+    doc="a constant factor",
+)
 def constant(t: float) -> float:
     """The constant profile, 1 at every time."""
     return 1.0
 
 
+@scene_type(
+    "profile",
+    "ramp",
+    fields={
+        "duration": Field(
+            "number", required=True, check=positive, doc="time to rise from 0 to 1", unit="s"
+        )
+    },
+    build=lambda spec: ramp(spec["duration"]),
+    example={"duration": 0.1},
+)
 def ramp(duration: float) -> Profile:
     """Profile rising linearly from 0 at ``t = 0`` to 1 at ``t = duration``, then 1."""
     if not duration > 0:
@@ -41,6 +72,22 @@ def ramp(duration: float) -> Profile:
     return lambda t: min(max(t / duration, 0.0), 1.0)
 
 
+@scene_type(
+    "profile",
+    "sinusoid",
+    fields={
+        "frequency": Field(
+            "number", required=True, check=positive, hint="Hz", doc="frequency", unit="Hz"
+        ),
+        "amplitude": Field("number", default=1.0, check=finite, doc="amplitude of the swing"),
+        "offset": Field("number", default=0.0, check=finite, doc="value the factor swings about"),
+        "phase": Field("number", default=0.0, check=finite, doc="phase at t = 0", unit="rad"),
+    },
+    build=lambda spec: sinusoid(
+        spec["frequency"], amplitude=spec["amplitude"], offset=spec["offset"], phase=spec["phase"]
+    ),
+    example={"frequency": 0.8, "amplitude": 0.5, "offset": 0.5, "phase": 0.25},
+)
 def sinusoid(frequency: float, amplitude: float = 1.0, offset: float = 0.0, phase: float = 0.0):
     """Profile ``offset + amplitude sin(2 pi frequency t + phase)``: a gust of wind."""
     return lambda t: offset + amplitude * np.sin(2.0 * np.pi * frequency * t + phase)
@@ -53,6 +100,22 @@ def _vector(value, size: int, what: str) -> np.ndarray:
     return out
 
 
+@scene_type(
+    "force",
+    "distributed",
+    fields={
+        "value": Field(
+            "list",
+            required=True,
+            check=numbers(2),
+            hint="[fx, fy] per unit area",
+            doc="force [fx, fy] per unit parameter area of the region",
+        ),
+        "profile": PROFILE_FIELD,
+    },
+    build=lambda spec, body, scale: Distributed(np.array(spec["value"], dtype=float), scale),
+    example={"value": [0.0, -1.0]},
+)
 @dataclass(frozen=True)
 class Distributed:
     """Distributed force per unit parameter area.
@@ -75,6 +138,22 @@ class Distributed:
         return self.scale(t) * asm.distributed_force(self.field, t)
 
 
+@scene_type(
+    "force",
+    "gravity",
+    fields={
+        "g": Field(
+            "list",
+            required=True,
+            check=numbers(2),
+            hint="[gx, gy]; force = mu g",
+            doc="acceleration [gx, gy]; the force per unit area is mu g",
+        ),
+        "profile": PROFILE_FIELD,
+    },
+    build=lambda spec, body, scale: Gravity(np.array(spec["g"], dtype=float), scale),
+    example={"g": [0.0, -9.81]},
+)
 @dataclass(frozen=True)
 class Gravity:
     """Gravity-like load: acceleration ``g`` (shape (2,)) times the mass density."""
@@ -89,44 +168,23 @@ class Gravity:
         return self.scale(t) * asm.mass_projection(self.g)  # a uniform field: shape (2,)
 
 
-@dataclass(frozen=True)
-class PointForce:
-    """A force ``F`` (shape (2,)) acting at the region point ``s(u, v)``."""
-
-    u: float
-    v: float
-    force: object
-    scale: Profile = constant
-
-    def __post_init__(self):
-        object.__setattr__(self, "force", _vector(self.force, 2, "a point force"))
-        if not -1.0 <= self.v <= 1.0:
-            raise ParameterError(f"a point force needs v in [-1, 1], got {self.v}")
-
-    def generalized(self, curve, asm: Assembly, t: float) -> np.ndarray:
-        return self.scale(t) * asm.point_force(self.u, self.v, self.force)
-
-
-@dataclass(frozen=True)
-class DiskForce:
-    """Generalized force ``[fx, fy, fr]`` on the coordinates of control disk ``disk``."""
-
-    disk: int
-    force: object
-    scale: Profile = constant
-
-    def __post_init__(self):
-        object.__setattr__(self, "force", _vector(self.force, 3, "a disk force"))
-
-    def generalized(self, curve, asm: Assembly, t: float) -> np.ndarray:
-        n = asm.plan.n_disks
-        if not -n <= self.disk < n:
-            raise ParameterError(f"disk force on disk {self.disk}, but the curve has {n}")
-        out = np.zeros((asm.plan.strands, n, 3))
-        out[:, self.disk % n] = self.scale(t) * self.force
-        return out.ravel()
-
-
+@scene_type(
+    "force",
+    "normal",
+    fields={
+        "along_u": Field(
+            "list",
+            required=True,
+            check=numbers(),
+            hint="magnitudes along u (interpolated)",
+            doc="force per unit area along the current left normal, at evenly spaced u "
+            "(linearly interpolated)",
+        ),
+        "profile": PROFILE_FIELD,
+    },
+    build=lambda spec, body, scale: NormalLoad(np.array(spec["along_u"], dtype=float), scale),
+    example={"along_u": [1.0, 2.0, 1.0]},
+)
 @dataclass(frozen=True)
 class NormalLoad:
     """Follower load ``m(u) N(u)`` along the normal of the *current* skeleton.
@@ -152,6 +210,86 @@ class NormalLoad:
         normal = np.stack([-tangent[..., 1], tangent[..., 0]], axis=-1) * m[:, None]
         values = np.broadcast_to(normal[:, :, None, :], tangent.shape[:2] + asm.grid.v.shape + (2,))
         return self.scale(t) * asm.field_force(values)
+
+
+@scene_type(
+    "force",
+    "point",
+    fields={
+        "u": Field(
+            "number", required=True, check=finite, doc="parameter of the point (in the domain)"
+        ),
+        "v": Field(
+            "number",
+            default=0.0,
+            check=finite,
+            doc="position across the region, in [-1, 1] (0: on the skeleton)",
+        ),
+        "force": Field("list", required=True, check=numbers(2), doc="force [fx, fy]"),
+        "profile": PROFILE_FIELD,
+    },
+    build=lambda spec, body, scale: PointForce(
+        spec["u"], spec["v"], np.array(spec["force"], float), scale
+    ),
+    example={"u": 0.5, "v": 0.5, "force": [0.0, -1.0]},
+)
+@dataclass(frozen=True)
+class PointForce:
+    """A force ``F`` (shape (2,)) acting at the region point ``s(u, v)``."""
+
+    u: float
+    v: float
+    force: object
+    scale: Profile = constant
+
+    def __post_init__(self):
+        object.__setattr__(self, "force", _vector(self.force, 2, "a point force"))
+        if not -1.0 <= self.v <= 1.0:
+            raise ParameterError(f"a point force needs v in [-1, 1], got {self.v}")
+
+    def generalized(self, curve, asm: Assembly, t: float) -> np.ndarray:
+        return self.scale(t) * asm.point_force(self.u, self.v, self.force)
+
+
+@scene_type(
+    "force",
+    "disk",
+    fields={
+        "disk": Field(
+            "int", required=True, doc="index of the control disk (negative: from the end)"
+        ),
+        "force": Field(
+            "list",
+            required=True,
+            check=numbers(3),
+            hint="[fx, fy, fr]",
+            doc="generalized force [fx, fy, fr] on the disk's x, y and radius",
+        ),
+        "profile": PROFILE_FIELD,
+    },
+    build=lambda spec, body, scale: DiskForce(
+        spec["disk"] % body.curve.n_disks, np.array(spec["force"], dtype=float), scale
+    ),
+    example={"disk": -1, "force": [0.0, 0.0, 0.1]},
+)
+@dataclass(frozen=True)
+class DiskForce:
+    """Generalized force ``[fx, fy, fr]`` on the coordinates of control disk ``disk``."""
+
+    disk: int
+    force: object
+    scale: Profile = constant
+
+    def __post_init__(self):
+        object.__setattr__(self, "force", _vector(self.force, 3, "a disk force"))
+
+    def generalized(self, curve, asm: Assembly, t: float) -> np.ndarray:
+        n = asm.plan.n_disks
+        if not -n <= self.disk < n:
+            raise ParameterError(f"disk force on disk {self.disk}, but the curve has {n}")
+        out = np.zeros((asm.plan.strands, n, 3))
+        out[:, self.disk % n] = self.scale(t) * self.force
+        return out.ravel()
 
 
 def total_force(forces, curve, asm: Assembly, t: float) -> np.ndarray:

@@ -1,6 +1,7 @@
 """Turn validated constraint and force tables into the engine's objects.
 
-The engine modules are imported here, lazily, so that scene files can be validated without
+Each table's builder is the one its type declared in :mod:`ddbsc.scenes.registry`. The
+engine modules are imported here lazily, so that scene files can be validated without
 building a simulation.
 """
 
@@ -8,13 +9,15 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-import numpy as np
-
+from .registry import lookup
 from .schema import SchemaError, join
 
 
 def check_references(body) -> None:
     """Check disk indices, parameters and matrix sizes of a body's constraints and forces.
+
+    The keys ``disks``, ``disk``, ``u`` and ``v`` are checked against the curve whatever
+    the type; then each type's own ``check`` (:class:`~ddbsc.scenes.registry.SceneType`).
 
     Raises
     ------
@@ -23,7 +26,7 @@ def check_references(body) -> None:
     """
     n = body.curve.n_disks
     lo, hi = body.curve.domain
-    for group in ("constraints", "forces"):
+    for group, kind in (("constraints", "constraint"), ("forces", "force")):
         for i, spec in enumerate(getattr(body, group)):
             where = join(group, i)
             for d in spec.get("disks", []) + ([spec["disk"]] if "disk" in spec else []):
@@ -33,77 +36,28 @@ def check_references(body) -> None:
                 raise SchemaError(join(where, "u"), f"must lie in the curve's domain [{lo}, {hi}]")
             if "v" in spec and not -1.0 <= spec["v"] <= 1.0:
                 raise SchemaError(join(where, "v"), f"must lie in [-1, 1], got {spec['v']}")
-            if spec["type"] == "linear":
-                a, b = spec["A"], spec["b"]
-                if len(a[0]) != 3 * n:
-                    raise SchemaError(join(where, "A"), f"needs {3 * n} columns (3 per disk)")
-                if len(b) != len(a):
-                    raise SchemaError(join(where, "b"), f"needs {len(a)} entries (rows of A)")
-
-
-def _disks(indices, n: int) -> list[int]:
-    return [d % n for d in indices]
+            check = lookup(kind, spec["type"]).check
+            problem = None if check is None else check(spec, body)
+            if problem is not None:
+                key, message = problem
+                raise SchemaError(join(where, key), message)
 
 
 def build_constraint(spec: dict, body):
     """An engine constraint from a validated table."""
-    from .. import constraints as C
-
-    kind = spec["type"]
-    if kind == "fix_ends":
-        return C.FixEnds(coords=spec["coords"])
-    if kind == "fix_middle":
-        return C.FixMiddle(coords=spec["coords"])
-    if kind == "fix_disks":
-        return C.FixDisks(_disks(spec["disks"], body.curve.n_disks), coords=spec["coords"])
-    if kind == "constant_radii":
-        return C.ConstantRadii()
-    if kind == "pin_point":
-        position = spec.get("position")
-        return C.PinPoint(spec["u"], position=None if position is None else np.array(position))
-    if kind == "linear":
-        return C.LinearConstraint(np.array(spec["A"], dtype=float), np.array(spec["b"], float))
-    raise AssertionError(kind)
+    return lookup("constraint", spec["type"]).build(spec, body)
 
 
 def build_profile(spec: dict | None) -> Callable[[float], float] | None:
     """The time profile ``scale(t)`` of a force, or None for a constant force."""
-    from .. import forces as F
-
     if spec is None:
         return None
-    kind = spec["type"]
-    if kind == "constant":
-        value = spec["value"]
-        return lambda t: value
-    if kind == "ramp":
-        return F.ramp(spec["duration"])
-    if kind == "sinusoid":
-        return F.sinusoid(
-            spec["frequency"],
-            amplitude=spec["amplitude"],
-            offset=spec["offset"],
-            phase=spec["phase"],
-        )
-    raise AssertionError(kind)
+    return lookup("profile", spec["type"]).build(spec)
 
 
 def build_force(spec: dict, body):
     """An engine force from a validated table."""
-    from .. import forces as F
+    from ..forces import constant
 
-    kind = spec["type"]
     profile = build_profile(spec.get("profile"))
-    kw = {} if profile is None else {"scale": profile}
-    if kind == "distributed":
-        return F.Distributed(np.array(spec["value"], dtype=float), **kw)
-    if kind == "gravity":
-        return F.Gravity(np.array(spec["g"], dtype=float), **kw)
-    if kind == "normal":
-        return F.NormalLoad(np.array(spec["along_u"], dtype=float), **kw)
-    if kind == "point":
-        return F.PointForce(spec["u"], spec["v"], np.array(spec["force"], float), **kw)
-    if kind == "disk":
-        disk = spec["disk"] % body.curve.n_disks
-        return F.DiskForce(disk, np.array(spec["force"], dtype=float), **kw)
-    raise AssertionError(kind)
+    return lookup("force", spec["type"]).build(spec, body, constant if profile is None else profile)

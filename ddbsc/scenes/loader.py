@@ -19,6 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
+# The engine modules that declare the built-in scene types (see .registry).
+from .. import constraints as _constraints  # noqa: F401
+from .. import forces as _forces  # noqa: F401
 from ..curve import DiskBSpline
 from ..errors import DDBSCError, SceneError
 from ..material import Material

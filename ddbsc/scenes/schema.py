@@ -1,9 +1,14 @@
 """The scene file schema, declared as data, and the one function that checks a document.
 
 A table is a dict ``key -> Field``. A field says which TOML types it accepts, whether it is
-required, its default, and an optional ``check`` returning an error text (or ``None``). Arrays
-of tables whose entries have a ``type`` key are :class:`Union` s: one table per type. Every
-error names the key path, e.g. ``curves[1].forces[0].profile.frequency``.
+required, its default, and an optional ``check`` returning an error text (or ``None``), with
+its doc and unit for the scene reference. Tables told apart by a ``type`` key are
+:class:`Union` s of the types registered for their kind in :mod:`ddbsc.scenes.registry`
+(forces, constraints, time profiles), each declared next to its engine class. Every error
+names the key path, e.g. ``curves[1].forces[0].profile.frequency``.
+
+Only the standard library is imported here: the engine modules use these fields and checks
+to declare their scene types.
 """
 
 from __future__ import annotations
@@ -12,8 +17,10 @@ import json
 import math
 import re
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
+
+from . import registry
 
 Check = Callable[[Any], str | None]
 
@@ -43,8 +50,15 @@ class Field:
     table : dict or Union, optional
         Schema of a ``"table"`` value or of each entry of ``"tables"``.
     doc : str
+        What the key means, for the scene reference.
     count : int
         For ``"density"``: also accept a list of ``count`` densities (``alpha``, ``beta``).
+    unit : str
+        Its unit where it has one (``"s"``, ``"Hz"``, ``"rad"``); lengths, masses and forces
+        are in the scene's own units.
+    hint : str
+        What the message of a missing required key says to give (default: the accepted
+        type, e.g. ``a number``).
     """
 
     kind: str
@@ -54,13 +68,22 @@ class Field:
     table: dict | Union | None = None
     doc: str = ""
     count: int = 1
+    unit: str = ""
+    hint: str = ""
 
 
 @dataclass(frozen=True)
 class Union:
-    """Tables told apart by their ``type`` key: ``variants[type]`` is each one's schema."""
+    """Tables told apart by their ``type`` key: one per type of ``kind`` in the registry.
 
-    variants: dict[str, dict] = field(default_factory=dict)
+    ``variants[type]`` is each registered type's schema, in registration order.
+    """
+
+    kind: str
+
+    @property
+    def variants(self) -> dict[str, dict]:
+        return {name: dict(entry.fields) for name, entry in registry.types(self.kind).items()}
 
 
 # -- checks -------------------------------------------------------------------------------
@@ -211,7 +234,7 @@ def validate(doc: dict, schema: dict | Union, path: str = "") -> dict:
         where = join(path, key)
         if key not in doc:
             if spec.required:
-                raise SchemaError(where, f"missing required key ({spec.doc or _NAMES[spec.kind]})")
+                raise SchemaError(where, f"missing required key ({spec.hint or _NAMES[spec.kind]})")
             if spec.default is not None:
                 out[key] = validate_value(spec.default, spec, where)
             continue
@@ -251,15 +274,19 @@ def validate_value(value, spec: Field, where: str):
 
 def _validate_union(doc: dict, union: Union, path: str) -> dict:
     kind = doc.get("type")
+    variants = union.variants
     if kind is not None and not isinstance(kind, str):
         raise SchemaError(join(path, "type"), f"must be a string, got {_toml_type(kind)}")
     if kind is None:
-        raise SchemaError(join(path, "type"), f"missing; one of {', '.join(union.variants)}")
-    if kind not in union.variants:
+        raise SchemaError(join(path, "type"), f"missing; one of {', '.join(variants)}")
+    if kind not in variants:
         raise SchemaError(
-            join(path, "type"), f"unknown type {kind!r}; one of {', '.join(union.variants)}"
+            join(path, "type"), f"unknown type {kind!r}; one of {', '.join(variants)}"
         )
-    return validate(doc, {"type": Field("str")} | union.variants[kind], path)
+    return validate(doc, {"type": _TYPE} | variants[kind], path)
+
+
+_TYPE = Field("str", doc="the type of the table, one of the registered names")
 
 
 DENSITY_TABLE = {
@@ -267,9 +294,15 @@ DENSITY_TABLE = {
         "list",
         required=True,
         check=numbers(min_length=1, each=nonnegative),
-        doc="values >= 0 along u, linearly interpolated",
+        hint="values >= 0 along u, linearly interpolated",
+        doc="values >= 0 along u, linearly interpolated between their parameters",
     ),
-    "u": Field("list", check=numbers(min_length=1), doc="parameters of the values (default even)"),
+    "u": Field(
+        "list",
+        check=numbers(min_length=1),
+        doc="strictly increasing parameters of the values (default: evenly spaced over the "
+        "curve's domain)",
+    ),
 }
 
 
@@ -300,7 +333,8 @@ def _grid(x):
     return None
 
 
-def _coords(x):
+def coordinate_letters(x) -> str | None:
+    """Check a string of distinct coordinate letters ``x``, ``y``, ``r``."""
     return (
         None
         if x and set(x) <= set("xyr") and len(set(x)) == len(x)
@@ -308,138 +342,136 @@ def _coords(x):
     )
 
 
-def _disk_indices(x):
+def disk_indices(x) -> str | None:
+    """Check a non-empty list of integers (their range is checked against the curve)."""
     if not x or not all(isinstance(a, int) and not isinstance(a, bool) for a in x):
         return f"must be a non-empty list of disk indices, got {x!r}"
     return None
 
 
-def _position(x):
-    return numbers(2)(x)
+#: The time profiles ``scale(t)`` of forces (``ddbsc.forces`` registers them).
+PROFILE = Union("profile")
 
-
-def _vector2(x):
-    return numbers(2)(x)
-
-
-def _vector3(x):
-    return numbers(3)(x)
-
-
-PROFILE = Union(
-    {
-        "constant": {"value": Field("number", default=1.0, check=finite)},
-        "ramp": {"duration": Field("number", required=True, check=positive)},
-        "sinusoid": {
-            "frequency": Field("number", required=True, check=positive, doc="Hz"),
-            "amplitude": Field("number", default=1.0, check=finite),
-            "offset": Field("number", default=0.0, check=finite),
-            "phase": Field("number", default=0.0, check=finite, doc="radians"),
-        },
-    }
+#: The ``profile`` key of every force type.
+PROFILE_FIELD = Field(
+    "table",
+    table=PROFILE,
+    doc="time profile scale(t) multiplying the force (default: 1 at every time)",
 )
 
-_PROFILE = Field("table", table=PROFILE, doc="time profile scale(t)")
+#: The force types (``ddbsc.forces`` registers them).
+FORCE = Union("force")
 
-FORCE = Union(
-    {
-        "distributed": {
-            "value": Field("list", required=True, check=_vector2, doc="[fx, fy] per unit area"),
-            "profile": _PROFILE,
-        },
-        "gravity": {
-            "g": Field("list", required=True, check=_vector2, doc="[gx, gy]; force = mu g"),
-            "profile": _PROFILE,
-        },
-        "normal": {
-            "along_u": Field(
-                "list", required=True, check=numbers(), doc="magnitudes along u (interpolated)"
-            ),
-            "profile": _PROFILE,
-        },
-        "point": {
-            "u": Field("number", required=True, check=finite),
-            "v": Field("number", default=0.0, check=finite),
-            "force": Field("list", required=True, check=_vector2),
-            "profile": _PROFILE,
-        },
-        "disk": {
-            "disk": Field("int", required=True),
-            "force": Field("list", required=True, check=_vector3, doc="[fx, fy, fr]"),
-            "profile": _PROFILE,
-        },
-    }
-)
-
-CONSTRAINT = Union(
-    {
-        "fix_ends": {"coords": Field("str", default="xy", check=_coords)},
-        "fix_middle": {"coords": Field("str", default="xy", check=_coords)},
-        "fix_disks": {
-            "disks": Field("list", required=True, check=_disk_indices),
-            "coords": Field("str", default="xyr", check=_coords),
-        },
-        "constant_radii": {},
-        "pin_point": {
-            "u": Field("number", required=True, check=finite),
-            "position": Field("list", check=_position),
-        },
-        "linear": {
-            "A": Field("list", required=True, check=matrix(), doc="rows of A in A p + b = 0"),
-            "b": Field("list", required=True, check=numbers()),
-        },
-    }
-)
+#: The constraint types (``ddbsc.constraints`` registers them).
+CONSTRAINT = Union("constraint")
 
 MATERIAL = {
-    "mu": Field("density", doc="mass density"),
-    "gamma": Field("density", doc="damping density"),
-    "alpha": Field("density", count=2, doc="tension, or [alpha11, alpha22]"),
-    "beta": Field("density", count=3, doc="rigidity, or [beta11, beta12, beta22]"),
+    "mu": Field("density", doc="mass density (default 1)"),
+    "gamma": Field("density", doc="damping density (default 0)"),
+    "alpha": Field(
+        "density",
+        count=2,
+        doc="tension density, or [alpha11, alpha22] along u and across v (default 0)",
+    ),
+    "beta": Field(
+        "density",
+        count=3,
+        doc="rigidity density, or [beta11, beta12, beta22] (default 0)",
+    ),
 }
 
 CURVE = {
-    "name": Field("str"),
-    "disks": Field("list", required=True, check=matrix(3), doc="rows [x, y, r]"),
-    "degree": Field("int", default=3),
-    "knots": Field("list", check=numbers(min_length=2)),
+    "name": Field("str", doc="name of the curve in the output (default: its key path)"),
+    "disks": Field(
+        "list",
+        required=True,
+        check=matrix(3),
+        hint="rows [x, y, r]",
+        doc="control disks, rows [x, y, r] (centre and radius)",
+    ),
+    "degree": Field("int", default=3, doc="degree of the B-spline basis"),
+    "knots": Field(
+        "list",
+        check=numbers(min_length=2),
+        doc="knot vector, len(disks) + degree + 1 values (default: clamped uniform on [0, 1])",
+    ),
     "material": Field("table", table=MATERIAL, doc="overrides of the scene material"),
-    "constraints": Field("tables", table=CONSTRAINT),
-    "forces": Field("tables", table=FORCE),
+    "constraints": Field(
+        "tables", table=CONSTRAINT, doc="constraints of this curve, after the scene's"
+    ),
+    "forces": Field("tables", table=FORCE, doc="forces on this curve, after the scene's"),
 }
 
 SCENE = {
     "scene": Field(
         "table",
-        table={"name": Field("str"), "description": Field("str", default="")},
+        table={
+            "name": Field("str", doc="name of the scene (default: the file name)"),
+            "description": Field("str", default="", doc="one line for `ddbsc scenes`"),
+        },
+        doc="name and description",
     ),
-    "material": Field("table", table=MATERIAL),
+    "material": Field("table", table=MATERIAL, doc="densities of every curve"),
     "simulation": Field(
         "table",
         default={},
         table={
-            "scheme": Field("str", default="implicit", check=one_of("implicit", "explicit")),
-            "inertia": Field("str", default="consistent", check=one_of("consistent", "paper")),
-            "mass": Field("str", default="current", check=one_of("current", "extrapolate")),
-            "dt": Field("number", default=0.008, check=positive),
-            "duration": Field("number", check=positive, doc="simulated seconds"),
-            "steps": Field("int", check=lambda x: None if x >= 1 else f"must be >= 1, got {x}"),
+            "scheme": Field(
+                "str",
+                default="implicit",
+                check=one_of("implicit", "explicit"),
+                doc="time integration: implicit (eqs. 22/23) or explicit (eqs. 24/25)",
+            ),
+            "inertia": Field(
+                "str",
+                default="consistent",
+                check=one_of("consistent", "paper"),
+                doc="inertia term: I p' in full, or the paper's literal int mu J^T s(t - dt)",
+            ),
+            "mass": Field(
+                "str",
+                default="current",
+                check=one_of("current", "extrapolate"),
+                doc="implicit scheme: matrices at t + dt taken as M(t), or 2 M(t) - M(t - dt)",
+            ),
+            "dt": Field("number", default=0.008, check=positive, doc="time step", unit="s"),
+            "duration": Field(
+                "number", check=positive, doc="simulated time (default: 100 steps)", unit="s"
+            ),
+            "steps": Field(
+                "int",
+                check=lambda x: None if x >= 1 else f"must be >= 1, got {x}",
+                doc="number of steps, instead of duration",
+            ),
             "grid": Field(
                 "list",
                 check=_grid,
                 doc="the paper's finite-difference assembly grid [nu, nv] (default: Gauss points)",
             ),
         },
+        doc="time stepping and assembly",
     ),
     "output": Field(
         "table",
         default={},
         table={
-            "every": Field("int", default=1, check=lambda x: None if x >= 1 else "must be >= 1"),
+            "every": Field(
+                "int",
+                default=1,
+                check=lambda x: None if x >= 1 else "must be >= 1",
+                doc="save every k-th step (and the last)",
+            ),
             "grid": Field("list", check=_grid, doc="exported region grid [nu, nv]"),
         },
+        doc="what is written",
     ),
-    "curves": Field("tables", required=True, table=CURVE, check=lambda x: None if x else "empty"),
+    "curves": Field(
+        "tables",
+        required=True,
+        table=CURVE,
+        check=lambda x: None if x else "empty",
+        doc="the curves, each simulated on its own",
+    ),
     "constraints": Field("tables", table=CONSTRAINT, doc="applied to every curve"),
     "forces": Field("tables", table=FORCE, doc="applied to every curve"),
     "sweep": Field("table", doc='key path -> list of values, e.g. "material.alpha" = [40, 80]'),
