@@ -79,7 +79,7 @@ def write_json(path: str | os.PathLike, data) -> Path:
     return write_text(path, json.dumps(data, indent=1, default=json_default) + "\n")
 
 
-def json_default(obj):
+def json_default(obj: object) -> object:
     """``json.dumps``'s ``default``: numpy arrays and scalars and paths as JSON values.
 
     Raises

@@ -19,11 +19,15 @@ import warnings
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .errors import DDBSCError
 from .export import SERIES, read_pvd, svg_outline
+
+if TYPE_CHECKING:
+    import meshio
 
 BACKGROUND = "#1b1b1f"
 REGION = "#f4a6c0"
@@ -82,7 +86,7 @@ def load_run(folder: Path, label: str = "") -> Series:
     return Series(label, folder, times, frames, summary)
 
 
-def read_frame(path: Path):
+def read_frame(path: Path) -> meshio.Mesh:
     """One frame file (VTU) of a run folder as a ``meshio.Mesh``.
 
     Raises

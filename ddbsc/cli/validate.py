@@ -12,6 +12,7 @@ import argparse
 import importlib
 import sys
 from pathlib import Path
+from types import ModuleType
 
 from .common import EXIT_OK, EXIT_USAGE, error
 
@@ -37,7 +38,7 @@ def find_suite(roots: list[Path]) -> Path | None:
     return None
 
 
-def load_report(root: Path):
+def load_report(root: Path) -> ModuleType:
     """Import ``validation.report`` of the checkout ``root`` (put first on ``sys.path``).
 
     Raises
