@@ -1,7 +1,7 @@
 """The package's import structure: no cycle, every module importable first, layers kept.
 
-The import graph counts every ``import`` statement of a module, at its top and inside its
-functions alike (a lazy import is still a dependency), except under ``if TYPE_CHECKING:``.
+The import graph counts every ``import`` statement of a module: at its top, inside its
+functions (a lazy import is still a dependency) and under ``if TYPE_CHECKING:`` alike.
 """
 
 from __future__ import annotations
@@ -31,23 +31,8 @@ def modules() -> dict[str, Path]:
 MODULES = modules()
 
 
-def _type_checking(node: ast.AST) -> bool:
-    test = getattr(node, "test", None)
-    return isinstance(node, ast.If) and (
-        (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING")
-        or (isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
-    )
-
-
-def _imports(node: ast.AST):
-    for child in ast.iter_child_nodes(node):
-        if _type_checking(child):
-            for other in child.orelse:
-                yield from _imports(other)
-            continue
-        if isinstance(child, ast.Import | ast.ImportFrom):
-            yield child
-        yield from _imports(child)
+def _imports(tree: ast.AST):
+    return (node for node in ast.walk(tree) if isinstance(node, ast.Import | ast.ImportFrom))
 
 
 def imported(name: str) -> set[str]:

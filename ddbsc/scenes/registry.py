@@ -32,10 +32,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Any
-
-if TYPE_CHECKING:
-    from .schema import Field
+from typing import Any
 
 #: The kinds of typed tables and where they appear in a scene file.
 KINDS = {
@@ -80,7 +77,7 @@ class SceneType:
 
     kind: str
     name: str
-    fields: Mapping[str, Field]
+    fields: Mapping[str, Any]  # of schema.Field: the schema imports this module
     build: Callable[..., Any]
     example: dict
     check: Callable[[dict, Any], tuple[str, str] | None] | None = None
@@ -124,7 +121,7 @@ def scene_type(
     kind: str,
     name: str,
     *,
-    fields: Mapping[str, Field],
+    fields: Mapping[str, Any],
     build: Callable[..., Any],
     example: dict,
     check: Callable[[dict, Any], tuple[str, str] | None] | None = None,
