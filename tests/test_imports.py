@@ -1,7 +1,11 @@
 """The package's import structure: no cycle, every module importable first, layers kept.
 
 The import graph counts every ``import`` statement of a module: at its top, inside its
-functions (a lazy import is still a dependency) and under ``if TYPE_CHECKING:`` alike.
+functions (a lazy import is still a dependency) and under ``if TYPE_CHECKING:`` alike. It
+leaves out the edges between a package and its own submodules, both the implicit one (a
+submodule's import runs its package's ``__init__``) and a package's imports of its
+submodules: they are the package's own structure, not a dependency between layers. Whether
+such a package imports in every order is :func:`test_every_module_imports_first`'s part.
 """
 
 from __future__ import annotations
@@ -56,8 +60,11 @@ def imported(name: str) -> set[str]:
 
 
 def graph() -> dict[str, set[str]]:
-    """Module -> the ddbsc modules it imports."""
-    return {name: imported(name) & MODULES.keys() for name in MODULES}
+    """Module -> the ddbsc modules it imports, but for its own submodules."""
+    return {
+        name: {m for m in imported(name) & MODULES.keys() if not m.startswith(f"{name}.")}
+        for name in MODULES
+    }
 
 
 def cycles(edges: dict[str, set[str]]) -> list[list[str]]:
@@ -94,7 +101,9 @@ def cycles(edges: dict[str, set[str]]) -> list[list[str]]:
 def test_the_graph_sees_the_package():
     edges = graph()
     assert {"ddbsc", "ddbsc.cli", "ddbsc.cli.run", "ddbsc.scenes.schema"} <= edges.keys()
-    assert "ddbsc.cli.run" in edges["ddbsc.cli"]  # `from . import run`
+    assert "ddbsc.cli.run" in imported("ddbsc.cli")  # `from . import run`
+    assert "ddbsc.cli.run" not in edges["ddbsc.cli"]  # its own submodule
+    assert "ddbsc.errors" in edges["ddbsc.cli"]
     assert "ddbsc.scenes" in edges["ddbsc.cli.run"]  # a function's `from ..scenes import`
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
 
