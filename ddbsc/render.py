@@ -19,11 +19,15 @@ import warnings
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .errors import DDBSCError
 from .export import SERIES, read_pvd, svg_outline
+
+if TYPE_CHECKING:
+    import meshio
 
 BACKGROUND = "#1b1b1f"
 REGION = "#f4a6c0"
@@ -68,7 +72,7 @@ def load_run(folder: Path, label: str = "") -> Series:
     n = min(len(v) for v in lists.values())
     if n == 0:
         raise RenderError(f"{folder}: the run has no completed frame")
-    frames = [{name: _read_mesh(folder / lists[name][k][1]) for name in SERIES} for k in range(n)]
+    frames = [{name: read_frame(folder / lists[name][k][1]) for name in SERIES} for k in range(n)]
     times = [t for t, _ in lists["region"][:n]]
     summary_path = folder / "summary.json"
     summary = {}
@@ -82,7 +86,14 @@ def load_run(folder: Path, label: str = "") -> Series:
     return Series(label, folder, times, frames, summary)
 
 
-def _read_mesh(path: Path):
+def read_frame(path: Path) -> meshio.Mesh:
+    """One frame file (VTU) of a run folder as a ``meshio.Mesh``.
+
+    Raises
+    ------
+    RenderError
+        If the file is missing, unreadable or holds an empty mesh.
+    """
     import meshio
 
     if not path.is_file():
