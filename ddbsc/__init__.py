@@ -5,9 +5,9 @@ makes it a Lagrangian system with mass, damping, tension and rigidity, and defor
 under forces and linear constraints.
 """
 
-from .analysis import Equilibrium, Modes, modes, static_solve
 from .assembly import Assembly, assemble
-from .constraints import (
+from .dynamics.analysis import Equilibrium, Modes, modes, static_solve
+from .dynamics.constraints import (
     ConstantRadii,
     Constraint,
     FixDisks,
@@ -18,7 +18,8 @@ from .constraints import (
     Reduction,
     reduce,
 )
-from .curve import DiskBSpline
+from .dynamics.forces import DiskForce, Distributed, Gravity, NormalLoad, PointForce, ramp, sinusoid
+from .dynamics.simulation import Simulation, State
 from .errors import (
     CheckpointError,
     ConstraintError,
@@ -29,10 +30,9 @@ from .errors import (
     SceneError,
     SimulationError,
 )
-from .forces import DiskForce, Distributed, Gravity, NormalLoad, PointForce, ramp, sinusoid
+from .geometry.curve import DiskBSpline
+from .geometry.region import outline, region_mesh
 from .material import Material
-from .region import outline, region_mesh
-from .simulation import Simulation, State
 
 __version__ = "0.1.0"
 

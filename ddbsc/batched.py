@@ -6,7 +6,7 @@ matrix products and LU solves, costs a fraction of the general sparse path (whos
 overhead dominates at this size). :class:`BlockDiagonal` supports what the integrators
 use (``+``, ``-``, scalar ``*``, ``@`` on stacked vectors, the constraint reduction
 ``G^T A G``, a solve), and ``.tocsr()`` gives the sparse matrix;
-:class:`BatchedReduction` is :class:`ddbsc.constraints.Reduction` on such blocks.
+:class:`BatchedReduction` is :class:`ddbsc.dynamics.constraints.Reduction` on such blocks.
 """
 
 from __future__ import annotations
@@ -101,7 +101,7 @@ class BatchedReduction:
     """``p = G q + q0`` with one dense ``G_s`` (n, f) per strand, all of the same size.
 
     The methods used by the time steppers, with the meaning of
-    :class:`ddbsc.constraints.Reduction`'s, on :class:`BlockDiagonal` matrices.
+    :class:`ddbsc.dynamics.constraints.Reduction`'s, on :class:`BlockDiagonal` matrices.
     """
 
     def __init__(self, G: np.ndarray, q0: np.ndarray):

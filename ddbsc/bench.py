@@ -3,7 +3,7 @@
 :func:`bench_strands` is what ``ddbsc bench strands`` prints (the command is
 :mod:`ddbsc.cli.bench`).
 
-The scene: ``N`` strands from :func:`ddbsc.hair.hair_strands` (length 1, 8 cubic control
+The scene: ``N`` strands from :func:`ddbsc.scenes.hair.hair_strands` (length 1, 8 cubic control
 disks, constant radius 0.01, roots spread over 0.5, growing sideways like cantilevers),
 clamped at the root by ``FixDisks([0, 1], "xy")`` with ``ConstantRadii()``, densities
 :data:`MATERIAL`, under
@@ -55,11 +55,11 @@ def peak_rss_mb() -> float:
 
 def strands_simulation(n: int):
     """The benchmark scene: ``n`` clamped strands under gravity as one batched Simulation."""
-    from .constraints import ConstantRadii, FixDisks
-    from .forces import Gravity
-    from .hair import hair_strands
+    from .dynamics.constraints import ConstantRadii, FixDisks
+    from .dynamics.forces import Gravity
+    from .dynamics.simulation import Simulation
     from .material import Material
-    from .simulation import Simulation
+    from .scenes.hair import hair_strands
 
     curves = hair_strands(
         n,

@@ -137,7 +137,7 @@ def _disks(folder: Path, which: int):
     """Centres (n, 2) and radii (n,) of the disks in frame ``which`` of a run folder."""
     import meshio
 
-    from .export import read_pvd
+    from .output.export import read_pvd
 
     entries = read_pvd(folder / "disks.pvd")
     mesh = meshio.read(folder / entries[which][1], file_format="vtu")
@@ -344,7 +344,7 @@ def table(sets: dict[str, list], records: list[dict]) -> tuple[list[str], list[l
 
 def write_outputs(source, sets: dict[str, list], records: list[dict], outdir: Path) -> dict:
     """Write ``sweep.json``, ``sweep.csv``, ``sweep.md`` and ``sweep.png``; return paths."""
-    from .export import write_json, write_text
+    from .output.export import write_json, write_text
 
     header, rows = table(sets, records)
     paths = {"json": outdir / "sweep.json", "csv": outdir / "sweep.csv", "md": outdir / "sweep.md"}
@@ -400,8 +400,8 @@ def final_frames(records: list[dict], outdir: Path, path: Path, columns: int = 4
         import matplotlib.pyplot as plt
     except ImportError:
         return None
-    from .export import SERIES, read_pvd
-    from .render import BACKGROUND, draw_frame, read_frame
+    from .output.export import SERIES, read_pvd
+    from .output.render import BACKGROUND, draw_frame, read_frame
 
     panels = []
     for r in records:

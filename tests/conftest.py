@@ -35,7 +35,8 @@ def clamped_knots(draw, n_ctrl: int, degree: int, domain=(0.0, 1.0), repeats: bo
     """Random clamped knot vector: uniform, or random spans whose lengths differ by at most 4x.
 
     With ``repeats``, one interior knot may be repeated up to ``degree`` times (the most
-    :func:`ddbsc.bspline.validate_knots` allows; at ``degree`` repeats the curve is only C0).
+    :func:`ddbsc.geometry.bspline.validate_knots` allows; at ``degree`` repeats the curve is
+    only C0).
     """
     lo, hi = domain
     n_inner = n_ctrl - degree - 1

@@ -24,7 +24,7 @@ from ddbsc import (
     static_solve,
 )
 from ddbsc.assembly import assemble, default_grid
-from ddbsc.constraints import ConstantRadii, FixEnds
+from ddbsc.dynamics.constraints import ConstantRadii, FixEnds
 
 CONS = (FixEnds(), ConstantRadii())
 

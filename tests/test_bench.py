@@ -8,7 +8,7 @@ import sys
 import pytest
 
 from ddbsc import bench, cli
-from ddbsc.constraints import ConstantRadii, FixDisks
+from ddbsc.dynamics.constraints import ConstantRadii, FixDisks
 
 
 def test_bench_json(capsys):

@@ -7,7 +7,12 @@ import pytest
 from scipy.interpolate import BSpline
 
 from ddbsc import CurveError
-from ddbsc.bspline import basis_derivatives, clamped_uniform_knots, find_span, validate_knots
+from ddbsc.geometry.bspline import (
+    basis_derivatives,
+    clamped_uniform_knots,
+    find_span,
+    validate_knots,
+)
 
 DEGREES = [1, 2, 3, 4, 5]
 

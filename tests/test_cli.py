@@ -14,7 +14,7 @@ import pytest
 from ddbsc import cli
 from ddbsc.cli import run as run_command
 from ddbsc.cli import validate as validate_command
-from ddbsc.export import SERIES, read_pvd
+from ddbsc.output.export import SERIES, read_pvd
 from ddbsc.scenes import builtin_scenes
 
 GOOD = """

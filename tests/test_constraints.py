@@ -10,7 +10,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from ddbsc import DiskBSpline
-from ddbsc.constraints import (
+from ddbsc.dynamics.constraints import (
     ConstantRadii,
     Constraint,
     FixDisks,

@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from scipy.interpolate import BSpline
 
 from ddbsc import CurveError, DDBSCError, DiskBSpline
-from ddbsc.curve import jacobian_coefficients, local_jacobian
+from ddbsc.geometry.curve import jacobian_coefficients, local_jacobian
 
 SETTINGS = settings(max_examples=50, deadline=None)
 
@@ -430,7 +430,7 @@ def test_state_check_accepts_exactly_what_the_curve_accepts(curve, seed, size, s
     """The one validity check of the time step, the solvers and export is the constructor's:
     a state is accepted by ``StateCheck`` if and only if ``DiskBSpline`` accepts its curves."""
     from ddbsc.errors import CurveError
-    from ddbsc.validity import StateCheck
+    from ddbsc.geometry.validity import StateCheck
 
     rng = np.random.default_rng(seed)
     ps = [curve.p + size * rng.standard_normal(curve.p.size) for _ in range(strands)]

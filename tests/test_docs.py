@@ -9,11 +9,11 @@ import pytest
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 MODULES = [
-    "ddbsc.curve",
+    "ddbsc.geometry.curve",
     "ddbsc.material",
     "ddbsc.assembly",
-    "ddbsc.constraints",
-    "ddbsc.simulation",
+    "ddbsc.dynamics.constraints",
+    "ddbsc.dynamics.simulation",
 ]
 
 

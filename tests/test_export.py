@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from ddbsc import DiskBSpline, Material
-from ddbsc.export import (
+from ddbsc.geometry.region import outline
+from ddbsc.output.export import (
     SERIES,
     FrameWriter,
     atomic_write,
@@ -20,7 +21,6 @@ from ddbsc.export import (
     svg_outline,
     write_json,
 )
-from ddbsc.region import outline
 from ddbsc.scenes import load_scene, run_scene
 
 

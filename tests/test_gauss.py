@@ -38,9 +38,9 @@ from ddbsc.assembly import (
 from ddbsc.assembly import integrands as I
 from ddbsc.assembly.backends import numba_gauss as kernels
 from ddbsc.assembly.integrands import COMPONENTS, INDEX
-from ddbsc.curve import jacobian_coefficients
 from ddbsc.errors import CurveError, ParameterError
-from ddbsc.validity import StateCheck
+from ddbsc.geometry.curve import jacobian_coefficients
+from ddbsc.geometry.validity import StateCheck
 
 SETTINGS = settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 

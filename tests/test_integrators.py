@@ -11,9 +11,9 @@ import scipy.sparse as sp
 
 from ddbsc import DiskBSpline, DiskForce, Gravity, Material, Simulation, SimulationError, modes
 from ddbsc.assembly import Assembly, assemble
-from ddbsc.constraints import ConstantRadii, FixEnds, PinPoint, reduce
-from ddbsc.integrators import INERTIA, MASS, SCHEMES
-from ddbsc.simulation import HINT
+from ddbsc.dynamics.constraints import ConstantRadii, FixEnds, PinPoint, reduce
+from ddbsc.dynamics.integrators import INERTIA, MASS, SCHEMES
+from ddbsc.dynamics.simulation import HINT
 
 GRID = (41, 11)
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from ddbsc import DiskBSpline, outline, region_mesh
-from ddbsc.region import end_caps
+from ddbsc.geometry.region import end_caps
 
 
 def tapering():

@@ -194,7 +194,7 @@ def test_lookup_of_an_unregistered_type():
 @pytest.fixture
 def wind():
     """A force type declared by a test: a uniform field, scaled by a factor."""
-    from ddbsc.forces import Distributed
+    from ddbsc.dynamics.forces import Distributed
 
     @registry.scene_type(
         "force",
@@ -277,7 +277,7 @@ def test_the_engine_imports_without_the_scene_loader():
     """forces and constraints declare their types through the registry and the schema alone
     (standard library only), not the loader, builders or runner."""
     code = (
-        "import json, sys, ddbsc.forces, ddbsc.constraints\n"
+        "import json, sys, ddbsc.dynamics.forces, ddbsc.dynamics.constraints\n"
         "print(json.dumps(sorted(m for m in sys.modules if m.startswith('ddbsc.scenes'))))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

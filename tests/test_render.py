@@ -7,8 +7,9 @@ import json
 import numpy as np
 import pytest
 
-from ddbsc import DiskBSpline, cli, render
-from ddbsc.export import FrameWriter, write_json
+from ddbsc import DiskBSpline, cli
+from ddbsc.output import render
+from ddbsc.output.export import FrameWriter, write_json
 
 pytest.importorskip("matplotlib")
 iio = pytest.importorskip("imageio.v3")

@@ -17,7 +17,7 @@ import pytest
 
 from ddbsc import cli
 from ddbsc.errors import CheckpointError
-from ddbsc.export import SERIES, read_pvd
+from ddbsc.output.export import SERIES, read_pvd
 from ddbsc.scenes import load_scene, run_scene
 from ddbsc.scenes.runner import CHECKPOINT
 

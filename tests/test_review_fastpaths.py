@@ -13,10 +13,10 @@ from ddbsc import DiskBSpline, Gravity, Material, Simulation, assembly
 from ddbsc.assembly import Assembly, AssemblyPlan
 from ddbsc.assembly.backends import numba_gauss as kernels
 from ddbsc.batched import BlockDiagonal
-from ddbsc.constraints import ConstantRadii, FixDisks
+from ddbsc.dynamics.constraints import ConstantRadii, FixDisks
 from ddbsc.errors import CurveError, SimulationError
-from ddbsc.hair import hair_strands
-from ddbsc.validity import StateCheck
+from ddbsc.geometry.validity import StateCheck
+from ddbsc.scenes.hair import hair_strands
 
 pytestmark = pytest.mark.skipif(not kernels.AVAILABLE, reason="numba is not installed")
 

@@ -316,7 +316,7 @@ def test_region_lost_between_grid_nodes_is_a_simulation_failure(tmp_path, monkey
     import json
 
     from ddbsc import CurveError, DiskBSpline, SimulationError
-    from ddbsc.simulation import State
+    from ddbsc.dynamics.simulation import State
 
     def curves(self):
         if self.step >= 1:

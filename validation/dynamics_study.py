@@ -12,9 +12,9 @@ import numpy as np
 
 from ddbsc import ConstantRadii, FixEnds, Gravity, Material, Simulation, SimulationError
 from ddbsc.assembly import Assembly, AssemblyPlan
-from ddbsc.constraints import reduce
-from ddbsc.integrators import solve
-from ddbsc.validity import StateCheck
+from ddbsc.dynamics.constraints import reduce
+from ddbsc.dynamics.integrators import solve
+from ddbsc.geometry.validity import StateCheck
 
 from .common import bent_curve, fit_order, fmt, lines, loglog, md_table
 

@@ -22,7 +22,7 @@ from ddbsc import (
     static_solve,
 )
 from ddbsc.assembly import default_grid, finite_difference_grid
-from ddbsc.integrators import solve
+from ddbsc.dynamics.integrators import solve
 
 from .common import (
     fem_reference_module,

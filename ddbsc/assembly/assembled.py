@@ -6,9 +6,9 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..batched import BlockDiagonal
-from ..bspline import basis_derivatives
-from ..curve import DiskBSpline, jacobian_coefficients, local_jacobian
 from ..errors import ParameterError
+from ..geometry.bspline import basis_derivatives
+from ..geometry.curve import DiskBSpline, jacobian_coefficients, local_jacobian
 from ..material import Material
 from .plan import AssemblyPlan
 

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..curve import DiskBSpline
 from ..errors import ParameterError
+from ..geometry.curve import DiskBSpline
 
 #: Minimum u-intervals over the domain, and the nodes along v, of :func:`finite_difference_grid`.
 MIN_INTERVALS, DEFAULT_NV = 80, 21

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..bspline import basis_derivatives
-from ..curve import DiskBSpline
 from ..errors import ParameterError
+from ..geometry.bspline import basis_derivatives
+from ..geometry.curve import DiskBSpline
 from ..material import DENSITIES, Material
 from .backends import Backend, make_backend
 from .grids import GaussGrid, resolve_grid
@@ -135,7 +135,7 @@ class AssemblyPlan:
 
     def region_points(self, p: np.ndarray) -> np.ndarray:
         """``s(u, v)`` at every point, shape (S, nu, nv, 2)."""
-        from ..curve import region_point
+        from ..geometry.curve import region_point
 
         c, dc, r, dr = self.fields(p)
         v = self.grid.v
@@ -143,7 +143,7 @@ class AssemblyPlan:
 
     def coefficients(self, p: np.ndarray) -> np.ndarray:
         """Jacobian coefficients ``A0, A1`` at every point, shape (2, S, nu, nv, 2, 3)."""
-        from ..curve import jacobian_coefficients
+        from ..geometry.curve import jacobian_coefficients
 
         _, dc, r, dr = self.fields(p)
         v = self.grid.v

@@ -19,8 +19,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Render the folder (see :func:`ddbsc.render.render`); its warnings go to stderr."""
-    from ..render import render
+    """Render the folder (see :func:`ddbsc.output.render.render`); its warnings go to stderr."""
+    from ..output.render import render
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RuntimeWarning)

@@ -57,7 +57,7 @@ def build_profile(spec: dict | None) -> Callable[[float], float] | None:
 
 def build_force(spec: dict, body):
     """An engine force from a validated table."""
-    from ..forces import constant
+    from ..dynamics.forces import constant
 
     profile = build_profile(spec.get("profile"))
     return lookup("force", spec["type"]).build(spec, body, constant if profile is None else profile)

@@ -20,10 +20,10 @@ from pathlib import Path
 import numpy as np
 
 # The engine modules that declare the built-in scene types (see .registry).
-from .. import constraints as _constraints  # noqa: F401
-from .. import forces as _forces  # noqa: F401
-from ..curve import DiskBSpline
+from ..dynamics import constraints as _constraints  # noqa: F401
+from ..dynamics import forces as _forces  # noqa: F401
 from ..errors import DDBSCError, SceneError
+from ..geometry.curve import DiskBSpline
 from ..material import Material
 from .schema import SCENE, SchemaError, join, quote, validate
 
@@ -102,7 +102,7 @@ class Run:
     source: str = ""
 
     def simulations(self) -> list:
-        """Fresh :class:`ddbsc.simulation.Simulation` objects, one per body.
+        """Fresh :class:`ddbsc.dynamics.simulation.Simulation` objects, one per body.
 
         Raises
         ------
@@ -126,7 +126,7 @@ class Run:
         return [(self._simulation(members), members) for members in groups.values()]
 
     def _simulation(self, members: list[int]):
-        from ..simulation import Simulation
+        from ..dynamics.simulation import Simulation
         from .build import build_constraint, build_force
 
         bodies = [self.bodies[i] for i in members]

@@ -20,8 +20,9 @@ engine modules declare theirs with :func:`scene_type` on the class (or profile f
 The schema (:data:`ddbsc.scenes.schema.FORCE`, ``CONSTRAINT``, ``PROFILE``), the builders of
 :mod:`ddbsc.scenes.build` and the scene reference read them from here, in the order they were
 registered (the order of error messages such as ``unknown type 'x'; one of ...``). The
-built-in types are registered when :mod:`ddbsc.forces` and :mod:`ddbsc.constraints` are
-imported, which importing ``ddbsc`` (or the scene loader) does.
+built-in types are registered when :mod:`ddbsc.dynamics.forces` and
+:mod:`ddbsc.dynamics.constraints` are imported, which importing ``ddbsc`` (or the scene
+loader) does.
 
 This module and :mod:`ddbsc.scenes.schema` import nothing but the standard library, so that
 the engine modules can declare their types without importing the scene loader.
@@ -59,7 +60,7 @@ class SceneType:
     build : callable
         The engine object of a validated table (defaults filled in): ``build(spec, body)``
         for a constraint, ``build(spec, body, scale)`` for a force (``scale`` is its time
-        profile, :func:`ddbsc.forces.constant` when the table has none), ``build(spec)``
+        profile, :func:`ddbsc.dynamics.forces.constant` when the table has none), ``build(spec)``
         for a profile (returns ``scale(t)``). ``body`` is the
         :class:`~ddbsc.scenes.loader.Body` the object is for.
     example : dict

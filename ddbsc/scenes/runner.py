@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import CheckpointError
-from ..export import SERIES, FrameWriter, atomic_write, json_default, write_json
+from ..output.export import SERIES, FrameWriter, atomic_write, json_default, write_json
 from .loader import Run, Scene
 
 ENERGIES = ("kinetic", "potential", "dissipated", "work")
@@ -204,6 +204,9 @@ def read_checkpoint(path: Path, run: Run) -> dict:
             raise ValueError("energy lists of different lengths")
         out = {"step": int(contents["step"]), "frames": frames, "energies": energies}
         n = int(contents["batches"])
+        present = {k.split(".", 1)[0] for k in contents if k.startswith("batch") and "." in k}
+        if present != {f"batch{i}" for i in range(n)}:  # also bounds the loop below
+            raise ValueError(f"batches = {n}, but the file holds {len(present)} batch entries")
         out["batches"] = [
             {k.split(".", 1)[1]: v for k, v in contents.items() if k.startswith(f"batch{i}.")}
             for i in range(n)
@@ -332,8 +335,8 @@ def run_one(
     resume: bool = False,
 ) -> dict:
     """Run one simulation of a scene into ``outdir``; see :func:`run_scene`."""
+    from ..dynamics.simulation import HINT
     from ..errors import CurveError, SimulationError
-    from ..simulation import HINT
 
     start = time.perf_counter()
     outdir.mkdir(parents=True, exist_ok=True)

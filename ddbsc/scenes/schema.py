@@ -349,7 +349,7 @@ def disk_indices(x) -> str | None:
     return None
 
 
-#: The time profiles ``scale(t)`` of forces (``ddbsc.forces`` registers them).
+#: The time profiles ``scale(t)`` of forces (``ddbsc.dynamics.forces`` registers them).
 PROFILE = Union("profile")
 
 #: The ``profile`` key of every force type.
@@ -359,10 +359,10 @@ PROFILE_FIELD = Field(
     doc="time profile scale(t) multiplying the force (default: 1 at every time)",
 )
 
-#: The force types (``ddbsc.forces`` registers them).
+#: The force types (``ddbsc.dynamics.forces`` registers them).
 FORCE = Union("force")
 
-#: The constraint types (``ddbsc.constraints`` registers them).
+#: The constraint types (``ddbsc.dynamics.constraints`` registers them).
 CONSTRAINT = Union("constraint")
 
 MATERIAL = {

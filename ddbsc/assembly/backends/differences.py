@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...curve import jacobian_coefficients
+from ...geometry.curve import jacobian_coefficients
 from ..grids import difference_matrix, difference_stencil
 from ..terms import DAMPING, MASS
 from . import Backend, Blocks

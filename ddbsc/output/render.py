@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .errors import DDBSCError
+from ..errors import DDBSCError
 from .export import SERIES, read_pvd, svg_outline
 
 if TYPE_CHECKING:

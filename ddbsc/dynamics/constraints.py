@@ -35,9 +35,9 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .errors import ConstraintError, CurveError
-from .scenes.registry import scene_type
-from .scenes.schema import Field, coordinate_letters, disk_indices, finite, matrix, numbers
+from ..errors import ConstraintError, CurveError
+from ..scenes.registry import scene_type
+from ..scenes.schema import Field, coordinate_letters, disk_indices, finite, matrix, numbers
 
 #: Relative size below which a reduced equation counts as zero (linearly dependent).
 RANK_TOL = 1e-10
@@ -584,7 +584,7 @@ def reduce(constraints: Constraint | Iterable[Constraint], curve) -> Reduction:
     Examples
     --------
     >>> from ddbsc import DiskBSpline
-    >>> from ddbsc.constraints import ConstantRadii, FixEnds, PinPoint, reduce
+    >>> from ddbsc.dynamics.constraints import ConstantRadii, FixEnds, PinPoint, reduce
     >>> curve = DiskBSpline([[0, 0, 0.1], [1, 1, 0.1], [2, 1, 0.1], [3, 0, 0.1], [4, 0, 0.1]])
     >>> red = reduce([FixEnds(), ConstantRadii(), PinPoint(0.5)], curve)
     >>> red.G.shape, red.free

@@ -38,8 +38,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .batched import BlockDiagonal
-from .errors import SimulationError
+from ..batched import BlockDiagonal
+from ..errors import SimulationError
 
 SCHEMES = ("implicit", "explicit")
 INERTIA = ("consistent", "paper")

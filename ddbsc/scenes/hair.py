@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .curve import DiskBSpline
-from .errors import ParameterError
+from ..errors import ParameterError
+from ..geometry.curve import DiskBSpline
 
 
 def hair_strands(

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import CurveError
+from ..errors import CurveError
 
 
 def clamped_uniform_knots(n_ctrl: int, degree: int, domain: tuple[float, float] = (0.0, 1.0)):

@@ -27,10 +27,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .assembly import Assembly
-from .errors import ParameterError
-from .scenes.registry import scene_type
-from .scenes.schema import PROFILE_FIELD, Field, finite, numbers, positive
+from ..assembly import Assembly
+from ..errors import ParameterError
+from ..scenes.registry import scene_type
+from ..scenes.schema import PROFILE_FIELD, Field, finite, numbers, positive
 
 Profile = Callable[[float], float]
 

@@ -10,15 +10,15 @@ from functools import cached_property
 
 import numpy as np
 
-from .assembly import Assembly, AssemblyPlan, default_grid
-from .batched import BatchedReduction
+from ..assembly import Assembly, AssemblyPlan, default_grid
+from ..batched import BatchedReduction
+from ..errors import CheckpointError, ConstraintError, ParameterError, SimulationError
+from ..geometry.curve import DiskBSpline
+from ..geometry.validity import StateCheck
+from ..material import Material
 from .constraints import Constraint, reduce, stack
-from .curve import DiskBSpline
-from .errors import CheckpointError, ConstraintError, ParameterError, SimulationError
 from .forces import total_force
 from .integrators import INERTIA, MASS, SCHEMES, Matrices, linear_system, solve, velocity_estimate
-from .material import Material
-from .validity import StateCheck
 
 HINT = "try a smaller dt, the implicit scheme, or ConstantRadii()"
 
@@ -136,7 +136,7 @@ class Simulation:
         Linear constraints, reduced once to ``p = G q + q0`` (section 5.3); a flat list
         applies to every strand.
     forces : iterable of force objects, or one iterable per strand
-        See :mod:`ddbsc.forces`; a flat list applies to every strand.
+        See :mod:`ddbsc.dynamics.forces`; a flat list applies to every strand.
     scheme : {"implicit", "explicit"}
         Eq. (22)/(23) or eq. (24)/(25).
     dt : float
@@ -165,8 +165,8 @@ class Simulation:
     Examples
     --------
     >>> from ddbsc import DiskBSpline, Material, Simulation
-    >>> from ddbsc.constraints import FixEnds
-    >>> from ddbsc.forces import Gravity
+    >>> from ddbsc.dynamics.constraints import FixEnds
+    >>> from ddbsc.dynamics.forces import Gravity
     >>> curve = DiskBSpline([[0, 0, 0.05], [1, 0, 0.05], [2, 0, 0.05], [3, 0, 0.05]])
     >>> sim = Simulation(curve, Material(mu=1, gamma=1, alpha=1), constraints=[FixEnds()],
     ...                  forces=[Gravity([0, -1])], dt=0.01, grid=(41, 11))
@@ -221,7 +221,7 @@ class Simulation:
         self._degree, self._knots = curves[0].degree, curves[0].knots
         p0 = np.concatenate([k.p for k in curves])
         p = self.reduction.expand(self.reduction.project(p0))
-        #: The one test of a state (``ddbsc.validity``): what the curve constructor accepts.
+        #: The one test of a state (``geometry.validity``): what the curve constructor accepts.
         self.validity = StateCheck(self._knots, self._degree, n)
         problem = self.validity.problem(p)
         if problem is not None:

@@ -1,9 +1,9 @@
 """One answer to "is this state a curve?", for the time step, the solvers, studies and export.
 
 A state ``p`` (one strand or a batch) is valid when its coordinates are finite (and below
-:data:`~ddbsc.curve.MAX_COORDINATE`), every radius is positive and the envelope of eq. (4)
+:data:`~ddbsc.geometry.curve.MAX_COORDINATE`), every radius is positive and the envelope of eq. (4)
 exists everywhere: ``|r'(u)| < |c'(u)|`` on the whole domain, not only at sample points.
-This is exactly what :class:`~ddbsc.curve.DiskBSpline` accepts, so a state the step took
+This is exactly what :class:`~ddbsc.geometry.curve.DiskBSpline` accepts, so a state the step took
 can always be turned into a curve (and exported).
 
 The envelope test is fast for the common case: on a knot span ``g = |c'|^2 - r'^2`` is a
@@ -17,9 +17,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import CurveError
 from .bspline import basis_derivatives
 from .curve import MAX_COORDINATE, DiskBSpline, bernstein_matrix
-from .errors import CurveError
 
 try:
     import numba
@@ -99,7 +99,7 @@ class StateCheck:
     --------
     >>> import numpy as np
     >>> from ddbsc import DiskBSpline
-    >>> from ddbsc.validity import StateCheck
+    >>> from ddbsc.geometry.validity import StateCheck
     >>> curve = DiskBSpline([[0, 0, 0.1], [1, 0.2, 0.1], [2, 0, 0.1], [3, 0, 0.1]])
     >>> check = StateCheck(curve.knots, curve.degree)
     >>> check.problem(curve.p) is None

@@ -8,14 +8,14 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from .assembly import Assembly, AssemblyPlan
+from ..assembly import Assembly, AssemblyPlan
+from ..errors import SimulationError
+from ..geometry.curve import DiskBSpline
+from ..geometry.validity import StateCheck
+from ..material import Material
 from .constraints import Constraint, reduce
-from .curve import DiskBSpline
-from .errors import SimulationError
 from .forces import total_force
 from .integrators import solve
-from .material import Material
-from .validity import StateCheck
 
 
 @dataclass(frozen=True)

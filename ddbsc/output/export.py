@@ -17,8 +17,8 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from .curve import DiskBSpline
-from .region import outline, region_mesh
+from ..geometry.curve import DiskBSpline
+from ..geometry.region import outline, region_mesh
 
 #: The series written for every frame, in order; each has its own ``.pvd`` collection.
 SERIES = ("region", "outline", "skeleton", "disks")

@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 
+from ..errors import CurveError
 from .bspline import (
     basis_derivatives,
     basis_rows,
@@ -17,7 +18,6 @@ from .bspline import (
     real_array,
     validate_knots,
 )
-from .errors import CurveError
 
 #: Largest coordinate magnitude accepted: the geometry squares coordinates (|c'|^2).
 MAX_COORDINATE = 1e150
@@ -278,7 +278,7 @@ class DiskBSpline:
         """A curve from arrays already known to be valid, without any check.
 
         Like scipy's ``BSpline.construct_fast``: for code that has checked the state itself
-        (the time loop does, with :class:`ddbsc.validity.StateCheck`, which accepts exactly
+        (the time loop does, with :class:`ddbsc.geometry.validity.StateCheck`, which accepts exactly
         what ``__init__`` accepts). Nothing is copied or validated: ``disks`` (N, 3) float,
         ``knots`` (N + degree + 1,) float and ``degree`` must be what ``__init__`` would
         have made of them, or the curve's methods give wrong results.
