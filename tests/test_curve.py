@@ -445,3 +445,35 @@ def test_state_check_accepts_exactly_what_the_curve_accepts(curve, seed, size, s
     assert (problem is None) == all(accepted), problem
     if problem is not None and strands > 1 and "region lost" in problem:
         assert f"strand {accepted.index(False)}" in problem
+
+
+@settings(max_examples=30, deadline=None)
+@given(data=curve_and_points(n_points=8))
+def test_derivatives_are_the_derivatives_of_evaluate(data):
+    """``derivatives`` (jets) against fourth-order central differences of ``evaluate``."""
+    curve, u, v = data
+    lo, hi = curve.domain
+    h = 1e-3 * (hi - lo)
+    inner = (
+        (u > lo + 3 * h) & (u < hi - 3 * h) & np.all(np.abs(u[:, None] - curve.knots) > 3 * h, 1)
+    )
+    u, v = u[inner], np.clip(v[inner], -1 + 3e-3, 1 - 3e-3)
+    if u.size == 0:
+        return
+    d = curve.derivatives(u, v)
+
+    def diff(f, x, step):
+        return (-f(x + 2 * step) + 8 * f(x + step) - 8 * f(x - step) + f(x - 2 * step)) / (
+            12 * step
+        )
+
+    s = curve.evaluate
+    scale = np.abs(d).max()
+    np.testing.assert_allclose(d[:, 0], s(u, v), atol=1e-14 * scale)
+    np.testing.assert_allclose(d[:, 1], diff(lambda x: s(x, v), u, h), atol=1e-8 * scale)
+    np.testing.assert_allclose(d[:, 2], diff(lambda y: s(u, y), v, 1e-3), atol=1e-8 * scale)
+    su = lambda uu, vv: curve.derivatives(uu, vv)[:, 1]  # noqa: E731
+    sv = lambda uu, vv: curve.derivatives(uu, vv)[:, 2]  # noqa: E731
+    np.testing.assert_allclose(d[:, 3], diff(lambda x: su(x, v), u, h), atol=1e-7 * scale)
+    np.testing.assert_allclose(d[:, 4], diff(lambda y: su(u, y), v, 1e-3), atol=1e-7 * scale)
+    np.testing.assert_allclose(d[:, 5], diff(lambda y: sv(u, y), v, 1e-3), atol=1e-7 * scale)

@@ -35,11 +35,12 @@ from ddbsc.assembly import (
     default_grid,
     finite_difference_grid,
 )
-from ddbsc.assembly import integrands as I
 from ddbsc.assembly.backends import numba_gauss as kernels
-from ddbsc.assembly.integrands import COMPONENTS, INDEX
+from ddbsc.assembly.integrands import INDEX
 from ddbsc.errors import CurveError, ParameterError
+from ddbsc.geometry import jets as J
 from ddbsc.geometry.curve import jacobian_coefficients
+from ddbsc.geometry.jets import COMPONENTS
 from ddbsc.geometry.validity import StateCheck
 
 SETTINGS = settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -239,12 +240,12 @@ class Jet:
         return self.c[i]
 
     def __add__(self, o):
-        return Jet(*I.jet_add(self.c, Jet.lift(o).c))
+        return Jet(*J.jet_add(self.c, Jet.lift(o).c))
 
     __radd__ = __add__
 
     def __neg__(self):
-        return Jet(*I.jet_scale(self.c, -1.0))
+        return Jet(*J.jet_scale(self.c, -1.0))
 
     def __sub__(self, o):
         return self + (-Jet.lift(o))
@@ -254,18 +255,18 @@ class Jet:
 
     def __mul__(self, o):
         if not isinstance(o, Jet):
-            return Jet(*I.jet_scale(self.c, o))
-        return Jet(*I.jet_mul(self.c, o.c))
+            return Jet(*J.jet_scale(self.c, o))
+        return Jet(*J.jet_mul(self.c, o.c))
 
     __rmul__ = __mul__
 
     def __truediv__(self, o):
         if not isinstance(o, Jet):
             return self * (1.0 / o)
-        return Jet(*I.jet_mul(self.c, I.jet_recip(o.c)))
+        return Jet(*J.jet_mul(self.c, J.jet_recip(o.c)))
 
     def __rtruediv__(self, o):
-        return Jet(*I.jet_recip(self.c)) * o
+        return Jet(*J.jet_recip(self.c)) * o
 
     def __pow__(self, n):
         assert n == 2
@@ -273,7 +274,7 @@ class Jet:
 
 
 def jet_sqrt(x):
-    return Jet(*I.jet_sqrt(x.c)) if isinstance(x, Jet) else np.sqrt(x)
+    return Jet(*J.jet_sqrt(x.c)) if isinstance(x, Jet) else np.sqrt(x)
 
 
 @functools.cache
@@ -379,23 +380,23 @@ def test_jet_rules_by_hand():
     x = np.array([0.5, 1.0, 2.0])
     a = (x, 1.0, 0.0, 0.5, 0.0, 0.0)  # u-only
     b = (x + 1, 0.0, 2.0, 0.0, 0.0, -1.0)  # v-only
-    prod = I.jet_mul(a, b)
+    prod = J.jet_mul(a, b)
     np.testing.assert_allclose(prod[INDEX[1, 1]], 1.0 * 2.0)  # a_u b_v
     np.testing.assert_allclose(prod[INDEX[2, 0]], 0.5 * (x + 1))
     np.testing.assert_allclose(prod[INDEX[0, 2]], -x)
     for c in range(6):  # the u-only product skips the v terms of its second factor
-        np.testing.assert_array_equal(I.jet_mul_u(b, a)[c], I.jet_mul(b, a)[c])
-    inv = I.jet_recip(a)
+        np.testing.assert_array_equal(J.jet_mul_u(b, a)[c], J.jet_mul(b, a)[c])
+    inv = J.jet_recip(a)
     np.testing.assert_allclose(inv[0], 1 / x)
     np.testing.assert_allclose(inv[1], -1 / x**2)
     np.testing.assert_allclose(inv[3], 2 / x**3 - 0.5 / x**2)
-    root = I.jet_sqrt(a)
+    root = J.jet_sqrt(a)
     np.testing.assert_allclose(root[1], 0.5 / np.sqrt(x))
     np.testing.assert_allclose(root[3], -0.25 * x**-1.5 + 0.25 / np.sqrt(x))
     assert all(not np.any(root[i]) for i in (2, 4, 5)) and all(
         not np.any(inv[i]) for i in (2, 4, 5)
     )
-    np.testing.assert_allclose(I.one_minus(a)[0], 1 - x)
+    np.testing.assert_allclose(J.one_minus(a)[0], 1 - x)
 
 
 # == 2. exact coefficients ======================================================================

@@ -146,7 +146,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .jit import register_jitable
+from ..jit import register_jitable
 
 
 @register_jitable

@@ -8,14 +8,9 @@ code on arrays of all points at once. So the two backends cannot disagree about 
 integrated; they differ only in how the sums are organised (``tests/test_kernels.py``
 holds them together to 1e-12).
 
-Jets
-----
-A *jet* is a 6-tuple ``(f, f_u, f_v, f_uu, f_uv, f_vv)``: a value with its exact first and
-second partial derivatives in (u, v). The arithmetic below propagates them by the chain
-and Leibniz rules, so that eq. (4) and the closed form of J, written as jet arithmetic,
-give ``J_u, J_v, J_uu, J_uv, J_vv`` exactly: no finite differences, no symbolic algebra.
-Components may be numbers or arrays of broadcastable shapes (a quantity of u alone has a
-length-1 v axis).
+The closed form of J is written in jet arithmetic (:mod:`ddbsc.geometry.jets`), which
+carries exact (u, v)-derivatives along, so that ``J_u, J_v, J_uu, J_uv, J_vv`` come out
+exactly: no finite differences, no symbolic algebra.
 
 The closed form is that of ``DiskBSpline.jacobian_coefficients`` (see ``docs/math.md``,
 "The Jacobian in closed form"); ``tests/test_gauss.py`` checks the value components
@@ -26,90 +21,23 @@ from __future__ import annotations
 
 import numpy as np
 
-from .jit import register_jitable
+from ..geometry.jets import (  # noqa: F401 - COMPONENTS is part of this module's API
+    COMPONENTS,
+    jet_add,
+    jet_mul,
+    jet_mul_u,
+    jet_recip,
+    jet_scale,
+    jet_sqrt,
+    one_minus,
+)
+from ..jit import register_jitable
 from .tangent_code import rotated_lambda_hessian
 
-#: Names of the six jet components, in storage order.
-COMPONENTS = ("f", "u", "v", "uu", "uv", "vv")
 #: ``INDEX[a, b]``: component of the derivative of order (a, b) in (u, v), -1 if none.
 INDEX = np.array([[0, 2, 5], [1, 4, -1], [3, -1, -1]], dtype=np.int64)
 #: ``COMB[a, i]``: binomial coefficient C(a, i) for a <= 2.
 COMB = np.array([[1, 0, 0, 0], [1, 1, 0, 0], [1, 2, 1, 0]], dtype=np.float64)
-
-
-# -- jet arithmetic ---------------------------------------------------------------------
-@register_jitable
-def jet_mul(a, b):
-    """Product of two jets."""
-    f, fu, fv, fuu, fuv, fvv = a
-    g, gu, gv, guu, guv, gvv = b
-    return (
-        f * g,
-        fu * g + f * gu,
-        fv * g + f * gv,
-        fuu * g + 2.0 * fu * gu + f * guu,
-        fuv * g + fu * gv + fv * gu + f * guv,
-        fvv * g + 2.0 * fv * gv + f * gvv,
-    )
-
-
-@register_jitable
-def jet_mul_u(a, g):
-    """``a * g`` for a jet ``g`` of u alone (its v components are zero): fewer terms."""
-    f, fu, fv, fuu, fuv, fvv = a
-    g0, gu, _, guu, _, _ = g
-    return (
-        f * g0,
-        fu * g0 + f * gu,
-        fv * g0,
-        fuu * g0 + 2.0 * fu * gu + f * guu,
-        fuv * g0 + fv * gu,
-        fvv * g0,
-    )
-
-
-@register_jitable
-def jet_add(a, b):
-    return (a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3], a[4] + b[4], a[5] + b[5])
-
-
-@register_jitable
-def jet_scale(a, s):
-    """``s * a`` for a number (or array) ``s`` without derivatives."""
-    return (a[0] * s, a[1] * s, a[2] * s, a[3] * s, a[4] * s, a[5] * s)
-
-
-@register_jitable
-def jet_chain(a, d0, d1, d2):
-    """``phi(a)`` from ``phi, phi', phi''`` at the value of ``a``."""
-    _, fu, fv, fuu, fuv, fvv = a
-    return (
-        d0,
-        d1 * fu,
-        d1 * fv,
-        d2 * fu * fu + d1 * fuu,
-        d2 * fu * fv + d1 * fuv,
-        d2 * fv * fv + d1 * fvv,
-    )
-
-
-@register_jitable
-def jet_recip(a):
-    inv = 1.0 / a[0]
-    return jet_chain(a, inv, -inv * inv, 2.0 * inv * inv * inv)
-
-
-@register_jitable
-def jet_sqrt(a):
-    root = np.sqrt(a[0])
-    half = 0.5 / root
-    return jet_chain(a, root, half, -half / (2.0 * a[0]))
-
-
-@register_jitable
-def one_minus(a):
-    """``1 - a``."""
-    return (1.0 - a[0], -a[1], -a[2], -a[3], -a[4], -a[5])
 
 
 # -- the integrands -------------------------------------------------------------------

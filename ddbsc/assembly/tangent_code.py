@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .jit import register_jitable
+from ..jit import register_jitable
 
 
 @register_jitable

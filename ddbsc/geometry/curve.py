@@ -382,6 +382,30 @@ class DiskBSpline:
         block = np.ascontiguousarray(out.transpose(3, 0, 1, 2))
         return first.reshape(shape), block.reshape(shape + (2, 3 * (p + 1)))
 
+    def derivatives(self, u, v) -> np.ndarray:
+        """``s`` and its exact first and second derivatives in (u, v), by jets.
+
+        Returns
+        -------
+        ndarray, shape ``broadcast(u, v).shape + (6, 2)``
+            ``s, s_u, s_v, s_uu, s_uv, s_vv`` (:data:`ddbsc.geometry.jets.COMPONENTS`).
+
+        Examples
+        --------
+        >>> from ddbsc import DiskBSpline
+        >>> curve = DiskBSpline([[0, 0, 0.1], [1, 1, 0.2], [2, 0, 0.2], [3, 1, 0.1]])
+        >>> d = curve.derivatives(0.3, 0.5)
+        >>> bool(abs(d[0] - curve.evaluate(0.3, 0.5)).max() < 1e-15)
+        True
+        """
+        from .jets import region_jet
+
+        u, v = np.broadcast_arrays(np.asarray(u, dtype=float), np.asarray(v, dtype=float))
+        d = np.moveaxis(self._derivatives(u, 3), (-2, -1), (0, 1))  # (4, 3, ...)
+        sx, sy = region_jet(d, v)
+        out = np.stack([np.stack(np.broadcast_arrays(*c, u), 0)[:6] for c in (sx, sy)], -1)
+        return np.moveaxis(out, 0, -2)
+
     def jacobian(self, u, v) -> np.ndarray:
         """Jacobian ``J = ds/dp`` of eq. (8), dense, shape (..., 2, 3N)."""
         first, block = self.jacobian_local(u, v)

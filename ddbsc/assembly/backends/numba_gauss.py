@@ -46,13 +46,16 @@ _PARALLEL_LOCK = threading.Lock()
 def _drop_stale_cache() -> None:
     """Delete this module's numba cache if the integrands it compiles in have changed.
 
-    numba keys a cached kernel on its own source file only: an edit of
-    ``integrands.py`` (where what the kernels integrate is written) would otherwise leave
-    the old kernels in the cache. A digest of both files is kept beside the cache.
+    numba keys a cached kernel on its own source file only: an edit of the files whose
+    functions the kernels compile in (``integrands.py``, ``tangent_code.py``,
+    ``geometry/jets.py``) would otherwise leave the old kernels in the cache. A digest of
+    those files is kept beside the cache.
     """
     here = Path(__file__)
     cache = here.parent / "__pycache__"
-    sources = (here, here.parent.parent / "integrands.py")
+    assembly = here.parent.parent
+    sources = (here, assembly / "integrands.py", assembly / "tangent_code.py")
+    sources += (assembly.parent / "geometry" / "jets.py",)
     digest = hashlib.sha256(b"".join(f.read_bytes() for f in sources)).hexdigest()
     stamp = cache / f"{here.stem}.sources"
     try:
