@@ -14,6 +14,12 @@ error of the engine's default Gauss grid and of the paper's finite-difference gr
 engine's own Gauss rule (``order = 2 q - 1, refine = 0, v_elements = 1``) it must agree with the
 engine to round-off, which checks the engine's code rather than its rule.
 
+Beyond the matrices of the paper (:mod:`fem_reference.geometric`): the elastic force
+``K(p) p``, its exact Jacobian ``H = K + G`` (the tangent stiffness, with the geometric part
+``G`` from the symbolic second derivatives of eq. 4 in ``p``) and the load stiffness of
+distributed forces and gravity. All of them take complex disks, so that complex steps check
+them to round-off.
+
 Examples
 --------
 >>> from ddbsc import DiskBSpline, Material
@@ -45,11 +51,21 @@ from .assembly import (
     region_derivatives,
     v_breakpoints,
 )
+from .geometric import (
+    LOAD_KINDS,
+    elastic_force,
+    geometric_stiffness,
+    load_force,
+    load_stiffness,
+    tangent,
+    tangent_convergence,
+)
 
 __all__ = [
     "DEFAULT_ORDER",
     "DEFAULT_REFINE",
     "DEFAULT_V_ELEMENTS",
+    "LOAD_KINDS",
     "MAX_V_LAYERS",
     "STIFFNESS_TERMS",
     "FEMAssembly",
@@ -59,11 +75,17 @@ __all__ = [
     "convergence",
     "density_values",
     "distributed_force",
+    "elastic_force",
     "energy",
     "envelope_ratio",
+    "geometric_stiffness",
     "jacobian",
+    "load_force",
+    "load_stiffness",
     "order_study",
     "quadrature",
     "region_derivatives",
+    "tangent",
+    "tangent_convergence",
     "v_breakpoints",
 ]

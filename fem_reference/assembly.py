@@ -343,7 +343,7 @@ def _is_zero(material, name: str) -> bool:
 class _LocalJacobians:
     """Compact Jacobians at the quadrature points: only the active disks of each element."""
 
-    def __init__(self, curve, quad: Quadrature):
+    def __init__(self, curve, quad: Quadrature, disks=None):
         self.quad = quad
         self.n = curve.n_disks
         self.width = curve.degree + 1
@@ -352,7 +352,9 @@ class _LocalJacobians:
         self.local = np.take_along_axis(
             ders, np.broadcast_to(idx[None, :, None, :], ders.shape[:3] + (self.width,)), axis=-1
         )  # (4, ne, nq, p + 1)
-        self.args, _ = _geometry_arguments(ders, np.asarray(curve.disks, dtype=float), quad.v)
+        disks = np.asarray(curve.disks, dtype=float) if disks is None else np.asarray(disks)
+        self.disks = disks
+        self.args, self.jet = _geometry_arguments(ders, disks, quad.v)  # jet: (4, ne, nq, 3)
         self.columns = (3 * quad.first[:, None] + np.arange(3 * self.width)).astype(np.intp)
 
     def block(self, name: str) -> np.ndarray:

@@ -171,3 +171,116 @@ def offset_derivatives():
         return out.reshape(out.shape[:-1] + (6, 2))
 
     return derivatives
+
+
+# -- second parameter derivatives of the region (the geometric stiffness) ---------------------
+#: Second parameter derivatives of the region available from :func:`hessian_coefficients`:
+#: the name of the region derivative ``D s`` whose Hessian in ``p`` is wanted, and ``D``.
+SECOND_DERIVATIVES = {
+    "s": (),
+    "su": ("u",),
+    "sv": ("v",),
+    "suu": ("u", "u"),
+    "suv": ("u", "v"),
+    "svv": ("v", "v"),
+}
+
+# The local jet variables that s depends on, by (basis derivative m, coordinate k): disk i's
+# coordinate k enters c^(m) (k = x, y) or r^(m) (k = r) with the factor N_i^(m). The
+# position c = c^(0) enters s linearly (s = c + f), so it has no second derivatives: None.
+_JET = {
+    (0, 0): None,
+    (0, 1): None,
+    (0, 2): r0,
+    (1, 0): c1x,
+    (1, 1): c1y,
+    (1, 2): r1,
+}
+
+
+def _is_zero_matrix(matrix: sp.Matrix) -> bool:
+    return all(sp.sympify(e) == 0 for e in matrix)
+
+
+def _hessian_base() -> dict[tuple[int, int], sp.Matrix]:
+    """``d^2 s / dp_(i,k) dp_(j,l) = sum_(m,n) C_mn[a, 3k + l] N_i^(m) N_j^(n)``, m, n in {0, 1}.
+
+    ``C_mn[a, 3k + l] = d^2 f_a / dq_(m,k) dq_(n,l)`` with the jet variables of ``_JET``.
+    """
+    f = _offset()
+    out = {}
+    for m in (0, 1):
+        for n in (0, 1):
+            c = sp.zeros(2, 9)
+            for k in range(3):
+                for ll in range(3):
+                    qa, qb = _JET[m, k], _JET[n, ll]
+                    if qa is None or qb is None:
+                        continue
+                    for a in range(2):
+                        c[a, 3 * k + ll] = sp.diff(f[a], qa, qb)
+            if not _is_zero_matrix(c):
+                out[m, n] = c
+    return out
+
+
+def _apply_pairs(terms: dict, direction: str) -> dict:
+    """Differentiate ``sum_(m,n) C_mn N_i^(m) N_j^(n)`` once in ``direction`` ('u' or 'v').
+
+    The total u-derivative of ``C N_i^(m) N_j^(n)`` is
+    ``(D_u C) N_i^(m) N_j^(n) + C N_i^(m+1) N_j^(n) + C N_i^(m) N_j^(n+1)``.
+    """
+    if direction == "v":
+        out = {key: c.applyfunc(_dv) for key, c in terms.items()}
+        return {key: c for key, c in out.items() if not _is_zero_matrix(c)}
+    out: dict = {}
+    for (m, n), c in terms.items():
+        for key, value in (((m, n), _du(c)), ((m + 1, n), c), ((m, n + 1), c)):
+            out[key] = out[key] + value if key in out else value
+    return {key: c for key, c in out.items() if not _is_zero_matrix(c)}
+
+
+@cache
+def hessian_coefficients(name: str):
+    """Numeric coefficients of the second parameter derivative of ``s`` or of one of its
+    (u, v)-derivatives.
+
+    With ``D`` the derivative named by ``name`` (a key of :data:`SECOND_DERIVATIVES`),
+
+    .. math:: D \\frac{\\partial^2 s}{\\partial p_{i,k} \\partial p_{j,l}}
+        = \\sum_{(m, n)} C_{mn}[:, k, l]\\, N_i^{(m)}(u)\\, N_j^{(n)}(u),
+
+    where ``k, l`` are the coordinates (x, y, r) of disks ``i`` and ``j``. The base case
+    ``C_mn = d^2 f / dq_m dq_n`` (``f = s - c`` of eq. 4, ``q`` the jet variables
+    ``r, c', r'`` that multiply ``N`` or ``N'``) is derived with sympy; ``D_u`` and ``D_v``
+    act as in :func:`jacobian_coefficients`, the u-derivative of the two basis factors
+    giving the terms ``(m + 1, n)`` and ``(m, n + 1)``.
+
+    Parameters
+    ----------
+    name : str
+        ``"s", "su", "sv", "suu", "suv"`` or ``"svv"``.
+
+    Returns
+    -------
+    callable
+        ``func(*ARGUMENTS)`` returning an array of shape ``(..., P, 2, 3, 3)``: ``C_mn`` for
+        the ``P`` pairs.
+    tuple of (int, int)
+        The ``P`` pairs ``(m, n)`` of basis derivatives, in the order of the output.
+    """
+    if name not in SECOND_DERIVATIVES:
+        raise ValueError(f"name must be one of {tuple(SECOND_DERIVATIVES)}, got {name!r}")
+    terms = _hessian_base()
+    for direction in SECOND_DERIVATIVES[name]:
+        terms = _apply_pairs(terms, direction)
+    pairs = tuple(sorted(terms))
+    flat = [terms[key][a, j] for key in pairs for a in range(2) for j in range(9)]
+    func = _lambdify(flat)
+    npairs = len(pairs)
+
+    def coefficients(*args):
+        out = func(*args)
+        return out.reshape(out.shape[:-1] + (npairs, 2, 3, 3))
+
+    return coefficients, pairs

@@ -1,0 +1,288 @@
+"""Tests of the reference tangent stiffness ``H = d(K(p) p)/dp = K + G`` and the load stiffness.
+
+``fem_reference`` is held to its own force: ``H`` against complex steps of
+``fem_reference.elastic_force`` (``K(p) p``) and the load stiffness against complex steps of
+``fem_reference.load_force``, on random valid curves of degrees 2 to 5, thin and fat; then to
+identities that do not involve a derivative code at all (symmetry, Euler's ``H p = K p``,
+translation and rotation invariance, second differences of ``fem_reference.energy``, which
+integrates ``|D s|^2`` directly), and to convergence in the quadrature. The engine is not used:
+its tangent stiffness is to be compared with this one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import MAX_TURN, polygon_disks
+from scipy.linalg import eigh
+
+import fem_reference as fr
+from ddbsc import DiskBSpline, Material
+
+MATERIAL = Material(mu=1.3, gamma=0.4, alpha=(1.0, 2.0), beta=(0.1, 0.2, 0.3))
+#: Table 1 of the paper.
+TABLE1 = Material(mu=30, gamma=10, alpha=40, beta=10)
+#: A cheap fixed rule: the identities hold for every fixed rule, so they are tested on this.
+RULE = {"order": 8, "refine": 1}
+#: The fat cubic of the brief (max |r'|/|c'| = 0.67).
+FAT_CUBIC = [[0, 0, 0.2], [1, 0.3, 0.5], [2, 0, 1.0], [3, 0.3, 0.3]]
+LOADS = {"force": [0.3, -1.0], "gravity": [0.2, -9.81]}
+
+
+def random_curve(seed: int, degree: int, ratio: float) -> DiskBSpline:
+    """A random valid curve of ``degree`` with ``max |r'|/|c'|`` scaled to ``ratio``.
+
+    A control polygon of legs in [1, 2] turning by at most 30 degrees per vertex (as in
+    ``conftest``), random radii, random clamped knots (a repeated one for degree >= 3) on a
+    shifted domain; then every radius is scaled so that the envelope ratio is ``ratio``.
+    """
+    rng = np.random.default_rng(seed)
+    n = degree + 1 + int(rng.integers(1, 4))
+    legs = rng.uniform(1.0, 2.0, n - 1)
+    turns = rng.uniform(-MAX_TURN, MAX_TURN, n - 2)
+    radii = np.clip(
+        0.6 + np.concatenate([[0.0], np.cumsum(rng.uniform(-0.3, 0.3, n - 1))]), 0.1, None
+    )
+    disks = polygon_disks(rng.uniform(-3, 3, 2), rng.uniform(-np.pi, np.pi), legs, turns, radii)
+    gaps = rng.uniform(1.0, 3.0, n - degree)
+    inner = np.cumsum(gaps)[:-1] / gaps.sum()
+    if degree >= 3 and inner.size >= 2:
+        inner[1] = inner[0]  # a double knot
+    lo = float(rng.uniform(-1.0, 1.0))
+    knots = lo + 2.0 * np.concatenate([np.zeros(degree + 1), inner, np.ones(degree + 1)])
+    curve = DiskBSpline(disks, degree, knots)
+    disks[:, 2] *= ratio / fr.envelope_ratio(curve)
+    return DiskBSpline(disks, degree, knots)
+
+
+CASES = [(degree, ratio) for degree in (2, 3, 4, 5) for ratio in (0.1, 0.6)]
+
+
+def _complex_jacobian(func, curve, step=1e-30):
+    """``d func(disks) / dp`` (shape func.shape + (3N,)) by complex steps."""
+    p = curve.disks.astype(complex).ravel()
+    columns = []
+    for k in range(p.size):
+        q = p.copy()
+        q[k] += 1j * step
+        columns.append(np.asarray(func(q.reshape(-1, 3))).imag / step)
+    return np.stack(columns, axis=-1)
+
+
+def _rotation_generator(n: int) -> np.ndarray:
+    """``W`` with ``W p`` the velocity of ``p`` under a unit rotation rate about the origin."""
+    out = np.zeros((3 * n, 3 * n))
+    for i in range(n):
+        out[3 * i, 3 * i + 1] = -1.0
+        out[3 * i + 1, 3 * i] = 1.0
+    return out
+
+
+def _rotated(curve, angle: float, shift=(0.0, 0.0)) -> DiskBSpline:
+    c, s = np.cos(angle), np.sin(angle)
+    disks = curve.disks.copy()
+    disks[:, :2] = disks[:, :2] @ np.array([[c, s], [-s, c]]) + shift
+    return DiskBSpline(disks, curve.degree, curve.knots)
+
+
+# -- the tangent against its own force -------------------------------------------------------
+@pytest.mark.parametrize(("degree", "ratio"), CASES)
+def test_tangent_is_complex_step_of_the_force(degree, ratio):
+    curve = random_curve(10 * degree + int(10 * ratio), degree, ratio)
+    assert fr.envelope_ratio(curve) == pytest.approx(ratio, rel=1e-12)
+    h = fr.tangent(curve, MATERIAL, **RULE)
+    want = _complex_jacobian(lambda d: fr.elastic_force(curve, MATERIAL, **RULE, disks=d), curve)
+    scale = np.abs(h).max()
+    assert np.abs(h - want).max() <= 1e-12 * scale
+    assert np.abs(h - h.T).max() <= 1e-13 * scale
+    # the force is K(p) p, and Euler (U homogeneous of degree 2 in p): H p = K p, i.e. G p = 0
+    k = fr.assemble(curve, MATERIAL, **RULE).K
+    force = fr.elastic_force(curve, MATERIAL, **RULE)
+    np.testing.assert_allclose(force, k @ curve.p, rtol=0, atol=1e-13 * np.abs(force).max())
+    np.testing.assert_allclose(h @ curve.p, force, rtol=0, atol=1e-12 * np.abs(force).max())
+    g = fr.geometric_stiffness(curve, MATERIAL, **RULE)
+    assert np.linalg.norm(g) > 1e-3 * np.linalg.norm(k.toarray())  # G is not negligible
+
+
+@pytest.mark.parametrize("term", [name for name, _ in fr.STIFFNESS_TERMS])
+def test_each_term_of_the_tangent_is_complex_step_of_its_force(term):
+    """Term by term (a single density nonzero), with a density varying in u and v."""
+    curve = random_curve(7, 3, 0.6)
+    values = dict.fromkeys(("alpha11", "alpha22", "beta11", "beta12", "beta22"), 0.0)
+    values[term] = lambda u, v: 1.0 + 0.3 * u**2 + 0.2 * v + 0.1 * v**2
+    material = Material(
+        mu=1.0,
+        alpha=(values["alpha11"], values["alpha22"]),
+        beta=(values["beta11"], values["beta12"], values["beta22"]),
+    )
+    h = fr.tangent(curve, material, **RULE)
+    want = _complex_jacobian(lambda d: fr.elastic_force(curve, material, **RULE, disks=d), curve)
+    assert np.abs(h - want).max() <= 1e-12 * np.abs(h).max()
+    assert np.abs(h - h.T).max() <= 1e-13 * np.abs(h).max()
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_tangent_is_the_second_difference_of_the_energy(seed):
+    """``d^T H d`` against fourth-order second differences of ``fr.energy`` along random
+    directions: the energy integrates ``|D s|^2`` from the region's own derivatives, without
+    J, K or any Hessian coefficient."""
+    curve = random_curve(100 + seed, 3, 0.5)
+    rule = dict(RULE, v_elements=6)  # a fixed mesh: the graded one would follow p
+    h = fr.tangent(curve, MATERIAL, **rule)
+    rng = np.random.default_rng(seed)
+    step = 2e-3
+    for _ in range(3):
+        d = rng.standard_normal(curve.p.size)
+        d /= np.linalg.norm(d)
+        e = [
+            fr.energy(curve.with_p(curve.p + t * step * d), MATERIAL, **rule) for t in range(-2, 3)
+        ]
+        second = (-e[0] + 16 * e[1] - 30 * e[2] + 16 * e[3] - e[4]) / (12 * step**2)
+        assert second == pytest.approx(d @ h @ d, rel=1e-7, abs=1e-7 * np.abs(h).max())
+
+
+@pytest.mark.parametrize("ratio", [0.1, 0.6])
+def test_tangent_is_rigid_motion_invariant(ratio):
+    """U(R p + t) = U(p): H t = 0, H (W p) = W F (differentiate F(R p) = R F(p) in the angle) and
+    H(R p) = R H(p) R^T, for a random angle and exactly 90 and 180 degrees."""
+    curve = random_curve(3, 4, ratio)
+    n = curve.n_disks
+    h = fr.tangent(curve, MATERIAL, **RULE)
+    force = fr.elastic_force(curve, MATERIAL, **RULE)
+    scale = np.abs(h).max() * np.abs(curve.p).max()
+    for axis in (0, 1):
+        t = np.zeros(3 * n)
+        t[axis::3] = 1.0
+        assert np.abs(h @ t).max() <= 1e-12 * np.abs(h).max()
+    w = _rotation_generator(n)
+    np.testing.assert_allclose(h @ (w @ curve.p), w @ force, rtol=0, atol=1e-12 * scale)
+    for angle in (0.83, np.pi / 2, np.pi):
+        moved = _rotated(curve, angle, (1.5, -2.0))
+        rot = np.eye(3 * n)
+        c, s = np.cos(angle), np.sin(angle)
+        for i in range(n):
+            rot[3 * i : 3 * i + 2, 3 * i : 3 * i + 2] = [[c, -s], [s, c]]
+        got = fr.tangent(moved, MATERIAL, **RULE)
+        np.testing.assert_allclose(got, rot @ h @ rot.T, rtol=0, atol=1e-11 * np.abs(h).max())
+
+
+def test_geometric_stiffness_without_stiffness_is_zero():
+    curve = random_curve(1, 3, 0.3)
+    g = fr.geometric_stiffness(curve, Material(mu=1.0))
+    assert g.shape == (3 * curve.n_disks,) * 2 and not g.any()
+    only_k = fr.assemble(curve, Material(mu=1.0)).K.toarray()
+    np.testing.assert_array_equal(fr.tangent(curve, Material(mu=1.0)), only_k)
+
+
+# -- load stiffness ---------------------------------------------------------------------------
+@pytest.mark.parametrize(("degree", "ratio"), [(2, 0.6), (3, 0.1), (5, 0.6)])
+def test_load_stiffness_is_complex_step_of_the_load_force(degree, ratio):
+    curve = random_curve(50 + degree, degree, ratio)
+    material = Material(mu=lambda u, v: 1.0 + 0.5 * np.cos(u) + 0.1 * v)
+
+    def field(u, v):
+        return np.stack([0.3 + u * v, -1.0 + 0.2 * v**2], axis=-1)
+
+    for loads in (LOADS, {"force": field}, {"gravity": [1.0, -2.0]}):
+        stiff = fr.load_stiffness(curve, loads, material, **RULE)
+        want = _complex_jacobian(
+            lambda d, loads=loads: fr.load_force(curve, loads, material, **RULE, disks=d), curve
+        )
+        scale = np.abs(stiff).max()
+        assert scale > 0
+        assert np.abs(stiff - want).max() <= 1e-12 * scale
+        assert np.abs(stiff - stiff.T).max() <= 1e-14 * scale
+        # J is homogeneous of degree 0 (dJ/dp p = 0) and does not see translations
+        assert np.abs(stiff @ curve.p).max() <= 1e-12 * scale * np.abs(curve.p).max()
+        for axis in (0, 1):
+            t = np.zeros(curve.p.size)
+            t[axis::3] = 1.0
+            assert np.abs(stiff @ t).max() <= 1e-12 * scale
+    # the residual's tangent: K + G - L
+    h = fr.tangent(curve, material, **RULE, loads=LOADS)
+    np.testing.assert_allclose(
+        h,
+        fr.tangent(curve, material, **RULE) - fr.load_stiffness(curve, LOADS, material, **RULE),
+        rtol=0,
+        atol=1e-14 * np.abs(h).max(),
+    )
+
+
+def test_load_force_is_the_distributed_force():
+    """``load_force`` (``int J^T (f + mu g)``) against ``fr.distributed_force``."""
+    curve = random_curve(5, 3, 0.4)
+    mu = 2.5
+    got = fr.load_force(curve, LOADS, Material(mu=mu))
+    want = fr.distributed_force(curve, np.add(LOADS["force"], mu * np.array(LOADS["gravity"])))
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-13 * np.abs(want).max())
+
+
+def test_load_input_errors():
+    curve = random_curve(5, 3, 0.4)
+    with pytest.raises(ValueError, match="unknown load"):
+        fr.load_stiffness(curve, {"wind": [1.0, 0.0]})
+    with pytest.raises(ValueError, match="material"):
+        fr.load_stiffness(curve, {"gravity": [0.0, -1.0]})
+    with pytest.raises(ValueError, match="shape"):
+        fr.load_force(curve, {"force": [1.0, 0.0, 0.0]})
+    with pytest.raises(TypeError, match="mapping"):
+        fr.tangent(curve, MATERIAL, loads=[0.0, -1.0])
+    assert not fr.load_stiffness(curve, {}).any()
+
+
+# -- convergence ------------------------------------------------------------------------------
+@pytest.mark.parametrize("ratio", [0.1, 0.6])
+def test_default_tangent_quadrature_converged(ratio):
+    """Default (order, refine) against (order + 4, refine + 1), like ``fr.convergence``."""
+    curve = random_curve(11, 3, ratio)
+    errors = fr.tangent_convergence(curve, MATERIAL, loads=LOADS)
+    assert set(errors) == {"K", "G", "H", "L"}
+    assert max(errors.values()) < 1e-8, errors
+
+
+def test_tangent_order_study_decreases():
+    """``G`` and ``H`` converge with the Gauss order at fixed refine, and with refine."""
+    curve = DiskBSpline(FAT_CUBIC)
+    ref = fr.tangent(curve, MATERIAL, order=20, refine=4)
+    errors = []
+    for order in (4, 8, 12):
+        h = fr.tangent(curve, MATERIAL, order=order, refine=2)
+        errors.append(np.linalg.norm(h - ref) / np.linalg.norm(ref))
+    assert errors[0] > 10 * errors[1] > 100 * errors[2], errors
+    assert errors[0] > 1e-6
+    by_refine = [
+        np.linalg.norm(fr.tangent(curve, MATERIAL, order=6, refine=r) - ref) for r in (0, 1, 2)
+    ]
+    assert by_refine[0] > by_refine[1] > by_refine[2], by_refine
+
+
+# -- the figures of the fat cubic -------------------------------------------------------------
+def _reduced_eigenvalues(stiffness, mass, n):
+    """Eigenvalues ``omega^2`` of ``(A, M)`` with both end disks' x and y fixed."""
+    fixed = {0, 1, 3 * (n - 1), 3 * (n - 1) + 1}
+    free = [i for i in range(3 * n) if i not in fixed]
+    return eigh(stiffness[np.ix_(free, free)], mass[np.ix_(free, free)], eigvals_only=True)
+
+
+def test_fat_cubic_figures():
+    """The figures quoted for the fat cubic at converged quadrature (Table 1 material):
+    ``||G|| / ||K||`` and the lowest eigenvalues of ``(K, M)`` and ``(H, M)``, ends' x, y
+    fixed. ``H`` is indefinite: the configuration is not an equilibrium of U (K p != 0), and
+    the true Hessian has two descending directions that K alone does not show."""
+    curve = DiskBSpline(FAT_CUBIC)
+    asm = fr.assemble(curve, TABLE1)
+    k, m = asm.K.toarray(), asm.M.toarray()
+    g = fr.geometric_stiffness(curve, TABLE1)
+    assert np.linalg.norm(g) / np.linalg.norm(k) == pytest.approx(0.3805053, rel=1e-6)
+    lam_k = _reduced_eigenvalues(k, m, curve.n_disks)
+    lam_h = _reduced_eigenvalues(k + g, m, curve.n_disks)
+    np.testing.assert_allclose(lam_k[:3], [11.153264, 49.659666, 65.632464], rtol=1e-6)
+    np.testing.assert_allclose(lam_h[:3], [-6.658420, -1.289759, 58.592350], rtol=1e-6)
+
+
+@pytest.mark.parametrize("module", [fr, fr.geometric])
+def test_docstring_examples(module):
+    import doctest
+
+    result = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
+    assert result.attempted > 0 and result.failed == 0
