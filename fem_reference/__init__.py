@@ -20,6 +20,11 @@ Beyond the matrices of the paper (:mod:`fem_reference.geometric`): the elastic f
 distributed forces and gravity. All of them take complex disks, so that complex steps check
 them to round-off.
 
+And the reference of a functional the paper does not have (:mod:`fem_reference.rest`): the
+rest-shape energy, which measures stretch ``|c'| - |c0'|``, curvature ``kappa - kappa0``, radius
+and radius slope against a rest curve, with its exact gradient and Hessian, and the densities
+that make it a rod of given ``rho_A, EA, EI`` (:func:`rod_densities`).
+
 Examples
 --------
 >>> from ddbsc import DiskBSpline, Material
@@ -60,6 +65,14 @@ from .geometric import (
     tangent,
     tangent_convergence,
 )
+from .rest import (
+    REST_TERMS,
+    rest_energy,
+    rest_force,
+    rest_tangent,
+    rod_densities,
+    skeleton_invariants,
+)
 
 __all__ = [
     "DEFAULT_ORDER",
@@ -67,6 +80,7 @@ __all__ = [
     "DEFAULT_V_ELEMENTS",
     "LOAD_KINDS",
     "MAX_V_LAYERS",
+    "REST_TERMS",
     "STIFFNESS_TERMS",
     "FEMAssembly",
     "Quadrature",
@@ -85,6 +99,11 @@ __all__ = [
     "order_study",
     "quadrature",
     "region_derivatives",
+    "rest_energy",
+    "rest_force",
+    "rest_tangent",
+    "rod_densities",
+    "skeleton_invariants",
     "tangent",
     "tangent_convergence",
     "v_breakpoints",

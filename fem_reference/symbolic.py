@@ -284,3 +284,44 @@ def hessian_coefficients(name: str):
         return out.reshape(out.shape[:-1] + (npairs, 2, 3, 3))
 
     return coefficients, pairs
+
+
+# -- intrinsic measures of the skeleton (the rest-shape energy) -------------------------------
+#: Arguments of :func:`skeleton_measures`: the first and second u-derivatives of c.
+SKELETON_ARGUMENTS = ("c1x", "c1y", "c2x", "c2y")
+
+
+@cache
+def skeleton_measures():
+    """Speed ``a = |c'|`` and signed curvature ``kappa = (c' x c'') / |c'|^3`` with their exact
+    gradients and Hessians in ``(c'_x, c'_y, c''_x, c''_y)``.
+
+    Returns
+    -------
+    callable
+        ``func(c1x, c1y, c2x, c2y)`` returning ``(a, kappa)``, each a tuple
+        ``(value (...), gradient (..., 4), hessian (..., 4, 4))`` in the order of
+        :data:`SKELETON_ARGUMENTS`.
+    """
+    variables = (c1x, c1y, c2x, c2y)
+    speed = sp.sqrt(c1x**2 + c1y**2)  # no Abs: complex steps go through
+    curvature = (c1x * c2y - c1y * c2x) / (c1x**2 + c1y**2) ** sp.Rational(3, 2)
+    funcs = []
+    for quantity in (speed, curvature):
+        grad = [sp.diff(quantity, x) for x in variables]
+        hess = [sp.diff(quantity, x, y) for x in variables for y in variables]
+        funcs.append(sp.lambdify(variables, [quantity, *grad, *hess], modules="numpy", cse=True))
+
+    def measures(*args):
+        args = np.broadcast_arrays(*args)
+        shape = args[0].shape
+        dtype = np.result_type(*args, float)
+        out = []
+        for func in funcs:
+            values = np.empty(shape + (21,), dtype=dtype)
+            for k, value in enumerate(func(*args)):
+                values[..., k] = value
+            out.append((values[..., 0], values[..., 1:5], values[..., 5:].reshape(shape + (4, 4))))
+        return tuple(out)
+
+    return measures

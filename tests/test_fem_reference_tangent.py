@@ -1,4 +1,5 @@
-"""Tests of the reference tangent stiffness ``H = d(K(p) p)/dp = K + G`` and the load stiffness.
+"""Tests of the reference tangent stiffness ``H = d(K(p) p)/dp = K + G``, the load stiffness and
+the rest-shape energy with its gradient and Hessian.
 
 ``fem_reference`` is held to its own force: ``H`` against complex steps of
 ``fem_reference.elastic_force`` (``K(p) p``) and the load stiffness against complex steps of
@@ -7,6 +8,12 @@ identities that do not involve a derivative code at all (symmetry, Euler's ``H p
 translation and rotation invariance, second differences of ``fem_reference.energy``, which
 integrates ``|D s|^2`` directly), and to convergence in the quadrature. The engine is not used:
 its tangent stiffness is to be compared with this one.
+
+The rest-shape energy (``fem_reference.rest_energy``): zero energy and force at every proper
+rigid motion of the rest shape, its force the complex-step gradient of the energy and its
+tangent the complex-step Jacobian of the force, rotation covariance, the closed form of a bent
+strand, and the rod densities against the stretch, bending, kinetic and damping energies of a
+rod.
 """
 
 from __future__ import annotations
@@ -280,7 +287,276 @@ def test_fat_cubic_figures():
     np.testing.assert_allclose(lam_h[:3], [-6.658420, -1.289759, 58.592350], rtol=1e-6)
 
 
-@pytest.mark.parametrize("module", [fr, fr.geometric])
+# -- the rest-shape energy --------------------------------------------------------------------
+REST_MATERIAL = Material(
+    alpha=(lambda u, v: 2.0 + 0.5 * np.sin(u) + 0.1 * v**2, 0.7),
+    beta=(0.3, lambda u, v: 0.4 + 0.1 * u**2, 0.0),
+)
+
+
+def _deformed(rest, seed: int, amount: float = 0.15) -> DiskBSpline:
+    """``rest`` with every disk moved by up to ``amount`` (x, y) and its radius by 10 %."""
+    rng = np.random.default_rng(seed)
+    disks = rest.disks.copy()
+    disks[:, :2] += amount * rng.uniform(-1, 1, disks[:, :2].shape)
+    disks[:, 2] *= 1 + 0.1 * rng.uniform(-1, 1, rest.n_disks)
+    return DiskBSpline(disks, rest.degree, rest.knots)
+
+
+def _motions(curve):
+    """Proper rigid motions of ``curve``: a translation, a random rotation, and exactly 90 and
+    180 degrees (built by swapping and negating coordinates, no cos/sin)."""
+    x, y, r = curve.disks.T
+    exact = {"90": np.c_[-y, x, r], "180": np.c_[-x, -y, r]}
+    out = {
+        "identity": curve,
+        "translation": DiskBSpline(curve.disks + [2.5, -1.0, 0.0], curve.degree, curve.knots),
+    }
+    out["rotation"] = _rotated(curve, 2.17, (0.5, 1.5))
+    for key, disks in exact.items():
+        out[key] = DiskBSpline(disks + [1.0, -0.5, 0.0], curve.degree, curve.knots)
+    return out
+
+
+def _rest_scale(rest, material) -> float:
+    """The energy the quantities themselves would carry: E with a0, kappa0, r0, r0' set to 0."""
+    q = fr.quadrature(rest)
+    inv = fr.skeleton_invariants(rest, q.u)
+    total = 0.0
+    for density, key in fr.REST_TERMS:
+        w = fr.density_values(material, density, rest, q.u, q.v)
+        w = w * inv["a"] ** 4 if key == "kappa" else w
+        total += float(np.sum(0.5 * w * inv[key] ** 2 * q.dx))
+    return total
+
+
+@pytest.mark.parametrize("degree", [2, 3, 4, 5])
+def test_rest_energy_and_force_vanish_at_rigid_motions(degree):
+    rest = random_curve(200 + degree, degree, 0.4)
+    scale = _rest_scale(rest, REST_MATERIAL)
+    hess = fr.rest_tangent(rest, rest, REST_MATERIAL)
+    force_scale = np.linalg.norm(hess) * np.linalg.norm(rest.p)
+    for name, moved in _motions(rest).items():
+        energy = fr.rest_energy(moved, rest, REST_MATERIAL)
+        force = fr.rest_force(moved, rest, REST_MATERIAL)
+        assert 0.0 <= energy <= 1e-24 * scale, name  # quadratic in residuals of ~1e-12
+        assert np.linalg.norm(force) <= 1e-12 * force_scale, name
+    # a reflection is not a proper rigid motion: the signed curvature changes sign
+    mirrored = DiskBSpline(rest.disks * [1.0, -1.0, 1.0], rest.degree, rest.knots)
+    assert fr.rest_energy(mirrored, rest, REST_MATERIAL) > 1e-3 * scale
+
+
+@pytest.mark.parametrize(("degree", "ratio"), CASES)
+def test_rest_force_is_the_gradient_and_rest_tangent_its_jacobian(degree, ratio):
+    rest = random_curve(300 + degree, degree, ratio)
+    curve = _deformed(rest, degree)
+    energy = fr.rest_energy(curve, rest, REST_MATERIAL, **RULE)
+    force = fr.rest_force(curve, rest, REST_MATERIAL, **RULE)
+    hess = fr.rest_tangent(curve, rest, REST_MATERIAL, **RULE)
+    assert energy > 0
+    grad = _complex_jacobian(
+        lambda d: fr.rest_energy(curve, rest, REST_MATERIAL, **RULE, disks=d), curve
+    )
+    jac = _complex_jacobian(
+        lambda d: fr.rest_force(curve, rest, REST_MATERIAL, **RULE, disks=d), curve
+    )
+    assert np.abs(grad - force).max() <= 1e-12 * np.abs(force).max()
+    assert np.abs(jac - hess).max() <= 1e-12 * np.abs(hess).max()
+    assert np.abs(hess - hess.T).max() <= 1e-13 * np.abs(hess).max()
+
+
+def test_rest_energy_is_invariant_under_rigid_motions_of_the_current_curve():
+    """E(R p + t; rest) = E(p; rest) for a deformed p: F(R p) = R F(p), H(R p) = R H R^T."""
+    rest = random_curve(401, 4, 0.5)
+    curve = _deformed(rest, 4)
+    n = curve.n_disks
+    energy = fr.rest_energy(curve, rest, REST_MATERIAL)
+    force = fr.rest_force(curve, rest, REST_MATERIAL)
+    hess = fr.rest_tangent(curve, rest, REST_MATERIAL)
+    for name, moved in _motions(curve).items():
+        angle = {"rotation": 2.17, "90": np.pi / 2, "180": np.pi}.get(name, 0.0)
+        rot = np.eye(3 * n)
+        c, s = np.cos(angle), np.sin(angle)
+        for i in range(n):
+            rot[3 * i : 3 * i + 2, 3 * i : 3 * i + 2] = [[c, -s], [s, c]]
+        assert fr.rest_energy(moved, rest, REST_MATERIAL) == pytest.approx(energy, rel=1e-12)
+        got = fr.rest_force(moved, rest, REST_MATERIAL)
+        np.testing.assert_allclose(got, rot @ force, rtol=0, atol=1e-11 * np.abs(force).max())
+        got = fr.rest_tangent(moved, rest, REST_MATERIAL)
+        np.testing.assert_allclose(got, rot @ hess @ rot.T, rtol=0, atol=1e-11 * np.abs(hess).max())
+
+
+def test_rest_tangent_at_rest_is_semidefinite_with_the_rigid_motions_as_null_space():
+    rest = random_curve(402, 3, 0.5)
+    n = rest.n_disks
+    hess = fr.rest_tangent(rest, rest, REST_MATERIAL)
+    eig = np.linalg.eigvalsh(hess)
+    assert np.all(eig[:3] <= 1e-12 * eig[-1]) and eig[0] >= -1e-12 * eig[-1]
+    assert eig[3] > 1e-6 * eig[-1]  # nothing else is free
+    rigid = [
+        np.tile([1.0, 0.0, 0.0], n),
+        np.tile([0.0, 1.0, 0.0], n),
+        _rotation_generator(n) @ rest.p,
+    ]
+    for mode in rigid:
+        assert np.linalg.norm(hess @ mode) <= 1e-12 * np.linalg.norm(hess) * np.linalg.norm(mode)
+
+
+def _arc_pair(degree: int, n: int, length: float, curvature: float, radius: float = 0.01):
+    """A straight rest strand ``c0 = (L u, 0)`` (exact, Greville abscissae) and the same
+    strand bent into the arc of ``curvature`` at unchanged length: the B-spline on the same
+    knots interpolating ``(sin(k L u)/k, (1 - cos(k L u))/k)`` at the Greville abscissae."""
+    from scipy.interpolate import make_interp_spline
+
+    from ddbsc.geometry.bspline import clamped_uniform_knots
+
+    knots = clamped_uniform_knots(n, degree)
+    greville = np.array([knots[i + 1 : i + degree + 1].mean() for i in range(n)])
+    rest = DiskBSpline(np.c_[length * greville, 0 * greville, np.full(n, radius)], degree, knots)
+    phase = curvature * length * greville
+    xy = np.c_[np.sin(phase), 1 - np.cos(phase)] / curvature
+    spline = make_interp_spline(greville, xy, k=degree, t=knots)
+    return rest, DiskBSpline(np.c_[spline.c, np.full(n, radius)], degree, knots)
+
+
+def _independent_rest_energy(curve, rest, alpha11, beta11) -> float:
+    """``int alpha11 (a - a0)^2 + beta11 a0^4 (kappa - kappa0)^2 du`` (constant densities,
+    ``int dv = 2`` done) with scipy's BSpline derivatives and adaptive quadrature per span."""
+    from scipy.integrate import quad
+    from scipy.interpolate import BSpline
+
+    def measures(c):
+        spline = BSpline(np.asarray(c.knots), c.disks[:, :2], c.degree)
+        return lambda u: (spline(u, nu=1), spline(u, nu=2))
+
+    now, ref = measures(curve), measures(rest)
+
+    def integrand(u):
+        (d1, d2), (e1, e2) = now(u), ref(u)
+        a, a0 = np.hypot(*d1), np.hypot(*e1)
+        kappa = (d1[0] * d2[1] - d1[1] * d2[0]) / a**3
+        kappa0 = (e1[0] * e2[1] - e1[1] * e2[0]) / a0**3
+        return alpha11 * (a - a0) ** 2 + beta11 * a0**4 * (kappa - kappa0) ** 2
+
+    breaks = np.unique(curve.knots)
+    return sum(
+        quad(integrand, lo, hi, epsabs=0, epsrel=1e-13, limit=200)[0]
+        for lo, hi in zip(breaks[:-1], breaks[1:], strict=True)
+    )
+
+
+def test_bent_strand_energy_closed_form():
+    """A straight strand of length L bent into an arc of curvature k at unchanged length:
+    E = int beta11 a0^4 k^2 du = beta11 L^4 k^2. A B-spline can only approximate the arc, so
+    the closed form holds to the interpolation error, which falls at about order 6.6 for
+    quintics; the quadrature itself matches scipy's adaptive integration to 1e-12."""
+    length, curvature, alpha11, beta11 = 2.0, 1.2, 5.0, 0.3
+    material = Material(alpha=(alpha11, 1.0), beta=(beta11, 1.0, 0.0))
+    exact = beta11 * length**4 * curvature**2
+    errors = []
+    for n in (12, 24, 48):
+        rest, bent = _arc_pair(5, n, length, curvature)
+        energy = fr.rest_energy(bent, rest, material)
+        errors.append(abs(energy - exact) / exact)
+    assert errors[-1] < 1e-10, errors
+    rates = np.log2(np.array(errors[:-1]) / errors[1:])
+    assert np.all(rates > 5.5), rates
+    # the same integral with nothing of fem_reference: to quadrature accuracy
+    rest, bent = _arc_pair(5, 12, length, curvature)
+    independent = _independent_rest_energy(bent, rest, alpha11, beta11)
+    assert fr.rest_energy(bent, rest, material) == pytest.approx(independent, rel=1e-12)
+
+
+def test_rest_quadrature_converged():
+    rest = random_curve(403, 3, 0.6)
+    curve = _deformed(rest, 5, 0.4)
+    for func in (fr.rest_energy, fr.rest_force, fr.rest_tangent):
+        a = np.asarray(func(curve, rest, REST_MATERIAL))
+        b = np.asarray(func(curve, rest, REST_MATERIAL, order=20, refine=4))
+        assert np.linalg.norm(a - b) <= 1e-10 * np.linalg.norm(b), func.__name__
+
+
+def test_rest_pair_must_share_the_basis():
+    rest = random_curve(404, 3, 0.3)
+    other = DiskBSpline(rest.disks, rest.degree)  # clamped uniform knots on [0, 1]
+    with pytest.raises(ValueError, match="same degree"):
+        fr.rest_energy(other, rest, REST_MATERIAL)
+
+
+def test_skeleton_invariants_of_a_circle_arc():
+    rest, bent = _arc_pair(5, 48, 2.0, 1.2, radius=0.05)
+    u = np.linspace(0, 1, 11)
+    inv = fr.skeleton_invariants(bent, u)
+    np.testing.assert_allclose(inv["a"], 2.0, rtol=1e-8)
+    np.testing.assert_allclose(inv["kappa"], 1.2, rtol=1e-7)
+    np.testing.assert_allclose(inv["r"], 0.05, rtol=1e-14)
+    np.testing.assert_allclose(inv["dr"], 0.0, atol=1e-13)
+    mirrored = fr.skeleton_invariants(bent, u, disks=bent.disks * [1, -1, 1])
+    np.testing.assert_allclose(mirrored["kappa"], -inv["kappa"], rtol=1e-14)
+
+
+# -- rod densities -------------------------------------------------------------------------------
+def _curved_rest() -> DiskBSpline:
+    """A curved cubic with strongly non-uniform speed (a0 varies by a factor of about 3)."""
+    return DiskBSpline(
+        [[0, 0, 0.05], [0.3, 0.4, 0.05], [1.5, 1.0, 0.05], [3.5, 0.2, 0.05], [5, 1.5, 0.05]],
+        knots=[0, 0, 0, 0, 0.2, 1, 1, 1, 1],
+    )
+
+
+def _length_and_bending(rest) -> tuple[float, float]:
+    """``L = int a0 du`` and ``int kappa0^2 ds`` with scipy alone."""
+    from scipy.integrate import quad
+    from scipy.interpolate import BSpline
+
+    spline = BSpline(np.asarray(rest.knots), rest.disks[:, :2], rest.degree)
+
+    def a0(u):
+        return np.hypot(*spline(u, nu=1))
+
+    def k2ds(u):
+        d1, d2 = spline(u, nu=1), spline(u, nu=2)
+        return (d1[0] * d2[1] - d1[1] * d2[0]) ** 2 / np.hypot(*d1) ** 5
+
+    breaks = np.unique(rest.knots)
+    spans = list(zip(breaks[:-1], breaks[1:], strict=True))
+    length = sum(quad(a0, lo, hi, epsabs=0, epsrel=1e-13)[0] for lo, hi in spans)
+    bending = sum(quad(k2ds, lo, hi, epsabs=0, epsrel=1e-13)[0] for lo, hi in spans)
+    return length, bending
+
+
+def test_rod_densities_stretch_bend_and_kinetic_energy():
+    """With rod_densities(rho_A, EA, EI, c):
+
+    - scaling the rest curve by (1 + eps) gives a = (1 + eps) a0, kappa = kappa0 / (1 + eps),
+      so E = EA/2 eps^2 L + EI/2 (eps / (1 + eps))^2 int kappa0^2 ds;
+    - a rigid translation at velocity w has kinetic energy rho_A/2 |w|^2 L and Rayleigh
+      function c/2 |w|^2 L;
+    - a straight strand bent into an arc has E = EI/2 k^2 L (to interpolation accuracy).
+    """
+    rho_a, ea, ei, c = 1.7, 40.0, 0.8, 0.3
+    rest = _curved_rest()
+    rod = fr.rod_densities(rest, rho_a, ea, ei, damping=c)
+    length, bending = _length_and_bending(rest)
+    eps = 0.03
+    scaled = DiskBSpline(rest.disks * [1 + eps, 1 + eps, 1.0], rest.degree, rest.knots)
+    want = ea / 2 * eps**2 * length + ei / 2 * (eps / (1 + eps)) ** 2 * bending
+    assert fr.rest_energy(scaled, rest, rod) == pytest.approx(want, rel=1e-10)
+    asm = fr.assemble(rest, rod)
+    w = np.array([0.6, -1.1])
+    velocity = np.tile([*w, 0.0], rest.n_disks)
+    kinetic = 0.5 * velocity @ (asm.M @ velocity)
+    rayleigh = 0.5 * velocity @ (asm.D @ velocity)
+    assert kinetic == pytest.approx(rho_a / 2 * (w @ w) * length, rel=1e-10)
+    assert rayleigh == pytest.approx(c / 2 * (w @ w) * length, rel=1e-10)
+    # bending of a straight strand, and callables of u for the properties
+    rest, bent = _arc_pair(5, 48, 2.0, 1.2)
+    rod = fr.rod_densities(rest, rho_a, lambda u: np.full_like(u, ea), lambda u: ei + 0 * u)
+    assert fr.rest_energy(bent, rest, rod) == pytest.approx(ei / 2 * 1.2**2 * 2.0, rel=1e-9)
+    assert rod.gamma == 0.0 and rod.alpha22 == 0.0 and rod.beta12 == 0.0 and rod.beta22 == 0.0
+
+
+@pytest.mark.parametrize("module", [fr, fr.geometric, fr.rest])
 def test_docstring_examples(module):
     import doctest
 
