@@ -8,7 +8,7 @@ validation studies. ``tests/data/golden.npz`` holds what today's engine computes
 
 Regenerate it only for a change meant to alter numbers, and say so in the commit::
 
-    .venv/bin/python tests/golden.py --write
+    PYTHONPATH=. .venv/bin/python tests/golden.py --write
 """
 
 from __future__ import annotations

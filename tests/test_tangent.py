@@ -53,9 +53,174 @@ def test_generated_hessian_equals_complex_steps_through_the_jets(seed, fat):
         dc[m // 3, m % 3] += 1j * step
         want[:, m] = gradient_of_lambda(dc, v, lam).imag / step
     got = np.zeros((12, 12))
-    I.lambda_hessian(d, v, lam, got)
+    I.lambda_hessian(d, v, lam, np.empty(12), got)
     scale = np.abs(want).max()
     assert np.abs(got - want).max() <= 1e-12 * scale
     assert np.abs(got - got.T).max() <= 1e-14 * scale
     # the skeleton position enters s linearly: no second derivatives there
     assert not got[:2].any() and not got[:, :2].any()
+
+
+# -- the assembled tangent --------------------------------------------------------------------
+from conftest import valid_curves  # noqa: E402
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from ddbsc import (  # noqa: E402
+    ConstantRadii,
+    DiskBSpline,
+    Distributed,
+    FixEnds,
+    Gravity,
+    Material,
+    NormalLoad,
+    PointForce,
+    Simulation,
+    modes,
+    static_solve,
+)
+from ddbsc.assembly import Assembly, AssemblyPlan, Grid  # noqa: E402
+from ddbsc.dynamics.analysis import residual_tangent  # noqa: E402
+from ddbsc.dynamics.constraints import reduce  # noqa: E402
+
+MATERIAL = Material(mu=1.0, gamma=0.3, alpha=(1.0, 0.8), beta=(0.5, 0.3, 0.2))
+GRIDS = {
+    "gauss numba": lambda c: (None, "auto"),
+    "gauss numpy": lambda c: (None, "numpy"),
+    "uniform FD": lambda c: ((31, 9), "auto"),
+    "aligned FD": lambda c: (Grid.knot_aligned(c.knots, 6, 7), "auto"),
+}
+
+
+def fat_curve(scale: float = 1.0) -> DiskBSpline:
+    """A fat cubic (max |r'|/|c'| about 0.31 as drawn, 0.42 at its equilibrium)."""
+    disks = np.array([[0, 0, 0.3], [1, 0.3, 0.6], [2, -0.2, 1.0], [3, 0.3, 0.6], [4, 0.0, 0.3]])
+    disks[:, 2] *= scale
+    return DiskBSpline(disks)
+
+
+def central_jacobian(f, p, h=1e-6):
+    """Central differences of ``f`` at ``p``, column by column."""
+    cols = []
+    for j in range(p.size):
+        e = np.zeros(p.size)
+        e[j] = h
+        cols.append((f(p + e) - f(p - e)) / (2 * h))
+    return np.column_stack(cols)
+
+
+def rel(a, b) -> float:
+    a = a.toarray() if hasattr(a, "toarray") else np.asarray(a)
+    b = b.toarray() if hasattr(b, "toarray") else np.asarray(b)
+    return float(np.abs(a - b).max() / np.abs(b).max())
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(curve=valid_curves(max_extra=3), name=st.sampled_from(sorted(GRIDS)))
+def test_tangent_is_the_derivative_of_the_elastic_force(curve, name):
+    """H = d(K(p) p)/dp on random curves of degrees 2-5 (fat and thin), every backend."""
+    grid, kernel = GRIDS[name](curve)
+    plan = AssemblyPlan(curve, MATERIAL, grid, kernel=kernel)
+    asm = Assembly(plan, curve.p, tangent=True)
+    want = central_jacobian(lambda p: Assembly(plan, p).K @ p, curve.p)
+    assert rel(asm.H, want) < 1e-6
+    assert rel(asm.H, asm.H.T) < 1e-13
+    np.testing.assert_allclose(asm.H @ curve.p, asm.K @ curve.p, atol=1e-12 * np.abs(asm.K).max())
+
+
+@pytest.mark.parametrize("scale", [0.15, 1.0])
+@pytest.mark.parametrize("degree", [2, 3, 5])
+def test_compiled_tangent_equals_the_numpy_reference(degree, scale):
+    """Generated code (kernels) against complex steps through the jets (numpy): 1e-12."""
+    x = np.linspace(0.0, 6.0, 8)
+    curve = DiskBSpline(np.c_[x, 0.7 * np.sin(x), scale * (0.3 + 0.2 * np.cos(x))], degree)
+    for material in (MATERIAL, Material(mu=1.0, beta=(0.0, 0.0, 1.0))):
+        fast = Assembly(AssemblyPlan(curve, material, kernel="numba"), curve.p, tangent=True)
+        plain = Assembly(AssemblyPlan(curve, material, kernel="numpy"), curve.p, tangent=True)
+        assert rel(fast.H, plain.H) < 1e-12
+        assert rel(fast.H - fast.K, plain.H - plain.K) < 1e-11  # the geometric part alone
+
+
+@pytest.mark.parametrize(
+    "force",
+    [
+        Gravity([0.3, -1.0]),
+        Distributed(lambda u, v, t: np.stack([np.cos(3 * u) + v, 0.5 * u * v - 1], -1)),
+        PointForce(0.37, 0.6, [1.0, -2.0]),
+        NormalLoad([1.0, -0.5, 2.0]),
+    ],
+    ids=["gravity", "distributed", "point", "follower"],
+)
+@pytest.mark.parametrize("kernel", ["numba", "numpy"])
+def test_residual_tangent_includes_the_load_stiffness(force, kernel):
+    """d(K(p) p - f(p))/dp for loads that depend on the shape (through J, or a turning N)."""
+    curve = fat_curve(0.5)
+    plan = AssemblyPlan(curve, MATERIAL, kernel=kernel)
+    lin = residual_tangent(plan, curve.p, [force], curve, 0.0)
+    want = central_jacobian(
+        lambda p: residual_tangent(plan, p, [force], curve, 0.0).residual, curve.p
+    )
+    assert rel(lin.tangent, want) < 1e-6
+
+
+def test_static_solve_is_newton_and_converges_quadratically():
+    curve, cons = fat_curve(), [FixEnds(), ConstantRadii()]
+    material = Material(mu=1.0, alpha=1.0, beta=(0.3, 0.2, 0.1))
+    eq = static_solve(curve, material, constraints=cons)
+    assert eq.iterations <= 8 and eq.residual < 1e-12
+    h = np.array(eq.history)
+    assert np.all(h[1:-1] <= 10 * h[:-2] ** 2 / h[0])  # quadratic: e_{k+1} ~ e_k^2
+    loaded = static_solve(curve, material, constraints=cons, forces=[Gravity([0.0, -0.5])])
+    assert loaded.iterations <= 8 and loaded.residual < 1e-12
+    # the equilibrium: K(p) p = f(p) on the free coordinates
+    plan = AssemblyPlan(curve, material)
+    lin = residual_tangent(plan, loaded.curve.p, [Gravity([0.0, -0.5])], curve, 0.0)
+    free = reduce(cons, curve).reduce_vector(lin.residual)
+    assert np.abs(free).max() < 1e-10 * np.abs(lin.force).max()
+
+
+def measured_frequency(curve, material, constraints, per_period=400, periods=5):
+    """The frequency of the engine's own simulation started on the first mode (tiny
+    amplitude, explicit scheme, no damping), from the zero crossings of its modal coordinate."""
+    m = modes(curve, material, constraints=constraints, count=1)
+    omega, phi = m.frequencies[0], m.shapes[:, 0]
+    dt = 2 * np.pi / omega / per_period
+    start = curve.with_p(curve.p + 1e-6 * phi / np.abs(phi).max())
+    sim = Simulation(start, material, constraints=constraints, scheme="explicit", dt=dt)
+    mass = Assembly(AssemblyPlan(curve, material), curve.p).M
+    states = list(sim.run(per_period * periods))
+    q = np.array([phi @ (mass @ (s.p - curve.p)) for s in states])
+    t = np.array([s.time for s in states])
+    i = np.flatnonzero(np.sign(q[:-1]) != np.sign(q[1:]))
+    zeros = t[i] - q[i] * (t[i + 1] - t[i]) / (q[i + 1] - q[i])
+    return omega, np.pi / np.mean(np.diff(zeros))
+
+
+@pytest.mark.parametrize("scale", [0.15, 1.0], ids=["thin", "fat"])
+def test_modes_are_the_frequencies_the_simulation_oscillates_at(scale):
+    """About the force-free equilibrium of a curve with fixed ends and constant radii; the
+    explicit scheme's own error at dt = T/400 is (omega dt)^2/24 = 1e-5."""
+    cons = [FixEnds(), ConstantRadii()]
+    material = Material(mu=1.0, alpha=1.0, beta=(0.3, 0.2, 0.1))
+    eq = static_solve(fat_curve(scale), material, constraints=cons)
+    omega, simulated = measured_frequency(eq.curve, material, cons)
+    assert abs(simulated - omega) / omega < 1e-4
+    old = modes(eq.curve, material, constraints=cons, count=1, tangent=False).frequencies[0]
+    if scale == 1.0:  # holding K at the shape is measurably wrong on a fat curve
+        assert abs(old - simulated) / simulated > 5e-3
+
+
+def test_modes_of_a_follower_load_solve_the_general_eigenproblem():
+    curve, cons = fat_curve(0.5), [FixEnds(), ConstantRadii()]
+    material = Material(mu=1.0, alpha=1.0, beta=(0.3, 0.2, 0.1))
+    m = modes(curve, material, constraints=cons, forces=[NormalLoad([0.5])], count=3)
+    assert m.growth is not None and m.frequencies.shape == (3,)
+    assert np.all(np.diff(m.frequencies) >= 0)
+
+
+@pytest.mark.parametrize("count", [0, -1, 2.5, "3"])
+def test_modes_refuses_a_bad_count(count):
+    from ddbsc.errors import ParameterError
+
+    with pytest.raises(ParameterError, match="count"):
+        modes(fat_curve(), MATERIAL, count=count)

@@ -21,6 +21,12 @@ class Assembly:
     plan : AssemblyPlan
     p : ndarray, shape (S 3N,)
         Coordinates to assemble at.
+    tangent : bool, default False
+        Also the tangent stiffness :attr:`H`.
+    loads : ndarray, shape (nu, nv, 2) or (S, nu, nv, 2), optional
+        A distributed load on the grid times the weights (``f w``, or ``g mu w`` for
+        gravity); with ``tangent``, :attr:`H` is then the tangent of the residual
+        ``K(p) p - int J^T f``, the load's own stiffness included.
 
     Attributes
     ----------
@@ -37,13 +43,17 @@ class Assembly:
     p : ndarray, shape (3N,) or (S 3N,)
     """
 
-    def __init__(self, plan: AssemblyPlan, p: np.ndarray):
+    def __init__(self, plan: AssemblyPlan, p: np.ndarray, tangent: bool = False, loads=None):
         self.plan = plan
         self.grid = plan.grid
         self.p = np.array(p, dtype=float)
         if self.p.shape != (plan.size,):
             raise ParameterError(f"p must have shape ({plan.size},), got {self.p.shape}")
-        found = plan.backend.matrices(self.p)
+        self.tangent = bool(tangent)
+        if loads is not None:
+            loads = np.asarray(loads, dtype=float)
+            loads = loads[None] if loads.ndim == 3 else loads
+        found = plan.backend.matrices(self.p, tangent=self.tangent, loads=loads)
         self.coefficients = found.coefficients
         self.blocks: tuple[BlockDiagonal, ...] | None = None
         self._cells, self._sparse = found.cells, None
@@ -74,6 +84,18 @@ class Assembly:
     @property
     def K(self) -> sp.csr_array:
         return self._matrices()[2]
+
+    @property
+    def H(self) -> sp.csr_array:
+        """The tangent stiffness ``d(K(p) p)/dp`` (with the stiffness of the loads given).
+
+        Only when assembled with ``tangent=True``. ``H p = K p`` (U is homogeneous of degree
+        2 in p), ``H = K`` only where s is linear in p; see ``docs/math.md``,
+        "Linearisation".
+        """
+        if not self.tangent:
+            raise ParameterError("H is assembled only with Assembly(..., tangent=True)")
+        return self._matrices()[3]
 
     def _matrix(self, index: int):
         """The sparse matrix, or its dense blocks when kept (cheaper to apply)."""

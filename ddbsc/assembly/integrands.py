@@ -220,7 +220,7 @@ def rotate_pairs(m, c, s):
 
 
 @register_jitable
-def lambda_hessian(d, v, lam, work):
+def lambda_hessian(d, v, lam, rotated, work):
     """``d^2 Lambda / dX^2`` at one point into ``work`` (12, 12): the geometric stiffness.
 
     Parameters
@@ -230,6 +230,8 @@ def lambda_hessian(d, v, lam, work):
     v : float
     lam : array, shape (12,)
         ``lambda_J`` pairs (weighted ``D_J s``, or a load) for J = 1, u, v, uu, uv, vv.
+    rotated : array, shape (12,)
+        Work space.
     work : array, shape (12, 12)
         Output, indexed 3 i + c (basis order i, coordinate c); overwritten.
 
@@ -242,7 +244,6 @@ def lambda_hessian(d, v, lam, work):
     c, s = d[1, 0] / a, d[1, 1] / a
     x2, y2 = c * d[2, 0] + s * d[2, 1], -s * d[2, 0] + c * d[2, 1]
     x3, y3 = c * d[3, 0] + s * d[3, 1], -s * d[3, 0] + c * d[3, 1]
-    rotated = np.empty(12)
     for k in range(6):
         rotated[2 * k] = c * lam[2 * k] + s * lam[2 * k + 1]
         rotated[2 * k + 1] = -s * lam[2 * k] + c * lam[2 * k + 1]

@@ -15,6 +15,12 @@ Table 1 of the paper gives its force as ``[0, -1e5, 0]``: a distributed force is
 so the third entry reads as a generalized force on a radius (``docs/math.md``, errata).
 Both readings can be built from these classes.
 
+The tangent of a configuration-dependent load (for Newton's method and small vibrations)
+comes from ``load_tangent(plan, p, t)``: a :class:`LoadTangent` whose ``field`` the
+assembly differentiates exactly (``d(int J^T f)/dp`` from the second derivatives of s) and
+whose ``matrix`` holds the rest (a follower load's turning with the curve). A force without
+the method counts as a dead load on the coordinates (no stiffness).
+
 Each force type and time profile declares its scene file table next to it
 (:func:`~ddbsc.scenes.registry.scene_type`: name, fields, builder, example), in the order
 the scene reference and the error messages list them.
@@ -33,6 +39,36 @@ from ..scenes.registry import scene_type
 from ..scenes.schema import PROFILE_FIELD, Field, finite, numbers, positive
 
 Profile = Callable[[float], float]
+
+
+@dataclass(frozen=True)
+class LoadTangent:
+    """A force's share ``-d f / dp`` of the tangent of the residual ``K(p) p - f(p)``.
+
+    Attributes
+    ----------
+    field : ndarray, shape (S or 1, nu, nv, 2), or None
+        The load on the plan's grid times the weights, when the force is ``int J^T`` of it:
+        the assembly adds ``-d(int J^T field)/dp`` exactly (``Assembly(..., loads=)``).
+    matrix : ndarray, shape (S 3N, S 3N), or None
+        The rest of ``-d f / dp``, dense (for a follower load, not symmetric).
+    """
+
+    field: np.ndarray | None = None
+    matrix: np.ndarray | None = None
+
+
+def load_tangent(forces, plan, p: np.ndarray, t: float) -> LoadTangent:
+    """The summed :class:`LoadTangent` of ``forces`` at coordinates ``p`` (S 3N,), time t."""
+    field, matrix = None, None
+    for force in forces:
+        method = getattr(force, "load_tangent", None)
+        part = method(plan, p, t) if method is not None else LoadTangent()
+        if part.field is not None:
+            field = part.field if field is None else field + part.field
+        if part.matrix is not None:
+            matrix = part.matrix if matrix is None else matrix + part.matrix
+    return LoadTangent(field, matrix)
 
 
 def _constant_table(spec: dict) -> Profile:
@@ -137,6 +173,15 @@ class Distributed:
     def generalized(self, curve, asm: Assembly, t: float) -> np.ndarray:
         return self.scale(t) * asm.distributed_force(self.field, t)
 
+    def load_tangent(self, plan, p, t: float) -> LoadTangent:
+        grid = plan.grid
+        if callable(self.field):
+            uu, vv = np.meshgrid(grid.u, grid.v, indexing="ij")
+            values = np.broadcast_to(np.asarray(self.field(uu, vv, t), float), grid.shape + (2,))
+        else:
+            values = self.field
+        return LoadTangent(field=(self.scale(t) * values * grid.weights[:, :, None])[None])
+
 
 @scene_type(
     "force",
@@ -166,6 +211,10 @@ class Gravity:
 
     def generalized(self, curve, asm: Assembly, t: float) -> np.ndarray:
         return self.scale(t) * asm.mass_projection(self.g)  # a uniform field: shape (2,)
+
+    def load_tangent(self, plan, p, t: float) -> LoadTangent:
+        weights = plan.densities["mu"][:, :, None]
+        return LoadTangent(field=(self.scale(t) * self.g * weights)[None])
 
 
 @scene_type(
@@ -204,12 +253,48 @@ class NormalLoad:
         object.__setattr__(self, "along_u", values)
 
     def generalized(self, curve, asm: Assembly, t: float) -> np.ndarray:
-        u = asm.grid.u
-        m = np.interp(u, np.linspace(u[0], u[-1], self.along_u.size), self.along_u)
-        tangent = asm.tangents()  # (S, nu, 2)
-        normal = np.stack([-tangent[..., 1], tangent[..., 0]], axis=-1) * m[:, None]
-        values = np.broadcast_to(normal[:, :, None, :], tangent.shape[:2] + asm.grid.v.shape + (2,))
+        values = self._values(asm.plan, asm.p)
         return self.scale(t) * asm.field_force(values)
+
+    def _values(self, plan, p) -> np.ndarray:
+        """``m N`` at the grid's points, shape (S, nu, nv, 2)."""
+        u = plan.grid.u
+        m = np.interp(u, np.linspace(u[0], u[-1], self.along_u.size), self.along_u)
+        _, dc, _, _ = plan.fields(p)
+        tangent = dc / np.hypot(dc[..., 0], dc[..., 1])[..., None]  # (S, nu, 2)
+        normal = np.stack([-tangent[..., 1], tangent[..., 0]], axis=-1) * m[:, None]
+        return np.broadcast_to(normal[:, :, None, :], tangent.shape[:2] + plan.grid.v.shape + (2,))
+
+    def load_tangent(self, plan, p, t: float) -> LoadTangent:
+        """The dead part as a field; the follower part ``-int w m J^T dN/dp``, not symmetric.
+
+        ``N`` turns with the skeleton: ``dN = -T (N . dc') / a``.
+        """
+        from ..geometry.curve import local_jacobian
+
+        scale = self.scale(t)
+        field = scale * self._values(plan, p) * plan.grid.weights[:, :, None]
+        u = plan.grid.u
+        m = np.interp(u, np.linspace(u[0], u[-1], self.along_u.size), self.along_u)
+        _, dc, _, _ = plan.fields(p)
+        a = np.hypot(dc[..., 0], dc[..., 1])
+        tangent, normal = dc / a[..., None], np.stack([-dc[..., 1], dc[..., 0]], -1) / a[..., None]
+        a0, a1 = plan.coefficients(p)  # (S, nu, nv, 2, 3)
+        b = plan.ders[:, :2]  # (nu, 2, k + 1)
+        jac = local_jacobian(b[:, None, 0], b[:, None, 1], a0, a1)  # (S, nu, nv, 2, 3 (k+1))
+        k1 = b.shape[-1]
+        dcp = np.zeros(b.shape[:1] + (2, 3 * k1))  # d c' / d (local disks)
+        dcp[:, 0, 0::3], dcp[:, 1, 1::3] = b[:, 1], b[:, 1]
+        # d f / dp = int w m J^T (-T N^T / a) dc'/dp; its negative is the tangent's share
+        turn = (tangent[..., :, None] * normal[..., None, :]) / a[..., None, None]  # (S, nu, 2, 2)
+        w = plan.grid.weights * m[:, None]  # (nu, nv)
+        local = scale * np.einsum("uv,suvim,suij,ujn->sumn", w, jac, turn, dcp)
+        n, strands = plan.n_disks, plan.strands
+        out = np.zeros((strands, 3 * n, 3 * n))
+        for point, first in enumerate(plan.first):
+            sl = slice(3 * first, 3 * (first + k1))
+            out[:, sl, sl] += local[:, point]
+        return LoadTangent(field=field, matrix=_block_diagonal(out))
 
 
 @scene_type(
@@ -249,6 +334,28 @@ class PointForce:
 
     def generalized(self, curve, asm: Assembly, t: float) -> np.ndarray:
         return self.scale(t) * asm.point_force(self.u, self.v, self.force)
+
+    def load_tangent(self, plan, p, t: float) -> LoadTangent:
+        """``-d(J(u, v)^T F)/dp``: minus the Hessian of ``F . s(u, v)`` in p."""
+        from ..assembly.integrands import lambda_hessian
+        from ..geometry.bspline import basis_derivatives
+
+        span, ders = basis_derivatives(plan.knots, plan.degree, np.array([self.u]), 3)
+        first, ders = int(span[0]) - plan.degree, ders[0]  # ders (4, k + 1)
+        k1 = ders.shape[-1]
+        disks = np.asarray(p, dtype=float).reshape(plan.strands, plan.n_disks, 3)
+        lam = np.zeros(12)
+        lam[:2] = -self.scale(t) * self.force
+        n = plan.n_disks
+        out = np.zeros((plan.strands, 3 * n, 3 * n))
+        work = np.zeros((12, 12))
+        for s, strand in enumerate(disks):
+            d = ders @ strand[first : first + k1]  # (4, 3) the local jet
+            lambda_hessian(d, float(self.v), lam, np.empty(12), work)
+            g = work.reshape(4, 3, 4, 3)
+            local = np.einsum("ij,icIC,IJ->jcJC", ders, g, ders).reshape(3 * k1, 3 * k1)
+            out[s, 3 * first : 3 * (first + k1), 3 * first : 3 * (first + k1)] = local
+        return LoadTangent(matrix=_block_diagonal(out))
 
 
 @scene_type(
@@ -290,6 +397,15 @@ class DiskForce:
         out = np.zeros((asm.plan.strands, n, 3))
         out[:, self.disk % n] = self.scale(t) * self.force
         return out.ravel()
+
+
+def _block_diagonal(blocks: np.ndarray) -> np.ndarray:
+    """The dense (S n, S n) matrix of blocks (S, n, n)."""
+    count, n, _ = blocks.shape
+    out = np.zeros((count * n, count * n))
+    for s, block in enumerate(blocks):
+        out[s * n : (s + 1) * n, s * n : (s + 1) * n] = block
+    return out
 
 
 def total_force(forces, curve, asm: Assembly, t: float) -> np.ndarray:

@@ -100,16 +100,75 @@ class Differences(Backend):
             k += self.gram(self.windowed(*dv[term.b], term.a), term.density)
         return m, d, k
 
-    def matrices(self, p: np.ndarray) -> Blocks:
+    def matrices(self, p: np.ndarray, tangent: bool = False, loads=None) -> Blocks:
         plan, scatter = self.plan, self.plan.scatter
         coefficients = self.coefficients(p)
         nnz = scatter.nnz
-        data = np.empty((3, plan.strands * nnz))
+        data = np.empty((4 if tangent else 3, plan.strands * nnz))
         for sl in plan.chunks():
             blocks = self.node_blocks(coefficients[0, sl], coefficients[1, sl])
-            for out, b in zip(data, blocks, strict=True):
+            for out, b in zip(data[:3], blocks, strict=True):
                 out[sl.start * nnz : sl.stop * nnz] = scatter.csr_data(b)
+        if tangent:
+            data[3] = data[2] + scatter.csr_data(self.geometric(p, loads))
         return Blocks(coefficients, csr=data)
+
+    def operator(self, order: int, axis: str) -> np.ndarray:
+        """The difference matrix of ``order`` along u (nu, nu; per run) or v (nv, nv)."""
+        if axis == "v":
+            return self.vdiff[order]
+        nu = self.plan.grid.shape[0]
+        out = np.zeros((nu, nu))
+        nodes, coefs = _run_stencils(self.plan.grid)
+        np.add.at(out, (np.repeat(np.arange(nu), 4), nodes.ravel()), coefs[order].ravel())
+        return out
+
+    def geometric(self, p: np.ndarray, loads=None) -> np.ndarray:
+        """Node blocks (S, nu, 3W, 3W) of the geometric stiffness G (H = K + G).
+
+        ``U_h = 1/2 sum_t sum_nodes w_t |D_t s|^2`` with ``D_t`` linear difference operators,
+        so ``G = sum_nodes lambda . d^2 s / dp^2`` at the nodes, with the adjoint weights
+        ``lambda = sum_t D_t^T (w_t D_t s)`` (minus a load's weighted values). The second
+        derivatives of s come from complex steps of the closed form of ``A0, A1``.
+        """
+        plan, grid = self.plan, self.plan.grid
+        s_nodes = plan.region_points(p)  # (S, nu, nv, 2)
+        lam = np.zeros_like(s_nodes)
+        for term in plan.terms:
+            du, dv = self.operator(term.a, "u"), self.operator(term.b, "v")
+            ds = np.einsum("ik,skjc,lj->silc", du, s_nodes, dv)
+            w = plan.densities[term.density][None, :, :, None]
+            lam += np.einsum("ik,silc,lj->skjc", du, w * ds, dv)
+        if loads is not None:
+            lam -= np.broadcast_to(loads, lam.shape)
+        # d A_k[:, c] / d q for q = (c'x, c'y, r, r') at the nodes, by complex steps
+        d = self.derivatives(p, 1)  # (S, nu, 2, 3)
+        q = np.stack([d[..., 1, 0], d[..., 1, 1], d[..., 0, 2], d[..., 1, 2]], -1)[:, :, None]
+        v = grid.v[None, None, :]
+        step = 1e-30
+        hx = np.zeros(lam.shape[:3] + (6, 4))  # rows (order i, coordinate c), columns q
+        for k in range(4):
+            qc = q.astype(complex)
+            qc[..., k] += 1j * step
+            a0, a1 = jacobian_coefficients(qc[..., :2], qc[..., 2], qc[..., 3], v)
+            for i, a in enumerate((a0, a1)):
+                hx[..., 3 * i : 3 * i + 3, k] = np.einsum("sunr,sunrc->sunc", lam, a.imag) / step
+        hx = hx.sum(axis=2)  # (S, nu, 6, 4)
+        # q in the (order, coordinate) table: c'x = (1, x), c'y = (1, y), r = (0, r), r' = (1, r)
+        full = np.zeros(hx.shape[:2] + (6, 6))
+        full[..., [3, 4, 2, 5]] = hx
+        # T^T H T with T[(i, c), (c', j)] = N_j^(i), into each node's window (disk-major)
+        b = plan.ders[:, :2]  # (nu, 2, k + 1)
+        g = full.reshape(full.shape[:2] + (2, 3, 2, 3))
+        local = np.einsum("pij,spicIC,pIJ->spjcJC", b, g, b)
+        k1 = self.degree + 1
+        local = local.reshape(local.shape[:2] + (3 * k1, 3 * k1))
+        out = np.zeros(local.shape[:2] + (3 * self.width, 3 * self.width))
+        offset = 3 * (plan.first - self.lo)
+        for node in range(out.shape[1]):
+            o = offset[node]
+            out[:, node, o : o + 3 * k1, o : o + 3 * k1] = local[:, node]
+        return out
 
 
 def _run_stencils(grid):

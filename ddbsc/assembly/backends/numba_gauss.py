@@ -25,7 +25,9 @@ import numpy as np
 
 from ...batched import BlockDiagonal
 from ..integrands import (
+    INDEX,
     derivative_row,
+    lambda_hessian,
     point_coefficients,
     second_variation,
     u_factors,
@@ -140,8 +142,49 @@ def _congruence(block, base, disk_major, gram, basis, orders, m1, z):
 
 
 @_jit()
+def _geometric(g_h, a0, a1, d, v, terms, w_t, load, lam, rotated, work):
+    """``g_h += d^2 Lambda / dX^2`` (upper triangle) at one point: the geometric stiffness.
+
+    ``Lambda = sum_t w_t F_t . D_t s - load . s`` with ``F_t = D_t s`` held fixed (``w_t``
+    (T,) the weighted densities here; ``load`` (2,) a weighted distributed load, or empty).
+    """
+    lam[:] = 0.0
+    for t in range(terms.shape[0]):
+        a, b = terms[t, 0], terms[t, 1]
+        slot = INDEX[a, b]
+        for r in range(2):
+            f = 0.0
+            for i in range(a + 2):
+                for c in range(3):
+                    f += derivative_row(a0, a1, a, b, r, i, c) * d[i, c]
+            lam[2 * slot + r] += w_t[t] * f
+    if load.size:
+        lam[0] -= load[0]
+        lam[1] -= load[1]
+    lambda_hessian(d, v, lam, rotated, work)
+    for p in range(12):
+        for q in range(p, 12):
+            g_h[p, q] += work[p, q]
+
+
+@_jit()
 def _job(
-    s, cell, disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef, disk_major
+    s,
+    cell,
+    disks,
+    first,
+    ders,
+    v,
+    w_mu,
+    w_gamma,
+    terms,
+    w_terms,
+    per_cell,
+    out,
+    coef,
+    disk_major,
+    tangent,
+    loads,
 ):
     """The blocks of strand s, knot span ``cell``; see :func:`gauss_blocks`."""
     m1 = ders.shape[2]
@@ -157,6 +200,10 @@ def _job(
     g_m = np.empty((6, 6))
     g_d = np.empty((6, 6))
     g_k = np.empty((12, 12))
+    g_h = np.empty((12, 12))
+    lam, rotated, work = np.empty(12), np.empty(12), np.empty((12, 12))
+    w_t = np.empty(terms.shape[0])
+    no_load = np.empty(0)
     for point in range(cell * per_cell, (cell + 1) * per_cell):
         basis = ders[point]
         d[:] = 0.0
@@ -168,6 +215,7 @@ def _job(
         g_m[:] = 0.0
         g_d[:] = 0.0
         g_k[:] = 0.0
+        g_h[:] = 0.0
         for iv in range(v.size):
             point_coefficients(factors, v[iv], a0, a1)
             coef[0, s, point, iv] = a0[0]
@@ -192,6 +240,11 @@ def _job(
                     _accumulate(g_k, row, a0, a1, 0, 2, w)
                 else:  # pragma: no cover - every term of STIFFNESS_TERMS is listed above
                     _accumulate(g_k, row, a0, a1, a, b, w)
+            if tangent:
+                for t in range(terms.shape[0]):
+                    w_t[t] = w_terms[t, point, iv]
+                load = loads[min(s, loads.shape[0] - 1), point, iv] if loads.shape[0] else no_load
+                _geometric(g_h, a0, a1, d, v[iv], terms, w_t, load, lam, rotated, work)
         # out is (3, S spans, m, m) span blocks, or with disk_major (3, S, 3N, 3N) matrices.
         if disk_major:
             target, base = s, 3 * first[cell * per_cell]
@@ -200,22 +253,30 @@ def _job(
         _congruence(out[0, target], base, disk_major, g_m, basis, 2, m1, z)
         if damping:
             _congruence(out[1, target], base, disk_major, g_d, basis, 2, m1, z)
+        if tangent:  # H = K + G; g_k's upper triangle before _congruence mirrors it
+            for p in range(12):
+                for q in range(p, 12):
+                    g_h[p, q] += g_k[p, q]
+            _congruence(out[3, target], base, disk_major, g_h, basis, 4, m1, z)
         if orders == 4:  # a literal, like the term orders above: measured 1.2x
             _congruence(out[2, target], base, disk_major, g_k, basis, 4, m1, z)
         elif terms.shape[0] > 0:
             _congruence(out[2, target], base, disk_major, g_k, basis, orders, m1, z)
 
 
-def _blocks(disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef, disk_major):
-    """Serial loop over (strand, span) jobs."""
+def _blocks(
+    disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef, disk_major, extra
+):
+    """Serial loop over (strand, span) jobs; ``extra`` is ``(tangent, loads)``."""
     n_cells = ders.shape[0] // per_cell
+    tangent, loads = extra
     for job in range(disks.shape[0] * n_cells):
         args = (disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef)
-        _job(job // n_cells, job % n_cells, *args, disk_major)
+        _job(job // n_cells, job % n_cells, *args, disk_major, tangent, loads)
 
 
 def _blocks_threads(
-    disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef, disk_major
+    disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef, disk_major, extra
 ):
     """The loop of :func:`_blocks` over numba's threads.
 
@@ -225,11 +286,12 @@ def _blocks_threads(
     """
     n_cells = ders.shape[0] // per_cell
     per_job = n_cells if disk_major else 1
+    tangent, loads = extra
     args = (disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef)
     for job in numba.prange(disks.shape[0] * n_cells // per_job):
         for k in range(per_job):
             index = job * per_job + k
-            _job(index // n_cells, index % n_cells, *args, disk_major)
+            _job(index // n_cells, index % n_cells, *args, disk_major, tangent, loads)
 
 
 @_jit()
@@ -311,8 +373,21 @@ if numba is not None:
     _inertia_serial = numba.njit(**OPTIONS)(_inertia)
 
 
-def gauss_blocks(disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, dense=False):
-    """Span blocks of M, D and K on a Gauss grid.
+def gauss_blocks(
+    disks,
+    first,
+    ders,
+    v,
+    w_mu,
+    w_gamma,
+    terms,
+    w_terms,
+    per_cell,
+    dense=False,
+    tangent=False,
+    loads=None,
+):
+    """Span blocks of M, D and K (and the tangent stiffness H) on a Gauss grid.
 
     Parameters
     ----------
@@ -331,22 +406,32 @@ def gauss_blocks(disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell,
         Points per knot span along u.
     dense : bool
         Write each strand's full matrices instead of span blocks.
+    tangent : bool
+        Also the tangent stiffness ``H = d(K(p) p)/dp`` (plus the load stiffness of
+        ``loads``) as a fourth matrix.
+    loads : ndarray, shape (S or 1, nu, nv, 2), optional
+        A distributed load ``f`` times the weights: H is then the tangent of the residual
+        ``K(p) p - int J^T f``, the load's own stiffness ``-d(int J^T f)/dp`` included.
 
     Returns
     -------
-    blocks : ndarray, shape (3, S, spans, 3 (k + 1), 3 (k + 1)), or (3, S, 3N, 3N) if dense
-        M, D (zeros unless computed) and K: span blocks with columns ordered (coordinate,
-        disk), or full matrices.
+    blocks : ndarray, shape (K, S, spans, 3 (k + 1), 3 (k + 1)), or (K, S, 3N, 3N) if dense
+        M, D (zeros unless computed), K and with ``tangent`` H (K = 3 or 4): span blocks
+        with columns ordered (coordinate, disk), or full matrices.
     coefficients : ndarray, shape (2, S, nu, nv, 2, 3)
         ``A0, A1`` at the points (as ``curve.jacobian_coefficients``).
     """
     nu, _, m1 = ders.shape
     n_strands = disks.shape[0]
     n_cells = nu // per_cell
+    count = 4 if tangent else 3
     if dense:
-        out = np.zeros((3, n_strands, 3 * disks.shape[1], 3 * disks.shape[1]))
+        out = np.zeros((count, n_strands, 3 * disks.shape[1], 3 * disks.shape[1]))
     else:
-        out = np.zeros((3, n_strands * n_cells, 3 * m1, 3 * m1))
+        out = np.zeros((count, n_strands * n_cells, 3 * m1, 3 * m1))
+    if loads is None:
+        loads = np.zeros((0, nu, v.size, 2))
+    extra = (bool(tangent), np.ascontiguousarray(loads, dtype=float))
     coef = np.empty((2, n_strands, nu, v.size, 2, 3))
     jobs = n_strands if dense else n_strands * n_cells
     kernel = (
@@ -354,15 +439,16 @@ def gauss_blocks(disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell,
         if jobs >= PARALLEL_JOBS and numba.get_num_threads() > 1
         else _blocks_serial
     )
+    args = (disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef, dense)
     if kernel is _blocks_serial:
-        kernel(disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef, dense)
+        kernel(*args, extra)
     else:
         # numba's fallback threading layer (workqueue) aborts on concurrent parallel calls
         # from several Python threads (a threaded Dask worker, say): one at a time.
         with _PARALLEL_LOCK:
-            kernel(disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef, dense)
+            kernel(*args, extra)
     if not dense:
-        out = out.reshape(3, n_strands, n_cells, 3 * m1, 3 * m1)
+        out = out.reshape(count, n_strands, n_cells, 3 * m1, 3 * m1)
     return out, coef
 
 
@@ -463,11 +549,11 @@ class NumbaGauss(Backend):
         self.direct = plan.dense and plan.strands >= PARALLEL_JOBS
         self._uniform = {}  # weighted uniform force fields, see weighted
 
-    def compiled(self, p: np.ndarray, dense: bool = False):
-        """Blocks of M, D, K and the point coefficients; p has shape (S, 3N).
+    def compiled(self, p: np.ndarray, dense: bool = False, tangent: bool = False, loads=None):
+        """Blocks of M, D, K (and H) and the point coefficients; p has shape (S, 3N).
 
-        Returns :func:`gauss_blocks`' arrays: span blocks (3, S, spans, m, m), or with
-        ``dense`` each strand's full matrices (3, S, 3N, 3N), and (2, S, nu, nv, 2, 3).
+        Returns :func:`gauss_blocks`' arrays: span blocks (3 or 4, S, spans, m, m), or with
+        ``dense`` each strand's full matrices (3 or 4, S, 3N, 3N), and (2, S, nu, nv, 2, 3).
         """
         plan = self.plan
         disks = np.ascontiguousarray(p.reshape(p.shape[0], self.n_disks, 3), dtype=float)
@@ -482,13 +568,16 @@ class NumbaGauss(Backend):
             self.w_terms,
             self.per_span,
             dense,
+            tangent,
+            loads,
         )
         if plan.damping_ratio is not None:
             np.multiply(blocks[0], plan.damping_ratio, out=blocks[1])
         return blocks, coef
 
-    def matrices(self, p: np.ndarray) -> Blocks:
-        blocks, coef = self.compiled(np.asarray(p).reshape(self.plan.strands, -1), self.direct)
+    def matrices(self, p: np.ndarray, tangent: bool = False, loads=None) -> Blocks:
+        p = np.asarray(p).reshape(self.plan.strands, -1)
+        blocks, coef = self.compiled(p, self.direct, tangent, loads)
         return Blocks(coef, full=blocks) if self.direct else Blocks(coef, cells=blocks)
 
     def weighted(self, values, weights: np.ndarray, shape) -> np.ndarray:
