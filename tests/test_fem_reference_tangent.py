@@ -6,8 +6,9 @@ the rest-shape energy with its gradient and Hessian.
 ``fem_reference.load_force``, on random valid curves of degrees 2 to 5, thin and fat; then to
 identities that do not involve a derivative code at all (symmetry, Euler's ``H p = K p``,
 translation and rotation invariance, second differences of ``fem_reference.energy``, which
-integrates ``|D s|^2`` directly), and to convergence in the quadrature. The engine is not used:
-its tangent stiffness is to be compared with this one.
+integrates ``|D s|^2`` directly), and to convergence in the quadrature. None of these uses the
+engine; one test then holds the engine's tangent (with and without load stiffness) to this one
+at the engine's own Gauss rule.
 
 The rest-shape energy (``fem_reference.rest_energy``): zero energy and force at every proper
 rigid motion of the rest shape, its force the complex-step gradient of the energy and its
@@ -285,6 +286,40 @@ def test_fat_cubic_figures():
     lam_h = _reduced_eigenvalues(k + g, m, curve.n_disks)
     np.testing.assert_allclose(lam_k[:3], [11.153264, 49.659666, 65.632464], rtol=1e-6)
     np.testing.assert_allclose(lam_h[:3], [-6.658420, -1.289759, 58.592350], rtol=1e-6)
+
+
+# -- the engine at the same rule ----------------------------------------------------------------
+@pytest.mark.parametrize("kernel", ["numpy", "numba"])
+@pytest.mark.parametrize(("degree", "ratio"), [(3, 0.6), (5, 0.1), (2, 0.6)])
+def test_engine_tangent_matches_the_reference_at_the_same_rule(degree, ratio, kernel):
+    """The engine's ``Assembly(..., tangent=True).H`` and its residual tangent with gravity and
+    a distributed force against this reference at the engine's q-point Gauss rule
+    (``order = 2 q - 1, refine = 0, v_elements = 1``): round-off, which checks the code."""
+    from ddbsc import Distributed, Gravity
+    from ddbsc.assembly import Assembly, AssemblyPlan, Grid
+    from ddbsc.dynamics.analysis import residual_tangent
+
+    curve = random_curve(60 + degree, degree, ratio)
+    material = Material(
+        mu=lambda u, v: 1.3 + 0.2 * u**2 + 0.1 * v,
+        gamma=0.4,
+        alpha=(1.0, 2.0),
+        beta=(0.1, 0.2, 0.3),
+    )
+    for q in (3, 5):
+        rule = {"order": 2 * q - 1, "refine": 0, "v_elements": 1}
+        plan = AssemblyPlan(curve, material, Grid.gauss(curve.knots, q, q), kernel=kernel)
+        engine = Assembly(plan, curve.p, tangent=True).H.toarray()
+        want = fr.tangent(curve, material, **rule)
+        assert np.abs(engine - want).max() <= 1e-12 * np.abs(want).max()
+        for force, loads in (
+            (Gravity([0.2, -9.81]), {"gravity": [0.2, -9.81]}),
+            (Distributed([0.3, -1.0]), {"force": [0.3, -1.0]}),
+        ):
+            got = residual_tangent(plan, curve.p, [force], curve, 0.0).tangent
+            got = got.toarray() if hasattr(got, "toarray") else np.asarray(got)
+            want = fr.tangent(curve, material, **rule, loads=loads)
+            assert np.abs(got - want).max() <= 1e-12 * np.abs(want).max(), loads
 
 
 # -- the rest-shape energy --------------------------------------------------------------------
