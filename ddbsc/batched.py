@@ -125,5 +125,9 @@ class BatchedReduction:
         return np.matmul(self._GT, np.asarray(f).reshape(s, n, 1)).ravel()
 
     def expand(self, q: np.ndarray) -> np.ndarray:
+        return self.expand_velocity(q) + self.q0
+
+    def expand_velocity(self, qdot: np.ndarray) -> np.ndarray:
+        """``G qdot``: an increment or velocity in full coordinates."""
         s, _, f = self.G.shape
-        return np.matmul(self.G, np.asarray(q).reshape(s, f, 1)).ravel() + self.q0
+        return np.matmul(self.G, np.asarray(qdot).reshape(s, f, 1)).ravel()

@@ -53,8 +53,11 @@ def peak_rss_mb() -> float:
     return peak / 2**20 if sys.platform == "darwin" else peak / 1024
 
 
-def strands_simulation(n: int):
-    """The benchmark scene: ``n`` clamped strands under gravity as one batched Simulation."""
+def strands_simulation(n: int, scheme: str = "implicit", **options):
+    """The benchmark scene: ``n`` clamped strands under gravity as one batched Simulation.
+
+    ``scheme`` and ``options`` (``rho_inf``, ...) go to :class:`Simulation`.
+    """
     from .dynamics.constraints import ConstantRadii, FixDisks
     from .dynamics.forces import Gravity
     from .dynamics.simulation import Simulation
@@ -77,8 +80,9 @@ def strands_simulation(n: int):
         material,
         constraints=[FixDisks([0, 1], "xy"), ConstantRadii()],
         forces=[Gravity(GRAVITY)],
-        scheme="implicit",
+        scheme=scheme,
         dt=DT,
+        **options,
     )
 
 

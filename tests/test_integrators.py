@@ -43,7 +43,12 @@ def test_rest_state_stays_at_rest_under_every_integrator(constraints, gamma):
     curve = wave()
     material = Material(mu=1.3, gamma=gamma, alpha=0.0, beta=0.0)
     scale = np.abs(curve.p).max()
-    for scheme, inertia, mass in itertools.product(SCHEMES, INERTIA, MASS):
+    variants = [
+        v
+        for v in itertools.product(SCHEMES, INERTIA, MASS)
+        if v[0] != "alpha" or v[1:] == ("consistent", "current")  # alpha has one form
+    ]
+    for scheme, inertia, mass in variants:
         sim = Simulation(
             curve,
             material,

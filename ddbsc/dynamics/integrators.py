@@ -41,7 +41,7 @@ import scipy.sparse.linalg as spla
 from ..batched import BlockDiagonal
 from ..errors import SimulationError
 
-SCHEMES = ("implicit", "explicit")
+SCHEMES = ("implicit", "explicit", "alpha")
 INERTIA = ("consistent", "paper")
 MASS = ("current", "extrapolate")
 

@@ -9,15 +9,17 @@ from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
+import scipy.sparse as sp
 
 from ..assembly import Assembly, AssemblyPlan, default_grid
-from ..batched import BatchedReduction
+from ..batched import BatchedReduction, BlockDiagonal
 from ..errors import CheckpointError, ConstraintError, ParameterError, SimulationError
 from ..geometry.curve import DiskBSpline
 from ..geometry.validity import StateCheck
 from ..material import Material
+from .alpha import AlphaParameters
 from .constraints import Constraint, reduce, stack
-from .forces import total_force
+from .forces import load_tangent, total_force
 from .integrators import INERTIA, MASS, SCHEMES, Matrices, linear_system, solve, velocity_estimate
 
 HINT = "try a smaller dt, the implicit scheme, or ConstantRadii()"
@@ -137,8 +139,10 @@ class Simulation:
         applies to every strand.
     forces : iterable of force objects, or one iterable per strand
         See :mod:`ddbsc.dynamics.forces`; a flat list applies to every strand.
-    scheme : {"implicit", "explicit"}
-        Eq. (22)/(23) or eq. (24)/(25).
+    scheme : {"implicit", "explicit", "alpha"}
+        Eq. (22)/(23) (first order, strongly dissipative), eq. (24)/(25) (second order,
+        conditionally stable), or generalized-alpha (second order, implicit, Newton on the
+        exact tangent; :mod:`ddbsc.dynamics.alpha`).
     dt : float
         Time step, > 0.
     grid : (int, int) or Grid, optional
@@ -155,6 +159,21 @@ class Simulation:
         Initial time.
     kernel : {"auto", "numba", "numpy"}
         Kernels of a Gauss grid (see :class:`ddbsc.assembly.AssemblyPlan`).
+    rho_inf : float, default 0.8
+        ``scheme="alpha"`` only: the spectral radius at infinite step size, in [0, 1]:
+        1 keeps every frequency (no numerical dissipation), smaller values damp the
+        frequencies the step does not resolve, 0 the most.
+    newton_tol : float, default 1e-8
+        ``scheme="alpha"``: a step is accepted when the error Newton's iteration leaves
+        (estimated from the last two corrections) is below this fraction of the step's motion.
+    max_newton : int, default 12
+        ``scheme="alpha"``: Newton iterations allowed per step before the step fails.
+
+    Attributes
+    ----------
+    newton_iterations : int
+        Newton iterations taken so far (``scheme="alpha"``; 0 otherwise): with
+        ``state.step`` it gives the average per step.
 
     Raises
     ------
@@ -190,6 +209,9 @@ class Simulation:
         velocity=None,
         t0: float = 0.0,
         kernel: str = "auto",
+        rho_inf: float = 0.8,
+        newton_tol: float = 1e-8,
+        max_newton: int = 12,
     ):
         for name, value, allowed in (
             ("scheme", scheme, SCHEMES),
@@ -203,6 +225,21 @@ class Simulation:
         if not (_is_real(t0) and math.isfinite(t0)):
             raise ParameterError(f"t0 must be a finite number, got {t0!r}")
         self.scheme, self.inertia, self.mass, self.dt = scheme, inertia, mass, float(dt)
+        if scheme == "alpha":
+            if inertia != "consistent" or mass != "current":
+                raise ParameterError(
+                    "scheme 'alpha' evaluates M and the inertia term at every Newton iterate: "
+                    "inertia must be 'consistent' and mass 'current'"
+                )
+            if not (_is_real(rho_inf) and math.isfinite(rho_inf)):
+                raise ParameterError(f"rho_inf must be a number in [0, 1], got {rho_inf!r}")
+            if not (_is_real(newton_tol) and 0 < newton_tol < 1):
+                raise ParameterError(f"newton_tol must lie in (0, 1), got {newton_tol!r}")
+            if not (isinstance(max_newton, int | np.integer) and max_newton >= 1):
+                raise ParameterError(f"max_newton must be an integer >= 1, got {max_newton!r}")
+        self._alpha = AlphaParameters.from_rho(rho_inf) if scheme == "alpha" else None
+        self.newton_tol, self.max_newton = float(newton_tol), int(max_newton)
+        self.newton_iterations = 0
         self.material = material
         curves = (curve,) if isinstance(curve, DiskBSpline) else tuple(curve)
         _check_strands(curves)
@@ -236,7 +273,39 @@ class Simulation:
 
     # -- internals --------------------------------------------------------------------
     def _assemble(self, p: np.ndarray, t: float) -> tuple[Assembly, np.ndarray]:
-        asm = Assembly(self.plan, p)
+        if self._alpha is not None:
+            return self._assemble_tangent(p, t)[:2]
+        return self._forces(Assembly(self.plan, p), p, t)
+
+    def _assemble_tangent(self, p: np.ndarray, t: float):
+        """The assembly with the tangent, the forces, and the tangent ``T`` of the residual
+        ``K(p) p - f(p)`` (a BlockDiagonal on the dense path, sparse otherwise)."""
+        n, strands = self.plan.n_disks, self.n_strands
+        if self._force_masks is None:
+            loads = load_tangent(self.forces[0], self.plan, p, t)
+            field, dense = loads.field, loads.matrix
+        else:
+            field, dense = None, None
+            for force, mask in self._force_masks:
+                part = load_tangent((force,), self.plan, p, t)
+                if part.field is not None:
+                    add = mask[:, None, None, None] * part.field
+                    field = add if field is None else field + add
+                if part.matrix is not None:
+                    rows = np.repeat(mask, 3 * n)[:, None]
+                    dense = rows * part.matrix if dense is None else dense + rows * part.matrix
+        asm, f = self._forces(Assembly(self.plan, p, tangent=True, loads=field), p, t)
+        if self._batched is not None:
+            tangent = asm.blocks[3]
+            if dense is not None:
+                blocks = dense.reshape(strands, 3 * n, strands, 3 * n)
+                tangent = tangent + BlockDiagonal(np.einsum("sisj->sij", blocks).copy())
+        else:
+            tangent = asm.H if dense is None else sp.csr_array(asm.H + dense)
+        self._tangent = tangent
+        return asm, f, tangent
+
+    def _forces(self, asm: Assembly, p: np.ndarray, t: float) -> tuple[Assembly, np.ndarray]:
         n = self.plan.n_disks
         curves = tuple(
             DiskBSpline.construct_fast(q.reshape(-1, 3), self._degree, self._knots)
@@ -253,10 +322,11 @@ class Simulation:
 
     def _start(self, p, v, t0):
         self._asm, self._f = self._assemble(p, t0)
+        self._q = p  # where self._asm was assembled (the alpha scheme linearises there)
         self._prev_matrices = None
         dt = self.dt
         self._p = p
-        if self.scheme == "explicit":
+        if self.scheme in ("explicit", "alpha"):
             red = self.reduction
             rhs = self._f - self._asm.K @ p - self._asm.D @ v - self._asm.inertia(v)
             try:
@@ -268,6 +338,7 @@ class Simulation:
                     time=t0,
                 ) from None
             a = red.expand_velocity(a)
+            self._a = a
             self._p_prev = p - dt * v + 0.5 * dt**2 * a
         else:
             self._p_prev = p - dt * v
@@ -292,7 +363,7 @@ class Simulation:
 
     def _matrices(self, asm: Assembly, f: np.ndarray) -> Matrices:
         if self._batched is not None:
-            return Matrices(*asm.blocks, f)
+            return Matrices(*asm.blocks[:3], f)
         return Matrices(asm.M, asm.D, asm.K, f)
 
     def _matrices_at_next(self) -> Matrices:
@@ -315,6 +386,8 @@ class Simulation:
     # -- public -----------------------------------------------------------------------
     def step(self) -> State:
         """Advance one time step and return the new :class:`State`."""
+        if self._alpha is not None:
+            return self._step_alpha()
         s, dt, red = self.state, self.dt, self.reduction
         p, p_prev = self._p, self._p_prev
         step, t = s.step + 1, s.time + dt
@@ -356,6 +429,79 @@ class Simulation:
         self.state = self._make_state(step, t, p_new, v_new, dissipated, work, energies)
         return self.state
 
+    def _step_alpha(self) -> State:
+        """One generalized-alpha step (see :mod:`ddbsc.dynamics.alpha`).
+
+        ``self._asm`` is assembled at the linearisation point ``self._q`` (the last Newton
+        iterate of the previous step, next to its accepted state ``self._p``): the first
+        iteration solves the equations linearised there; every later iterate is assembled
+        once. A correction below ``newton_tol`` of the step's motion is applied without
+        assembling again (its linearisation error is second order in the correction).
+        """
+        s, dt, par = self.state, self.dt, self._alpha
+        step, t = s.step + 1, s.time + dt
+        red = self._batched if self._batched is not None else self.reduction
+        p0, v0, a0 = self._p, s.velocity, self._a
+        q, asm, tangent = self._q, self._asm, self._tangent
+        _, f = self._forces(asm, q, t)  # the loads at t+, at the linearisation point
+        mats = self._matrices(asm, f)
+        # Predictor: constant velocity. The acceleration of an unbalanced start holds the
+        # stiff modes' full force; extrapolating with it overshoots far.
+        p = p0 + dt * v0
+        scale = max(float(np.abs(p0).max()), 1e-300)
+        previous = np.inf
+        for iteration in range(self.max_newton + 1):
+            a = par.acceleration(p, p0, v0, a0, dt)
+            v = par.velocity(a, v0, a0, dt)
+            elastic = asm.H @ q - f + tangent @ (p - q)  # K p - f, linearised at q
+            inertia = asm.inertia(v)
+            residual = par.residual(mats.M, mats.D, elastic, 0.0, inertia, a, a0, v)
+            jacobian = par.jacobian(mats.M, mats.D, tangent, dt)
+            try:
+                dq = solve(red.reduce_matrix(jacobian), -red.reduce_vector(residual))
+            except SimulationError as exc:
+                raise SimulationError(
+                    f"simulation failed at step {step} (t = {t:.6g}): {exc}", step=step, time=t
+                ) from None
+            dp = red.expand_velocity(dq)
+            p = p + dp
+            motion = max(float(np.abs(p - p0).max()), 1e-14 * scale)
+            size = float(np.abs(dp).max())
+            # the error left after this correction, from the contraction seen so far
+            left = size * min(1.0, size / previous) if previous > 0 else size
+            previous = size
+            if iteration > 0 and left <= self.newton_tol * motion:
+                break
+            if iteration == self.max_newton:
+                raise self._fail(
+                    step,
+                    t,
+                    f"Newton's method did not converge in {self.max_newton} iterations (last "
+                    f"correction {size:.3g}, {size / motion:.2g} of the step's motion)",
+                )
+            self._check(p, step, t)
+            self.newton_iterations += 1
+            q = p
+            asm, f, tangent = self._assemble_tangent(q, t)
+            mats = self._matrices(asm, f)
+        self._check(p, step, t)
+        a = par.acceleration(p, p0, v0, a0, dt)
+        v = par.velocity(a, v0, a0, dt)
+        d = p - q  # the last correction: energies from the quadratic model about q
+        force_q = asm.H @ q
+        potential = asm.potential_energy() + float(force_q @ d) + 0.5 * float(d @ (tangent @ d))
+        energies = asm.kinetic_energy(v), potential
+        if not (math.isfinite(energies[0]) and math.isfinite(energies[1])):
+            raise self._fail(step, t, "non-finite energy")
+        f_old = self._f
+        dp = p - p0
+        dissipated = s.dissipated + float(dp @ (mats.D @ dp)) / dt
+        work = s.work + 0.5 * float((f_old + f) @ dp)
+        self._asm, self._f, self._tangent, self._q = asm, f, tangent, q
+        self._p_prev2, self._p_prev, self._p, self._a = self._p_prev, p0, p, a
+        self.state = self._make_state(step, t, p, v, dissipated, work, energies)
+        return self.state
+
     def checkpoint(self) -> dict[str, np.ndarray]:
         """Everything needed to continue this run exactly: a dict of numpy arrays.
 
@@ -364,13 +510,17 @@ class Simulation:
         deterministic, so a resumed run equals an uninterrupted one to round-off.
         """
         s = self.state
-        return {
+        out = {
             "p": self._p.copy(),
             "p_prev": self._p_prev.copy(),
             "p_prev2": self._p_prev2.copy(),
             "velocity": s.velocity.copy(),
             "scalars": np.array([s.step, s.time, s.dissipated, s.work], dtype=float),
         }
+        if self._alpha is not None:
+            out["acceleration"] = self._a.copy()
+            out["linearisation"] = self._q.copy()
+        return out
 
     def restore(self, checkpoint) -> State:
         """Continue from a :meth:`checkpoint`; returns the restored state.
@@ -402,10 +552,27 @@ class Simulation:
         problem = self.validity.problem(p)
         if problem is not None:
             raise CheckpointError(f"checkpoint holds an impossible curve: {problem}")
+        q = p
+        if self._alpha is not None:
+            try:
+                a, q = (
+                    np.array(checkpoint[k], dtype=float) for k in ("acceleration", "linearisation")
+                )
+            except (KeyError, TypeError, ValueError) as exc:
+                raise CheckpointError(f"not a checkpoint of the alpha scheme: {exc}") from None
+            if any(x.shape != self._p.shape or not np.all(np.isfinite(x)) for x in (a, q)):
+                raise CheckpointError(
+                    "checkpoint acceleration or linearisation point has the wrong shape or is "
+                    "not finite"
+                )
+            problem = self.validity.problem(q)
+            if problem is not None:
+                raise CheckpointError(f"checkpoint holds an impossible curve: {problem}")
+            self._a = a
         self._asm, f_prev = self._assemble(p_prev, t - self.dt)
         self._prev_matrices = self._matrices(self._asm, f_prev)
-        self._asm, self._f = self._assemble(p, t)
-        self._p, self._p_prev, self._p_prev2 = p, p_prev, p_prev2
+        self._asm, self._f = self._assemble(q, t)
+        self._q, self._p, self._p_prev, self._p_prev2 = q, p, p_prev, p_prev2
         self.state = self._make_state(int(step), float(t), p, v, float(dissipated), float(work))
         return self.state
 

@@ -100,6 +100,7 @@ class Run:
     grid: tuple[int, int] | None
     export_grid: tuple[int, int] | None
     source: str = ""
+    rho_inf: float = 0.8
 
     def simulations(self) -> list:
         """Fresh :class:`ddbsc.dynamics.simulation.Simulation` objects, one per body.
@@ -152,6 +153,7 @@ class Run:
                 constraints=constraints,
                 forces=forces,
                 scheme=self.scheme,
+                rho_inf=self.rho_inf,
                 dt=self.dt,
                 inertia=self.inertia,
                 mass=self.mass,
@@ -313,6 +315,7 @@ def _build_run(doc: dict, values: dict, label: str, where: str) -> Run:
         scheme=sim["scheme"],
         inertia=sim["inertia"],
         mass=sim["mass"],
+        rho_inf=float(sim["rho_inf"]),
         grid=tuple(sim["grid"]) if "grid" in sim else None,
         export_grid=tuple(out["grid"]) if "grid" in out else None,
         source=label,

@@ -419,8 +419,19 @@ SCENE = {
             "scheme": Field(
                 "str",
                 default="implicit",
-                check=one_of("implicit", "explicit"),
-                doc="time integration: implicit (eqs. 22/23) or explicit (eqs. 24/25)",
+                check=one_of("implicit", "explicit", "alpha"),
+                doc="time integration: implicit (eqs. 22/23, first order), explicit (eqs. "
+                "24/25) or alpha (generalized-alpha: second order, implicit, Newton on the "
+                "exact tangent)",
+            ),
+            "rho_inf": Field(
+                "number",
+                default=0.8,
+                check=lambda x: (
+                    None if _finite(x) and 0 <= x <= 1 else f"must lie in [0, 1], got {_show(x)}"
+                ),
+                doc="scheme alpha: spectral radius at infinite step size (1: no numerical "
+                "dissipation; smaller: the unresolved high frequencies are damped)",
             ),
             "inertia": Field(
                 "str",

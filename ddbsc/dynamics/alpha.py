@@ -1,0 +1,71 @@
+"""A second-order implicit scheme: generalized-alpha with Newton iterations on the exact tangent.
+
+The paper's implicit scheme (eq. 22) is first order and damps the motion strongly; the
+explicit one is second order but only conditionally stable. This is the generalized-alpha
+family in the Wood-Bossak-Zienkiewicz form (forces at ``t_{n+1}``), for
+``M(p) p'' + D(p) p' + K(p) p = f(p, t) - I(p, p') p'`` (eq. 19)::
+
+    M(p+) [(1 - am) a+ + am a] + D(p+) v+ + K(p+) p+ - f(p+, t+) + I(p+, v+) v+ = 0
+    p+ = p + dt v + dt^2 ((1/2 - beta) a + beta a+),   v+ = v + dt ((1 - gamma) a + gamma a+)
+
+with ``am = (rho_inf - 1) / (rho_inf + 1)``, ``gamma = 1/2 - am``, ``beta = (1 - am)^2 / 4``:
+second order for every ``rho_inf`` in [0, 1], the spectral radius at infinite step size.
+``rho_inf = 1`` is the trapezoidal rule (no numerical dissipation: for a linear system
+energy is conserved exactly; here ``T + U`` is conserved to second order); smaller values
+damp the unresolved high frequencies, ``rho_inf = 0`` the most.
+
+Each step solves the nonlinear equation for ``p+`` by Newton's method with the Jacobian
+``(1 - am)/(beta dt^2) M + gamma/(beta dt) D + T``, where ``T = d(K(p) p - f(p))/dp`` is the
+exact tangent (:func:`ddbsc.dynamics.analysis.residual_tangent`; the derivatives of M, D and
+of the inertia term are left out of the Jacobian, which only slows the convergence). The
+first iteration starts from the state's own assembly (the equations linearised about p);
+every iterate is assembled once, which gives its residual, its Jacobian and, for the one
+accepted, the energies and the next step's start. A step is accepted when Newton's next
+correction is below ``newton_tol`` times the step's motion.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..errors import ParameterError
+
+
+@dataclass(frozen=True)
+class AlphaParameters:
+    """The coefficients of the scheme for a spectral radius ``rho_inf`` in [0, 1]."""
+
+    rho_inf: float
+    alpha_m: float
+    gamma: float
+    beta: float
+
+    @classmethod
+    def from_rho(cls, rho_inf: float) -> AlphaParameters:
+        rho = float(rho_inf)
+        if not 0.0 <= rho <= 1.0:
+            raise ParameterError(f"rho_inf must lie in [0, 1], got {rho_inf!r}")
+        am = (rho - 1.0) / (rho + 1.0)
+        return cls(rho, am, 0.5 - am, 0.25 * (1.0 - am) ** 2)
+
+    def acceleration(self, p, p0, v0, a0, dt: float):
+        """``a+`` of the position ``p+`` (Newmark)."""
+        return (p - p0 - dt * v0 - dt**2 * (0.5 - self.beta) * a0) / (self.beta * dt**2)
+
+    def velocity(self, a, v0, a0, dt: float):
+        """``v+`` of the acceleration ``a+`` (Newmark)."""
+        return v0 + dt * ((1.0 - self.gamma) * a0 + self.gamma * a)
+
+    def jacobian(self, M, D, T, dt: float):
+        """``(1 - am)/(beta dt^2) M + gamma/(beta dt) D + T``."""
+        return (
+            (1.0 - self.alpha_m) / (self.beta * dt**2) * M + self.gamma / (self.beta * dt) * D + T
+        )
+
+    def residual(self, M, D, elastic, f, inertia, a, a0, v):
+        """``M ((1 - am) a+ + am a) + D v+ + K p+ - f + I v+`` with ``elastic = K p+``."""
+        inertial = M @ ((1.0 - self.alpha_m) * a + self.alpha_m * a0)
+        return inertial + D @ v + elastic - f + inertia
+
+
+__all__ = ["AlphaParameters"]
