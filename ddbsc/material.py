@@ -61,6 +61,86 @@ class Material:
         for name, value in values.items():
             object.__setattr__(self, name, _check_density(name, value))
 
+    @classmethod
+    def rod(
+        cls,
+        rest,
+        *,
+        mass,
+        stretching,
+        bending,
+        damping=0.0,
+        radius=None,
+    ) -> Material:
+        """Densities that make a curve with ``rest=rest`` the rod with these properties.
+
+        All properties are per unit length of the rest curve (numbers, or callables of u):
+        ``mass`` (rho A), ``stretching`` (EA), ``bending`` (EI), ``damping`` (viscous, per
+        unit length and velocity), and ``radius``, the stiffness of the radius against its
+        rest value (an axial-like stiffness of the radial strain ``(r - r0)/r0``; default
+        ``stretching``; 0 leaves the radii free, fix them with ``ConstantRadii``).
+
+        The paper's densities are per unit parameter area: with ``a0(u) = |c0'(u)|`` the
+        rest curve's parameter speed (``ds = a0 du``) and ``int dv = 2``,
+
+        ``mu = rho A a0 / 2``, ``gamma = damping a0 / 2``, ``alpha11 = EA / (2 a0)``,
+        ``beta11 = EI / (2 a0^3)``, ``alpha22 = radius a0 / (2 r0^2)``, ``beta12 = 0``,
+
+        so that a thin strand's kinetic energy is ``rho A/2 |c'|^2`` per length, its
+        stretch energy ``EA/2 ((a - a0)/a0)^2`` and its bending energy
+        ``EI/2 (kappa - kappa0)^2`` (``docs/rest-shapes.md``). Stretch is measured on the
+        skeleton, so EA and EI are what is given at any width.
+
+        Parameters
+        ----------
+        rest : DiskBSpline
+            The rest curve (the same as the simulation's ``rest``).
+
+        Examples
+        --------
+        >>> from ddbsc import DiskBSpline, Material
+        >>> strand = DiskBSpline([[0, 0, 0.01], [1/3, 0, 0.01], [2/3, 0, 0.01], [1, 0, 0.01]])
+        >>> m = Material.rod(strand, mass=0.1, stretching=1e4, bending=1e-2)
+        >>> round(float(m.density("beta11", 0.5, 0.0)), 6)  # EI / (2 a0^3), a0 = 1
+        0.005
+        """
+
+        def per_length(value, name):
+            if callable(value):
+                return value
+            value = _check_density(name, value)
+            return lambda u: value
+
+        props = {
+            "mass": per_length(mass, "mass"),
+            "stretching": per_length(stretching, "stretching"),
+            "bending": per_length(bending, "bending"),
+            "damping": per_length(damping, "damping"),
+            "radius": per_length(stretching if radius is None else radius, "radius"),
+        }
+
+        def speed(u):
+            dc = rest.skeleton(u, 1)
+            return np.hypot(dc[..., 0], dc[..., 1])
+
+        def density(formula):
+            def f(u, v):
+                u = np.asarray(u, dtype=float)
+                return formula(u, speed(u)) + 0.0 * np.asarray(v)
+
+            return f
+
+        no_damping = not callable(damping) and float(damping) == 0.0
+        return cls(
+            mu=density(lambda u, a: props["mass"](u) * a / 2),
+            gamma=0.0 if no_damping else density(lambda u, a: props["damping"](u) * a / 2),
+            alpha=(
+                density(lambda u, a: props["stretching"](u) / (2 * a)),
+                density(lambda u, a: props["radius"](u) * a / (2 * rest.radius(u) ** 2)),
+            ),
+            beta=(density(lambda u, a: props["bending"](u) / (2 * a**3)), 0.0, 0.0),
+        )
+
     def density(self, name: str, u: np.ndarray, v: np.ndarray) -> np.ndarray | float:
         """Values of density ``name`` at parameters ``u, v``.
 

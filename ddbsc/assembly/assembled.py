@@ -55,6 +55,10 @@ class Assembly:
             loads = loads[None] if loads.ndim == 3 else loads
         found = plan.backend.matrices(self.p, tangent=self.tangent, loads=loads)
         self.coefficients = found.coefficients
+        self._rest = None
+        if plan.rest is not None:
+            compiled = plan.kernel != "numpy"  # the numpy backend: the numpy reference
+            self._rest = plan.rest.evaluate(self.p, compiled=compiled)
         self.blocks: tuple[BlockDiagonal, ...] | None = None
         self._cells, self._sparse = found.cells, None
         if found.full is not None:
@@ -63,14 +67,25 @@ class Assembly:
             self._sparse = [plan.scatter.csr(x) for x in found.csr]
         elif plan.dense:
             self.blocks = plan.backend.dense(found.cells)
+        if self._rest is not None:  # the rest-shape tangent is H (with the loads' part)
+            rest = self._rest[2]
+            if self.blocks is not None:
+                h = BlockDiagonal(rest)
+                self.blocks = (*self.blocks[:3], self.blocks[3] + h if self.tangent else h)
+            if self._sparse is not None:
+                h = plan.scatter.sparse_from_dense(rest)
+                self._sparse = [*self._sparse[:3], self._sparse[3] + h if self.tangent else h]
 
     def _matrices(self) -> list[sp.csr_array]:
         if self._sparse is None:  # built when first asked for
             scatter = self.plan.scatter
-            if self._cells is not None:
-                self._sparse = [scatter.sparse(b) for b in self._cells]
-            else:
+            if self.blocks is not None:
                 self._sparse = [scatter.sparse_from_dense(b.blocks) for b in self.blocks]
+            else:
+                self._sparse = [scatter.sparse(b) for b in self._cells]
+                if self._rest is not None:
+                    h = scatter.sparse_from_dense(self._rest[2])
+                    self._sparse = [*self._sparse[:3], self._sparse[3] + h if self.tangent else h]
         return self._sparse
 
     @property
@@ -89,13 +104,25 @@ class Assembly:
     def H(self) -> sp.csr_array:
         """The tangent stiffness ``d(K(p) p)/dp`` (with the stiffness of the loads given).
 
-        Only when assembled with ``tangent=True``. ``H p = K p`` (U is homogeneous of degree
-        2 in p), ``H = K`` only where s is linear in p; see ``docs/math.md``,
-        "Linearisation".
+        Only when assembled with ``tangent=True``, or with a rest shape (then the tangent
+        of the rest-shape force). ``H p = K p`` (U is homogeneous of degree 2 in p),
+        ``H = K`` only where s is linear in p; see ``docs/math.md``, "Linearisation".
         """
-        if not self.tangent:
+        if not self.tangent and self._rest is None:
             raise ParameterError("H is assembled only with Assembly(..., tangent=True)")
         return self._matrices()[3]
+
+    @property
+    def elastic_force(self) -> np.ndarray:
+        """``dU/dp``: ``K p`` (the paper's energy), or the rest-shape force; shape of p."""
+        if self._rest is not None:
+            return self._rest[1]
+        return self._matrix(2) @ self.p
+
+    def stiffness(self):
+        """What the paper's schemes use as K: K itself, or with a rest shape its tangent
+        (a BlockDiagonal where the plan keeps dense blocks, else sparse)."""
+        return self._matrix(2) if self._rest is None else self._matrix(3)
 
     def _matrix(self, index: int):
         """The sparse matrix, or its dense blocks when kept (cheaper to apply)."""
@@ -159,7 +186,10 @@ class Assembly:
         return 0.5 * float(pdot @ (self._matrix(0) @ pdot))
 
     def potential_energy(self) -> float:
-        """``U = 1/2 p^T K p`` (exact for the discrete functional, see ``docs/math.md``)."""
+        """``U = 1/2 p^T K p`` (exact for the discrete functional, see ``docs/math.md``), or
+        the rest-shape energy."""
+        if self._rest is not None:
+            return float(self._rest[0].sum())
         return 0.5 * float(self.p @ (self._matrix(2) @ self.p))
 
 

@@ -32,7 +32,7 @@ from ..geometry.jets import (  # noqa: F401 - COMPONENTS is part of this module'
     one_minus,
 )
 from ..jit import register_jitable
-from .tangent_code import rotated_lambda_hessian
+from .tangent_code import rotated_lambda_hessian, rotated_rest_terms
 
 #: ``INDEX[a, b]``: component of the derivative of order (a, b) in (u, v), -1 if none.
 INDEX = np.array([[0, 2, 5], [1, 4, -1], [3, -1, -1]], dtype=np.int64)
@@ -209,14 +209,14 @@ def rotate_pairs(m, c, s):
     """``m <- B^T m B`` for ``m`` (12, 12) in the (basis order, coordinate) table, ``B`` the
     rotation ``(x, y) -> (c x + s y, -s x + c y)`` of every (x, y) pair."""
     for i in range(4):
-        for p in range(12):  # columns: m B
-            mx, my = m[p, 3 * i], m[p, 3 * i + 1]
-            m[p, 3 * i] = c * mx - s * my
-            m[p, 3 * i + 1] = s * mx + c * my
+        for p in range(12):  # columns: m B (both new values before either is written:
+            mx, my = m[p, 3 * i], m[p, 3 * i + 1]  # on arrays these are views)
+            nx, ny = c * mx - s * my, s * mx + c * my
+            m[p, 3 * i], m[p, 3 * i + 1] = nx, ny
         for q in range(12):  # rows: B^T (m B)
             mx, my = m[3 * i, q], m[3 * i + 1, q]
-            m[3 * i, q] = c * mx - s * my
-            m[3 * i + 1, q] = s * mx + c * my
+            nx, ny = c * mx - s * my, s * mx + c * my
+            m[3 * i, q], m[3 * i + 1, q] = nx, ny
 
 
 @register_jitable
@@ -250,3 +250,35 @@ def lambda_hessian(d, v, lam, rotated, work):
     work[:, :] = 0.0
     rotated_lambda_hessian(a, d[0, 2], d[1, 2], x2, y2, d[2, 2], x3, y3, d[3, 2], v, rotated, work)
     rotate_pairs(work, c, s)
+
+
+@register_jitable
+def rest_terms(d, a0, k0, rb0, rb1, ws, wr, wb, wg, grad, hess):
+    """The rest-shape terms at one u-point: energy (returned), gradient and Hessian in the
+    local jet.
+
+    ``ws/2 (a - a0)^2 + wr/2 (r - rb0)^2 + wb/2 a0^4 (kappa - k0)^2 + wg/2 (r' - rb1)^2``
+    with ``a = |c'|`` and ``kappa = (c' x c'')/a^3`` of the current curve, ``a0, k0, rb0,
+    rb1`` those of the rest curve at the same u (see ``docs/rest-shapes.md``).
+
+    Parameters
+    ----------
+    d : array, shape (>= 3, 3)
+        ``[x, y, r]`` and their u-derivatives 0..2.
+    grad, hess : arrays (12,) and (12, 12)
+        Outputs (set), indexed 3 i + c (basis order i, coordinate c).
+    """
+    a = np.sqrt(d[1, 0] * d[1, 0] + d[1, 1] * d[1, 1])
+    c, s = d[1, 0] / a, d[1, 1] / a
+    x2, y2 = c * d[2, 0] + s * d[2, 1], -s * d[2, 0] + c * d[2, 1]
+    grad[:] = 0.0
+    hess[:, :] = 0.0
+    energy = rotated_rest_terms(
+        a, x2, y2, d[0, 2], d[1, 2], a0, k0, rb0, rb1, ws, wr, wb, wg, grad, hess
+    )
+    for i in range(4):  # the gradient rotates back like the (x, y) pairs it belongs to
+        gx, gy = grad[3 * i], grad[3 * i + 1]
+        nx, ny = c * gx - s * gy, s * gx + c * gy
+        grad[3 * i], grad[3 * i + 1] = nx, ny
+    rotate_pairs(hess, c, s)
+    return energy

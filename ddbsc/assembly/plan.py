@@ -40,6 +40,9 @@ class AssemblyPlan:
     kernel : {"auto", "numba", "numpy"}, default "auto"
         Backend of a Gauss grid: the compiled kernels ("auto" takes them when numba is
         installed) or the numpy reference. Finite-difference grids have one backend.
+    rest : sequence of DiskBSpline, optional
+        One rest curve per strand: the elastic energy is then measured from them
+        (:mod:`ddbsc.assembly.rest`) instead of the paper's stiffness terms.
 
     Attributes
     ----------
@@ -73,6 +76,7 @@ class AssemblyPlan:
         grid=None,
         strands: int = 1,
         kernel: str = "auto",
+        rest=None,
     ):
         if kernel not in KERNELS:
             raise ParameterError(f"kernel must be 'auto', 'numba' or 'numpy', got {kernel!r}")
@@ -88,7 +92,9 @@ class AssemblyPlan:
         self.material = material
         nu, nv = grid.shape
         gauss = isinstance(grid, GaussGrid)
-        span, ders = basis_derivatives(curve.knots, k, grid.u, 3 if gauss else 1, grid.spans)
+        # derivatives 0..3 for the Gauss jets; 0..2 on a finite-difference grid (J needs
+        # 0..1, the rest-shape terms c'')
+        span, ders = basis_derivatives(curve.knots, k, grid.u, 3 if gauss else 2, grid.spans)
         self.first = span - k
         self.ders = ders
         uu, vv = np.meshgrid(grid.u, grid.v, indexing="ij")
@@ -97,7 +103,9 @@ class AssemblyPlan:
             for name in DENSITIES
         }
         self.roots = {name: np.sqrt(w)[:, :, None, None] for name, w in self.densities.items()}
-        self.terms = tuple(t for t in STIFFNESS if not material.is_zero(t.density))
+        # With a rest shape the paper's stiffness terms give way to the rest-shape terms.
+        paper = rest is None
+        self.terms = tuple(t for t in STIFFNESS if paper and not material.is_zero(t.density))
         # Uniform damping proportional to uniform mass: D = (gamma / mu) M, one product less.
         mu, gamma = material.mu, material.gamma
         scalars = isinstance(mu, float) and isinstance(gamma, float)
@@ -115,6 +123,12 @@ class AssemblyPlan:
         per_strand = nu * nv * 2 * 3 * width * (40 if gauss else 4)
         self.chunk = max(1, min(self.strands, self.CHUNK_FLOATS // per_strand))
         self.scatter = Scatter(n, lo, width, self.strands, self.backend.order)
+        #: The rest shape (:class:`~ddbsc.assembly.rest.RestShape`), or None: the paper's energy.
+        self.rest = None
+        if rest is not None:
+            from .rest import RestShape
+
+            self.rest = RestShape(self, rest)
 
     @property
     def size(self) -> int:

@@ -16,6 +16,7 @@ from ..material import Material
 from .constraints import Constraint, reduce
 from .forces import load_tangent, total_force
 from .integrators import solve
+from .rest import rest_curves
 
 
 @dataclass(frozen=True)
@@ -56,7 +57,8 @@ def residual_tangent(plan: AssemblyPlan, p: np.ndarray, forces, curve, t: float)
     trusted = DiskBSpline.construct_fast(p.reshape(-1, 3), curve.degree, curve.knots)
     f = total_force(forces, trusted, asm, t)
     tangent = asm.H if loads.matrix is None else asm.H.toarray() + loads.matrix
-    return Linearisation(asm, f, asm.H @ p - f, tangent)
+    elastic = asm.H @ p if plan.rest is None else asm.elastic_force  # H p = K p (Euler)
+    return Linearisation(asm, f, elastic - f, tangent)
 
 
 @dataclass(frozen=True)
@@ -79,6 +81,7 @@ def static_solve(
     t: float = 0.0,
     tol: float = 1e-10,
     max_iter: int = 30,
+    rest=None,
 ) -> Equilibrium:
     """Shape where ``K(p) p = f(p)`` under the constraints, by Newton's method.
 
@@ -88,6 +91,9 @@ def static_solve(
     converges quadratically near the solution; a backtracking line search halves the step
     while it would lose the region or a radius, or not reduce the residual. It stops when
     the update is below ``tol`` relative to the size of the curve.
+
+    ``rest`` (None, "initial" or a DiskBSpline) measures the elastic energy from a rest
+    shape, as in :class:`~ddbsc.dynamics.simulation.Simulation`.
 
     Raises
     ------
@@ -99,7 +105,7 @@ def static_solve(
     """
     forces = tuple(forces)
     red = reduce(tuple(constraints), curve)
-    plan = AssemblyPlan(curve, material, grid)
+    plan = AssemblyPlan(curve, material, grid, rest=rest_curves(rest, (curve,)))
     validity = StateCheck(curve.knots, curve.degree)
     p = red.expand(red.project(curve.p))
     scale = max(np.ptp(curve.disks[:, :2], axis=0).max(), curve.disks[:, 2].max())
@@ -174,6 +180,7 @@ def modes(
     count: int | None = None,
     t: float = 0.0,
     tangent: bool = True,
+    rest=None,
 ) -> Modes:
     """Small vibrations about the shape ``curve``: ``(G^T T G) phi = omega^2 (G^T M G) phi``.
 
@@ -199,9 +206,12 @@ def modes(
     tangent : bool, default True
         False linearises with ``K`` held at the current shape instead of the tangent (the
         engine's modes before the tangent existed; exact only where s is linear in p).
+    rest : None, "initial" or DiskBSpline
+        A rest shape for the elastic energy (see :class:`~ddbsc.dynamics.simulation.Simulation`);
+        about the rest shape itself (``rest="initial"``) the modes are the rod's.
     """
     red = reduce(tuple(constraints), curve)
-    plan = AssemblyPlan(curve, material, grid)
+    plan = AssemblyPlan(curve, material, grid, rest=rest_curves(rest, (curve,)))
     forces = tuple(forces)
     if count is not None and not (isinstance(count, int | np.integer) and count >= 1):
         raise ParameterError(f"count must be a positive integer or None, got {count!r}")
@@ -210,7 +220,7 @@ def modes(
         asm, stiffness = lin.asm, lin.tangent
     else:
         asm = Assembly(plan, curve.p)
-        stiffness = asm.K
+        stiffness = asm.K if plan.rest is None else asm.H
     kq = np.asarray(red.reduce_matrix(stiffness).toarray())
     mq = red.reduce_matrix(asm.M).toarray()
     n = kq.shape[0]

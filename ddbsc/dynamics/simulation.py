@@ -21,6 +21,7 @@ from .alpha import AlphaParameters
 from .constraints import Constraint, reduce, stack
 from .forces import load_tangent, total_force
 from .integrators import INERTIA, MASS, SCHEMES, Matrices, linear_system, solve, velocity_estimate
+from .rest import rest_curves
 
 HINT = "try a smaller dt, the implicit scheme, or ConstantRadii()"
 
@@ -167,7 +168,13 @@ class Simulation:
         ``scheme="alpha"``: a step is accepted when the error Newton's iteration leaves
         (estimated from the last two corrections) is below this fraction of the step's motion.
     max_newton : int, default 12
-        ``scheme="alpha"``: Newton iterations allowed per step before the step fails.
+        ``scheme="alpha"``, and the implicit scheme with a rest shape: Newton iterations
+        allowed per step before the step fails.
+    rest : None, "initial", DiskBSpline or sequence of DiskBSpline
+        The shape the elastic energy is measured from (:mod:`ddbsc.assembly.rest`):
+        None (default) is the paper's energy, measured from zero, exactly as without this
+        option; "initial" the initial curve(s); or one rest curve per strand (a single one
+        for every strand), on the same knots and degree.
 
     Attributes
     ----------
@@ -212,6 +219,7 @@ class Simulation:
         rho_inf: float = 0.8,
         newton_tol: float = 1e-8,
         max_newton: int = 12,
+        rest=None,
     ):
         for name, value, allowed in (
             ("scheme", scheme, SCHEMES),
@@ -250,7 +258,11 @@ class Simulation:
         self.reduction = stack(reduce(c, k) for c, k in zip(self.constraints, curves, strict=True))
         if grid is None:  # the rule of the most demanding strand
             grid = default_grid(curves)
-        self.plan = AssemblyPlan(curves[0], material, grid, strands=n, kernel=kernel)
+        #: The rest curve of every strand, or None (the paper's energy, measured from zero).
+        self.rest = rest_curves(rest, curves)
+        self.plan = AssemblyPlan(
+            curves[0], material, grid, strands=n, kernel=kernel, rest=self.rest
+        )
         # Dense per-strand blocks when the strands are short and reduce alike.
         self._batched = None
         if self.plan.dense:
@@ -328,7 +340,8 @@ class Simulation:
         self._p = p
         if self.scheme in ("explicit", "alpha"):
             red = self.reduction
-            rhs = self._f - self._asm.K @ p - self._asm.D @ v - self._asm.inertia(v)
+            elastic = self._asm.K @ p if self.rest is None else self._asm.elastic_force
+            rhs = self._f - elastic - self._asm.D @ v - self._asm.inertia(v)
             try:
                 a = solve(red.reduce_matrix(self._asm.M), red.reduce_vector(rhs))
             except SimulationError as exc:  # a singular mass matrix
@@ -362,9 +375,17 @@ class Simulation:
         )
 
     def _matrices(self, asm: Assembly, f: np.ndarray) -> Matrices:
+        """M, D, K and f for the paper's schemes; with a rest shape, K is the tangent of the
+        elastic force at the assembly's coordinates and f carries the rest of the force
+        (``f - F(p) + T p``), so that ``f - K p = f - F(p)`` there."""
         if self._batched is not None:
-            return Matrices(*asm.blocks[:3], f)
-        return Matrices(asm.M, asm.D, asm.K, f)
+            m, d, k = asm.blocks[:3]
+        else:
+            m, d, k = asm.M, asm.D, asm.K
+        if self.rest is not None:
+            k = asm.stiffness()
+            f = f - asm.elastic_force + k @ asm.p
+        return Matrices(m, d, k, f)
 
     def _matrices_at_next(self) -> Matrices:
         now = self._matrices(self._asm, self._f)
@@ -388,6 +409,8 @@ class Simulation:
         """Advance one time step and return the new :class:`State`."""
         if self._alpha is not None:
             return self._step_alpha()
+        if self.rest is not None and self.scheme == "implicit":
+            return self._step_implicit_rest()
         s, dt, red = self.state, self.dt, self.reduction
         p, p_prev = self._p, self._p_prev
         step, t = s.step + 1, s.time + dt
@@ -408,7 +431,12 @@ class Simulation:
             raise SimulationError(
                 f"simulation failed at step {step} (t = {t:.6g}): {exc}", step=step, time=t
             ) from None
-        p_new = red.expand(q)
+        return self._finish_step(step, t, red.expand(q), now)
+
+    def _finish_step(self, step: int, t: float, p_new: np.ndarray, now: Matrices) -> State:
+        """Check and assemble the new state of a paper scheme's step; account for energy."""
+        s, dt = self.state, self.dt
+        p, p_prev = self._p, self._p_prev
         self._check(p_new, step, t)
         try:
             asm, f_new = self._assemble(p_new, t)
@@ -428,6 +456,52 @@ class Simulation:
         self._p_prev2, self._p_prev, self._p = p_prev, p, p_new
         self.state = self._make_state(step, t, p_new, v_new, dissipated, work, energies)
         return self.state
+
+    def _step_implicit_rest(self) -> State:
+        """The paper's implicit scheme (eq. 22) with a rest shape: ``K p+`` becomes the
+        elastic force ``F(p+)``, solved by Newton's method on its exact tangent (M, D, the
+        loads and the inertia term stay at t, as in the paper's scheme)."""
+        s, dt = self.state, self.dt
+        red = self._batched if self._batched is not None else self.reduction
+        p, p_prev = self._p, self._p_prev
+        step, t = s.step + 1, s.time + dt
+        now = self._matrices_at_next()
+        v = velocity_estimate(self.scheme, self.inertia, p, p_prev, self._p_prev2, dt)
+        inertia_force = self._asm.inertia(v)
+        paper = None
+        if self.inertia == "paper":
+            paper, inertia_force = self._asm.mass_projection(self.plan.region_points(p_prev)), None
+        f = self._f  # the loads at t
+        force, tangent = self._asm.elastic_force, now.K  # at the iterate, starting from p
+        iterate, previous = p, np.inf
+        scale = max(float(np.abs(p).max()), 1e-300)
+        for iteration in range(self.max_newton + 1):
+            k_now = Matrices(now.M, now.D, tangent, f - force + tangent @ iterate)
+            A, b = linear_system(self.scheme, dt, k_now, p, p_prev, inertia_force, paper)
+            try:
+                q = solve(red.reduce_matrix(A), red.reduce_vector(b - A @ red.q0))
+            except SimulationError as exc:
+                raise SimulationError(
+                    f"simulation failed at step {step} (t = {t:.6g}): {exc}", step=step, time=t
+                ) from None
+            new = red.expand(q)
+            size = float(np.abs(new - iterate).max())
+            motion = max(float(np.abs(new - p).max()), 1e-14 * scale)
+            left = size * min(1.0, size / previous) if previous > 0 else size
+            previous, iterate = size, new
+            if left <= self.newton_tol * motion or size <= 1e-13 * scale:  # or round-off
+                break
+            if iteration == self.max_newton:
+                raise self._fail(
+                    step, t, f"Newton's method did not converge in {self.max_newton} iterations"
+                )
+            self._check(iterate, step, t)
+            self.newton_iterations += 1
+            _, force, blocks = self.plan.rest.evaluate(iterate)
+            tangent = BlockDiagonal(blocks)
+            if self._batched is None:
+                tangent = self.plan.scatter.sparse_from_dense(blocks)
+        return self._finish_step(step, t, iterate, now)
 
     def _step_alpha(self) -> State:
         """One generalized-alpha step (see :mod:`ddbsc.dynamics.alpha`).
@@ -453,7 +527,7 @@ class Simulation:
         for iteration in range(self.max_newton + 1):
             a = par.acceleration(p, p0, v0, a0, dt)
             v = par.velocity(a, v0, a0, dt)
-            elastic = asm.H @ q - f + tangent @ (p - q)  # K p - f, linearised at q
+            elastic = asm.elastic_force - f + tangent @ (p - q)  # K p - f, linearised at q
             inertia = asm.inertia(v)
             residual = par.residual(mats.M, mats.D, elastic, 0.0, inertia, a, a0, v)
             jacobian = par.jacobian(mats.M, mats.D, tangent, dt)
@@ -470,7 +544,7 @@ class Simulation:
             # the error left after this correction, from the contraction seen so far
             left = size * min(1.0, size / previous) if previous > 0 else size
             previous = size
-            if iteration > 0 and left <= self.newton_tol * motion:
+            if iteration > 0 and (left <= self.newton_tol * motion or size <= 1e-13 * scale):
                 break
             if iteration == self.max_newton:
                 raise self._fail(
@@ -488,7 +562,7 @@ class Simulation:
         a = par.acceleration(p, p0, v0, a0, dt)
         v = par.velocity(a, v0, a0, dt)
         d = p - q  # the last correction: energies from the quadratic model about q
-        force_q = asm.H @ q
+        force_q = asm.elastic_force
         potential = asm.potential_energy() + float(force_q @ d) + 0.5 * float(d @ (tangent @ d))
         energies = asm.kinetic_energy(v), potential
         if not (math.isfinite(energies[0]) and math.isfinite(energies[1])):

@@ -101,6 +101,7 @@ class Run:
     export_grid: tuple[int, int] | None
     source: str = ""
     rho_inf: float = 0.8
+    rest: str | None = None
 
     def simulations(self) -> list:
         """Fresh :class:`ddbsc.dynamics.simulation.Simulation` objects, one per body.
@@ -154,6 +155,7 @@ class Run:
                 forces=forces,
                 scheme=self.scheme,
                 rho_inf=self.rho_inf,
+                rest=self.rest,
                 dt=self.dt,
                 inertia=self.inertia,
                 mass=self.mass,
@@ -316,6 +318,7 @@ def _build_run(doc: dict, values: dict, label: str, where: str) -> Run:
         inertia=sim["inertia"],
         mass=sim["mass"],
         rho_inf=float(sim["rho_inf"]),
+        rest=sim.get("rest"),
         grid=tuple(sim["grid"]) if "grid" in sim else None,
         export_grid=tuple(out["grid"]) if "grid" in out else None,
         source=label,

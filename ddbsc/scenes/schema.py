@@ -445,6 +445,12 @@ SCENE = {
                 check=one_of("current", "extrapolate"),
                 doc="implicit scheme: matrices at t + dt taken as M(t), or 2 M(t) - M(t - dt)",
             ),
+            "rest": Field(
+                "str",
+                check=one_of("initial"),
+                doc="measure the elastic energy from the curves as drawn (a rest shape: "
+                "strokes, tails and leaves keep their form) instead of from zero (the paper)",
+            ),
             "dt": Field("number", default=0.008, check=positive, doc="time step", unit="s"),
             "duration": Field(
                 "number", check=positive, doc="simulated time (default: 100 steps)", unit="s"

@@ -29,6 +29,7 @@ from ..integrands import (
     derivative_row,
     lambda_hessian,
     point_coefficients,
+    rest_terms,
     second_variation,
     u_factors,
     variation_factors,
@@ -350,6 +351,45 @@ def _inertia(disks, rates, coef, ders, first, v, w_mu, out):
             _spread(out[s], g0, g1, basis, first[point], m1)
 
 
+def _rest(disks, first, ders, rest, weights, energy, force, full):
+    """Kernel body of :func:`rest_kernel`."""
+    n_strands = disks.shape[0]
+    nu, _, m1 = ders.shape
+    d = np.zeros((3, 3))
+    grad, hess = np.empty(12), np.empty((12, 12))
+    z = np.empty((12, 3 * m1))
+    for s in range(n_strands):
+        total = 0.0
+        for point in range(nu):
+            basis = ders[point]
+            d[:] = 0.0
+            for o in range(3):
+                for j in range(m1):
+                    for c in range(3):
+                        d[o, c] += basis[o, j] * disks[s, first[point] + j, c]
+            total += rest_terms(
+                d,
+                rest[s, point, 0],
+                rest[s, point, 1],
+                rest[s, point, 2],
+                rest[s, point, 3],
+                weights[0, point],
+                weights[1, point],
+                weights[2, point],
+                weights[3, point],
+                grad,
+                hess,
+            )
+            for j in range(m1):
+                for c in range(3):
+                    acc = 0.0
+                    for i in range(3):
+                        acc += basis[i, j] * grad[3 * i + c]
+                    force[s, first[point] + j, c] += acc
+            _congruence(full[s], 3 * first[point], True, hess, basis, 3, m1, z)
+        energy[s] = total
+
+
 def _dense(blocks, lo, out):
     """Kernel body of :func:`dense_blocks`."""
     n_mats, n_strands, n_cells, size, _ = blocks.shape
@@ -371,6 +411,7 @@ if numba is not None:
     _blocks_parallel = numba.njit(parallel=True, **OPTIONS)(_blocks_threads)
     _integrate_jt_serial = numba.njit(**OPTIONS)(_integrate_jt)
     _inertia_serial = numba.njit(**OPTIONS)(_inertia)
+    _rest_serial = numba.njit(**OPTIONS)(_rest)
 
 
 def gauss_blocks(
@@ -492,6 +533,35 @@ def inertia(disks, rates, coef, ders, first, v, w_mu):
     out = np.zeros_like(disks)
     _inertia_serial(disks, rates, coef, ders, first, v, w_mu, out)
     return out
+
+
+def rest_kernel(disks, first, ders, rest, weights):
+    """The rest-shape terms of every strand: energies, forces and tangents.
+
+    Parameters
+    ----------
+    disks : ndarray, shape (S, N, 3)
+    first : ndarray of int, shape (nu,)
+    ders : ndarray, shape (nu, >= 3, k + 1)
+    rest : ndarray, shape (S, nu, 4)
+        The rest curve's ``a0, kappa0, r0, r0'`` at the u-points.
+    weights : ndarray, shape (4, nu)
+        The weights of the stretch, radius, bending and radius-gradient terms.
+
+    Returns
+    -------
+    energy : ndarray, shape (S,)
+    force : ndarray, shape (S, N, 3)
+        ``dE/dp``.
+    tangent : ndarray, shape (S, 3N, 3N)
+        ``d^2 E/dp^2``.
+    """
+    n_strands, n_disks, _ = disks.shape
+    energy, force = np.zeros(n_strands), np.zeros_like(disks)
+    full = np.zeros((n_strands, 3 * n_disks, 3 * n_disks))
+    ders3 = np.ascontiguousarray(ders[:, :3])
+    _rest_serial(np.ascontiguousarray(disks), first, ders3, rest, weights, energy, force, full)
+    return energy, force, full
 
 
 def dense_blocks(blocks, lo, n_disks):
