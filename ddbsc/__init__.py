@@ -5,6 +5,8 @@ makes it a Lagrangian system with mass, damping, tension and rigidity, and defor
 under forces and linear constraints.
 """
 
+import logging
+
 from .assembly import Assembly, assemble
 from .dynamics.analysis import Equilibrium, Modes, modes, static_solve
 from .dynamics.constraints import (
@@ -35,6 +37,10 @@ from .geometry.region import outline, region_mesh
 from .material import Material
 
 __version__ = "0.1.0"
+
+# A library logs, the application decides where to: nothing is printed unless it does
+# (the ddbsc command does, by -v / -q / --log-level).
+logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 __all__ = [
     "Assembly",

@@ -54,8 +54,15 @@ COLUMNS = (
 
 
 # -- variants -------------------------------------------------------------------------------
+#: The start of a grid spelling with two counts (``gauss:6,4``): its comma does not split.
+_GRID_HEAD = re.compile(r"\s*(gauss|uniform|aligned)\s*:\s*[0-9]+\s*")
+
+
 def _split_values(text: str) -> list[str]:
-    """Split ``"1,2,[3,4]"`` at the commas outside brackets and quotes."""
+    """Split ``"1,2,[3,4]"`` at the commas outside brackets and quotes.
+
+    The comma of a grid spelling (``gauss:6,4``, ``aligned:8,21``) does not split.
+    """
     parts, depth, quote, start = [], 0, "", 0
     for i, ch in enumerate(text):
         if quote:
@@ -66,7 +73,7 @@ def _split_values(text: str) -> list[str]:
             depth += 1
         elif ch in "]}":
             depth -= 1
-        elif ch == "," and depth == 0:
+        elif ch == "," and depth == 0 and not _GRID_HEAD.fullmatch(text[start:i]):
             parts.append(text[start:i])
             start = i + 1
     parts.append(text[start:])
@@ -81,8 +88,17 @@ def _value(text: str):
         return text
 
 
-def parse_sets(items: list[str]) -> dict[str, list]:
+def parse_sets(items: list[str], single: bool = False) -> dict[str, list]:
     """``["material.alpha=10,20", "simulation.dt=0.01"]`` -> ``{key: [values]}``.
+
+    Parameters
+    ----------
+    items : list of str
+        ``KEY=VALUE[,VALUE...]``; each value is a TOML value (``10``, ``[1, 2]``,
+        ``"implicit"``) or else a bare string (``implicit``, ``gauss:6,4``).
+    single : bool
+        Each item has one value (``ddbsc run --set``): the text after ``=`` is not split
+        at commas (``simulation.grid=85,21`` is one grid).
 
     Raises
     ------
@@ -97,7 +113,7 @@ def parse_sets(items: list[str]) -> dict[str, list]:
             raise SceneError(f"--set {item!r}: expected KEY=VALUE[,VALUE...], e.g. alpha=10,20")
         if key in out:
             raise SceneError(f"--set {key}: given twice")
-        values = _split_values(rest)
+        values = [rest.strip()] if single else _split_values(rest)
         if any(v == "" for v in values):
             raise SceneError(f"--set {item!r}: empty value")
         out[key] = [_value(v) for v in values]

@@ -66,7 +66,9 @@ def test_run_writes_frames_and_summary(capsys, tmp_path):
     code, out, err = run(capsys, "run", str(scene_file(tmp_path, GOOD)), "-o", str(out_dir))
     assert code == 0, err
     assert "wrote 5 frames" in out
-    assert "4/4 steps" in err  # progress on stderr
+    assert err == ""  # stderr is not a terminal here: no bar, and no log line by default
+    code, out, err = run(capsys, "-v", "run", str(scene_file(tmp_path, GOOD)), "-o", str(out_dir))
+    assert code == 0 and "ddbsc: info: scene: 4/4 steps" in err  # progress logged with -v
     assert len(read_pvd(out_dir / "region.pvd")) == 5
     assert json.loads((out_dir / "summary.json").read_text())["status"] == "completed"
 
@@ -252,8 +254,9 @@ def test_output_folder_that_cannot_be_created_exits_2(capsys, tmp_path):
         assert code == 2 and "cannot create the output folder" in err and "Traceback" not in err
 
 
-def test_progress_bar_on_a_terminal_and_in_a_log():
+def test_progress_bar_on_a_terminal_and_in_a_log(caplog):
     import io
+    import logging
 
     from ddbsc.scenes.runner import Progress
 
@@ -262,14 +265,49 @@ def test_progress_bar_on_a_terminal_and_in_a_log():
             return True
 
     tty, log = Terminal(), io.StringIO()
-    for stream in (tty, log):
-        bar = Progress(100, "x: ", stream=stream)
-        for k in range(1, 101):
-            bar.update(k, 0.01 * k)
-    assert tty.getvalue().startswith("\rx: [") and "100/100 steps" in tty.getvalue()
-    assert "steps/s" in tty.getvalue() and tty.getvalue().endswith("\n")
-    lines = log.getvalue().splitlines()
+    with caplog.at_level(logging.INFO, logger="ddbsc"):
+        for stream in (tty, log):
+            bar = Progress(100, "x: ", stream=stream, enabled=None)
+            for k in range(1, 101):
+                bar.update(k, 0.01 * k)
+    assert "x:" in tty.getvalue() and "100/100" in tty.getvalue()  # tqdm's bar
+    assert "t = 1 s" in tty.getvalue() and tty.getvalue().endswith("\n")
+    assert log.getvalue() == ""  # not a terminal: no bar, one log line per quarter
+    lines = [r.getMessage() for r in caplog.records]
     assert len(lines) == 4 and lines[-1].startswith("x: 100/100 steps")
+    asked = io.StringIO()
+    bar = Progress(10, "y: ", stream=asked, enabled=True)  # asked for: a bar anyway
+    for k in range(1, 11):
+        bar.update(k, 0.1 * k)
+    assert "10/10" in asked.getvalue()
+
+
+def test_run_scene_from_python_prints_nothing(capsys, tmp_path):
+    from ddbsc.scenes import load_scene, run_scene
+
+    run_scene(load_scene(scene_file(tmp_path, GOOD)), tmp_path / "out")
+    assert capsys.readouterr() == ("", "")
+
+
+def test_version_and_log_levels(capsys, tmp_path):
+    import ddbsc
+
+    code, out, _ = run(capsys, "--version")
+    assert code == 0 and out == f"ddbsc {ddbsc.__version__}\n"
+    scene = str(scene_file(tmp_path, GOOD))
+    for argv in (["-q", "run"], ["run", "-q"], ["--log-level", "error", "run"]):
+        code, out, err = run(capsys, *argv, scene, "-o", str(tmp_path / "q"))
+        assert code == 0 and err == "", argv
+    code, _, err = run(capsys, "run", scene, "-o", str(tmp_path / "v"), "-vv")
+    assert "ddbsc: info: scene: 4 steps of dt = 0.01 (implicit, grid gauss:" in err
+    code, _, err = run(capsys, "run", scene, "--log-level", "loud")
+    assert code == 2 and "invalid choice" in err
+
+
+def test_unknown_argument_under_the_command_usage(capsys):
+    code, _, err = run(capsys, "run", "experiment-1", "--gird", "85,21")
+    assert code == 2
+    assert "usage: ddbsc run" in err and "ddbsc run: error: unrecognized arguments: --gird" in err
 
 
 def test_real_sigint_leaves_a_valid_collection(tmp_path):

@@ -283,11 +283,12 @@ def test_the_engine_imports_without_the_scene_loader():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert json.loads(out.stdout) == [
         "ddbsc.scenes",
+        "ddbsc.scenes.gridspec",
         "ddbsc.scenes.registry",
         "ddbsc.scenes.schema",
     ]
     from test_imports import imported
 
-    for name in ("ddbsc.scenes.registry", "ddbsc.scenes.schema"):
+    for name in ("ddbsc.scenes.registry", "ddbsc.scenes.schema", "ddbsc.scenes.gridspec"):
         outside = {m for m in imported(name) if m.split(".")[0] not in sys.stdlib_module_names}
-        assert outside <= {"ddbsc.scenes.registry"}, (name, outside)
+        assert outside <= {"ddbsc.scenes.registry", "ddbsc.scenes.gridspec"}, (name, outside)

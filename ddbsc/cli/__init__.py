@@ -16,7 +16,14 @@ import sys
 
 from ..errors import DDBSCError
 from . import bench, render, run, scenes, sweep, validate
-from .common import EXIT_INTERRUPTED, EXIT_USAGE, error
+from .common import (
+    EXIT_INTERRUPTED,
+    EXIT_USAGE,
+    add_logging_arguments,
+    configure_logging,
+    error,
+    log_level,
+)
 
 #: The commands in the order of ``ddbsc --help``.
 COMMANDS = {
@@ -30,13 +37,24 @@ COMMANDS = {
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The parser of ``ddbsc`` with one sub-parser per command of :data:`COMMANDS`."""
+    """The parser of ``ddbsc`` with one sub-parser per command of :data:`COMMANDS`.
+
+    The sub-parsers are ``parser.commands[name]``.
+    """
+    from .. import __version__
+
     parser = argparse.ArgumentParser(
         prog="ddbsc", description="Dynamic disk B-spline curves: run scenes and render them."
     )
+    parser.add_argument("--version", action="version", version=f"ddbsc {__version__}")
+    add_logging_arguments(parser)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    parser.commands = {}
     for name, command in COMMANDS.items():
-        command.add_arguments(sub.add_parser(name, help=command.HELP))
+        child = sub.add_parser(name, help=command.HELP, description=command.HELP)
+        command.add_arguments(child)
+        add_logging_arguments(child)
+        parser.commands[name] = child
     return parser
 
 
@@ -48,10 +66,14 @@ def main(argv: list[str] | None = None) -> int:
     argv : list of str, optional
         Arguments without the program name; default ``sys.argv[1:]``.
     """
+    parser = build_parser()
     try:
-        args = build_parser().parse_args(argv)
-    except SystemExit as exc:  # argparse: --help (0) or a usage error (2)
+        args, extra = parser.parse_known_args(argv)
+        if extra:  # told under the command's usage, not the top level's
+            parser.commands[args.command].error(f"unrecognized arguments: {' '.join(extra)}")
+    except SystemExit as exc:  # argparse: --help, --version (0) or a usage error (2)
         return int(exc.code or 0)
+    configure_logging(log_level(args))
     try:
         return COMMANDS[args.command].run(args)
     except DDBSCError as err:  # SceneError included: bad input, one line

@@ -7,7 +7,16 @@ import sys
 from pathlib import Path
 
 from ..errors import SimulationError
-from .common import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, error, run_overrides
+from .common import (
+    EXIT_FAILED,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_USAGE,
+    add_override_arguments,
+    error,
+    run_overrides,
+    show_progress,
+)
 
 HELP = "run a scene and write VTU/PVD frames and summary.json"
 
@@ -21,7 +30,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--dt", type=float, metavar="DT", help="time step")
     parser.add_argument("--every", type=int, metavar="K", help="save every K-th step")
-    parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    add_override_arguments(parser)
+    parser.add_argument(
+        "--set",
+        dest="sets",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="set a key path of the scene, e.g. material.alpha=80 (repeatable)",
+    )
     parser.add_argument(
         "--resume",
         metavar="DIR",
@@ -29,18 +46,39 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def run_scene(scene, outdir: Path, progress: bool, on_frame, resume: bool = False) -> list[dict]:
+def run_scene(
+    scene, outdir: Path, progress: bool | None, on_frame, resume: bool = False
+) -> list[dict]:
     """The runner this command calls (:func:`ddbsc.scenes.run_scene`); tests replace it."""
     from ..scenes import run_scene as runner
 
     return runner(scene, outdir, progress=progress, on_frame=on_frame, resume=resume)
 
 
+def overrides(args: argparse.Namespace) -> dict:
+    """The scene overrides of ``--set`` and of the options (``--steps``, ``--grid``, ...).
+
+    Raises
+    ------
+    SceneError
+        For a malformed ``--set``, or a key given both by ``--set`` and by an option.
+    """
+    from ..errors import SceneError
+    from ..sweep import parse_sets
+
+    sets = {key: values[0] for key, values in parse_sets(args.sets, single=True).items()}
+    options = run_overrides(args)
+    both = sorted(sets.keys() & options.keys())
+    if both:
+        raise SceneError(f"--set {both[0]}: also given by its own option; give it once")
+    return sets | options
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the scene; 0 when it completed, 1 when the simulation failed, 130 on Ctrl-C."""
     from ..scenes import load_scene
 
-    scene = load_scene(args.scene, run_overrides(args))
+    scene = load_scene(args.scene, overrides(args))
     if args.resume is not None:
         if args.output is not None and Path(args.output).resolve() != Path(args.resume).resolve():
             error(f"--resume {args.resume} and -o {args.output}: give one output folder")
@@ -58,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
     frames = []
     try:
         resume = {"resume": True} if args.resume is not None else {}
-        summaries = run_scene(scene, outdir, not args.quiet, frames.append, **resume)
+        summaries = run_scene(scene, outdir, show_progress(args), frames.append, **resume)
     except KeyboardInterrupt:
         newline = "\n" if sys.stderr.isatty() else ""  # end the progress bar's line
         print(

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from ..errors import SceneError
 from ..sweep import parse_sets, sweep
-from .common import EXIT_FAILED, EXIT_OK, run_overrides
+from .common import EXIT_FAILED, EXIT_OK, add_override_arguments, run_overrides
 
 HELP = "run every combination of --set values as tasks on Dask"
 
@@ -35,6 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--steps", type=int, metavar="N", help="number of steps of every variant")
     parser.add_argument("--dt", type=float, metavar="DT", help="time step of every variant")
     parser.add_argument("--every", type=int, metavar="K", help="save every K-th step")
+    add_override_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:

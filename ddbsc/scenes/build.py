@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+from .gridspec import MAX_NODES, GridSpec
 from .registry import lookup
 from .schema import SchemaError, join
 
@@ -61,3 +62,42 @@ def build_force(spec: dict, body):
 
     profile = build_profile(spec.get("profile"))
     return lookup("force", spec["type"]).build(spec, body, constant if profile is None else profile)
+
+
+def build_grid(spec: GridSpec, curves):
+    """The :class:`ddbsc.assembly.Grid` of a grid spelling for a curve or a batch of them.
+
+    Parameters
+    ----------
+    spec : GridSpec
+        See :mod:`ddbsc.scenes.gridspec`.
+    curves : DiskBSpline or sequence of DiskBSpline
+        Curves on one knot vector (a batch of strands).
+
+    Raises
+    ------
+    ddbsc.ParameterError
+        If the grid cannot be built for these knots (too many nodes in all).
+    """
+    from ..assembly import Grid, default_grid, finite_difference_grid
+    from ..errors import ParameterError
+    from ..geometry.curve import DiskBSpline
+
+    batch = (curves,) if isinstance(curves, DiskBSpline) else tuple(curves)
+    first = batch[0]
+    if spec.kind == "gauss":
+        if spec.counts is None:
+            return default_grid(batch if len(batch) > 1 else first)
+        return Grid.gauss(first.knots, *spec.counts)
+    if spec.kind == "uniform":
+        return Grid.uniform(first.domain, *spec.counts)
+    if spec.counts is None:
+        return finite_difference_grid(first)
+    spans = len(set(first.knots.tolist())) - 1
+    nodes = spans * (spec.counts[0] + 1)
+    if nodes > MAX_NODES[0]:
+        raise ParameterError(
+            f"grid {spec.text!r}: {spans} knot spans x {spec.counts[0] + 1} nodes = {nodes} "
+            f"nodes along u, more than {MAX_NODES[0]}"
+        )
+    return Grid.knot_aligned(first.knots, *spec.counts)

@@ -25,6 +25,7 @@ from ..dynamics import forces as _forces  # noqa: F401
 from ..errors import DDBSCError, SceneError
 from ..geometry.curve import DiskBSpline
 from ..material import Material
+from .gridspec import GridSpec, parse_grid
 from .schema import SCENE, SchemaError, join, quote, validate
 
 BUILTIN_DIR = Path(__file__).resolve().parent
@@ -97,7 +98,7 @@ class Run:
     scheme: str
     inertia: str
     mass: str
-    grid: tuple[int, int] | None
+    grid: GridSpec
     export_grid: tuple[int, int] | None
     source: str = ""
 
@@ -127,7 +128,7 @@ class Run:
 
     def _simulation(self, members: list[int]):
         from ..dynamics.simulation import Simulation
-        from .build import build_constraint, build_force
+        from .build import build_constraint, build_force, build_grid
 
         bodies = [self.bodies[i] for i in members]
         try:
@@ -155,7 +156,7 @@ class Run:
                 dt=self.dt,
                 inertia=self.inertia,
                 mass=self.mass,
-                grid=self.grid,
+                grid=build_grid(self.grid, curves),
             )
         except SceneError:
             raise
@@ -313,7 +314,7 @@ def _build_run(doc: dict, values: dict, label: str, where: str) -> Run:
         scheme=sim["scheme"],
         inertia=sim["inertia"],
         mass=sim["mass"],
-        grid=tuple(sim["grid"]) if "grid" in sim else None,
+        grid=parse_grid(sim["grid"]),
         export_grid=tuple(out["grid"]) if "grid" in out else None,
         source=label,
     )

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import math
 import os
 import platform
@@ -34,9 +35,12 @@ import numpy as np
 
 from ..errors import CheckpointError
 from ..output.export import SERIES, FrameWriter, atomic_write, json_default, write_json
+from .gridspec import grid_record
 from .loader import Run, Scene
 
 ENERGIES = ("kinetic", "potential", "dissipated", "work")
+
+log = logging.getLogger(__name__)
 
 #: Seconds between rewrites of ``summary.json`` while a run goes on (it is always written
 #: when the run completes, fails or is interrupted).
@@ -47,45 +51,72 @@ CHECKPOINT_FORMAT = 1
 
 
 class Progress:
-    """A small progress bar on stderr: steps, steps/s and simulated time.
+    """The progress of a run: a tqdm bar on a terminal, log lines otherwise.
 
-    On a terminal the line is redrawn at most ten times a second; otherwise one line is
-    printed per quarter of the run.
+    Parameters
+    ----------
+    total : int
+        Steps of the run.
+    label : str
+        Put before the bar (the scene and the run).
+    stream : file, optional
+        Where the bar goes (default: stderr).
+    enabled : bool or None
+        True: a bar on ``stream``, terminal or not; None: a bar only if ``stream`` is a
+        terminal; False: no bar. Without a bar, the progress is logged (``logging.INFO``
+        of ``ddbsc.scenes.runner``) once per quarter of the run.
     """
 
-    def __init__(self, total: int, label: str = "", stream=None, enabled: bool = True):
+    def __init__(self, total: int, label: str = "", stream=None, enabled: bool | None = True):
         self.total, self.label = total, label
         self.stream = stream if stream is not None else sys.stderr
-        self.enabled = enabled
-        self.tty = enabled and hasattr(self.stream, "isatty") and self.stream.isatty()
+        if enabled is None:
+            enabled = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.bar = None
+        if enabled:
+            from tqdm import tqdm
+
+            self.bar = tqdm(
+                total=total,
+                desc=label.rstrip(": "),
+                unit="step",
+                file=self.stream,
+                dynamic_ncols=True,
+                mininterval=0.1,
+            )
         self.start = time.perf_counter()
-        self.last = 0.0
         self.quarter = 0
 
+    @property
+    def tty(self) -> bool:
+        """True while a bar is shown (a failure message then starts on a new line)."""
+        return self.bar is not None
+
     def update(self, step: int, sim_time: float) -> None:
-        if not self.enabled:
+        """Record that ``step`` of the run is done, at simulated time ``sim_time``."""
+        if self.bar is not None:
+            self.bar.set_postfix_str(f"t = {sim_time:.4g} s", refresh=False)
+            self.bar.update(step - self.bar.n)
+            if step >= self.total:
+                self.close()
             return
-        now = time.perf_counter()
-        elapsed = max(now - self.start, 1e-9)
-        done = step == self.total
-        if self.tty and (now - self.last >= 0.1 or done):
-            width = 30
-            fill = int(width * step / max(self.total, 1))
-            self.stream.write(
-                f"\r{self.label}[{'#' * fill}{'.' * (width - fill)}] {step}/{self.total} steps "
-                f"{step / elapsed:6.1f} steps/s  t = {sim_time:.4g} s"
-            )
-            if done:
-                self.stream.write("\n")
-            self.stream.flush()
-            self.last = now
-        elif not self.tty and (4 * step) // max(self.total, 1) > self.quarter:
+        if (4 * step) // max(self.total, 1) > self.quarter:
             self.quarter = (4 * step) // max(self.total, 1)
-            self.stream.write(
-                f"{self.label}{step}/{self.total} steps, {step / elapsed:.1f} steps/s, "
-                f"t = {sim_time:.4g} s\n"
+            elapsed = max(time.perf_counter() - self.start, 1e-9)
+            log.info(
+                "%s%d/%d steps, %.1f steps/s, t = %.4g s",
+                self.label,
+                step,
+                self.total,
+                step / elapsed,
+                sim_time,
             )
-            self.stream.flush()
+
+    def close(self) -> None:
+        """End the bar (its line stays)."""
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
 
 
 def versions() -> dict:
@@ -257,7 +288,7 @@ def run_scene(
     scene: Scene,
     outdir: str | os.PathLike,
     *,
-    progress: bool = True,
+    progress: bool | None = False,
     on_frame: Callable[[dict], None] | None = None,
     resume: bool = False,
 ) -> list[dict]:
@@ -268,8 +299,10 @@ def run_scene(
     scene : Scene
     outdir : path-like
         Output folder; a sweep writes one subfolder per run.
-    progress : bool
-        Show a progress bar on stderr.
+    progress : bool or None
+        A progress bar (tqdm) on stderr: True always, None when stderr is a terminal, False
+        (the default, for calls from Python) never. Without a bar, the progress is logged
+        at ``logging.INFO`` (``ddbsc.scenes.runner``).
     on_frame : callable, optional
         Called with each frame record after the frame and its collections are written.
     resume : bool
@@ -330,7 +363,7 @@ def run_one(
     run: Run,
     outdir: Path,
     *,
-    progress: bool = True,
+    progress: bool | None = False,
     on_frame: Callable[[dict], None] | None = None,
     resume: bool = False,
 ) -> dict:
@@ -380,7 +413,9 @@ def run_one(
             "scheme": run.scheme,
             "inertia": run.inertia,
             "mass": run.mass,
-            "grid": run.grid,
+            "grid": grid_record(
+                run.grid, [(sim, [run.bodies[i].name for i in m]) for sim, m in batches]
+            ),
             "scene": run.document,
         },
         "curves": [b.name for b in run.bodies],
@@ -437,9 +472,20 @@ def run_one(
         timing["summary"] = time.perf_counter()
 
     label = " ".join(filter(None, [scene.name, run.label])) + ": "
-    bar = Progress(run.steps, label, enabled=progress)
     states = [sim.state for sim in sims]
     first = states[0].step + 1
+    grid = summary["parameters"]["grid"]
+    log.info(
+        "%s%d steps of dt = %g (%s, grid %s), from step %d, into %s",
+        label,
+        run.steps,
+        run.dt,
+        run.scheme,
+        grid["rule"],
+        first - 1,
+        outdir,
+    )
+    bar = Progress(run.steps, label, enabled=progress)
     k = first - 1
     if checkpoint is None:
         record(states)
@@ -455,12 +501,12 @@ def run_one(
                 save(states)
             bar.update(k, states[0].time)
     except KeyboardInterrupt:
+        bar.close()
         writer.write_collections()
         finish("interrupted", f"interrupted after {len(writer.frames)} frames")
         raise
     except SimulationError as err:
-        if bar.tty:
-            sys.stderr.write("\n")
+        bar.close()
         finish("failed", str(err))
         raise
     except CurveError as err:
@@ -469,12 +515,22 @@ def run_one(
         message = (
             f"simulation failed at step {k} (t = {k * run.dt:.6g}): region lost: {err}; {HINT}"
         )
+        bar.close()
         finish("failed", message)
         raise SimulationError(message, step=k, time=k * run.dt) from None
     except (RuntimeError, ArithmeticError, np.linalg.LinAlgError) as err:
         # e.g. a singular matrix: the engine could not take the step
+        bar.close()
         message = f"simulation failed at step {k} ({type(err).__name__}: {err})"
         finish("failed", message)
         raise SimulationError(message, step=k, time=k * run.dt) from err
+    bar.close()
     finish("completed")
+    log.info(
+        "%scompleted %d steps in %.2f s, %d frames",
+        label,
+        len(summary["energies"]["step"]) - 1,
+        summary["timings"]["wall_s"],
+        len(writer.frames),
+    )
     return summary

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from . import registry
+from .gridspec import SPELLINGS, grid_problem
 
 Check = Callable[[Any], str | None]
 
@@ -42,7 +43,8 @@ class Field:
     ----------
     kind : str
         ``"number"``, ``"int"``, ``"str"``, ``"bool"``, ``"list"``, ``"table"``, ``"tables"``
-        (array of tables), ``"density"`` (number or ``{along_u, u}`` table) or ``"any"``.
+        (array of tables), ``"density"`` (number or ``{along_u, u}`` table), ``"grid"`` (an
+        array ``[nu, nv]`` or a grid spelling, :mod:`ddbsc.scenes.gridspec`) or ``"any"``.
     required : bool
     default : object
     check : callable, optional
@@ -180,6 +182,7 @@ _TYPES: dict[str, Callable[[Any], bool]] = {
     "table": lambda x: isinstance(x, dict),
     "tables": lambda x: isinstance(x, list) and all(isinstance(a, dict) for a in x),
     "density": lambda x: _is_number(x) or isinstance(x, dict),
+    "grid": lambda x: isinstance(x, list | str),
     "any": lambda x: True,
 }
 
@@ -192,6 +195,7 @@ _NAMES = {
     "table": "a table",
     "tables": "an array of tables",
     "density": "a number or a table {along_u = [...], u = [...]}",
+    "grid": f"[nu, nv] or one of {SPELLINGS}",
     "any": "anything",
 }
 
@@ -444,9 +448,11 @@ SCENE = {
                 doc="number of steps, instead of duration",
             ),
             "grid": Field(
-                "list",
-                check=_grid,
-                doc="the paper's finite-difference assembly grid [nu, nv] (default: Gauss points)",
+                "grid",
+                default="gauss",
+                check=grid_problem,
+                doc="assembly grid: Gauss points (default) or the paper's finite differences, "
+                "on its uniform grid or knot-aligned (see Grids)",
             ),
         },
         doc="time stepping and assembly",
