@@ -20,7 +20,19 @@ from .dynamics.constraints import (
     Reduction,
     reduce,
 )
-from .dynamics.forces import DiskForce, Distributed, Gravity, NormalLoad, PointForce, ramp, sinusoid
+from .dynamics.forces import (
+    DiskForce,
+    Distributed,
+    Gravity,
+    NormalLoad,
+    PointForce,
+    gust,
+    keyframes,
+    product_of,
+    ramp,
+    sinusoid,
+    sum_of,
+)
 from .dynamics.simulation import Simulation, State
 from .errors import (
     CheckpointError,
@@ -72,11 +84,15 @@ __all__ = [
     "SimulationError",
     "State",
     "assemble",
+    "gust",
+    "keyframes",
     "modes",
     "outline",
+    "product_of",
     "ramp",
     "reduce",
     "region_mesh",
     "sinusoid",
     "static_solve",
+    "sum_of",
 ]

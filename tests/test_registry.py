@@ -21,7 +21,7 @@ DISKS = [[0, 0, 0.1], [1, 0.2, 0.1], [2, 0, 0.1], [3, 0.1, 0.1], [4, 0, 0.1]]
 BUILTIN = {
     "constraint": ["fix_ends", "fix_middle", "fix_disks", "constant_radii", "pin_point", "linear"],
     "force": ["distributed", "gravity", "normal", "point", "disk"],
-    "profile": ["constant", "ramp", "sinusoid"],
+    "profile": ["constant", "ramp", "sinusoid", "gust", "keyframes", "product", "sum"],
 }
 
 ALL = [(kind, name) for kind in registry.KINDS for name in registry.types(kind)]
@@ -167,8 +167,9 @@ def test_a_type_builds_what_its_table_says(tmp_path):
         ),
         (
             "forces",
-            {"type": "gravity", "g": [0, 1], "profile": {"type": "gust"}},
-            "forces[0].profile.type: unknown type 'gust'; one of constant, ramp, sinusoid",
+            {"type": "gravity", "g": [0, 1], "profile": {"type": "storm"}},
+            "forces[0].profile.type: unknown type 'storm'; one of constant, ramp, sinusoid, "
+            "gust, keyframes, product, sum",
         ),
         (
             "constraints",

@@ -57,6 +57,42 @@ FORCES = [
         "profile": {"type": "ramp", "duration": 1},
     },
     {"type": "disk", "disk": 2, "force": [0, 0, 1]},
+    {
+        "type": "gravity",
+        "g": [1, 0],
+        "profile": {
+            "type": "product",
+            "of": [
+                {
+                    "type": "gust",
+                    "start": 0.1,
+                    "rise": 0.2,
+                    "hold": 0.3,
+                    "fall": 0.4,
+                    "amplitude": 2.0,
+                    "base": 0.1,
+                },
+                {
+                    "type": "sum",
+                    "of": [
+                        {"type": "keyframes", "times": [0, 1], "values": [1, 2]},
+                        {"type": "constant", "value": 0.5},
+                    ],
+                },
+            ],
+        },
+    },
+    {
+        "type": "disk",
+        "disk": 1,
+        "force": [0, 1, 0],
+        "profile": {
+            "type": "keyframes",
+            "times": [0, 1, 2],
+            "values": [1, 2, 0],
+            "interpolation": "smooth",
+        },
+    },
 ]
 
 #: Every key of every table of the schema.

@@ -22,6 +22,7 @@ the scene reference and the error messages list them.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -30,7 +31,16 @@ import numpy as np
 from ..assembly import Assembly
 from ..errors import ParameterError
 from ..scenes.registry import scene_type
-from ..scenes.schema import PROFILE_FIELD, Field, finite, numbers, positive
+from ..scenes.schema import (
+    PROFILE,
+    PROFILE_FIELD,
+    Field,
+    finite,
+    nonnegative,
+    numbers,
+    one_of,
+    positive,
+)
 
 Profile = Callable[[float], float]
 
@@ -91,6 +101,180 @@ def ramp(duration: float) -> Profile:
 def sinusoid(frequency: float, amplitude: float = 1.0, offset: float = 0.0, phase: float = 0.0):
     """Profile ``offset + amplitude sin(2 pi frequency t + phase)``: a gust of wind."""
     return lambda t: offset + amplitude * np.sin(2.0 * np.pi * frequency * t + phase)
+
+
+def _raised_cosine(x: float) -> float:
+    """0 for x <= 0, 1 for x >= 1, ``(1 - cos(pi x)) / 2`` between (continuous slope)."""
+    return 0.5 - 0.5 * math.cos(math.pi * min(max(x, 0.0), 1.0))
+
+
+@scene_type(
+    "profile",
+    "gust",
+    fields={
+        "start": Field("number", default=0.0, check=finite, doc="when the rise begins", unit="s"),
+        "rise": Field(
+            "number", required=True, check=nonnegative, doc="time to rise to the peak", unit="s"
+        ),
+        "hold": Field("number", default=0.0, check=nonnegative, doc="time at the peak", unit="s"),
+        "fall": Field(
+            "number", required=True, check=nonnegative, doc="time to fall back", unit="s"
+        ),
+        "amplitude": Field("number", default=1.0, check=finite, doc="height of the pulse"),
+        "base": Field("number", default=0.0, check=finite, doc="the factor outside the pulse"),
+    },
+    build=lambda spec: gust(
+        spec["start"], spec["rise"], spec["hold"], spec["fall"], spec["amplitude"], spec["base"]
+    ),
+    example={"start": 0.2, "rise": 0.3, "hold": 0.5, "fall": 0.8, "amplitude": 1.0},
+)
+def gust(
+    start: float,
+    rise: float,
+    hold: float,
+    fall: float,
+    amplitude: float = 1.0,
+    base: float = 0.0,
+) -> Profile:
+    """A smooth pulse: ``base`` until ``start``, up to ``base + amplitude`` over ``rise``,
+    held for ``hold``, back to ``base`` over ``fall``.
+
+    The rise and the fall are raised cosines, so the factor and its slope are continuous (a
+    zero ``rise`` or ``fall`` is a jump).
+    """
+    for name, value in (("rise", rise), ("hold", hold), ("fall", fall)):
+        if not (math.isfinite(value) and value >= 0):
+            raise ParameterError(f"gust {name} must be >= 0, got {value}")
+    top, end = start + rise + hold, start + rise + hold + fall
+
+    def scale(t: float) -> float:
+        if t < start or t >= end:
+            return base
+        if t < start + rise:
+            return base + amplitude * _raised_cosine((t - start) / rise)
+        if t <= top:
+            return base + amplitude
+        return base + amplitude * (1.0 - _raised_cosine((t - top) / fall))
+
+    return scale
+
+
+def _keyframes_table(spec: dict) -> Profile:
+    return keyframes(spec["times"], spec["values"], spec["interpolation"])
+
+
+def _keyframes_check(spec: dict, body) -> tuple[str, str] | None:
+    times, values = spec["times"], spec["values"]
+    if len(values) != len(times):
+        return "values", f"must have as many entries as times ({len(times)}), got {len(values)}"
+    if any(b <= a for a, b in zip(times, times[1:], strict=False)):
+        return "times", "must be strictly increasing"
+    return None
+
+
+@scene_type(
+    "profile",
+    "keyframes",
+    fields={
+        "times": Field(
+            "list",
+            required=True,
+            check=numbers(min_length=1),
+            doc="strictly increasing times of the keyframes",
+            unit="s",
+        ),
+        "values": Field(
+            "list", required=True, check=numbers(min_length=1), doc="the factor at each time"
+        ),
+        "interpolation": Field(
+            "str",
+            default="linear",
+            check=one_of("linear", "smooth"),
+            doc="between keyframes: straight lines, or a smooth monotone cubic (PCHIP: no "
+            "overshoot); before the first and after the last time the end values hold",
+        ),
+    },
+    build=_keyframes_table,
+    check=_keyframes_check,
+    example={"times": [0.0, 0.5, 1.0, 2.0], "values": [0.0, 1.0, 0.3, 0.0]},
+)
+def keyframes(times, values, interpolation: str = "linear") -> Profile:
+    """The factor through the points ``(times[i], values[i])``.
+
+    Parameters
+    ----------
+    times : array_like, shape (k,)
+        Strictly increasing.
+    values : array_like, shape (k,)
+    interpolation : {"linear", "smooth"}
+        Straight lines, or a monotone cubic (:class:`scipy.interpolate.PchipInterpolator`,
+        continuous slope, no overshoot). The end values hold outside ``[times[0], times[-1]]``.
+    """
+    t = np.asarray(times, dtype=float)
+    y = np.asarray(values, dtype=float)
+    if t.ndim != 1 or t.shape != y.shape or t.size < 1:
+        raise ParameterError(
+            f"keyframes need as many times as values (at least one), got {t.size} and {y.size}"
+        )
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(y))):
+        raise ParameterError("keyframes need finite times and values")
+    if np.any(np.diff(t) <= 0):
+        raise ParameterError(f"keyframe times must be strictly increasing, got {t.tolist()}")
+    if interpolation not in ("linear", "smooth"):
+        raise ParameterError(f"interpolation must be 'linear' or 'smooth', got {interpolation!r}")
+    if interpolation == "linear" or t.size < 3:
+        return lambda s: float(np.interp(s, t, y))
+    from scipy.interpolate import PchipInterpolator
+
+    cubic = PchipInterpolator(t, y, extrapolate=False)
+    return lambda s: float(cubic(min(max(s, t[0]), t[-1])))
+
+
+def _of_field(what: str) -> Field:
+    return Field(
+        "tables",
+        required=True,
+        table=PROFILE,
+        check=lambda x: None if x else "must list at least one profile",
+        hint="an array of profile tables",
+        doc=f"the profiles to {what}, each a profile table",
+    )
+
+
+_PARTS = [{"type": "gust", "rise": 0.2, "fall": 0.5}, {"type": "sinusoid", "frequency": 2.0}]
+
+
+@scene_type(
+    "profile",
+    "product",
+    fields={"of": _of_field("multiply")},
+    build=lambda spec: product_of(*(_built(p) for p in spec["of"])),
+    example={"of": _PARTS},
+)
+def product_of(*profiles: Profile) -> Profile:
+    """The product of time profiles: ``scale(t) = p1(t) p2(t) ...``."""
+    parts = tuple(profiles)
+    return lambda t: math.prod(float(p(t)) for p in parts)
+
+
+@scene_type(
+    "profile",
+    "sum",
+    fields={"of": _of_field("add")},
+    build=lambda spec: sum_of(*(_built(p) for p in spec["of"])),
+    example={"of": [{"type": "constant", "value": 0.5}, _PARTS[0]]},
+)
+def sum_of(*profiles: Profile) -> Profile:
+    """The sum of time profiles: ``scale(t) = p1(t) + p2(t) + ...``."""
+    parts = tuple(profiles)
+    return lambda t: math.fsum(float(p(t)) for p in parts)
+
+
+def _built(spec: dict) -> Profile:
+    """The profile of a validated profile table (the parts of ``product`` and ``sum``)."""
+    from ..scenes.registry import lookup
+
+    return lookup("profile", spec["type"]).build(spec)
 
 
 def _vector(value, size: int, what: str) -> np.ndarray:

@@ -18,7 +18,8 @@ def check_references(body) -> None:
     """Check disk indices, parameters and matrix sizes of a body's constraints and forces.
 
     The keys ``disks``, ``disk``, ``u`` and ``v`` are checked against the curve whatever
-    the type; then each type's own ``check`` (:class:`~ddbsc.scenes.registry.SceneType`).
+    the type; then each type's own ``check`` (:class:`~ddbsc.scenes.registry.SceneType`),
+    also of a force's time profile and its parts.
 
     Raises
     ------
@@ -42,6 +43,19 @@ def check_references(body) -> None:
             if problem is not None:
                 key, message = problem
                 raise SchemaError(join(where, key), message)
+            if "profile" in spec:
+                _check_profile(spec["profile"], body, join(where, "profile"))
+
+
+def _check_profile(spec: dict, body, where: str) -> None:
+    """A profile type's own ``check``, on the profile and on its parts (``of``)."""
+    check = lookup("profile", spec["type"]).check
+    problem = None if check is None else check(spec, body)
+    if problem is not None:
+        key, message = problem
+        raise SchemaError(join(where, key), message)
+    for i, part in enumerate(spec.get("of", [])):
+        _check_profile(part, body, join(join(where, "of"), i))
 
 
 def build_constraint(spec: dict, body):

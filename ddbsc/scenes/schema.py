@@ -276,7 +276,28 @@ def validate_value(value, spec: Field, where: str):
     return value
 
 
+#: Deepest nesting of tables and arrays inside a typed table (profiles of profiles).
+MAX_DEPTH = 16
+
+
+def _depth(doc) -> int:
+    """Nesting depth of tables and arrays in ``doc``, counted without recursion."""
+    deepest, stack = 0, [(doc, 0)]
+    while stack:
+        node, level = stack.pop()
+        if isinstance(node, dict | list):
+            deepest = max(deepest, level + 1)
+            if deepest > MAX_DEPTH:
+                break
+            stack.extend(
+                (x, level + 1) for x in (node.values() if isinstance(node, dict) else node)
+            )
+    return deepest
+
+
 def _validate_union(doc: dict, union: Union, path: str) -> dict:
+    if _depth(doc) > MAX_DEPTH:
+        raise SchemaError(path, f"nested more than {MAX_DEPTH} tables and arrays deep")
     kind = doc.get("type")
     variants = union.variants
     if kind is not None and not isinstance(kind, str):
@@ -355,6 +376,7 @@ def disk_indices(x) -> str | None:
 
 #: The time profiles ``scale(t)`` of forces (``ddbsc.dynamics.forces`` registers them).
 PROFILE = Union("profile")
+
 
 #: The ``profile`` key of every force type.
 PROFILE_FIELD = Field(
