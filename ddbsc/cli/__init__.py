@@ -15,7 +15,7 @@ import argparse
 import sys
 
 from ..errors import DDBSCError
-from . import bench, render, run, scenes, sweep, validate
+from . import bench, new, render, run, scenes, schema, sweep, validate
 from .common import (
     EXIT_INTERRUPTED,
     EXIT_USAGE,
@@ -33,6 +33,8 @@ COMMANDS = {
     "validate": validate,
     "sweep": sweep,
     "bench": bench,
+    "new": new,
+    "schema": schema,
 }
 
 

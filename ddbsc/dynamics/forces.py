@@ -35,6 +35,7 @@ from ..scenes.schema import (
     PROFILE,
     PROFILE_FIELD,
     Field,
+    described,
     finite,
     nonnegative,
     numbers,
@@ -235,7 +236,9 @@ def _of_field(what: str) -> Field:
         "tables",
         required=True,
         table=PROFILE,
-        check=lambda x: None if x else "must list at least one profile",
+        check=described(
+            lambda x: None if x else "must list at least one profile", "at least one", minItems=1
+        ),
         hint="an array of profile tables",
         doc=f"the profiles to {what}, each a profile table",
     )

@@ -105,6 +105,17 @@ def _show(x) -> str:
     return text if len(text) <= 40 else text[:37] + "..."
 
 
+def described(check: Check, text: str, **json_schema) -> Check:
+    """Attach what ``check`` accepts, for the scene reference and the JSON Schema.
+
+    ``check.text`` is a short phrase (``"> 0"``), ``check.json_schema`` the JSON Schema
+    keywords it implies (``{"exclusiveMinimum": 0}``). Returns ``check``.
+    """
+    check.text = text
+    check.json_schema = json_schema
+    return check
+
+
 def positive(x) -> str | None:
     return None if _finite(x) and x > 0 else f"must be > 0, got {_show(x)}"
 
@@ -117,13 +128,18 @@ def finite(x) -> str | None:
     return None if _finite(x) else f"must be finite, got {_show(x)}"
 
 
+described(positive, "> 0", exclusiveMinimum=0)
+described(nonnegative, ">= 0", minimum=0)
+described(finite, "finite")
+
+
 def one_of(*choices: str) -> Check:
     def check(x):
         return (
             None if x in choices else f"must be one of {', '.join(map(repr, choices))}, got {x!r}"
         )
 
-    return check
+    return described(check, "one of " + ", ".join(f"`{c}`" for c in choices), enum=list(choices))
 
 
 def numbers(length: int | None = None, min_length: int = 1, each: Check | None = None) -> Check:
@@ -142,7 +158,11 @@ def numbers(length: int | None = None, min_length: int = 1, each: Check | None =
                 return f"entry {i} {msg}"
         return None
 
-    return check
+    count = f"{length}" if length is not None else f"{min_length} or more"
+    items = {"type": "number"} | getattr(each, "json_schema", {})
+    sizes = {"minItems": length or min_length} | ({"maxItems": length} if length else {})
+    sign = f", each {each.text}" if each is not None and hasattr(each, "text") else ""
+    return described(check, f"{count} numbers{sign}", items=items, **sizes)
 
 
 def matrix(columns: int | None = None) -> Check:
@@ -158,7 +178,11 @@ def matrix(columns: int | None = None) -> Check:
                 return f"row {i} {msg}"
         return None
 
-    return check
+    row = {"type": "array", "items": {"type": "number"}, "minItems": 1}
+    if columns is not None:
+        row |= {"minItems": columns, "maxItems": columns}
+    text = f"rows of {columns} numbers" if columns is not None else "rows of equal length"
+    return described(check, text, items=row, minItems=1)
 
 
 def all_checks(*checks: Check) -> Check:
@@ -348,7 +372,7 @@ MAX_GRID = (4001, 201)
 
 
 # -- the scene document ---------------------------------------------------------------------
-def _grid(x):
+def _export_grid(x):
     if len(x) != 2 or not all(isinstance(a, int) and not isinstance(a, bool) for a in x):
         return f"must be two integers [nu, nv], got {x!r}"
     if min(x) < 3:
@@ -372,6 +396,24 @@ def disk_indices(x) -> str | None:
     if not x or not all(isinstance(a, int) and not isinstance(a, bool) for a in x):
         return f"must be a non-empty list of disk indices, got {x!r}"
     return None
+
+
+described(
+    coordinate_letters, "letters of `x`, `y`, `r`, each once", pattern="^(?!.*(.).*\\1)[xyr]+$"
+)
+described(
+    disk_indices, "disk indices (negative: from the end)", items={"type": "integer"}, minItems=1
+)
+_COUNTS = r"\s*[0-9]+\s*,\s*[0-9]+"
+_GRID_PATTERN = rf"^\s*(gauss|aligned|(uniform\s*:)?{_COUNTS}|(gauss|aligned)\s*:{_COUNTS})\s*$"
+described(
+    grid_problem,
+    "a grid spelling (see Grids)",
+    oneOf=[
+        {"type": "array", "items": {"type": "integer", "minimum": 3}, "minItems": 2, "maxItems": 2},
+        {"type": "string", "pattern": _GRID_PATTERN},
+    ],
+)
 
 
 #: The time profiles ``scale(t)`` of forces (``ddbsc.dynamics.forces`` registers them).
@@ -466,7 +508,9 @@ SCENE = {
             ),
             "steps": Field(
                 "int",
-                check=lambda x: None if x >= 1 else f"must be >= 1, got {x}",
+                check=described(
+                    lambda x: None if x >= 1 else f"must be >= 1, got {x}", ">= 1", minimum=1
+                ),
                 doc="number of steps, instead of duration",
             ),
             "grid": Field(
@@ -486,10 +530,20 @@ SCENE = {
             "every": Field(
                 "int",
                 default=1,
-                check=lambda x: None if x >= 1 else "must be >= 1",
+                check=described(lambda x: None if x >= 1 else "must be >= 1", ">= 1", minimum=1),
                 doc="save every k-th step (and the last)",
             ),
-            "grid": Field("list", check=_grid, doc="exported region grid [nu, nv]"),
+            "grid": Field(
+                "list",
+                check=described(
+                    _export_grid,
+                    "2 integers >= 3",
+                    items={"type": "integer", "minimum": 3},
+                    minItems=2,
+                    maxItems=2,
+                ),
+                doc="nodes [nu, nv] of the exported region mesh (default [81, 21])",
+            ),
         },
         doc="what is written",
     ),
@@ -497,7 +551,7 @@ SCENE = {
         "tables",
         required=True,
         table=CURVE,
-        check=lambda x: None if x else "empty",
+        check=described(lambda x: None if x else "empty", "at least one", minItems=1),
         doc="the curves, each simulated on its own",
     ),
     "constraints": Field("tables", table=CONSTRAINT, doc="applied to every curve"),
