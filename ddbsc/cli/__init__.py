@@ -15,7 +15,7 @@ import argparse
 import sys
 
 from ..errors import DDBSCError
-from . import bench, new, render, run, scenes, schema, sweep, validate
+from . import bench, compare, new, render, run, scenes, schema, sweep, validate
 from .common import (
     EXIT_INTERRUPTED,
     EXIT_USAGE,
@@ -31,6 +31,7 @@ COMMANDS = {
     "run": run,
     "render": render,
     "validate": validate,
+    "compare": compare,
     "sweep": sweep,
     "bench": bench,
     "new": new,
