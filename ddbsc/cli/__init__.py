@@ -15,7 +15,7 @@ import argparse
 import sys
 
 from ..errors import DDBSCError
-from . import bench, compare, new, render, run, scenes, schema, sweep, validate
+from . import bench, compare, import_svg, new, render, run, scenes, schema, sweep, validate
 from .common import (
     EXIT_INTERRUPTED,
     EXIT_USAGE,
@@ -35,6 +35,7 @@ COMMANDS = {
     "sweep": sweep,
     "bench": bench,
     "new": new,
+    "import-svg": import_svg,
     "schema": schema,
 }
 

@@ -287,6 +287,17 @@ class DiskBSpline:
         curve._disks, curve._degree, curve._knots = disks, int(degree), knots
         return curve
 
+    @classmethod
+    def fit(cls, points, radii, degree: int = 3, tol: float | None = None) -> DiskBSpline:
+        """Least-squares fit to sampled disks of a stroke, within ``tol``, with an envelope.
+
+        ``points`` (m, 2) along the stroke, ``radii`` (m,); see
+        :func:`ddbsc.geometry.fit.fit`, which also returns the fit's error.
+        """
+        from .fit import fit
+
+        return fit(points, radii, degree, tol).curve
+
     def with_p(self, p) -> DiskBSpline:
         """The same basis with new coordinates ``p`` of shape (3N,); validated like ``__init__``."""
         p = np.asarray(p, dtype=float)
