@@ -14,6 +14,7 @@ MODULES = [
     "ddbsc.assembly",
     "ddbsc.dynamics.constraints",
     "ddbsc.dynamics.simulation",
+    "ddbsc.scenes",
 ]
 
 

@@ -3,8 +3,6 @@ run, the JSON Schema agrees with the loader, and `ddbsc new` writes scenes that 
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 import re
 import shlex
@@ -104,30 +102,22 @@ def readme_commands() -> list[str]:
     return out
 
 
-def test_the_readme_python_examples_run(tmp_path, monkeypatch):
+def test_the_readme_commands_run_in_order(tmp_path, monkeypatch, capsys):
+    """The ``ddbsc`` lines of the README's shell blocks, in one folder, one after the other
+    (``run`` with ``--steps 2``); the README's Python blocks are tests/test_docs.py's."""
     monkeypatch.chdir(tmp_path)
-    for code in blocks(README.read_text(), "python"):
-        with contextlib.redirect_stdout(io.StringIO()):
-            exec(compile(code, "README.md", "exec"), {})
-
-
-@pytest.mark.parametrize("line", readme_commands())
-def test_the_readme_commands_run(tmp_path, monkeypatch, capsys, line):
-    argv = shlex.split(line)[1:]
-    if argv[0] in SLOW:
-        pytest.skip(SLOW[argv[0]])
-    monkeypatch.chdir(tmp_path)
-    if argv[0] in ("render",):  # draws what an earlier README command wrote
-        assert cli.main(["run", "experiment-1", "--steps", "2", "-o", argv[1]]) == 0
-    for source in ("stroke.svg",):
-        if source in argv:
-            (tmp_path / source).write_text(
-                (ROOT / "tests" / "data" / "svg" / "arc.svg").read_text()
-            )
-    if argv[0] == "run" and "--steps" not in argv:
-        argv += ["--steps", "2"]
-    code = cli.main(argv)
-    assert code == 0, capsys.readouterr().err
+    (tmp_path / "stroke.svg").write_text((ROOT / "tests/data/svg/variable.svg").read_text())
+    ran = 0
+    for line in readme_commands():
+        argv = shlex.split(line)[1:]
+        if argv[0] in SLOW:
+            continue
+        if argv[0] == "run" and "--steps" not in argv:
+            argv += ["--steps", "2"]
+        code = cli.main(argv)
+        assert code == 0, (line, capsys.readouterr().err)
+        ran += 1
+    assert ran >= 6
 
 
 # -- JSON Schema -----------------------------------------------------------------------------

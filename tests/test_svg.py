@@ -216,7 +216,7 @@ def test_fit_meets_its_tolerance_and_keeps_the_envelope():
     pts = np.column_stack([80 * np.cos(t), 50 * np.sin(t)])
     radii = 4 + 3 * np.sin(3 * t) ** 2
     for tol in (0.5, 0.05, 0.005):
-        result = fit(pts, radii, 3, tol)
+        result = fit(DiskBSpline, pts, radii, 3, tol)
         u = result.parameters
         dc = np.hypot(*(result.curve.skeleton(u) - pts).T)
         assert np.max(dc + np.abs(result.curve.radius(u) - radii)) <= tol
@@ -231,8 +231,8 @@ def test_a_width_that_changes_too_fast_is_smoothed_or_refused():
     pts = np.column_stack([s, np.zeros_like(s)])
     radii = np.where(np.abs(s - 50) < 5, 20.0, 4.0)  # a bulge: |dr/ds| far above 1
     with pytest.raises(CurveError, match="width changes faster than the stroke advances"):
-        fit(pts, radii, 3, tol=4.0)
-    result = fit(pts, radii, 3, tol=12.0)  # a looser tolerance: smoothed within it
+        fit(DiskBSpline, pts, radii, 3, tol=4.0)
+    result = fit(DiskBSpline, pts, radii, 3, tol=12.0)  # a looser tolerance: smoothed within it
     assert result.error <= 12.0
     uu = np.linspace(0, 1, 4001)
     speed = np.hypot(*result.curve.skeleton(uu, 1).T)
@@ -262,7 +262,7 @@ def test_lipschitz_radii_only_thin_where_the_width_changes_too_fast():
 )
 def test_fit_refuses_bad_samples(args, message):
     with pytest.raises(ParameterError, match=message):
-        fit(*args)
+        fit(DiskBSpline, *args)
 
 
 def test_greville_disks_give_a_straight_stroke_constant_speed():

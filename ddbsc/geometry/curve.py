@@ -296,7 +296,7 @@ class DiskBSpline:
         """
         from .fit import fit
 
-        return fit(points, radii, degree, tol).curve
+        return fit(cls, points, radii, degree, tol).curve
 
     def with_p(self, p) -> DiskBSpline:
         """The same basis with new coordinates ``p`` of shape (3N,); validated like ``__init__``."""

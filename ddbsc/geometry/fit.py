@@ -1,12 +1,13 @@
 """Disk B-spline curves from sampled strokes: a least-squares fit, and Greville placement.
 
-:func:`fit` turns points along a stroke and the radius at each into a :class:`DiskBSpline`
-(``DiskBSpline.fit`` calls it): the samples are parameterised by chord length, and x, y and r
-are fitted together by scipy's smoothing spline (FITPACK's ``splprep``, which places the
-knots), its smoothing halved until every sample disk is within ``tol`` of the curve's disk
-at the sample's parameter: ``|c(u_i) - p_i| + |r(u_i) - r_i| <= tol``. The union of disks of
-the curve is then within ``tol`` of the union of the sampled disks (each disk moved by at most
-``tol``), which bounds the distance between the two outlines.
+:func:`fit` turns points along a stroke and the radius at each into a
+:class:`~ddbsc.DiskBSpline` (``DiskBSpline.fit`` calls it): the samples are parameterised by
+chord length, and x, y and r are fitted together by scipy's smoothing spline (FITPACK's
+``splprep``, which places the knots), its smoothing halved until every sample disk is within
+``tol`` of the curve's disk at the sample's parameter: ``|c(u_i) - p_i| + |r(u_i) - r_i| <=
+tol``. The union of disks of the curve is then within ``tol`` of the union of the sampled
+disks (each disk moved by at most ``tol``), which bounds the distance between the two
+outlines.
 
 The fitted curve must have an envelope, ``|r'(u)| < |c'(u)|`` everywhere (eq. 4; otherwise a
 disk swallows its neighbours and there is no region). A stroke whose width changes slower
@@ -32,7 +33,6 @@ import numpy as np
 
 from ..errors import CurveError, ParameterError
 from .bspline import clamped_uniform_knots
-from .curve import DiskBSpline
 
 #: Smoothing values tried before the interpolating fit (each halves the one before).
 MAX_ATTEMPTS = 60
@@ -45,6 +45,7 @@ class Fit:
     Attributes
     ----------
     curve : DiskBSpline
+        Of the class given to :func:`fit`.
     error : float
         ``max_i |c(u_i) - p_i| + |r(u_i) - r_i|`` over the samples (<= ``tol``): a bound of
         the distance between the outlines of the samples' disks and of the curve's.
@@ -57,7 +58,7 @@ class Fit:
         How much the samples' radii were lowered to make an envelope possible (0: not).
     """
 
-    curve: DiskBSpline
+    curve: object  # DiskBSpline: this module is imported by curve.py, not the other way
     error: float
     center_error: float
     radius_error: float
@@ -110,20 +111,20 @@ def lipschitz_radii(radii: np.ndarray, lengths: np.ndarray, slope: float) -> np.
     return out
 
 
-def _to_curve(tck, degree: int) -> DiskBSpline:
+def _to_curve(curve_type, tck, degree: int):
     t, c, k = tck
     n = len(t) - k - 1
     disks = np.column_stack([np.asarray(ci, dtype=float)[:n] for ci in c])
-    return DiskBSpline(disks, degree=degree, knots=np.asarray(t, dtype=float))
+    return curve_type(disks, degree=degree, knots=np.asarray(t, dtype=float))
 
 
-def _errors(curve: DiskBSpline, u, pts, rad) -> tuple[float, float, float]:
+def _errors(curve, u, pts, rad) -> tuple[float, float, float]:
     dc = np.hypot(*(curve.skeleton(u) - pts).T)
     dr = np.abs(curve.radius(u) - rad)
     return float(np.max(dc + dr)), float(dc.max()), float(dr.max())
 
 
-def _fit_samples(pts, rad, u, degree: int, tol: float):
+def _fit_samples(curve_type, pts, rad, u, degree: int, tol: float):
     """The smoothest fit within ``tol`` that has an envelope, or None."""
     from scipy.interpolate import splprep
 
@@ -134,7 +135,7 @@ def _fit_samples(pts, rad, u, degree: int, tol: float):
             warnings.simplefilter("ignore", RuntimeWarning)
             tck, _ = splprep([pts[:, 0], pts[:, 1], rad], u=u, k=degree, s=smoothing, quiet=1)
         try:
-            curve = _to_curve(tck, degree)
+            curve = _to_curve(curve_type, tck, degree)
         except CurveError:
             curve = None
         if curve is not None:
@@ -148,6 +149,7 @@ def _fit_samples(pts, rad, u, degree: int, tol: float):
 
 
 def fit(
+    curve_type,
     points,
     radii,
     degree: int = 3,
@@ -156,8 +158,12 @@ def fit(
 ) -> Fit:
     """Fit a disk B-spline curve to sampled disks of a stroke by least squares.
 
+    ``DiskBSpline.fit(points, radii, degree, tol)`` is ``fit(DiskBSpline, ...).curve``.
+
     Parameters
     ----------
+    curve_type : type
+        :class:`~ddbsc.DiskBSpline` (or a subclass): what is built and checked.
     points : array_like, shape (m, 2)
         Points along the stroke's skeleton, in order (at least ``degree + 1`` distinct).
     radii : array_like, shape (m,) or float
@@ -196,14 +202,14 @@ def fit(
     if not 0 < max_slope < 1:
         raise ParameterError(f"max_slope must be in (0, 1), got {max_slope}")
     u = chord_parameters(pts)
-    found = _fit_samples(pts, rad, u, degree, tol)
+    found = _fit_samples(curve_type, pts, rad, u, degree, tol)
     change = 0.0
     if found is None:
         lengths = u * float(np.sum(np.hypot(*np.diff(pts, axis=0).T)))
         lowered = lipschitz_radii(rad, lengths, max_slope)
         change = float(np.max(rad - lowered))
         if change > 0:
-            found = _fit_samples(pts, lowered, u, degree, tol)
+            found = _fit_samples(curve_type, pts, lowered, u, degree, tol)
         if found is not None:
             curve, error, dc, dr = found
             error, dc, dr = _errors(curve, u, pts, rad)

@@ -1,7 +1,8 @@
 """Scene files: a TOML schema, its loader, a runner, and the built-in scenes of the paper.
 
-A scene file (the schema is :data:`ddbsc.scenes.schema.SCENE`; every table is optional except
-``[[curves]]``)::
+The reference of every key is ``docs/scenes.md`` (generated from the schema by
+:mod:`ddbsc.scenes.reference`; ``ddbsc schema`` writes a JSON Schema). In short (the schema is
+:data:`ddbsc.scenes.schema.SCENE`; every table is optional except ``[[curves]]``)::
 
     [scene]
     name = "my-scene"                 # default: the file name
@@ -19,7 +20,8 @@ A scene file (the schema is :data:`ddbsc.scenes.schema.SCENE`; every table is op
     mass = "current"                  # or "extrapolate"
     dt = 0.008
     duration = 0.32                   # or steps = 40 (default 100 steps)
-    grid = [81, 21]                   # assembly grid (default: the engine's)
+    grid = "gauss"                    # assembly grid: "gauss" (default), "gauss:Q,NV",
+                                      #   "NU,NV" or [NU, NV] (the paper's), "aligned:M,NV"
 
     [output]
     every = 2                         # save every 2nd step (and the last)
@@ -45,7 +47,9 @@ A scene file (the schema is :data:`ddbsc.scenes.schema.SCENE`; every table is op
     # disk (disk = i, force = [fx, fy, fr] on that disk's coordinates)
     profile = { type = "sinusoid", frequency = 0.8, amplitude = 0.5, offset = 0.5 }
     # profiles: constant (value = 1), ramp (duration), sinusoid (frequency, amplitude = 1,
-    # offset = 0, phase = 0): offset + amplitude sin(2 pi frequency t + phase)
+    # offset = 0, phase = 0): offset + amplitude sin(2 pi frequency t + phase), gust (start,
+    # rise, hold, fall, amplitude, base), keyframes (times, values, interpolation), and
+    # product / sum (of = [profile, ...])
 
     [sweep]                           # one run per value, each in its own sub-folder
     "material.alpha" = [40, 80, 160]  # several keys: lists of equal length, zipped

@@ -242,6 +242,7 @@ def import_svg(path: str | Path, tol: float | None = None, degree: int = 3) -> I
         For a file that cannot be read, or a stroke that no curve fits within ``tol``.
     """
     from ..errors import CurveError, ParameterError
+    from ..geometry.curve import DiskBSpline
     from ..geometry.fit import fit
 
     strokes, height = read_strokes(path)
@@ -258,7 +259,7 @@ def import_svg(path: str | Path, tol: float | None = None, degree: int = 3) -> I
                 f"{stroke.radii[0]:.3g} and {stroke.radii[-1]:.3g} beyond the drawn ones"
             )
         try:
-            fits.append(fit(stroke.points, stroke.radii, degree, tol))
+            fits.append(fit(DiskBSpline, stroke.points, stroke.radii, degree, tol))
         except (CurveError, ParameterError) as err:
             raise SVGError(f"{path}: {stroke.name}: {err}") from None
     return Imported(Path(path), strokes, fits, float(tol), height, notes)
