@@ -14,6 +14,17 @@ error of the engine's default Gauss grid and of the paper's finite-difference gr
 engine's own Gauss rule (``order = 2 q - 1, refine = 0, v_elements = 1``) it must agree with the
 engine to round-off, which checks the engine's code rather than its rule.
 
+Beyond the matrices of the paper (:mod:`fem_reference.geometric`): the elastic force
+``K(p) p``, its exact Jacobian ``H = K + G`` (the tangent stiffness, with the geometric part
+``G`` from the symbolic second derivatives of eq. 4 in ``p``) and the load stiffness of
+distributed forces and gravity. All of them take complex disks, so that complex steps check
+them to round-off.
+
+And the reference of a functional the paper does not have (:mod:`fem_reference.rest`): the
+rest-shape energy, which measures stretch ``|c'| - |c0'|``, curvature ``kappa - kappa0``, radius
+and radius slope against a rest curve, with its exact gradient and Hessian, and the densities
+that make it a rod of given ``rho_A, EA, EI`` (:func:`rod_densities`).
+
 Examples
 --------
 >>> from ddbsc import DiskBSpline, Material
@@ -45,12 +56,31 @@ from .assembly import (
     region_derivatives,
     v_breakpoints,
 )
+from .geometric import (
+    LOAD_KINDS,
+    elastic_force,
+    geometric_stiffness,
+    load_force,
+    load_stiffness,
+    tangent,
+    tangent_convergence,
+)
+from .rest import (
+    REST_TERMS,
+    rest_energy,
+    rest_force,
+    rest_tangent,
+    rod_densities,
+    skeleton_invariants,
+)
 
 __all__ = [
     "DEFAULT_ORDER",
     "DEFAULT_REFINE",
     "DEFAULT_V_ELEMENTS",
+    "LOAD_KINDS",
     "MAX_V_LAYERS",
+    "REST_TERMS",
     "STIFFNESS_TERMS",
     "FEMAssembly",
     "Quadrature",
@@ -59,11 +89,22 @@ __all__ = [
     "convergence",
     "density_values",
     "distributed_force",
+    "elastic_force",
     "energy",
     "envelope_ratio",
+    "geometric_stiffness",
     "jacobian",
+    "load_force",
+    "load_stiffness",
     "order_study",
     "quadrature",
     "region_derivatives",
+    "rest_energy",
+    "rest_force",
+    "rest_tangent",
+    "rod_densities",
+    "skeleton_invariants",
+    "tangent",
+    "tangent_convergence",
     "v_breakpoints",
 ]
