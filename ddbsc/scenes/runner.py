@@ -81,7 +81,6 @@ class Progress:
                 desc=label.rstrip(": "),
                 unit="step",
                 file=self.stream,
-                dynamic_ncols=True,
                 mininterval=0.1,
             )
         self.start = time.perf_counter()
