@@ -95,9 +95,10 @@ def add_override_arguments(parser: argparse.ArgumentParser) -> None:
         help="assembly grid: gauss (default), gauss:Q,NV, NU,NV (the paper's uniform "
         "grid), aligned or aligned:M,NV (knot-aligned finite differences)",
     )
-    parser.add_argument(
-        "--scheme", choices=("implicit", "explicit"), help="time integration scheme"
-    )
+    from ..scenes.schema import SCENE
+
+    schemes = SCENE["simulation"].table["scheme"].check.json_schema["enum"]
+    parser.add_argument("--scheme", choices=schemes, help="time integration scheme")
 
 
 def run_overrides(args: argparse.Namespace) -> dict:
