@@ -54,3 +54,12 @@ class SceneError(DDBSCError, ValueError):
 
 class CheckpointError(DDBSCError, ValueError):
     """A run that cannot be resumed: no checkpoint, a damaged one, or one of another scene."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised by the ``ddbsc`` command's handler: a run ends as after Ctrl-C.
+
+    A :class:`KeyboardInterrupt`, so that everything that keeps a run's output valid on
+    Ctrl-C (the collections, the summary, the checkpoint) does the same for SIGTERM; the
+    command exits with 143 instead of 130.
+    """

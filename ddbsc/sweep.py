@@ -24,16 +24,20 @@ Needs the ``sweep`` extra (``pip install "ddbsc[sweep]"``).
 from __future__ import annotations
 
 import csv
+import io
 import itertools
 import math
 import re
 import time
 import tomllib
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 
+from . import limits
 from .errors import DDBSCError, SceneError
+from .output.folder import FolderLock, safe_component
 
 #: Columns of the comparison table after the swept parameters.
 COLUMNS = (
@@ -114,22 +118,73 @@ def variants(sets: dict[str, list]) -> list[tuple[str, dict]]:
     """Every combination of the swept values as ``(label, {key: value})``, in order.
 
     Labels name each key by its last part (``alpha=10,beta=2``), by its full path when two
-    keys share a last part; they are safe folder names and unique.
+    keys share a last part; they are safe folder names and unique. See
+    :func:`iter_variants` for the same one at a time.
     """
+    return list(iter_variants(sets))
+
+
+def count_variants(sets: dict[str, list]) -> int:
+    """The number of variants of ``sets`` (without building them)."""
+    return math.prod(len(v) for v in sets.values())
+
+
+def iter_variants(sets: dict[str, list]) -> Iterator[tuple[str, dict]]:
+    """The variants of :func:`variants`, built one at a time as they are asked for."""
     keys = list(sets)
     last = [k.split(".")[-1] for k in keys]
     names = [k if last.count(s) > 1 else s for k, s in zip(keys, last, strict=True)]
-    out, seen = [], set()
+    seen = set()
     for combo in itertools.product(*(sets[k] for k in keys)):
         text = ",".join(f"{n}={_fmt(v)}" for n, v in zip(names, combo, strict=True)) or "base"
-        label = re.sub(r"[^A-Za-z0-9_.,=+-]", "_", text)
+        label = safe_component(re.sub(r"[^A-Za-z0-9_.,=+-]", "_", text), "base")
         base, i = label, 1
         while label in seen:  # values that differ only in unsafe characters
             i += 1
             label = f"{base}~{i}"
         seen.add(label)
-        out.append((label, dict(zip(keys, combo, strict=True))))
-    return out
+        yield label, dict(zip(keys, combo, strict=True))
+
+
+def check_sweep(source: str, sets: dict[str, list], base: dict | None = None) -> int:
+    """Check a sweep before anything runs; return its number of variants.
+
+    The number of variants and their output must be within :mod:`ddbsc.limits`; the scene
+    must load with the first variant, and with each value of each key (the others at their
+    first value), so that a misspelt key path or a bad value is refused before a cluster
+    starts.
+
+    Raises
+    ------
+    SceneError
+        Naming the scene, the key and the value that cannot be loaded.
+    LimitError
+        Too many variants, or too much output in all.
+    """
+    from .scenes import load_scene
+
+    n = count_variants(sets)
+    limits.check(
+        limits.VARIANTS, n, "sweep: the combinations of the --set values", "sweep fewer values"
+    )
+    first = {key: values[0] for key, values in sets.items()}
+    scene = load_scene(source, dict(base or {}) | first)
+    if scene.is_sweep:
+        raise SceneError(
+            f"{source}: the scene has its own [sweep] table; sweep it with --set instead"
+        )
+    for key, values in sets.items():
+        for value in values[1:]:
+            try:
+                load_scene(source, dict(base or {}) | first | {key: value})
+            except SceneError as err:
+                raise SceneError(f"--set {key}={_fmt(value)}: {err}") from None
+    run = scene.runs[0]
+    per_run = limits.run_estimate(run.document, run.steps).output
+    limits.check(
+        limits.OUTPUT, n * per_run, f"sweep: {n} variants would write", "sweep fewer values"
+    )
+    return n
 
 
 # -- one task -------------------------------------------------------------------------------
@@ -222,7 +277,13 @@ def _client(scheduler: str | None, n_workers: int, processes: bool):
     except ImportError:
         raise DDBSCError('ddbsc sweep needs dask.distributed: pip install "ddbsc[sweep]"') from None
     if scheduler:
-        return Client(scheduler, timeout="10s"), None
+        try:
+            return Client(scheduler, timeout="10s"), None
+        except Exception as err:  # a bad address, no scheduler there, a timeout
+            text = " ".join(str(err).split())[:200] or type(err).__name__
+            raise DDBSCError(
+                f"sweep: cannot connect to the Dask scheduler {scheduler!r} ({text})"
+            ) from None
     cluster = LocalCluster(
         n_workers=n_workers,
         threads_per_worker=1,
@@ -243,6 +304,7 @@ def sweep(
     base: dict | None = None,
     client=None,
     report=None,
+    check: bool = True,
 ) -> list[dict]:
     """Run every combination of ``sets`` as one Dask task; write the comparison files.
 
@@ -263,28 +325,54 @@ def sweep(
         Use this client (and leave it open).
     report : callable, optional
         Called with each record as it completes.
+    check : bool
+        Run :func:`check_sweep` first (the command has already).
 
     Returns
     -------
     list of dict
         One record per variant, in the order of :func:`variants`.
-    """
-    from .scenes import load_scene
 
+    Raises
+    ------
+    SceneError, LimitError
+        From :func:`check_sweep`, before any variant runs.
+    FolderInUseError
+        If another process holds ``outdir``.
+    DDBSCError
+        If dask.distributed is missing or the scheduler cannot be reached.
+    """
     outdir = Path(outdir).resolve()
+    if check:
+        check_sweep(source, sets, base)
     outdir.mkdir(parents=True, exist_ok=True)
-    load_scene(source, base)  # fail early on a missing or broken scene file
-    todo = variants(sets)
+    with FolderLock(outdir):
+        return _sweep(source, sets, outdir, scheduler, n_workers, processes, base, client, report)
+
+
+def _sweep(source, sets, outdir, scheduler, n_workers, processes, base, client, report):
+    todo: list[tuple[str, dict]] = []
+    records: dict[str, dict] = {}
+    # the index is rewritten as variants finish, at most as often as it costs (REWRITE_RATIO)
+    last = [-math.inf, 0.0]
+
+    def index(final: bool = False) -> None:
+        now = time.perf_counter()
+        if not final and now - last[0] < max(1.0, 20 * last[1]):
+            return
+        write_index(source, sets, todo, records, outdir)
+        last[:] = [time.perf_counter(), time.perf_counter() - now]
+
     own = client is None
     cluster = None
     if own:
         client, cluster = _client(scheduler, n_workers, processes)
-    records: dict[str, dict] = {}
     try:
         from dask.distributed import as_completed
 
         futures = {}
-        for label, values in todo:
+        for label, values in iter_variants(sets):
+            todo.append((label, values))
             future = client.submit(
                 run_variant,
                 str(source),
@@ -296,6 +384,7 @@ def sweep(
                 pure=False,
             )
             futures[future] = (label, values)
+        index(final=True)
         for future in as_completed(futures):
             label, values = futures[future]
             try:
@@ -311,14 +400,39 @@ def sweep(
             records[label] = record
             if report is not None:
                 report(record)
+            index()
     finally:
-        if own:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+        try:
+            index(final=True)  # also after Ctrl-C: render reads the variants done so far
+        finally:
+            if own:
+                client.close()
+                if cluster is not None:
+                    cluster.close()
     ordered = [records[label] for label, _ in todo if label in records]
     write_outputs(source, sets, ordered, outdir)
     return ordered
+
+
+def write_index(source, sets: dict[str, list], todo, records: dict[str, dict], outdir: Path):
+    """Write ``sweep.json`` for the variants so far: finished ones with their record, the
+    others ``"pending"`` (``ddbsc render`` leaves out those without output)."""
+    from .output.export import write_json
+
+    runs = [
+        {
+            "label": label,
+            "values": values,
+            "dir": label,
+            "status": records[label]["status"] if label in records else "pending",
+        }
+        for label, values in todo
+    ]
+    done = [records[label] for label, _ in todo if label in records]
+    write_json(
+        outdir / "sweep.json",
+        {"scene": str(source), "keys": list(sets), "runs": runs, "records": done},
+    )
 
 
 # -- output ---------------------------------------------------------------------------------
@@ -360,10 +474,11 @@ def write_outputs(source, sets: dict[str, list], records: list[dict], outdir: Pa
             "records": records,
         },
     )
-    with open(paths["csv"], "w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(header)
-        writer.writerows(rows)
+    text = io.StringIO(newline="")
+    writer = csv.writer(text)
+    writer.writerow(header)
+    writer.writerows(rows)
+    write_text(paths["csv"], text.getvalue())
 
     def md(cells):
         return "| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |"
@@ -400,7 +515,7 @@ def final_frames(records: list[dict], outdir: Path, path: Path, columns: int = 4
         import matplotlib.pyplot as plt
     except ImportError:
         return None
-    from .output.export import SERIES, read_pvd
+    from .output.export import SERIES, atomic_write, read_pvd
     from .output.render import BACKGROUND, draw_frame, read_frame
 
     panels = []
@@ -434,6 +549,6 @@ def final_frames(records: list[dict], outdir: Path, path: Path, columns: int = 4
         draw_frame(ax, frame, (x0, x1, y0, y1), scale=0.7)
         ax.set_title(f"{title}\nt = {t:.3f} s", color="white", fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, facecolor=BACKGROUND, dpi=100)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, facecolor=BACKGROUND, dpi=100, format="png"))
     plt.close(fig)
     return path

@@ -38,6 +38,7 @@ def run_scene(scene, outdir: Path, progress: bool, on_frame, resume: bool = Fals
 
 def run(args: argparse.Namespace) -> int:
     """Run the scene; 0 when it completed, 1 when the simulation failed, 130 on Ctrl-C."""
+    from ..output.folder import safe_component
     from ..scenes import load_scene
 
     scene = load_scene(args.scene, run_overrides(args))
@@ -49,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
             error(f"--resume {args.resume}: no such folder")
             return EXIT_USAGE
         args.output = args.resume
-    outdir = Path(args.output or Path("results") / scene.name)
+    outdir = Path(args.output or Path("results") / safe_component(scene.name))
     try:
         outdir.mkdir(parents=True, exist_ok=True)
     except OSError as err:

@@ -6,13 +6,11 @@ The sweep itself (variants, tasks, the comparison files) is :mod:`ddbsc.sweep`.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import time
 from pathlib import Path
 
 from ..errors import SceneError
-from ..sweep import parse_sets, sweep
 from .common import EXIT_FAILED, EXIT_OK, run_overrides
 
 HELP = "run every combination of --set values as tasks on Dask"
@@ -45,7 +43,9 @@ def run(args: argparse.Namespace) -> int:
     SceneError
         For bad ``--set`` or ``--workers`` values and a broken scene (exit code 2).
     """
+    from ..output.folder import safe_component
     from ..scenes import load_scene
+    from ..sweep import check_sweep, parse_sets, sweep
 
     sets = parse_sets(args.sets)
     if not sets:
@@ -54,8 +54,8 @@ def run(args: argparse.Namespace) -> int:
         raise SceneError("sweep: --workers must be >= 1")
     base = run_overrides(args)
     scene = load_scene(args.scene, base)
-    outdir = Path(args.output or Path("results") / f"{scene.name}-sweep")
-    n = math.prod(len(v) for v in sets.values())
+    outdir = Path(args.output or Path("results") / f"{safe_component(scene.name)}-sweep")
+    n = check_sweep(args.scene, sets, base)
     where = args.scheduler or f"a local cluster of {args.workers} workers"
     print(f"sweep of {scene.name}: {n} variants on {where}", file=sys.stderr)
 
@@ -74,6 +74,7 @@ def run(args: argparse.Namespace) -> int:
         n_workers=args.workers,
         base=base,
         report=report,
+        check=False,
     )
     failed = [r for r in records if r["status"] != "completed"]
     print(

@@ -24,7 +24,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..errors import DDBSCError
-from .export import SERIES, read_pvd, svg_outline
+from .export import SERIES, atomic_write, read_pvd, svg_outline
+from .folder import FolderLock, is_safe_component, safe_component
 
 if TYPE_CHECKING:
     import meshio
@@ -83,7 +84,31 @@ def load_run(folder: Path, label: str = "") -> Series:
             raise RenderError(f"{summary_path}: not readable JSON ({err})") from None
         if not isinstance(summary, dict):
             raise RenderError(f"{summary_path}: not a summary written by `ddbsc run`")
+        problem = _energy_problem(summary.get("energies", {}))
+        if problem:
+            raise RenderError(f"{summary_path}: not a summary written by `ddbsc run` ({problem})")
     return Series(label, folder, times, frames, summary)
+
+
+#: The energy series of a summary that the energy plot draws, against ``time``.
+PLOTTED = ("kinetic", "potential", "total", "dissipated", "work")
+
+
+def _energy_problem(energies) -> str | None:
+    """What keeps a summary's ``energies`` from being plotted, or None."""
+    if not isinstance(energies, dict):
+        return "energies is not a table"
+    if not energies.get("time"):
+        return None  # nothing to plot: no energy plot
+    for key in ("time", *PLOTTED):
+        values = energies.get(key)
+        if not isinstance(values, list):
+            return f"energies has no list {key!r}"
+        if len(values) != len(energies["time"]):
+            return f"energies.{key} has {len(values)} values for {len(energies['time'])} times"
+        if not all(isinstance(x, int | float) and not isinstance(x, bool) for x in values):
+            return f"energies.{key} holds values that are not numbers"
+    return None
 
 
 def read_frame(path: Path) -> meshio.Mesh:
@@ -124,9 +149,15 @@ def load_output(folder: str | os.PathLike) -> list[Series]:
         return [load_run(folder)]
     try:
         runs = json.loads(sweep.read_text())["runs"]
-        entries = [(str(r["dir"]), str(r["label"])) for r in runs]
+        entries = [(r["dir"], str(r["label"])) for r in runs]
     except (ValueError, KeyError, TypeError, UnicodeDecodeError) as err:
         raise RenderError(f"{sweep}: not a sweep index written by `ddbsc run` ({err})") from None
+    for sub, _ in entries:  # the index is read, not trusted: each run is a folder in it
+        if not is_safe_component(sub):
+            raise RenderError(
+                f"{sweep}: not a sweep index written by ddbsc (run folder {str(sub)[:60]!r} "
+                "is not a plain folder name)"
+            )
     out = []
     for sub, label in entries:
         if not (folder / sub / "region.pvd").is_file():
@@ -224,7 +255,8 @@ def _draw_pyvista(runs: list[Series], box, pngs: list[Path]) -> list[np.ndarray]
                 plotter.enable_parallel_projection()
                 plotter.camera.parallel_scale = max((y1 - y0) / 2, (x1 - x0) / 2 * h / w)
             plotter.render()
-            image = plotter.screenshot(str(png), return_img=True)
+            image = plotter.screenshot(None, return_img=True)
+            write_png(png, image)
             if k == 0 and not _has_colour(image, REGION):
                 # a broken OpenGL context can render nothing without raising
                 raise RuntimeError("pyvista rendered an empty picture")
@@ -273,7 +305,7 @@ def _draw_matplotlib(runs: list[Series], box, pngs: list[Path]) -> list[np.ndarr
             draw_frame(ax, _frame(run, k), box)
             t = run.times[min(k, len(run.times) - 1)]
             ax.set_title(f"{run.label}  t = {t:.3f} s".strip(), color="white", fontsize=9)
-        fig.savefig(png, facecolor=BACKGROUND)
+        atomic_write(png, lambda tmp, fig=fig: fig.savefig(tmp, facecolor=BACKGROUND, format="png"))
         fig.canvas.draw()
         images.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
         plt.close(fig)
@@ -294,7 +326,7 @@ def energy_plot(runs: list[Series], path: Path) -> Path | None:
     fig, axes = plt.subplots(1, len(runs), figsize=(5 * len(runs), 3.6), squeeze=False)
     for ax, run in zip(axes[0], runs, strict=True):
         e = run.summary["energies"]
-        for key in ("kinetic", "potential", "total", "dissipated", "work"):
+        for key in PLOTTED:
             ax.plot(e["time"], e[key], label=key, lw=2 if key == "total" else 1)
         ax.set_xlabel("time [s]")
         ax.set_ylabel("energy")
@@ -302,7 +334,7 @@ def energy_plot(runs: list[Series], path: Path) -> Path | None:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     plt.close(fig)
     return path
 
@@ -311,7 +343,37 @@ def write_gif(path: Path, images: list[np.ndarray], fps: float) -> Path:
     """Animated GIF of equally sized RGB frames, looping."""
     import imageio.v3 as iio
 
-    iio.imwrite(path, np.stack(images), extension=".gif", duration=1000.0 / fps, loop=0)
+    frames = np.stack(images)
+    return atomic_write(
+        path,
+        lambda tmp: iio.imwrite(tmp, frames, extension=".gif", duration=1000.0 / fps, loop=0),
+    )
+
+
+def write_png(path: Path, image: np.ndarray) -> Path:
+    """Atomically write an RGB(A) image as a PNG (never through a link at ``path``)."""
+    import imageio.v3 as iio
+
+    return atomic_write(path, lambda tmp: iio.imwrite(tmp, image, extension=".png"))
+
+
+#: Frame rates a GIF can play (its frame delay is in hundredths of a second).
+FPS_RANGE = (0.1, 100.0)
+
+
+def _folder(path: Path) -> Path:
+    """Create ``path`` if needed; refuse one that is a symbolic link (it could lead anywhere).
+
+    Raises
+    ------
+    RenderError
+        If ``path`` is a symbolic link.
+    """
+    if path.is_symlink():
+        raise RenderError(
+            f"{path}: a symbolic link; ddbsc render writes only into a real folder (remove it)"
+        )
+    path.mkdir(exist_ok=True)
     return path
 
 
@@ -337,13 +399,23 @@ def render(
     Raises
     ------
     RenderError
-        If the folder holds no completed frames.
+        If the folder holds no completed frames, ``backend`` or ``fps`` is not one of those
+        above, or ``DIR/render`` (or a folder in it) is a symbolic link.
+    FolderInUseError
+        If another process is rendering the same folder.
     """
     if backend not in ("auto", "pyvista", "matplotlib"):
-        raise ValueError(f"backend must be auto, pyvista or matplotlib, got {backend!r}")
+        raise RenderError(f"render: backend must be auto, pyvista or matplotlib, got {backend!r}")
+    lo, hi = FPS_RANGE
+    if not (isinstance(fps, int | float) and lo <= fps <= hi):
+        raise RenderError(f"render: fps must be a number from {lo:g} to {hi:g}, got {fps!r}")
     runs = load_output(folder)
-    out = Path(folder) / "render"
-    out.mkdir(exist_ok=True)
+    out = _folder(Path(folder) / "render")
+    with FolderLock(out):
+        return _render(runs, out, backend, fps)
+
+
+def _render(runs: list[Series], out: Path, backend: str, fps: float) -> dict[str, list[Path]]:
     for old in out.glob("frame_*.png"):
         old.unlink()
     box = bounds(runs)
@@ -369,8 +441,9 @@ def render(
     written["energy"] = [energy] if energy else []
     written["svg"] = []
     for run in runs:
-        svg_dir = out / "svg" / run.label if run.label else out / "svg"
-        svg_dir.mkdir(parents=True, exist_ok=True)
+        svg_dir = _folder(out / "svg")
+        if run.label:
+            svg_dir = _folder(svg_dir / safe_component(run.label))
         for k, frame in enumerate(run.frames):
             path = svg_dir / f"frame_{k:04d}.svg"
             written["svg"].append(svg_outline(path, _outlines(frame["outline"]), box))

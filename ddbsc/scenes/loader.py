@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import limits
+
 # The engine modules that declare the built-in scene types (see .registry).
 from ..dynamics import constraints as _constraints  # noqa: F401
 from ..dynamics import forces as _forces  # noqa: F401
@@ -205,6 +207,7 @@ def load_scene(source: str | Path, overrides: dict | None = None) -> Scene:
     path = scene_path(source)
     label = str(path) if path.parent != BUILTIN_DIR else path.name
     try:
+        limits.check(limits.SCENE_SIZE, path.stat().st_size, f"{label}: the scene file", "split it")
         with path.open("rb") as fh:
             raw = tomllib.load(fh)
     except UnicodeDecodeError:
@@ -215,6 +218,7 @@ def load_scene(source: str | Path, overrides: dict | None = None) -> Scene:
         raise SceneError(f"{label}: invalid TOML: {text}") from None
     except OSError as err:
         raise SceneError(f"{label}: cannot read: {err.strerror}") from None
+    _check_depth(raw, label)
     overrides = dict(overrides or {})
     if "simulation.steps" in overrides and isinstance(raw.get("simulation"), dict):
         raw["simulation"].pop("duration", None)
@@ -240,6 +244,22 @@ def load_scene(source: str | Path, overrides: dict | None = None) -> Scene:
         runs=runs,
         sweep=sweep,
     )
+
+
+#: Deepest nesting of tables and arrays a scene may have (the schema needs 5); deeper ones
+#: would exhaust the recursion of the copies and checks below.
+MAX_DEPTH = 32
+
+
+def _check_depth(doc, label: str) -> None:
+    """Refuse a document nested deeper than :data:`MAX_DEPTH` (iteratively: no recursion)."""
+    todo = [(doc, 1)]
+    while todo:
+        node, depth = todo.pop()
+        if depth > MAX_DEPTH:
+            raise SceneError(f"{label}: tables or arrays nested more than {MAX_DEPTH} levels deep")
+        children = node.values() if isinstance(node, dict) else node
+        todo.extend((c, depth + 1) for c in children if isinstance(c, dict | list))
 
 
 def _set_path(doc: dict, key: str, value, label: str) -> None:
@@ -295,6 +315,10 @@ def _build_run(doc: dict, values: dict, label: str, where: str) -> Run:
     )
     if steps > MAX_STEPS:
         raise SceneError(f"{label}: simulation: {steps:.3g} steps, more than {MAX_STEPS}{where}")
+    try:
+        limits.check_run(doc, steps)
+    except limits.LimitError as err:
+        raise SceneError(f"{label}: {err}{where}") from None
     if _all_zero(doc.get("material", {}).get("mu", 1.0)) and not any(
         "mu" in c.get("material", {}) for c in doc["curves"]
     ):

@@ -20,20 +20,27 @@ run and ends with the same files and the same final state as an uninterrupted on
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import math
 import os
 import platform
+import re
+import signal
 import sys
+import threading
 import time
 import zipfile
 from collections.abc import Callable
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import CheckpointError
+from ..errors import CheckpointError, Terminated
+from ..limits import frame_count
 from ..output.export import SERIES, FrameWriter, atomic_write, json_default, write_json
+from ..output.folder import HOLDER, FolderLock, is_temporary, safe_component
 from .loader import Run, Scene
 
 ENERGIES = ("kinetic", "potential", "dissipated", "work")
@@ -43,7 +50,13 @@ ENERGIES = ("kinetic", "potential", "dissipated", "work")
 SUMMARY_EVERY_S = 2.0
 
 CHECKPOINT = "checkpoint.npz"
-CHECKPOINT_FORMAT = 1
+CHECKPOINT_FORMAT = 2
+
+#: ``summary.json`` and ``checkpoint.npz`` grow with the run; each is rewritten only when
+#: this many times its last write's duration has passed since, so that writing them costs
+#: at most about 1/RATIO of the run however long it gets (short runs write the checkpoint
+#: with every frame).
+REWRITE_RATIO = 20
 
 
 class Progress:
@@ -105,22 +118,32 @@ def versions() -> dict:
     }
 
 
+#: Files of a run folder that ddbsc writes (besides the frames): cleaning touches no other.
+RUN_FILES = ("summary.json", CHECKPOINT, "energies.csv", HOLDER)
+FRAME_FILE = re.compile(rf"frame_(\d{{4,}})_({'|'.join(SERIES)})\.vtu")
+OWNED = re.compile(
+    "|".join([FRAME_FILE.pattern, *(rf"{s}\.pvd" for s in SERIES), *map(re.escape, RUN_FILES)])
+)
+
+
 def _clean(outdir: Path, keep: int = 0) -> None:
     """Remove frames (from index ``keep`` on) and collections of an earlier run in the folder.
 
-    Temporary files left by a killed process go too.
+    Temporary files that a killed ddbsc process left go too. Only files named as ddbsc
+    names its output are touched (:data:`OWNED`): a user's ``frame_notes.vtu`` or editor
+    swap file stays.
     """
-    for series in SERIES:
-        for path in outdir.glob(f"frame_*_{series}.vtu"):
-            index = path.name.split("_")[1]
-            if not (index.isdigit() and int(index) < keep):
-                path.unlink()
-        if not keep:
-            (outdir / f"{series}.pvd").unlink(missing_ok=True)
+    for path in outdir.iterdir():
+        name = path.name
+        frame = FRAME_FILE.fullmatch(name)
+        if frame and int(frame.group(1)) >= keep and not path.is_dir():
+            path.unlink(missing_ok=True)
+        elif is_temporary(name, OWNED) and not path.is_dir():
+            path.unlink(missing_ok=True)
     if not keep:
+        for series in SERIES:
+            (outdir / f"{series}.pvd").unlink(missing_ok=True)
         (outdir / CHECKPOINT).unlink(missing_ok=True)
-    for path in outdir.glob(".*.tmp"):
-        path.unlink(missing_ok=True)
 
 
 def scene_hash(run: Run) -> str:
@@ -129,14 +152,27 @@ def scene_hash(run: Run) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
-def write_checkpoint(path: Path, run: Run, sims, step: int, frames, energies) -> Path:
-    """Atomically write the checkpoint of a run at ``step`` (see the module docstring)."""
+def _digest(arrays: dict[str, np.ndarray]) -> str:
+    """SHA-256 over every entry but ``digest``: names, dtypes, shapes and bytes, in order."""
+    h = hashlib.sha256()
+    for key in sorted(arrays):
+        if key == "digest":
+            continue
+        value = np.ascontiguousarray(arrays[key])
+        h.update(f"{key}\0{value.dtype.str}\0{value.shape}\0".encode())
+        h.update(value.tobytes())
+    return h.hexdigest()
+
+
+def checkpoint_arrays(run: Run, saved: list[dict], step: int, frames, energies) -> dict:
+    """The entries of a checkpoint at ``step`` (``saved``: ``Simulation.checkpoint()`` each),
+    with their digest (see the module docstring)."""
     arrays = {
         "format": np.array(CHECKPOINT_FORMAT),
         "scene_hash": np.array(scene_hash(run)),
         "step": np.array(int(step)),
-        "batches": np.array(len(sims)),
-        # binary arrays, not JSON: cheap to write after every frame, and exact
+        "batches": np.array(len(saved)),
+        # binary arrays, not JSON: cheap to write, and exact
         "frame_steps": np.array([f["step"] for f in frames], dtype=np.int64),
         "frame_times": np.array([f["time"] for f in frames], dtype=float),
     }
@@ -144,9 +180,20 @@ def write_checkpoint(path: Path, run: Run, sims, step: int, frames, energies) ->
         f"energies.{key}": np.array(values, dtype=np.int64 if key == "step" else float)
         for key, values in energies.items()
     }
-    for i, sim in enumerate(sims):
-        arrays |= {f"batch{i}.{key}": value for key, value in sim.checkpoint().items()}
+    for i, checkpoint in enumerate(saved):
+        arrays |= {f"batch{i}.{key}": value for key, value in checkpoint.items()}
+    arrays["digest"] = np.array(_digest(arrays))
+    return arrays
 
+
+def write_checkpoint(path: Path, run: Run, sims, step: int, frames, energies) -> Path:
+    """Atomically write the checkpoint of a run at ``step`` (see the module docstring)."""
+    return _write_arrays(
+        path, checkpoint_arrays(run, [sim.checkpoint() for sim in sims], step, frames, energies)
+    )
+
+
+def _write_arrays(path: Path, arrays: dict) -> Path:
     def write(tmp):
         with open(tmp, "wb") as fh:
             np.savez(fh, **arrays)
@@ -154,8 +201,74 @@ def write_checkpoint(path: Path, run: Run, sims, step: int, frames, energies) ->
     return atomic_write(path, write)
 
 
-def read_checkpoint(path: Path, run: Run) -> dict:
-    """The checkpoint of ``run`` at ``path``, checked against the run's scene.
+#: Entries of a batch (``Simulation.checkpoint()``) and their lengths (None: the number of
+#: coordinates of that batch).
+BATCH_ENTRIES = {"p": None, "p_prev": None, "p_prev2": None, "velocity": None, "scalars": 4}
+#: Room for an ``.npy`` header (numpy writes 128 bytes for these arrays).
+NPY_HEADER = 4096
+
+
+def _entry_bounds(run: Run, sizes: list[int]) -> dict[str, int]:
+    """The largest number of elements each known entry of the run's checkpoint may hold."""
+    frames = frame_count(run.steps, run.every)
+    bounds = {"format": 1, "scene_hash": 1, "digest": 1, "step": 1, "batches": 1}
+    bounds |= {"frame_steps": frames, "frame_times": frames}
+    bounds |= {f"energies.{key}": run.steps + 1 for key in ("step", "time", "total", *ENERGIES)}
+    for i, size in enumerate(sizes):
+        bounds |= {f"batch{i}.{k}": n or size for k, n in BATCH_ENTRIES.items()}
+    return bounds
+
+
+def _load_entries(path: Path, bounds: dict[str, int]) -> dict[str, np.ndarray]:
+    """The known entries of the ``.npz`` at ``path``, each read only if its declared and its
+    real size fit its bound (a ``<U64`` string or 8-byte numbers); others are not read.
+
+    Raises
+    ------
+    ValueError
+        For a missing entry, or one larger than its bound.
+    """
+    limit = (NPY_HEADER + 512) * len(bounds) + 8 * sum(bounds.values())
+    if path.stat().st_size > 4 * limit:  # zip overhead is far smaller than the arrays
+        raise ValueError(f"{path.stat().st_size} bytes, more than this scene's checkpoint holds")
+    out = {}
+    with zipfile.ZipFile(path) as archive:
+        infos = {info.filename: info for info in archive.infolist()}
+        for key, count in bounds.items():
+            info = infos.get(f"{key}.npy")
+            if info is None:
+                raise ValueError(f"no entry {key!r}")
+            # 8-byte numbers; the two hashes are strings of 64 four-byte characters
+            bound = NPY_HEADER + (256 if key in ("scene_hash", "digest") else 8) * count
+            if info.file_size > bound:
+                raise ValueError(
+                    f"entry {key!r} declares {info.file_size} bytes, more than the {bound} "
+                    "it can hold for this scene"
+                )
+            with archive.open(info) as fh:
+                raw = fh.read(bound + 1)
+            if len(raw) > bound:
+                raise ValueError(f"entry {key!r} holds more than the {bound} bytes it declares")
+            out[key] = np.lib.format.read_array(io.BytesIO(raw), allow_pickle=False)
+            if out[key].size > count:
+                raise ValueError(f"entry {key!r} has {out[key].size} values, at most {count}")
+    return out
+
+
+def read_checkpoint(path: Path, run: Run, sizes: list[int] | None = None) -> dict:
+    """The checkpoint of ``run`` at ``path``, checked against its digest and the run's scene.
+
+    Reading is bounded: only the entries a checkpoint of this run has are read, each only
+    when its declared size fits what the run can produce (its steps, frames and, with
+    ``sizes``, its coordinates), so a forged archive costs no more than a real one.
+
+    Parameters
+    ----------
+    path : Path
+    run : Run
+    sizes : list of int, optional
+        The number of coordinates of each simulation (batch) of the run; default: from
+        :meth:`Run.batches` (which builds them).
 
     Returns
     -------
@@ -166,7 +279,8 @@ def read_checkpoint(path: Path, run: Run) -> dict:
     Raises
     ------
     CheckpointError
-        If the file is missing, damaged, or was written for another scene or other options.
+        If the file is missing, damaged, edited (its digest), or was written for another
+        scene or other options.
     """
     if not path.is_file():
         raise CheckpointError(
@@ -174,13 +288,19 @@ def read_checkpoint(path: Path, run: Run) -> dict:
             "`ddbsc run`? a run writes its checkpoint with its first frame); run the scene "
             "again without --resume"
         )
+    if sizes is None:
+        sizes = [sim.state.p.size for sim, _ in run.batches()]
     try:
         if not zipfile.is_zipfile(path):
             raise ValueError("not a .npz archive")
-        with np.load(path, allow_pickle=False) as data:
-            contents = {key: data[key] for key in data.files}
-        if int(contents["format"]) != CHECKPOINT_FORMAT:
-            raise ValueError(f"format {int(contents['format'])}, expected {CHECKPOINT_FORMAT}")
+        contents = _load_entries(path, _entry_bounds(run, sizes))
+        if contents["format"].shape != () or int(contents["format"]) != CHECKPOINT_FORMAT:
+            raise ValueError(f"format {contents['format']}, expected {CHECKPOINT_FORMAT}")
+        if str(contents["digest"]) != _digest(contents):
+            raise ValueError(
+                "its digest does not match its contents: it was edited, or pieced together "
+                "from other checkpoints"
+            )
         digest = str(contents["scene_hash"])
         steps, times = contents["frame_steps"], contents["frame_times"]
         if steps.shape != times.shape or steps.ndim != 1:
@@ -204,30 +324,28 @@ def read_checkpoint(path: Path, run: Run) -> dict:
             raise ValueError("energy lists of different lengths")
         out = {"step": int(contents["step"]), "frames": frames, "energies": energies}
         n = int(contents["batches"])
-        present = {k.split(".", 1)[0] for k in contents if k.startswith("batch") and "." in k}
-        if present != {f"batch{i}" for i in range(n)}:  # also bounds the loop below
-            raise ValueError(f"batches = {n}, but the file holds {len(present)} batch entries")
+        if n != len(sizes):
+            raise ValueError(f"{n} simulations saved, the scene has {len(sizes)}")
         out["batches"] = [
-            {k.split(".", 1)[1]: v for k, v in contents.items() if k.startswith(f"batch{i}.")}
-            for i in range(n)
+            {k: contents[f"batch{i}.{k}"] for k in BATCH_ENTRIES} for i in range(len(sizes))
         ]
     except Exception as err:  # zip, npy, JSON or key errors: all mean a damaged file
         raise CheckpointError(
             f"{path}: damaged checkpoint, cannot resume ({type(err).__name__}: {err}); "
             "run the scene again without --resume"
         ) from None
-    problem = _inconsistency(out, path.parent)
-    if problem:
-        raise CheckpointError(
-            f"{path}: damaged checkpoint, cannot resume ({problem}); run the scene again "
-            "without --resume"
-        )
     if digest != scene_hash(run):
         raise CheckpointError(
             f"{path}: the checkpoint belongs to another scene or other options than "
             f"{run.source or 'this scene'}{f' ({run.label})' if run.label else ''}; resume "
             "with the same scene file and the same --steps, --dt and --every as the "
             "interrupted run"
+        )
+    problem = _inconsistency(out, path.parent)
+    if problem:
+        raise CheckpointError(
+            f"{path}: damaged checkpoint, cannot resume ({problem}); run the scene again "
+            "without --resume"
         )
     return out
 
@@ -301,28 +419,33 @@ def run_scene(
                 scene, scene.runs[0], outdir, progress=progress, on_frame=on_frame, resume=resume
             )
         ]
-    if resume and not (outdir / "sweep.json").is_file():
-        raise CheckpointError(f"{outdir}: no sweep.json, not the output folder of this sweep")
-    write_json(
-        outdir / "sweep.json",
-        {
-            "scene": scene.name,
-            "description": scene.description,
-            "keys": list(scene.sweep),
-            "runs": [{"label": r.label, "values": r.values, "dir": r.label} for r in scene.runs],
-        },
-    )
-    return [
-        run_one(
-            scene,
-            run,
-            outdir / run.label,
-            progress=progress,
-            on_frame=on_frame,
-            resume=resume and (outdir / run.label / CHECKPOINT).is_file(),
+    with FolderLock(outdir):
+        if resume and not (outdir / "sweep.json").is_file():
+            raise CheckpointError(f"{outdir}: no sweep.json, not the output folder of this sweep")
+        dirs = [safe_component(r.label) for r in scene.runs]
+        write_json(
+            outdir / "sweep.json",
+            {
+                "scene": scene.name,
+                "description": scene.description,
+                "keys": list(scene.sweep),
+                "runs": [
+                    {"label": r.label, "values": r.values, "dir": d}
+                    for r, d in zip(scene.runs, dirs, strict=True)
+                ],
+            },
         )
-        for run in scene.runs
-    ]
+        return [
+            run_one(
+                scene,
+                run,
+                outdir / d,
+                progress=progress,
+                on_frame=on_frame,
+                resume=resume and (outdir / d / CHECKPOINT).is_file(),
+            )
+            for run, d in zip(scene.runs, dirs, strict=True)
+        ]
 
 
 def run_one(
@@ -334,21 +457,31 @@ def run_one(
     on_frame: Callable[[dict], None] | None = None,
     resume: bool = False,
 ) -> dict:
-    """Run one simulation of a scene into ``outdir``; see :func:`run_scene`."""
+    """Run one simulation of a scene into ``outdir``; see :func:`run_scene`.
+
+    The folder is held (:class:`~ddbsc.output.folder.FolderLock`) from before its checkpoint
+    is read or anything in it is cleaned until the summary is written.
+
+    Raises
+    ------
+    FolderInUseError
+        If another process holds ``outdir``.
+    """
+    start = time.perf_counter()
+    outdir.mkdir(parents=True, exist_ok=True)
+    with FolderLock(outdir):
+        return _run_one(scene, run, outdir, start, progress, on_frame, resume)
+
+
+def _run_one(scene, run, outdir, start, progress, on_frame, resume) -> dict:
     from ..dynamics.simulation import HINT
     from ..errors import CurveError, SimulationError
 
-    start = time.perf_counter()
-    outdir.mkdir(parents=True, exist_ok=True)
-    checkpoint = read_checkpoint(outdir / CHECKPOINT, run) if resume else None
     batches = run.batches()
     sims = [sim for sim, _ in batches]
-    if checkpoint is not None:
-        if len(checkpoint["batches"]) != len(sims):
-            raise CheckpointError(
-                f"{outdir / CHECKPOINT}: {len(checkpoint['batches'])} simulations saved, the "
-                f"scene has {len(sims)}"
-            )
+    checkpoint = None
+    if resume:
+        checkpoint = read_checkpoint(outdir / CHECKPOINT, run, [s.state.p.size for s in sims])
         try:
             for sim, saved in zip(sims, checkpoint["batches"], strict=True):
                 sim.restore(saved)
@@ -392,7 +525,30 @@ def run_one(
         "timings": {},
         "versions": versions(),
     }
-    timing = {"steps": 0.0, "writing": 0.0, "summary": -math.inf}
+    timing = {"steps": 0.0, "writing": 0.0}
+    # when each growing file was last written and how long that took (see REWRITE_RATIO)
+    rewrites = {"summary": [-math.inf, 0.0], "checkpoint": [-math.inf, 0.0]}
+    # the checkpoint of the last saved frame, written now or later (see REWRITE_RATIO)
+    pending: dict = {}
+
+    def due(name):
+        at, cost = rewrites[name]
+        return time.perf_counter() - at >= REWRITE_RATIO * cost
+
+    def write_pending():
+        if not pending:
+            return
+        t0 = time.perf_counter()
+        arrays = checkpoint_arrays(
+            run,
+            pending["saved"],
+            pending["step"],
+            writer.frames[: pending["frames"]],
+            {k: v[: pending["records"]] for k, v in summary["energies"].items()},
+        )
+        _write_arrays(outdir / CHECKPOINT, arrays)
+        pending.clear()
+        rewrites["checkpoint"] = [time.perf_counter(), time.perf_counter() - t0]
 
     def record(states):
         e = summary["energies"]
@@ -413,16 +569,24 @@ def run_one(
             materials,
             step=states[0].step,
         )
-        write_checkpoint(
-            outdir / CHECKPOINT, run, sims, states[0].step, writer.frames, summary["energies"]
+        pending.update(
+            saved=[sim.checkpoint() for sim in sims],
+            step=states[0].step,
+            frames=len(writer.frames),
+            records=len(summary["energies"]["step"]),
         )
-        if time.perf_counter() - timing["summary"] > SUMMARY_EVERY_S:
-            finish("running")  # throttled: the summary grows with the number of steps
+        if due("checkpoint"):
+            write_pending()
+        if due("summary") and time.perf_counter() - rewrites["summary"][0] > SUMMARY_EVERY_S:
+            finish("running")
         timing["writing"] += time.perf_counter() - t0
         if on_frame is not None:
             on_frame(frame)
 
     def finish(status, message=""):
+        t0 = time.perf_counter()
+        if status != "running":
+            write_pending()
         wall = time.perf_counter() - start
         summary["status"], summary["message"] = status, message
         n = len(summary["energies"]["step"]) - 1
@@ -434,7 +598,7 @@ def run_one(
             "steps_per_s": n / timing["steps"] if timing["steps"] > 0 else None,
         }
         write_json(outdir / "summary.json", summary)
-        timing["summary"] = time.perf_counter()
+        rewrites["summary"] = [time.perf_counter(), time.perf_counter() - t0]
 
     label = " ".join(filter(None, [scene.name, run.label])) + ": "
     bar = Progress(run.steps, label, enabled=progress)
@@ -454,14 +618,17 @@ def run_one(
             if k % run.every == 0 or k == run.steps:
                 save(states)
             bar.update(k, states[0].time)
-    except KeyboardInterrupt:
-        writer.write_collections()
-        finish("interrupted", f"interrupted after {len(writer.frames)} frames")
+    except KeyboardInterrupt as err:
+        with deferred_signals():  # a second Ctrl-C must not cut the summary short
+            writer.write_collections()
+            how = "terminated (SIGTERM)" if isinstance(err, Terminated) else "interrupted"
+            finish("interrupted", f"{how} after {len(writer.frames)} frames")
         raise
     except SimulationError as err:
         if bar.tty:
             sys.stderr.write("\n")
-        finish("failed", str(err))
+        with deferred_signals():
+            finish("failed", str(err))
         raise
     except CurveError as err:
         # The frame's curve check is stricter than the step's (it covers whole knot spans,
@@ -469,12 +636,39 @@ def run_one(
         message = (
             f"simulation failed at step {k} (t = {k * run.dt:.6g}): region lost: {err}; {HINT}"
         )
-        finish("failed", message)
+        with deferred_signals():
+            finish("failed", message)
         raise SimulationError(message, step=k, time=k * run.dt) from None
     except (RuntimeError, ArithmeticError, np.linalg.LinAlgError) as err:
         # e.g. a singular matrix: the engine could not take the step
         message = f"simulation failed at step {k} ({type(err).__name__}: {err})"
-        finish("failed", message)
+        with deferred_signals():
+            finish("failed", message)
         raise SimulationError(message, step=k, time=k * run.dt) from err
-    finish("completed")
+    with deferred_signals():
+        finish("completed")
     return summary
+
+
+@contextmanager
+def deferred_signals():
+    """Hold SIGINT and SIGTERM back while the block writes the run's last files.
+
+    A signal that comes meanwhile is dropped (the run is ending anyway); outside the main
+    thread, where handlers cannot be set, the block runs as it is.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught = []
+    previous = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        try:
+            previous[sig] = signal.signal(sig, lambda signum, frame: caught.append(signum))
+        except (ValueError, OSError):  # pragma: no cover - not settable here
+            pass
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)

@@ -1,0 +1,225 @@
+"""Limits on the work one command may start, estimated before it starts.
+
+A run is refused (exit code 2) when its estimate passes a limit; each limit can be raised
+(or lifted with ``inf``) by an environment variable:
+
+=========================  =============================  =====================================
+variable                   default                        what it bounds
+=========================  =============================  =====================================
+``DDBSC_MAX_FRAMES``       10000                          frames one run saves
+``DDBSC_MAX_OUTPUT_GB``    10                             bytes one run (or sweep) writes
+``DDBSC_MAX_MEMORY_GB``    80 % of the memory there is    memory one run needs
+``DDBSC_MAX_VARIANTS``     10000                          variants of one sweep
+``DDBSC_MAX_SCENE_MB``     16                             size of a scene file
+=========================  =============================  =====================================
+
+The estimates are deliberately simple: linear in the number of disks, assembly points,
+exported points and saved frames, with coefficients measured on this code (see
+:func:`run_estimate`). Only the standard library is imported here.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from .errors import DDBSCError
+
+GB = 1e9
+
+#: Measured costs (bytes): memory per disk (matrices, jets, sparse LU), per assembly point of
+#: a finite-difference grid (J and its derivative stencils), per exported region point, per
+#: recorded step (the energy history in memory, JSON and the checkpoint), and a fixed part
+#: (the interpreter with numpy, scipy, numba and meshio).
+MEMORY_PER_DISK = 30_000
+MEMORY_PER_GRID_POINT = 1_500
+MEMORY_PER_EXPORT_POINT = 400
+MEMORY_PER_STEP = 300
+MEMORY_BASE = 500e6
+
+#: Bytes written per frame: per exported region point, per outline and skeleton sample,
+#: per disk (a 48-point circle), and per recorded step of summary.json and the checkpoint.
+OUTPUT_PER_REGION_POINT = 25
+OUTPUT_PER_LINE_POINT = 25
+OUTPUT_PER_DISK = 750
+OUTPUT_PER_STEP = 250
+
+DEFAULT_EXPORT_GRID = (81, 21)
+LINE_POINTS = 200 + 200 + 64  # skeleton, outline, end caps
+
+
+class LimitError(DDBSCError):
+    """Work past a limit of :mod:`ddbsc.limits` (or a bad value of its variable)."""
+
+
+@dataclass(frozen=True)
+class Limit:
+    """One limit: its environment variable, default, unit (for the messages) and scale."""
+
+    variable: str
+    default: float | Callable[[], float]
+    unit: str = ""
+    scale: float = 1.0
+
+    def value(self) -> float:
+        """The limit in force (the variable, else the default), in base units.
+
+        Raises
+        ------
+        LimitError
+            If the variable is set to something other than a number > 0 or ``inf``.
+        """
+        text = os.environ.get(self.variable, "").strip()
+        if not text:
+            return self.default() if callable(self.default) else self.default
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not value > 0:
+            raise LimitError(f"{self.variable}={text!r}: must be a number > 0, or inf")
+        return value * self.scale
+
+    def describe(self, value: float) -> str:
+        """``value`` in the limit's unit, e.g. ``'12.3 GB'`` (a count as a whole number)."""
+        if not self.unit:
+            return f"{value:.0f}"
+        return f"{value / self.scale:.3g}{' ' + self.unit if self.unit else ''}"
+
+
+def _physical_memory() -> float:
+    try:
+        return float(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - not POSIX
+        return 16 * GB
+
+
+def _address_space() -> float:
+    """The soft address-space limit of this process (``ulimit -v``), or inf."""
+    try:
+        import resource
+
+        soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+    except (ImportError, OSError, ValueError):  # pragma: no cover - not POSIX
+        return math.inf
+    return math.inf if soft == resource.RLIM_INFINITY else float(soft)
+
+
+FRAMES = Limit("DDBSC_MAX_FRAMES", 10_000)
+OUTPUT = Limit("DDBSC_MAX_OUTPUT_GB", 10 * GB, "GB", GB)
+MEMORY = Limit(
+    "DDBSC_MAX_MEMORY_GB", lambda: 0.8 * min(_physical_memory(), _address_space()), "GB", GB
+)
+VARIANTS = Limit("DDBSC_MAX_VARIANTS", 10_000)
+SCENE_SIZE = Limit("DDBSC_MAX_SCENE_MB", 16e6, "MB", 1e6)
+
+
+def check(limit: Limit, value: float, what: str, advice: str) -> None:
+    """Raise :class:`LimitError` if ``value`` passes ``limit``.
+
+    The message reads ``WHAT: about VALUE, more than the limit of LIMIT; ADVICE, or raise
+    the limit (VARIABLE=...)``.
+    """
+    bound = limit.value()
+    if value > bound:
+        raise LimitError(
+            f"{what}: about {limit.describe(value)}, more than the limit of "
+            f"{limit.describe(bound)}; {advice}, or raise the limit ({limit.variable}=...)"
+        )
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """What a run will cost: frames saved, bytes written, bytes of memory."""
+
+    frames: int
+    output: float
+    memory: float
+
+
+def frame_count(steps: int, every: int) -> int:
+    """Frames a run of ``steps`` saves with ``every``: step 0, every k-th, and the last."""
+    return steps // every + 1 + (1 if steps % every else 0)
+
+
+def run_estimate(doc: dict, steps: int) -> Estimate:
+    """The cost of the run of a validated scene document.
+
+    Parameters
+    ----------
+    doc : dict
+        Validated by :func:`ddbsc.scenes.schema.validate` (``curves``, ``simulation``,
+        ``output`` present).
+    steps : int
+        Steps of the run (``simulation.steps`` or the duration's).
+    """
+    curves = doc["curves"]
+    disks = sum(len(c["disks"]) for c in curves)
+    nu, nv = doc["output"].get("grid") or DEFAULT_EXPORT_GRID
+    export_points = len(curves) * (nu * nv + 64)
+    grid = doc["simulation"].get("grid")
+    grid_points = len(curves) * grid[0] * grid[1] if grid else 0
+    frames = frame_count(steps, doc["output"]["every"])
+    per_frame = (
+        OUTPUT_PER_REGION_POINT * export_points
+        + OUTPUT_PER_LINE_POINT * LINE_POINTS * len(curves)
+        + OUTPUT_PER_DISK * disks
+    )
+    output = frames * per_frame + OUTPUT_PER_STEP * (steps + 1)
+    memory = (
+        MEMORY_BASE
+        + MEMORY_PER_DISK * disks
+        + MEMORY_PER_GRID_POINT * grid_points
+        + MEMORY_PER_EXPORT_POINT * export_points
+        + MEMORY_PER_STEP * (steps + 1)
+    )
+    return Estimate(frames, output, memory)
+
+
+def check_run(doc: dict, steps: int) -> Estimate:
+    """Refuse a run past the frame, output or memory limit; return its estimate.
+
+    Raises
+    ------
+    LimitError
+        Naming the estimate, the limit and its variable.
+    """
+    estimate = run_estimate(doc, steps)
+    check(
+        FRAMES,
+        estimate.frames,
+        f"the run would save {estimate.frames} frames ({steps} steps, every "
+        f"{doc['output']['every']})",
+        "save fewer frames (output.every, --every) or take fewer steps",
+    )
+    check(
+        OUTPUT,
+        estimate.output,
+        "the run would write",
+        "save fewer frames (output.every, --every), a coarser output.grid, or fewer steps",
+    )
+    check(
+        MEMORY,
+        estimate.memory,
+        "the run would need memory",
+        "use fewer disks or curves, a coarser grid, or fewer steps",
+    )
+    return estimate
+
+
+__all__ = [
+    "FRAMES",
+    "MEMORY",
+    "OUTPUT",
+    "SCENE_SIZE",
+    "VARIANTS",
+    "Estimate",
+    "Limit",
+    "LimitError",
+    "check",
+    "check_run",
+    "frame_count",
+    "run_estimate",
+]
