@@ -178,7 +178,7 @@ def pyelastica_strands(n: int, seconds: float = 3.0, elements: int = PYELASTICA_
             t = stepper.step(system, t, dt)
         taken += block
         wall = time.perf_counter() - t0
-        if wall >= seconds:
+        if not wall < seconds:  # also ends for a NaN
             break
         block = min(2 * block, 2000)
     finite = bool(np.all(np.isfinite(rod.position_collection)))

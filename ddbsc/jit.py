@@ -1,14 +1,75 @@
 """``register_jitable``: code that runs as Python on numbers or arrays and compiles into
-the numba kernels (a no-op decorator where numba is missing)."""
+the numba kernels (a no-op decorator where numba is missing); and :data:`NUMBA_CACHE`, the
+``cache`` option of every kernel.
+
+numba caches compiled kernels beside their source (``__pycache__``) or in the user's cache
+folder (under ``HOME``); where neither can be written (an installed package run by a user
+without a home) it refuses to compile a kernel with ``cache=True`` at all ("cannot cache
+function ... no locator available"). Importing this module checks that once and, if so,
+points numba at a private folder of the temporary directory, or turns caching off.
+"""
 
 from __future__ import annotations
 
+import os
+import stat
+import tempfile
+
 try:
+    import numba
     from numba.extending import register_jitable
 except ImportError:  # pragma: no cover - numba is a core dependency
+    numba = None
 
     def register_jitable(*args, **kwargs):
         return args[0] if args and callable(args[0]) else (lambda f: f)
 
 
-__all__ = ["register_jitable"]
+def _probe(x):  # pragma: no cover - never called, only given to numba's cache locator
+    return x
+
+
+def _can_cache() -> bool:
+    """True if numba finds a folder to cache kernels of this package in."""
+    try:
+        numba.njit(cache=True)(_probe)
+    except RuntimeError as err:
+        if "cannot cache" in str(err):
+            return False
+        raise
+    return True
+
+
+def _private_folder() -> str | None:
+    """A folder of the temporary directory that only this user can write, or None."""
+    path = os.path.join(tempfile.gettempdir(), f"ddbsc-numba-cache-{os.getuid()}")
+    try:
+        os.makedirs(path, mode=0o700, exist_ok=True)
+        info = os.lstat(path)
+        # Another user's folder, or a link planted there, could feed us compiled code.
+        if not stat.S_ISDIR(info.st_mode) or info.st_uid != os.getuid() or info.st_mode & 0o022:
+            path = tempfile.mkdtemp(prefix="ddbsc-numba-cache-")
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError:
+        return None
+    return path
+
+
+def configure_cache() -> bool:
+    """Make sure numba can cache this package's kernels; return whether it will."""
+    if numba is None:
+        return False
+    if _can_cache():
+        return True
+    folder = _private_folder()
+    if folder is None:
+        return False
+    numba.config.CACHE_DIR = folder
+    return _can_cache()
+
+
+#: The ``cache`` option of the package's kernels (see the module docstring).
+NUMBA_CACHE = configure_cache()
+
+__all__ = ["NUMBA_CACHE", "configure_cache", "register_jitable"]

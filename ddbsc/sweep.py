@@ -150,14 +150,15 @@ def check_sweep(source: str, sets: dict[str, list], base: dict | None = None) ->
     """Check a sweep before anything runs; return its number of variants.
 
     The number of variants and their output must be within :mod:`ddbsc.limits`; the scene
-    must load with the first variant, and with each value of each key (the others at their
-    first value), so that a misspelt key path or a bad value is refused before a cluster
-    starts.
+    must load as it is, and each key with at least one of its values (the other keys as in
+    the scene): a misspelt key path, or a key none of whose values can work, would fail
+    every variant, so it is refused before a cluster starts. A value that fails on its own
+    only fails its variants (they are reported, the others run).
 
     Raises
     ------
     SceneError
-        Naming the scene, the key and the value that cannot be loaded.
+        Naming the scene and the key path that cannot be set.
     LimitError
         Too many variants, or too much output in all.
     """
@@ -167,18 +168,23 @@ def check_sweep(source: str, sets: dict[str, list], base: dict | None = None) ->
     limits.check(
         limits.VARIANTS, n, "sweep: the combinations of the --set values", "sweep fewer values"
     )
-    first = {key: values[0] for key, values in sets.items()}
-    scene = load_scene(source, dict(base or {}) | first)
+    scene = load_scene(source, base)
     if scene.is_sweep:
         raise SceneError(
             f"{source}: the scene has its own [sweep] table; sweep it with --set instead"
         )
     for key, values in sets.items():
-        for value in values[1:]:
+        errors = []
+        for value in values:
             try:
-                load_scene(source, dict(base or {}) | first | {key: value})
+                load_scene(source, dict(base or {}) | {key: value})
+                break
             except SceneError as err:
-                raise SceneError(f"--set {key}={_fmt(value)}: {err}") from None
+                errors.append(err)
+        else:
+            if len(values) == 1:
+                raise errors[0]
+            raise SceneError(f"--set {key}: none of its {len(values)} values works: {errors[0]}")
     run = scene.runs[0]
     per_run = limits.run_estimate(run.document, run.steps).output
     limits.check(

@@ -279,7 +279,14 @@ def test_real_sigint_leaves_a_valid_collection(tmp_path):
 
     out_dir = tmp_path / "out"
     cmd = [sys.executable, "-m", "ddbsc", "run", "hair", "-o", str(out_dir), "--every", "1"]
-    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
+    # A suite run in a background job without job control inherits an ignored SIGINT, which
+    # Python (and ddbsc) then leave ignored: give the child the default handling.
+    proc = subprocess.Popen(
+        cmd,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
         pvd = out_dir / "region.pvd"

@@ -1,7 +1,14 @@
 """The ``ddbsc`` command: list and run scenes, render their output, run the validation.
 
 Exit codes: 0 success, 1 the simulation failed (what was written is kept), 2 bad input
-(scene file, arguments, folder), 130 interrupted with Ctrl-C (finished frames are kept).
+(scene file, arguments, folder, a limit of :mod:`ddbsc.limits`), 130 interrupted with Ctrl-C,
+143 terminated by SIGTERM (finished frames are kept either way).
+
+Only the standard library and the command modules (which import the engine when they run)
+are imported before :func:`main` has set its signal handlers, so that Ctrl-C at any moment,
+even while numpy and numba load, ends with one line and exit code 130. Warnings (numpy's
+RuntimeWarnings) are held back: after an error only its line is printed, otherwise each
+distinct warning once as ``ddbsc: warning: ...``.
 
 Each command is a module of this package (:data:`COMMANDS`) with ``HELP`` (its line in
 ``ddbsc --help``), ``add_arguments(parser)`` and ``run(args) -> int`` (the exit code); the
@@ -12,11 +19,22 @@ argparse and turns the errors they raise into exit codes.
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
+import warnings
 
-from ..errors import DDBSCError
+from ..errors import DDBSCError, Terminated
 from . import bench, render, run, scenes, sweep, validate
-from .common import EXIT_INTERRUPTED, EXIT_USAGE, error
+from .common import (
+    EXIT_FAILED,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_TERMINATED,
+    EXIT_USAGE,
+    error,
+    warning,
+)
 
 #: The commands in the order of ``ddbsc --help``.
 COMMANDS = {
@@ -48,6 +66,20 @@ def main(argv: list[str] | None = None) -> int:
     argv : list of str, optional
         Arguments without the program name; default ``sys.argv[1:]``.
     """
+    with _signals(), warnings.catch_warnings(record=True) as caught:
+        try:
+            code = _main(argv)
+        except KeyboardInterrupt as err:  # e.g. while the engine was still being imported
+            terminated = isinstance(err, Terminated)
+            print("\nterminated" if terminated else "\ninterrupted", file=sys.stderr)
+            code = EXIT_TERMINATED if terminated else EXIT_INTERRUPTED
+    if code in (EXIT_OK, EXIT_INTERRUPTED, EXIT_TERMINATED):
+        for text in dict.fromkeys(str(w.message) for w in caught):
+            warning(" ".join(text.split()))
+    return code
+
+
+def _main(argv: list[str] | None) -> int:
     try:
         args = build_parser().parse_args(argv)
     except SystemExit as exc:  # argparse: --help (0) or a usage error (2)
@@ -57,9 +89,53 @@ def main(argv: list[str] | None = None) -> int:
     except DDBSCError as err:  # SceneError included: bad input, one line
         error(str(err))
         return EXIT_USAGE
-    except KeyboardInterrupt:
-        print("\ninterrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    except MemoryError:
+        error(
+            "out of memory; use fewer disks, curves or frames, or a coarser grid (see the "
+            "limits in `ddbsc run --help`)"
+        )
+        return EXIT_FAILED
+    except OSError as err:  # a folder that cannot be written (full disk, permissions)
+        where = f"{err.filename}: " if err.filename else ""
+        error(f"cannot write: {where}{err.strerror or err}")
+        return EXIT_USAGE
+
+
+class _signals:
+    """SIGTERM raises :class:`Terminated`, SIGINT :class:`KeyboardInterrupt`, each once.
+
+    A second signal is dropped, so that what the first one started (writing the summary
+    and the collections of the frames so far) is not cut short. A SIGINT that was ignored
+    when the process started (a background job without job control) stays ignored. The
+    handlers are set only in the main thread and put back on exit.
+    """
+
+    def __enter__(self):
+        self.previous = {}
+        if threading.current_thread() is not threading.main_thread():
+            return self
+        self.fired = False
+        for sig, kind in ((signal.SIGINT, KeyboardInterrupt), (signal.SIGTERM, Terminated)):
+            current = signal.getsignal(sig)
+            if sig == signal.SIGINT and current is not signal.default_int_handler:
+                continue
+            if sig == signal.SIGTERM and current is not signal.SIG_DFL:
+                continue
+            self.previous[sig] = signal.signal(sig, self._handler(kind))
+        return self
+
+    def _handler(self, kind):
+        def handle(signum, frame):
+            if self.fired:
+                return
+            self.fired = True
+            raise kind()
+
+        return handle
+
+    def __exit__(self, *exc):
+        for sig, handler in self.previous.items():
+            signal.signal(sig, handler)
 
 
 __all__ = ["COMMANDS", "build_parser", "main"]

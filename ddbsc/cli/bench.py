@@ -7,10 +7,19 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 
-from ..bench import bench_strands, pyelastica_strands
 from ..errors import DDBSCError
 from .common import EXIT_OK
+
+#: Largest values of the options: enough for any benchmark, small enough to end.
+MAX_STRANDS, MAX_REPEATS, MAX_STEPS, MAX_WARMUP, MAX_PYELASTICA_S = (
+    100_000,
+    100,
+    100_000,
+    10_000,
+    600,
+)
 
 HELP = "time the engine (bench strands --strands N)"
 
@@ -42,10 +51,29 @@ def run(args: argparse.Namespace) -> int:
     DDBSCError
         For out-of-range counts (exit code 2).
     """
-    if args.strands < 1 or args.repeats < 1 or args.warmup < 0:
-        raise DDBSCError("bench: --strands and --repeats must be >= 1, --warmup >= 0")
-    if args.steps is not None and args.steps < 1:
-        raise DDBSCError("bench: --steps must be >= 1")
+    from .. import limits
+    from ..bench import DISKS, bench_strands, pyelastica_strands
+
+    if not (1 <= args.strands <= MAX_STRANDS and 1 <= args.repeats <= MAX_REPEATS):
+        raise DDBSCError(
+            f"bench: --strands must be 1 to {MAX_STRANDS}, --repeats 1 to {MAX_REPEATS}"
+        )
+    if not 0 <= args.warmup <= MAX_WARMUP:
+        raise DDBSCError(f"bench: --warmup must be 0 to {MAX_WARMUP}")
+    if args.steps is not None and not 1 <= args.steps <= MAX_STEPS:
+        raise DDBSCError(f"bench: --steps must be 1 to {MAX_STEPS}")
+    seconds = args.pyelastica_seconds
+    if not (math.isfinite(seconds) and 0 < seconds <= MAX_PYELASTICA_S):
+        raise DDBSCError(
+            f"bench: --pyelastica-seconds must be a number > 0 and <= {MAX_PYELASTICA_S}, "
+            f"got {seconds}"
+        )
+    limits.check(
+        limits.MEMORY,
+        limits.MEMORY_BASE + limits.MEMORY_PER_DISK * DISKS * args.strands,
+        f"bench: {args.strands} strands would need memory",
+        "time fewer strands",
+    )
     result = bench_strands(args.strands, args.repeats, args.steps, args.warmup)
     pe = None
     if args.pyelastica == "auto":

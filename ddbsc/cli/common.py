@@ -6,8 +6,9 @@ import argparse
 import sys
 
 #: Exit codes of every command: success, the simulation failed (what was written is kept),
-#: bad input (scene file, arguments, folder), interrupted with Ctrl-C.
-EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+#: bad input (scene file, arguments, folder, a limit), interrupted with Ctrl-C, terminated
+#: by SIGTERM (128 + the signal's number, as a shell reports it).
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 130, 143
 
 
 def error(message: str) -> None:

@@ -6,8 +6,16 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..errors import SimulationError
-from .common import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, error, run_overrides
+from ..errors import SimulationError, Terminated
+from .common import (
+    EXIT_FAILED,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_TERMINATED,
+    EXIT_USAGE,
+    error,
+    run_overrides,
+)
 
 HELP = "run a scene and write VTU/PVD frames and summary.json"
 
@@ -37,7 +45,8 @@ def run_scene(scene, outdir: Path, progress: bool, on_frame, resume: bool = Fals
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the scene; 0 when it completed, 1 when the simulation failed, 130 on Ctrl-C."""
+    """Run the scene; 0 when it completed, 1 when the simulation failed, 130 on Ctrl-C, 143
+    on SIGTERM."""
     from ..output.folder import safe_component
     from ..scenes import load_scene
 
@@ -60,14 +69,15 @@ def run(args: argparse.Namespace) -> int:
     try:
         resume = {"resume": True} if args.resume is not None else {}
         summaries = run_scene(scene, outdir, not args.quiet, frames.append, **resume)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as err:
         newline = "\n" if sys.stderr.isatty() else ""  # end the progress bar's line
+        how = "terminated" if isinstance(err, Terminated) else "interrupted"
         print(
-            f"{newline}interrupted: {len(frames)} finished frames and valid .pvd collections "
+            f"{newline}{how}: {len(frames)} finished frames and valid .pvd collections "
             f"kept in {outdir}",
             file=sys.stderr,
         )
-        return EXIT_INTERRUPTED
+        return EXIT_TERMINATED if isinstance(err, Terminated) else EXIT_INTERRUPTED
     except SimulationError as err:
         error(f"{err} ({len(frames)} frames written so far kept in {outdir})")
         return EXIT_FAILED

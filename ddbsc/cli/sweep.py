@@ -13,6 +13,9 @@ from pathlib import Path
 from ..errors import SceneError
 from .common import EXIT_FAILED, EXIT_OK, run_overrides
 
+#: Most local worker processes (each a Python with the engine: about 300 MB).
+MAX_WORKERS = 64
+
 HELP = "run every combination of --set values as tasks on Dask"
 
 
@@ -50,8 +53,8 @@ def run(args: argparse.Namespace) -> int:
     sets = parse_sets(args.sets)
     if not sets:
         raise SceneError("sweep: give at least one --set KEY=V1,V2,...")
-    if args.workers < 1:
-        raise SceneError("sweep: --workers must be >= 1")
+    if not 1 <= args.workers <= MAX_WORKERS:
+        raise SceneError(f"sweep: --workers must be 1 to {MAX_WORKERS}")
     base = run_overrides(args)
     scene = load_scene(args.scene, base)
     outdir = Path(args.output or Path("results") / f"{safe_component(scene.name)}-sweep")

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import tempfile
 from pathlib import Path
 from types import ModuleType
 
@@ -55,6 +56,19 @@ def load_report(root: Path) -> ModuleType:
     return report
 
 
+def _unwritable(folder: Path) -> str | None:
+    """Why files cannot be written in ``folder`` (created if missing), or None."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as err:
+        return err.strerror or str(err)
+    except ValueError as err:  # a NUL in the name
+        return str(err)
+    return None
+
+
 def run(args: argparse.Namespace) -> int:
     """Write the report; 2 if the validation suite is not found."""
     roots = suite_roots()
@@ -65,6 +79,10 @@ def run(args: argparse.Namespace) -> int:
             f"the validation suite (validation/report.py) is not in {where}: `ddbsc validate` "
             "runs in a source checkout of ddbsc, where validation/ sits beside ddbsc/"
         )
+        return EXIT_USAGE
+    problem = _unwritable(Path(args.output))
+    if problem:  # before the studies' minute of work, not after it
+        error(f"cannot create the output folder {args.output}: {problem}")
         return EXIT_USAGE
     try:
         report = load_report(root)

@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import CurveError
+from ..jit import NUMBA_CACHE
 from .bspline import basis_derivatives
 from .curve import MAX_COORDINATE, DiskBSpline, bernstein_matrix
 
@@ -82,7 +83,9 @@ def _margins(disks, first, dbasis, binv, flagged):
     return count
 
 
-_margins_compiled = numba.njit(cache=True, error_model="numpy")(_margins) if numba else _margins
+_margins_compiled = (
+    numba.njit(cache=NUMBA_CACHE, error_model="numpy")(_margins) if numba else _margins
+)
 
 
 class StateCheck:

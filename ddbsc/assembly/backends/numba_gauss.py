@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from ...batched import BlockDiagonal
+from ...jit import NUMBA_CACHE
 from ..integrands import (
     derivative_row,
     point_coefficients,
@@ -80,7 +81,7 @@ AVAILABLE = numba is not None
 #: numba options: IEEE arithmetic kept (no fastmath), but numpy's error model, so that a
 #: division is not a branch (a zero divisor gives inf/nan: the state checks of a step find
 #: non-finite coordinates and energies, and a solve refuses non-finite matrices).
-OPTIONS = {"cache": True, "error_model": "numpy"}
+OPTIONS = {"cache": NUMBA_CACHE, "error_model": "numpy"}
 
 
 def _jit(**options):
