@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from ..errors import CurveError
+from ..errors import CurveError, ParameterError
 from .bspline import (
     basis_derivatives,
     basis_rows,
@@ -173,6 +173,34 @@ def local_jacobian(basis, dbasis, a0, a1):
     return block.reshape(block.shape[:-3] + (2, -1))
 
 
+def _real_array(x, name: str) -> np.ndarray:
+    """``x`` as a float array, or a :class:`ParameterError` naming the argument."""
+    try:
+        out = np.asarray(x, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(
+            f"{name} must be a number or an array of numbers, got {x!r:.60}"
+        ) from None
+    return out
+
+
+def _broadcast_uv(u, v) -> tuple[np.ndarray, np.ndarray]:
+    """``u`` and ``v`` as float arrays of one shape; ``v`` checked to lie in [-1, 1].
+
+    The region of eq. (4) is ``v`` from -1 (one envelope side) to 1 (the other); beyond,
+    the formula gives points outside the region.
+    """
+    u, v = _real_array(u, "u"), _real_array(v, "v")
+    if not np.all(np.abs(v) <= 1.0 + 1e-12):  # NaN fails too
+        raise ParameterError("v must lie in [-1, 1] (from one envelope side to the other)")
+    try:
+        return tuple(np.broadcast_arrays(u, v))
+    except ValueError:
+        raise ParameterError(
+            f"u and v must broadcast to one shape, got {u.shape} and {v.shape}"
+        ) from None
+
+
 class DiskBSpline:
     """A disk B-spline curve: control disks ``[x, y, r]`` on a clamped B-spline basis.
 
@@ -299,7 +327,7 @@ class DiskBSpline:
 
     # -- evaluation ---------------------------------------------------------------------
     def _check_u(self, u) -> np.ndarray:
-        u = np.asarray(u, dtype=float)
+        u = _real_array(u, "u")
         lo, hi = self.domain
         tol = 1e-12 * (hi - lo)
         if np.any(~np.isfinite(u)) or np.any(u < lo - tol) or np.any(u > hi + tol):
@@ -340,7 +368,7 @@ class DiskBSpline:
         ``disks`` (shape (N, 3), possibly complex) replaces the control disks without
         validation; it exists for differentiation.
         """
-        u, v = np.broadcast_arrays(np.asarray(u, dtype=float), np.asarray(v, dtype=float))
+        u, v = _broadcast_uv(u, v)
         d = self._derivatives(u, 1, disks)
         return region_point(d[..., 0, :2], d[..., 1, :2], d[..., 0, 2], d[..., 1, 2], v)
 
@@ -354,7 +382,7 @@ class DiskBSpline:
             ``first + j``.
         block : ndarray, shape (..., 2, 3 (degree + 1))
         """
-        u, v = np.broadcast_arrays(np.asarray(u, dtype=float), np.asarray(v, dtype=float))
+        u, v = _broadcast_uv(u, v)
         shape, p = u.shape, self._degree
         # The same arithmetic as ``basis`` + ``jacobian_coefficients`` + ``local_jacobian``,
         # done on flat arrays with the points axis last (contiguous, so fast) and transposed
@@ -400,7 +428,7 @@ class DiskBSpline:
         """
         from .jets import region_jet
 
-        u, v = np.broadcast_arrays(np.asarray(u, dtype=float), np.asarray(v, dtype=float))
+        u, v = _broadcast_uv(u, v)
         d = np.moveaxis(self._derivatives(u, 3), (-2, -1), (0, 1))  # (4, 3, ...)
         sx, sy = region_jet(d, v)
         out = np.stack([np.stack(np.broadcast_arrays(*c, u), 0)[:6] for c in (sx, sy)], -1)
