@@ -7,9 +7,30 @@ of the end disks.
 
 from __future__ import annotations
 
+import numbers
+
 import numpy as np
 
+from ..errors import ParameterError
 from .curve import DiskBSpline
+
+#: Most samples or grid nodes one outline or mesh may have (a larger one exhausts memory).
+MAX_SAMPLES = 10**7
+
+
+def _check(curve, **counts: tuple[object, int]) -> None:
+    """Refuse what is not a curve, and counts that are not whole numbers >= their least."""
+    if not isinstance(curve, DiskBSpline):
+        raise ParameterError(f"curve must be a DiskBSpline, got {type(curve).__name__}")
+    total = 1
+    for name, (value, least) in counts.items():
+        if not (isinstance(value, numbers.Integral) and not isinstance(value, bool)):
+            raise ParameterError(f"{name} must be a whole number, got {value!r:.40}")
+        if value < least:
+            raise ParameterError(f"{name} must be >= {least}, got {value}")
+        total *= int(value)
+        if total > MAX_SAMPLES:
+            raise ParameterError(f"at most {MAX_SAMPLES} samples, got {name} = {value}")
 
 
 def _end_frame(curve: DiskBSpline, u: float):
@@ -51,16 +72,22 @@ def outline(curve: DiskBSpline, n_u: int = 200, n_arc: int = 32) -> np.ndarray:
     ----------
     curve : DiskBSpline
     n_u : int
-        Samples along each envelope side.
+        Samples along each envelope side (at least 2).
     n_arc : int
-        Samples on each end cap.
+        Samples on each end cap (at least 2).
 
     Returns
     -------
     ndarray, shape (2 n_u + 2 n_arc - 4, 2)
         Counter-clockwise polygon for a curve whose normal points left; the first point is
         not repeated at the end.
+
+    Raises
+    ------
+    ParameterError
+        For counts that are not whole numbers >= 2, or more than :data:`MAX_SAMPLES`.
     """
+    _check(curve, n_u=(n_u, 2), n_arc=(n_arc, 2))
     u = np.linspace(*curve.domain, n_u)
     lower = curve.evaluate(u, -1.0)
     upper = curve.evaluate(u[::-1], 1.0)
@@ -93,11 +120,17 @@ def region_mesh(curve: DiskBSpline, nu: int = 81, nv: int = 21, caps: bool = Tru
         Points of shape (n, 3) (z = 0), triangle cells, and point data ``u`` and ``v``
         (cap points carry the ``u`` of their end and the ``v`` of the grid point they
         continue).
+
+    Raises
+    ------
+    ParameterError
+        For counts that are not whole numbers >= 2, or more than :data:`MAX_SAMPLES` nodes.
     """
     import meshio
 
-    if nu < 2 or nv < 2:
-        raise ValueError(f"region_mesh needs nu, nv >= 2, got ({nu}, {nv})")
+    if all(isinstance(n, numbers.Integral) for n in (nu, nv)) and min(nu, nv) < 2:
+        raise ParameterError(f"region_mesh needs nu, nv >= 2, got ({nu}, {nv})")
+    _check(curve, nu=(nu, 2), nv=(nv, 2))
     u = np.linspace(*curve.domain, nu)
     v = np.linspace(-1.0, 1.0, nv)
     uu, vv = np.meshgrid(u, v, indexing="ij")
