@@ -74,10 +74,24 @@ class Material:
         Returns
         -------
         float or ndarray, shape (nu, nv)
+
+        Raises
+        ------
+        MaterialError
+            For an unknown ``name``, or a density function whose values are not numbers of
+            the shape of ``u`` (or one that broadcasts to it), finite and >= 0.
         """
+        if name not in DENSITIES:
+            raise MaterialError(f"no density {name!r}; the densities are {', '.join(DENSITIES)}")
         value = getattr(self, name)
         if callable(value):
-            out = np.broadcast_to(np.asarray(value(u, v), dtype=float), np.shape(u))
+            try:
+                out = np.broadcast_to(np.asarray(value(u, v), dtype=float), np.shape(u))
+            except (TypeError, ValueError) as err:
+                raise MaterialError(
+                    f"density {name}(u, v) must return numbers of the shape of u, "
+                    f"{np.shape(u)} ({type(err).__name__}: {' '.join(str(err).split())[:80]})"
+                ) from None
             if not np.all(np.isfinite(out)):
                 raise MaterialError(f"density {name}(u, v) returned non-finite values")
             if np.any(out < 0):
