@@ -314,8 +314,22 @@ def trapezoid_weights(n: int, h: float) -> np.ndarray:
     return w
 
 
+#: Most nodes of a finite-difference grid (per strand): the assembly keeps about 1.5 kB per
+#: node, so this is about 3 GB; the scene schema's largest grid has 804201.
+MAX_NODES = 2_000_000
+
+
 def _check_counts(nu, nv) -> None:
-    if int(nu) != nu or int(nv) != nv or nu < 5 or nv < 5:
+    whole = all(
+        isinstance(n, numbers.Real) and not isinstance(n, bool) and math.isfinite(n) and n == int(n)
+        for n in (nu, nv)
+    )
+    if whole and nu >= 5 and nv >= 5 and nu * nv > MAX_NODES:
+        raise ParameterError(
+            f"a grid of {int(nu)} x {int(nv)} nodes is more than the {MAX_NODES} the assembly "
+            "can hold; use fewer nodes (or the default Gauss grid)"
+        )
+    if not whole or nu < 5 or nv < 5:
         raise ParameterError(
             "the grid needs at least 5 nodes along u (in each knot span for a knot-aligned "
             f"grid) and 5 along v for its difference stencils, got ({nu}, {nv})"
