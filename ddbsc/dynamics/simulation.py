@@ -22,6 +22,9 @@ from .integrators import INERTIA, MASS, SCHEMES, Matrices, linear_system, solve,
 
 HINT = "try a smaller dt, the implicit scheme, or ConstantRadii()"
 
+#: Largest time step: beyond it dt**2 overflows (no simulation has a use for it).
+MAX_DT = 1e150
+
 
 @dataclass(frozen=True)
 class State:
@@ -200,6 +203,19 @@ class Simulation:
                 raise ParameterError(f"{name} must be one of {allowed}, got {value!r}")
         if not (_is_real(dt) and math.isfinite(dt) and dt > 0):
             raise ParameterError(f"dt must be a finite number > 0, got {dt!r}")
+        if dt > MAX_DT:  # dt**2 overflows a float beyond 1e154
+            raise ParameterError(f"dt must be at most {MAX_DT:g}, got {dt!r}")
+        if not isinstance(material, Material):
+            raise ParameterError(f"material must be a Material, got {type(material).__name__}")
+        if isinstance(constraints, Constraint):  # one constraint for the usual list of one
+            constraints = [constraints]
+        if hasattr(forces, "generalized"):
+            forces = [forces]
+        for name, items in (("constraints", constraints), ("forces", forces)):
+            if isinstance(items, str | bytes) or not isinstance(items, Iterable):
+                raise ParameterError(
+                    f"{name} must be a list (or one list per strand), got {type(items).__name__}"
+                )
         if not (_is_real(t0) and math.isfinite(t0)):
             raise ParameterError(f"t0 must be a finite number, got {t0!r}")
         self.scheme, self.inertia, self.mass, self.dt = scheme, inertia, mass, float(dt)
@@ -228,7 +244,10 @@ class Simulation:
             raise ConstraintError(
                 f"the constraints move the initial curve to an impossible one: {problem}"
             )
-        v = np.zeros_like(p) if velocity is None else np.asarray(velocity, dtype=float)
+        try:
+            v = np.zeros_like(p) if velocity is None else np.asarray(velocity, dtype=float)
+        except (TypeError, ValueError):
+            raise ParameterError(f"velocity must be {p.size} finite numbers") from None
         if v.shape != p.shape or not np.all(np.isfinite(v)):
             raise ParameterError(f"velocity must be {p.size} finite numbers, got shape {v.shape}")
         v = self.reduction.expand_velocity(self.reduction.project_velocity(v))
@@ -314,7 +333,21 @@ class Simulation:
 
     # -- public -----------------------------------------------------------------------
     def step(self) -> State:
-        """Advance one time step and return the new :class:`State`."""
+        """Advance one time step and return the new :class:`State`.
+
+        Raises
+        ------
+        SimulationError
+            If the new state is not finite, a radius reaches zero, the region is lost, the
+            system is singular or the arithmetic overflows; the state stays the last good one.
+        """
+        try:
+            return self._step()
+        except (OverflowError, FloatingPointError, ZeroDivisionError) as exc:
+            s = self.state
+            raise self._fail(s.step + 1, s.time + self.dt, f"arithmetic overflow ({exc})") from None
+
+    def _step(self) -> State:
         s, dt, red = self.state, self.dt, self.reduction
         p, p_prev = self._p, self._p_prev
         step, t = s.step + 1, s.time + dt
@@ -415,8 +448,23 @@ class Simulation:
         """Take ``n_steps`` steps, yielding each new state (the initial state is not yielded).
 
         ``callback(state)``, if given, is called with every new state before it is yielded.
+
+        Raises
+        ------
+        ParameterError
+            If ``n_steps`` is not a whole number >= 0, or ``callback`` is not callable.
         """
-        for _ in range(int(n_steps)):
+        whole = isinstance(n_steps, numbers.Integral) or (
+            _is_real(n_steps) and math.isfinite(n_steps) and float(n_steps).is_integer()
+        )
+        if not (whole and not isinstance(n_steps, bool) and n_steps >= 0):
+            raise ParameterError(f"n_steps must be a whole number >= 0, got {n_steps!r}")
+        if callback is not None and not callable(callback):
+            raise ParameterError(f"callback must be callable, got {type(callback).__name__}")
+        return self._run(int(n_steps), callback)
+
+    def _run(self, n_steps: int, callback) -> Iterator[State]:
+        for _ in range(n_steps):
             state = self.step()
             if callback is not None:
                 callback(state)
