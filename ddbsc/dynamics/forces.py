@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from numbers import Integral, Real
 
 import numpy as np
 
@@ -90,11 +91,23 @@ def ramp(duration: float) -> Profile:
 )
 def sinusoid(frequency: float, amplitude: float = 1.0, offset: float = 0.0, phase: float = 0.0):
     """Profile ``offset + amplitude sin(2 pi frequency t + phase)``: a gust of wind."""
+    for name, x in (("frequency", frequency), ("amplitude", amplitude), ("offset", offset)):
+        if not (_is_number(x) and np.isfinite(x)):
+            raise ParameterError(f"sinusoid {name} must be a finite number, got {x!r:.40}")
+    if not (_is_number(phase) and np.isfinite(phase)):
+        raise ParameterError(f"sinusoid phase must be a finite number, got {phase!r:.40}")
     return lambda t: offset + amplitude * np.sin(2.0 * np.pi * frequency * t + phase)
 
 
+def _is_number(x) -> bool:
+    return isinstance(x, Real) and not isinstance(x, bool)
+
+
 def _vector(value, size: int, what: str) -> np.ndarray:
-    out = np.asarray(value, dtype=float)
+    try:
+        out = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{what} must be {size} finite numbers, got {value!r:.60}") from None
     if out.shape != (size,) or not np.all(np.isfinite(out)):
         raise ParameterError(f"{what} must be {size} finite numbers, got {value!r}")
     return out
@@ -198,7 +211,10 @@ class NormalLoad:
     scale: Profile = constant
 
     def __post_init__(self):
-        values = np.atleast_1d(np.asarray(self.along_u, dtype=float))
+        try:
+            values = np.atleast_1d(np.asarray(self.along_u, dtype=float))
+        except (TypeError, ValueError):
+            values = np.array([np.nan])
         if values.ndim != 1 or values.size < 1 or not np.all(np.isfinite(values)):
             raise ParameterError(f"a normal load needs finite values along u, got {self.along_u!r}")
         object.__setattr__(self, "along_u", values)
@@ -244,6 +260,11 @@ class PointForce:
 
     def __post_init__(self):
         object.__setattr__(self, "force", _vector(self.force, 2, "a point force"))
+        for name in ("u", "v"):
+            if not (_is_number(getattr(self, name)) and np.isfinite(getattr(self, name))):
+                raise ParameterError(
+                    f"a point force needs a finite number {name}, got {getattr(self, name)!r:.40}"
+                )
         if not -1.0 <= self.v <= 1.0:
             raise ParameterError(f"a point force needs v in [-1, 1], got {self.v}")
 
@@ -282,6 +303,8 @@ class DiskForce:
 
     def __post_init__(self):
         object.__setattr__(self, "force", _vector(self.force, 3, "a disk force"))
+        if not (isinstance(self.disk, Integral) and not isinstance(self.disk, bool)):
+            raise ParameterError(f"a disk force needs a disk index, got {self.disk!r:.40}")
 
     def generalized(self, curve, asm: Assembly, t: float) -> np.ndarray:
         n = asm.plan.n_disks
