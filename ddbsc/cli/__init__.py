@@ -91,8 +91,8 @@ def _main(argv: list[str] | None) -> int:
         return EXIT_USAGE
     except MemoryError:
         error(
-            "out of memory; use fewer disks, curves or frames, or a coarser grid (see the "
-            "limits in `ddbsc run --help`)"
+            "out of memory; use fewer disks or curves, a coarser grid or fewer frames "
+            "(DDBSC_MAX_MEMORY_GB is the limit a run is checked against before it starts)"
         )
         return EXIT_FAILED
     except OSError as err:  # a folder that cannot be written (full disk, permissions)

@@ -639,7 +639,7 @@ def _run_one(scene, run, outdir, start, progress, on_frame, resume) -> dict:
         with deferred_signals():
             finish("failed", message)
         raise SimulationError(message, step=k, time=k * run.dt) from None
-    except (RuntimeError, ArithmeticError, np.linalg.LinAlgError) as err:
+    except (RuntimeError, ArithmeticError, np.linalg.LinAlgError, MemoryError) as err:
         # e.g. a singular matrix: the engine could not take the step
         message = f"simulation failed at step {k} ({type(err).__name__}: {err})"
         with deferred_signals():
