@@ -19,13 +19,14 @@ argparse and turns the errors they raise into exit codes.
 from __future__ import annotations
 
 import argparse
+import importlib
 import signal
 import sys
 import threading
 import warnings
+from types import ModuleType
 
 from ..errors import DDBSCError, Terminated
-from . import bench, render, run, scenes, sweep, validate
 from .common import (
     EXIT_FAILED,
     EXIT_INTERRUPTED,
@@ -36,24 +37,29 @@ from .common import (
     warning,
 )
 
-#: The commands in the order of ``ddbsc --help``.
-COMMANDS = {
-    "scenes": scenes,
-    "run": run,
-    "render": render,
-    "validate": validate,
-    "sweep": sweep,
-    "bench": bench,
-}
+#: The commands in the order of ``ddbsc --help`` (modules of this package).
+NAMES = ("scenes", "run", "render", "validate", "sweep", "bench")
+
+
+def commands() -> dict[str, ModuleType]:
+    """The command modules by name (:data:`NAMES`), imported when first asked for: after
+    :func:`main` has set its signal handlers."""
+    return {name: importlib.import_module(f".{name}", __name__) for name in NAMES}
+
+
+def __getattr__(name: str):
+    if name == "COMMANDS":  # the mapping of before, for code that reads it
+        return commands()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The parser of ``ddbsc`` with one sub-parser per command of :data:`COMMANDS`."""
+    """The parser of ``ddbsc`` with one sub-parser per command of :data:`NAMES`."""
     parser = argparse.ArgumentParser(
         prog="ddbsc", description="Dynamic disk B-spline curves: run scenes and render them."
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for name, command in COMMANDS.items():
+    for name, command in commands().items():
         command.add_arguments(sub.add_parser(name, help=command.HELP))
     return parser
 
@@ -85,7 +91,7 @@ def _main(argv: list[str] | None) -> int:
     except SystemExit as exc:  # argparse: --help (0) or a usage error (2)
         return int(exc.code or 0)
     try:
-        return COMMANDS[args.command].run(args)
+        return commands()[args.command].run(args)
     except DDBSCError as err:  # SceneError included: bad input, one line
         error(str(err))
         return EXIT_USAGE
@@ -138,4 +144,4 @@ class _signals:
             signal.signal(sig, handler)
 
 
-__all__ = ["COMMANDS", "build_parser", "main"]
+__all__ = ["NAMES", "build_parser", "commands", "main"]

@@ -6,6 +6,7 @@ The sweep itself (variants, tasks, the comparison files) is :mod:`ddbsc.sweep`.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -46,6 +47,9 @@ def run(args: argparse.Namespace) -> int:
     SceneError
         For bad ``--set`` or ``--workers`` values and a broken scene (exit code 2).
     """
+    # Dask's own warnings (a cancelled task after Ctrl-C, a worker killed at shutdown) are
+    # not the command's messages; its workers read this too.
+    os.environ.setdefault("DASK_LOGGING__DISTRIBUTED", "error")
     from ..output.folder import safe_component
     from ..scenes import load_scene
     from ..sweep import check_sweep, parse_sets, sweep
