@@ -8,8 +8,10 @@ under forces and linear constraints.
 from __future__ import annotations
 
 import importlib
-from typing import TYPE_CHECKING
 
+# Not typing.TYPE_CHECKING: `python -m ddbsc` imports this module before the command can
+# catch a Ctrl-C, so it imports nothing it does not need (type checkers read this name).
+TYPE_CHECKING = False
 if TYPE_CHECKING:
     from .assembly import Assembly, assemble
     from .dynamics.analysis import Equilibrium, Modes, modes, static_solve

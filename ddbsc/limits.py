@@ -119,13 +119,13 @@ SCENE_SIZE = Limit("DDBSC_MAX_SCENE_MB", 16e6, "MB", 1e6)
 def check(limit: Limit, value: float, what: str, advice: str) -> None:
     """Raise :class:`LimitError` if ``value`` passes ``limit``.
 
-    The message reads ``WHAT: about VALUE, more than the limit of LIMIT; ADVICE, or raise
-    the limit (VARIABLE=...)``.
+    The message reads ``WHAT, more than the limit of LIMIT; ADVICE, or raise the limit
+    (VARIABLE=...)``, where ``{value}`` in ``what`` is ``value`` in the limit's unit.
     """
     bound = limit.value()
     if value > bound:
         raise LimitError(
-            f"{what}: about {limit.describe(value)}, more than the limit of "
+            f"{what.replace('{value}', limit.describe(value))}, more than the limit of "
             f"{limit.describe(bound)}; {advice}, or raise the limit ({limit.variable}=...)"
         )
 
@@ -190,20 +190,19 @@ def check_run(doc: dict, steps: int) -> Estimate:
     check(
         FRAMES,
         estimate.frames,
-        f"the run would save {estimate.frames} frames ({steps} steps, every "
-        f"{doc['output']['every']})",
+        f"the run would save {{value}} frames ({steps} steps, every {doc['output']['every']})",
         "save fewer frames (output.every, --every) or take fewer steps",
     )
     check(
         OUTPUT,
         estimate.output,
-        "the run would write",
+        "the run would write about {value}",
         "save fewer frames (output.every, --every), a coarser output.grid, or fewer steps",
     )
     check(
         MEMORY,
         estimate.memory,
-        "the run would need memory",
+        "the run would need about {value} of memory",
         "use fewer disks or curves, a coarser grid, or fewer steps",
     )
     return estimate

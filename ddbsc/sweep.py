@@ -166,7 +166,7 @@ def check_sweep(source: str, sets: dict[str, list], base: dict | None = None) ->
 
     n = count_variants(sets)
     limits.check(
-        limits.VARIANTS, n, "sweep: the combinations of the --set values", "sweep fewer values"
+        limits.VARIANTS, n, "sweep: the --set values make {value} variants", "sweep fewer values"
     )
     scene = load_scene(source, base)
     if scene.is_sweep:
@@ -188,7 +188,10 @@ def check_sweep(source: str, sets: dict[str, list], base: dict | None = None) ->
     run = scene.runs[0]
     per_run = limits.run_estimate(run.document, run.steps).output
     limits.check(
-        limits.OUTPUT, n * per_run, f"sweep: {n} variants would write", "sweep fewer values"
+        limits.OUTPUT,
+        n * per_run,
+        f"sweep: {n} variants would write about {{value}}",
+        "sweep fewer values",
     )
     return n
 

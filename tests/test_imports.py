@@ -101,8 +101,8 @@ def cycles(edges: dict[str, set[str]]) -> list[list[str]]:
 def test_the_graph_sees_the_package():
     edges = graph()
     assert {"ddbsc", "ddbsc.cli", "ddbsc.cli.run", "ddbsc.scenes.schema"} <= edges.keys()
-    assert "ddbsc.cli.run" in imported("ddbsc.cli")  # `from . import run`
-    assert "ddbsc.cli.run" not in edges["ddbsc.cli"]  # its own submodule
+    assert "ddbsc.cli.common" in imported("ddbsc.cli")  # `from .common import ...`
+    assert "ddbsc.cli.common" not in edges["ddbsc.cli"]  # its own submodule
     assert "ddbsc.errors" in edges["ddbsc.cli"]
     assert "ddbsc.scenes" in edges["ddbsc.cli.run"]  # a function's `from ..scenes import`
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]

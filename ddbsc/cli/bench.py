@@ -71,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
     limits.check(
         limits.MEMORY,
         limits.MEMORY_BASE + limits.MEMORY_PER_DISK * DISKS * args.strands,
-        f"bench: {args.strands} strands would need memory",
+        f"bench: {args.strands} strands would need about {{value}} of memory",
         "time fewer strands",
     )
     result = bench_strands(args.strands, args.repeats, args.steps, args.warmup)

@@ -207,7 +207,12 @@ def load_scene(source: str | Path, overrides: dict | None = None) -> Scene:
     path = scene_path(source)
     label = str(path) if path.parent != BUILTIN_DIR else path.name
     try:
-        limits.check(limits.SCENE_SIZE, path.stat().st_size, f"{label}: the scene file", "split it")
+        limits.check(
+            limits.SCENE_SIZE,
+            path.stat().st_size,
+            f"{label}: the scene file has {{value}}",
+            "split it",
+        )
         with path.open("rb") as fh:
             raw = tomllib.load(fh)
     except UnicodeDecodeError:
