@@ -25,7 +25,7 @@ except ImportError:  # pragma: no cover - numba is a core dependency
         return args[0] if args and callable(args[0]) else (lambda f: f)
 
 
-def _probe(x):  # pragma: no cover - never called, only given to numba's cache locator
+def _probe(x):  # given to numba's cache locator (compiled only by a test)
     return x
 
 

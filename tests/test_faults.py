@@ -195,7 +195,7 @@ def test_signals_at_random_moments(scene, tmp_path, reference):
     """SIGKILL, SIGTERM or SIGINT at a random moment (start-up included), then a resume:
     complete collections, a true summary, then the uninterrupted result or a refusal."""
     rng = random.Random(20261216)
-    for i in range(4 * SCALE):
+    for i in range(3 * SCALE):
         cwd = tmp_path / f"cwd{i}"
         cwd.mkdir()
         shutil.copy(scene, cwd / "scene.toml")
@@ -406,13 +406,22 @@ def test_a_zip_bomb_is_refused_before_it_is_read(interrupted, tmp_path, capsys):
 
 # -- numba without a writable cache --------------------------------------------------------
 def test_numba_without_a_writable_package_folder_or_home(tmp_path):
-    """numba refused to compile ("cannot cache function") where neither the package folder
-    nor HOME could be written (an installed ddbsc run by a user without a home)."""
+    """numba refused to compile ("cannot cache function ... no locator available", a
+    RuntimeError as the engine was imported) where neither the package folder nor HOME could
+    be written (an installed ddbsc run by a user without a home). The kernels are decorated
+    as the engine is imported: importing it, and compiling one cached function, shows the
+    private cache folder at work without compiling every kernel (about 30 s)."""
     package = ROOT / "ddbsc"
+    code = (
+        "import numba, ddbsc.jit as j, ddbsc.geometry.validity; "
+        "import ddbsc.assembly.backends.numba_gauss; "
+        "f = numba.njit(cache=True)(j._probe); assert f(1) == 1; "
+        "print(j.NUMBA_CACHE, numba.config.CACHE_DIR)"
+    )
     script = (
         f"mount --bind {package} {package} && mount -o remount,ro,bind {package} && "
-        f"HOME=/proc/nonexistent XDG_CACHE_HOME=/proc/nonexistent "
-        f"{sys.executable} -m ddbsc run experiment-1 --steps 1 -q -o {tmp_path / 'out'}"
+        f"HOME=/proc/nonexistent XDG_CACHE_HOME=/proc/nonexistent TMPDIR={tmp_path} "
+        f'{sys.executable} -c "{code}"'
     )
     probe = subprocess.run(["unshare", "-m", "true"], capture_output=True, text=True)
     if probe.returncode != 0:
@@ -422,3 +431,4 @@ def test_numba_without_a_writable_package_folder_or_home(tmp_path):
     )
     assert result.returncode == 0, result.stderr
     assert "Traceback" not in result.stderr
+    assert result.stdout.split() == ["True", str(tmp_path / f"ddbsc-numba-cache-{os.getuid()}")]

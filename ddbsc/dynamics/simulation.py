@@ -203,7 +203,7 @@ class Simulation:
                 raise ParameterError(f"{name} must be one of {allowed}, got {value!r}")
         if not (_is_real(dt) and math.isfinite(dt) and dt > 0):
             raise ParameterError(f"dt must be a finite number > 0, got {dt!r}")
-        if dt > MAX_DT:  # dt**2 overflows a float beyond 1e154
+        if float(dt) > MAX_DT:  # dt**2 overflows a float beyond 1e154
             raise ParameterError(f"dt must be at most {MAX_DT:g}, got {dt!r}")
         if not isinstance(material, Material):
             raise ParameterError(f"material must be a Material, got {type(material).__name__}")
