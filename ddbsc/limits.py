@@ -41,8 +41,8 @@ MEMORY_BASE = 500e6
 
 #: Bytes written per frame: per exported region point, per outline and skeleton sample,
 #: per disk (a 48-point circle), and per recorded step of summary.json and the checkpoint.
-OUTPUT_PER_REGION_POINT = 25
-OUTPUT_PER_LINE_POINT = 25
+OUTPUT_PER_REGION_POINT = 80
+OUTPUT_PER_LINE_POINT = 30
 OUTPUT_PER_DISK = 750
 OUTPUT_PER_STEP = 250
 

@@ -37,15 +37,15 @@ class FolderInUseError(DDBSCError):
 def safe_component(name: object, fallback: str = "run") -> str:
     """``name`` as one path component that cannot leave the folder it is joined to.
 
-    Letters, digits and ``_ . , = + -`` are kept; every other character (``/``, ``\\``,
+    Letters, digits and ``_ . , = + - ~`` are kept; every other character (``/``, ``\\``,
     NUL, control characters, spaces) becomes ``_``; leading dots become ``_`` (no ``..``,
     no hidden files); the result has at most :data:`MAX_NAME` characters, and an empty
     one is ``fallback``.
 
     >>> safe_component("../../etc/x"), safe_component("hair"), safe_component("a\\0b")
-    ('_.._.._etc_x', 'hair', 'a_b')
+    ('___.._etc_x', 'hair', 'a_b')
     """
-    text = re.sub(r"[^\w.,=+-]", "_", str(name), flags=re.UNICODE)
+    text = re.sub(r"[^\w.,=+~-]", "_", str(name), flags=re.UNICODE)
     text = re.sub(r"^\.+", lambda m: "_" * len(m.group()), text)[:MAX_NAME]
     return text or fallback
 
