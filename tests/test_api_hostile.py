@@ -180,3 +180,16 @@ def test_open_hostile_calls(case):
     call, expected, _now = OPEN[case]
     with pytest.raises(expected):
         call()
+
+
+def test_every_public_name_is_found_lazily():
+    """``ddbsc`` imports its names when first asked for (so that ``import ddbsc.cli`` is
+    light): each one of ``__all__`` must be in its table, and resolve."""
+    import ddbsc
+
+    assert sorted(ddbsc._WHERE) == sorted(ddbsc.__all__)
+    for name in ddbsc.__all__:
+        assert getattr(ddbsc, name) is not None
+    assert ddbsc.material.DENSITIES  # a submodule, by attribute
+    with pytest.raises(AttributeError):
+        ddbsc.no_such_name  # noqa: B018
