@@ -100,6 +100,8 @@ class Server:
         self.proc.stdin.write(json.dumps(request) + "\n")
         self.proc.stdin.flush()
         answer = json.loads(self.proc.stdout.readline())
+        with open(self.folder / "cases.jsonl", "a") as log:  # for a campaign's figures
+            log.write(json.dumps({"argv": request["argv"]} | answer) + "\n")
         return Outcome(
             argv=request["argv"],
             code=answer["code"],

@@ -201,21 +201,24 @@ def _write_arrays(path: Path, arrays: dict) -> Path:
     return atomic_write(path, write)
 
 
-#: Entries of a batch (``Simulation.checkpoint()``) and their lengths (None: the number of
-#: coordinates of that batch).
-BATCH_ENTRIES = {"p": None, "p_prev": None, "p_prev2": None, "velocity": None, "scalars": 4}
 #: Room for an ``.npy`` header (numpy writes 128 bytes for these arrays).
 NPY_HEADER = 4096
 
 
-def _entry_bounds(run: Run, sizes: list[int]) -> dict[str, int]:
+def layouts(sims) -> list[dict[str, int]]:
+    """The entries of each simulation's :meth:`~Simulation.checkpoint` and their sizes: what
+    a checkpoint of a run with these simulations holds (the engine decides, by scheme)."""
+    return [{key: value.size for key, value in sim.checkpoint().items()} for sim in sims]
+
+
+def _entry_bounds(run: Run, batches: list[dict[str, int]]) -> dict[str, int]:
     """The largest number of elements each known entry of the run's checkpoint may hold."""
     frames = frame_count(run.steps, run.every)
     bounds = {"format": 1, "scene_hash": 1, "digest": 1, "step": 1, "batches": 1}
     bounds |= {"frame_steps": frames, "frame_times": frames}
     bounds |= {f"energies.{key}": run.steps + 1 for key in ("step", "time", "total", *ENERGIES)}
-    for i, size in enumerate(sizes):
-        bounds |= {f"batch{i}.{k}": n or size for k, n in BATCH_ENTRIES.items()}
+    for i, layout in enumerate(batches):
+        bounds |= {f"batch{i}.{key}": size for key, size in layout.items()}
     return bounds
 
 
@@ -255,20 +258,20 @@ def _load_entries(path: Path, bounds: dict[str, int]) -> dict[str, np.ndarray]:
     return out
 
 
-def read_checkpoint(path: Path, run: Run, sizes: list[int] | None = None) -> dict:
+def read_checkpoint(path: Path, run: Run, batches: list[dict[str, int]] | None = None) -> dict:
     """The checkpoint of ``run`` at ``path``, checked against its digest and the run's scene.
 
     Reading is bounded: only the entries a checkpoint of this run has are read, each only
-    when its declared size fits what the run can produce (its steps, frames and, with
-    ``sizes``, its coordinates), so a forged archive costs no more than a real one.
+    when its declared size fits what the run can produce (its steps, frames and its
+    simulations' entries), so a forged archive costs no more than a real one.
 
     Parameters
     ----------
     path : Path
     run : Run
-    sizes : list of int, optional
-        The number of coordinates of each simulation (batch) of the run; default: from
-        :meth:`Run.batches` (which builds them).
+    batches : list of dict, optional
+        :func:`layouts` of the run's simulations; default: those of :meth:`Run.batches`
+        (which builds them).
 
     Returns
     -------
@@ -288,12 +291,12 @@ def read_checkpoint(path: Path, run: Run, sizes: list[int] | None = None) -> dic
             "`ddbsc run`? a run writes its checkpoint with its first frame); run the scene "
             "again without --resume"
         )
-    if sizes is None:
-        sizes = [sim.state.p.size for sim, _ in run.batches()]
+    if batches is None:
+        batches = layouts([sim for sim, _ in run.batches()])
     try:
         if not zipfile.is_zipfile(path):
             raise ValueError("not a .npz archive")
-        contents = _load_entries(path, _entry_bounds(run, sizes))
+        contents = _load_entries(path, _entry_bounds(run, batches))
         if contents["format"].shape != () or int(contents["format"]) != CHECKPOINT_FORMAT:
             raise ValueError(f"format {contents['format']}, expected {CHECKPOINT_FORMAT}")
         if str(contents["digest"]) != _digest(contents):
@@ -324,10 +327,10 @@ def read_checkpoint(path: Path, run: Run, sizes: list[int] | None = None) -> dic
             raise ValueError("energy lists of different lengths")
         out = {"step": int(contents["step"]), "frames": frames, "energies": energies}
         n = int(contents["batches"])
-        if n != len(sizes):
-            raise ValueError(f"{n} simulations saved, the scene has {len(sizes)}")
+        if n != len(batches):
+            raise ValueError(f"{n} simulations saved, the scene has {len(batches)}")
         out["batches"] = [
-            {k: contents[f"batch{i}.{k}"] for k in BATCH_ENTRIES} for i in range(len(sizes))
+            {key: contents[f"batch{i}.{key}"] for key in layout} for i, layout in enumerate(batches)
         ]
     except Exception as err:  # zip, npy, JSON or key errors: all mean a damaged file
         raise CheckpointError(
@@ -481,7 +484,7 @@ def _run_one(scene, run, outdir, start, progress, on_frame, resume) -> dict:
     sims = [sim for sim, _ in batches]
     checkpoint = None
     if resume:
-        checkpoint = read_checkpoint(outdir / CHECKPOINT, run, [s.state.p.size for s in sims])
+        checkpoint = read_checkpoint(outdir / CHECKPOINT, run, layouts(sims))
         try:
             for sim, saved in zip(sims, checkpoint["batches"], strict=True):
                 sim.restore(saved)
