@@ -432,3 +432,29 @@ def test_numba_without_a_writable_package_folder_or_home(tmp_path):
     assert result.returncode == 0, result.stderr
     assert "Traceback" not in result.stderr
     assert result.stdout.split() == ["True", str(tmp_path / f"ddbsc-numba-cache-{os.getuid()}")]
+
+
+@pytest.mark.parametrize("scheme", ["implicit", "explicit", "alpha"])
+def test_resume_is_bit_identical_for_every_scheme(scheme, tmp_path):
+    """The checkpoint holds what each scheme's simulation saves (the alpha scheme its
+    acceleration and linearisation point too), under the digest."""
+    from ddbsc.scenes import load_scene, run_scene
+
+    text = TEXT.replace('scheme = "implicit"', f'scheme = "{scheme}"')
+    if scheme == "explicit":
+        text = text.replace("dt = 0.008", "dt = 0.0005")
+    path = tmp_path / "scene.toml"
+    path.write_text(text.replace(f"steps = {STEPS}", "steps = 12"))
+    run_scene(load_scene(path), tmp_path / "reference", progress=False)
+
+    def stop(frame):
+        if frame["index"] == 5:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_scene(load_scene(path), tmp_path / "out", progress=False, on_frame=stop)
+    run_scene(load_scene(path), tmp_path / "out", progress=False, resume=True)
+    a, b = final_state(tmp_path / "reference"), final_state(tmp_path / "out")
+    assert a.keys() == b.keys()
+    for key in a:
+        assert a[key].tobytes() == b[key].tobytes(), key
