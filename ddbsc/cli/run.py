@@ -6,11 +6,12 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..errors import SimulationError
+from ..errors import SimulationError, Terminated
 from .common import (
     EXIT_FAILED,
     EXIT_INTERRUPTED,
     EXIT_OK,
+    EXIT_TERMINATED,
     EXIT_USAGE,
     add_override_arguments,
     error,
@@ -75,7 +76,9 @@ def overrides(args: argparse.Namespace) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the scene; 0 when it completed, 1 when the simulation failed, 130 on Ctrl-C."""
+    """Run the scene; 0 when it completed, 1 when the simulation failed, 130 on Ctrl-C, 143
+    on SIGTERM."""
+    from ..output.folder import safe_component
     from ..scenes import load_scene
 
     scene = load_scene(args.scene, overrides(args))
@@ -87,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
             error(f"--resume {args.resume}: no such folder")
             return EXIT_USAGE
         args.output = args.resume
-    outdir = Path(args.output or Path("results") / scene.name)
+    outdir = Path(args.output or Path("results") / safe_component(scene.name))
     try:
         outdir.mkdir(parents=True, exist_ok=True)
     except OSError as err:
@@ -97,14 +100,15 @@ def run(args: argparse.Namespace) -> int:
     try:
         resume = {"resume": True} if args.resume is not None else {}
         summaries = run_scene(scene, outdir, show_progress(args), frames.append, **resume)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as err:
         newline = "\n" if sys.stderr.isatty() else ""  # end the progress bar's line
+        how = "terminated" if isinstance(err, Terminated) else "interrupted"
         print(
-            f"{newline}interrupted: {len(frames)} finished frames and valid .pvd collections "
+            f"{newline}{how}: {len(frames)} finished frames and valid .pvd collections "
             f"kept in {outdir}",
             file=sys.stderr,
         )
-        return EXIT_INTERRUPTED
+        return EXIT_TERMINATED if isinstance(err, Terminated) else EXIT_INTERRUPTED
     except SimulationError as err:
         error(f"{err} ({len(frames)} frames written so far kept in {outdir})")
         return EXIT_FAILED
