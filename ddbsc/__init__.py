@@ -25,6 +25,7 @@ if TYPE_CHECKING:
         LinearConstraint,
         PinPoint,
         Reduction,
+        RigidPath,
         reduce,
     )
     from .dynamics.forces import (
@@ -73,6 +74,7 @@ _WHERE = {
     "LinearConstraint": "dynamics.constraints",
     "PinPoint": "dynamics.constraints",
     "Reduction": "dynamics.constraints",
+    "RigidPath": "dynamics.constraints",
     "reduce": "dynamics.constraints",
     "DiskForce": "dynamics.forces",
     "Distributed": "dynamics.forces",
@@ -150,6 +152,7 @@ __all__ = [
     "PinPoint",
     "PointForce",
     "Reduction",
+    "RigidPath",
     "SceneError",
     "Simulation",
     "SimulationError",

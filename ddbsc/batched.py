@@ -11,6 +11,8 @@ use (``+``, ``-``, scalar ``*``, ``@`` on stacked vectors, the constraint reduct
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -104,10 +106,22 @@ class BatchedReduction:
     :class:`ddbsc.dynamics.constraints.Reduction`'s, on :class:`BlockDiagonal` matrices.
     """
 
-    def __init__(self, G: np.ndarray, q0: np.ndarray):
+    def __init__(self, G: np.ndarray, q0: np.ndarray, driven=()):
         self.G = G  # (S, n, f)
         self.q0 = q0  # (S n,)
         self._GT = np.ascontiguousarray(G.transpose(0, 2, 1))
+        self.driven = list(driven)  # (indices, values(t)) of coordinates on a path
+
+    def at(self, t: float) -> BatchedReduction:
+        """This reduction with the driven coordinates' values at time t (see
+        :meth:`ddbsc.dynamics.constraints.Reduction.at`)."""
+        if not self.driven:
+            return self
+        out = copy.copy(self)
+        out.q0 = self.q0.copy()
+        for cols, values in self.driven:
+            out.q0[cols] = values(t)
+        return out
 
     @classmethod
     def from_parts(cls, parts) -> BatchedReduction | None:
@@ -115,7 +129,9 @@ class BatchedReduction:
         if len({(r.n, r.free) for r in parts}) != 1:
             return None
         G = np.stack([r.G.toarray() for r in parts])
-        return cls(G, np.concatenate([r.q0 for r in parts]))
+        offsets = np.cumsum([0] + [r.n for r in parts])[:-1]
+        driven = [(c + o, v) for r, o in zip(parts, offsets, strict=True) for c, v in r.driven]
+        return cls(G, np.concatenate([r.q0 for r in parts]), driven)
 
     def reduce_matrix(self, A: BlockDiagonal) -> BlockDiagonal:
         return BlockDiagonal(np.matmul(self._GT, np.matmul(A.blocks, self.G)))

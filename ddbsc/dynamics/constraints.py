@@ -29,6 +29,7 @@ the scene reference and the error messages list them.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Iterable
 
 import numpy as np
@@ -37,7 +38,15 @@ import scipy.sparse.linalg as spla
 
 from ..errors import ConstraintError, CurveError
 from ..scenes.registry import scene_type
-from ..scenes.schema import Field, coordinate_letters, disk_indices, finite, matrix, numbers
+from ..scenes.schema import (
+    Field,
+    coordinate_letters,
+    disk_indices,
+    finite,
+    matrix,
+    numbers,
+    one_of,
+)
 
 #: Relative size below which a reduced equation counts as zero (linearly dependent).
 RANK_TOL = 1e-10
@@ -201,6 +210,164 @@ class FixMiddle(Constraint):
         return f"FixMiddle(coords={self.coords!r})"
 
 
+class RigidPath:
+    """A rigid motion over time, to drive fixed disks along (a head that turns, a pole carried).
+
+    At time t the disks held by a :class:`FixDisks` with this path are at their rest
+    positions rotated by ``angle(t)`` about ``center`` and then moved by ``(x(t), y(t))``;
+    radii are not moved. The motion is given by keyframes, or by a callable.
+
+    Parameters
+    ----------
+    times : array_like, shape (k,), optional
+        Strictly increasing keyframe times (s).
+    x, y : array_like, shape (k,), optional
+        Translation at each time (default 0).
+    angle : array_like, shape (k,), optional
+        Rotation at each time, in degrees, counter-clockwise (default 0).
+    center : (float, float), optional
+        Centre of the rotation (default: the centroid of the held disks).
+    interpolation : {"smooth", "linear"}
+        Between keyframes. ``"smooth"``: quintic pieces through the keys with monotone
+        (PCHIP) slopes and no acceleration at the keys, so velocity and acceleration are
+        continuous and the motion starts and stops at rest, easing in and out.
+        ``"linear"``: straight lines; the velocity jumps at every keyframe, which is a blow
+        to the strand. Before the first and after the last time the end values hold.
+    motion : callable ``t -> (x, y, angle_degrees)``, optional
+        Instead of keyframes; its velocity and acceleration are taken by central
+        differences (steps 1e-5 s and 1e-4 s), so it should be smooth on that scale.
+
+    Examples
+    --------
+    >>> turn = RigidPath([0.0, 1.0], angle=[0.0, 90.0], center=(0.0, 0.0))
+    >>> turn.at(0.5)[2] == 45.0
+    True
+    """
+
+    def __init__(self, times=None, x=None, y=None, angle=None, center=None,
+                 interpolation: str = "smooth", motion=None):  # fmt: skip
+        if interpolation not in ("smooth", "linear"):
+            raise ConstraintError(
+                f"interpolation must be 'smooth' or 'linear', got {interpolation!r}"
+            )
+        self.center = None if center is None else np.asarray(center, dtype=float)
+        if self.center is not None and (
+            self.center.shape != (2,) or not np.all(np.isfinite(self.center))
+        ):
+            raise ConstraintError(f"a path's center must be two finite numbers, got {center!r}")
+        self._tracks = None
+        if motion is not None:
+            if not callable(motion):
+                raise ConstraintError(f"a path's motion must be callable, got {motion!r}")
+            self._motion = motion
+            return
+        t = np.atleast_1d(np.asarray(times if times is not None else [0.0], dtype=float))
+        if t.ndim != 1 or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
+            raise ConstraintError(f"a path's times must be finite and increasing, got {times!r}")
+        tracks = []
+        for name, values in (("x", x), ("y", y), ("angle", angle)):
+            v = np.zeros(t.size) if values is None else np.atleast_1d(np.asarray(values, float))
+            if v.shape != t.shape or not np.all(np.isfinite(v)):
+                raise ConstraintError(
+                    f"a path's {name} needs {t.size} finite values (one per time), got {values!r}"
+                )
+            tracks.append(v)
+        self._times, self._tracks = t, np.array(tracks)  # (3, k)
+        if t.size == 1:
+            self._splines = None
+        elif interpolation == "smooth":
+            from scipy.interpolate import BPoly, PchipInterpolator
+
+            slopes = np.zeros_like(self._tracks)
+            if t.size >= 3:  # monotone slopes inside, at rest at both ends
+                slopes[:, 1:-1] = PchipInterpolator(t, self._tracks, axis=1).derivative()(t[1:-1])
+            # quintic pieces with no acceleration at the keys: the acceleration is continuous,
+            # also where the motion starts (a jump there would strike every stiff mode)
+            self._splines = [
+                BPoly.from_derivatives(t, np.c_[track, slope, np.zeros_like(track)])
+                for track, slope in zip(self._tracks, slopes, strict=True)
+            ]
+        else:
+            from scipy.interpolate import make_interp_spline
+
+            self._splines = [make_interp_spline(t, track, k=1) for track in self._tracks]
+
+    def at(self, t: float, order: int = 0) -> tuple[float, float, float]:
+        """``(x, y, angle_degrees)`` at time t, or its time derivative of ``order`` 1 or 2."""
+        t = float(t)
+        if self._tracks is None:
+            f = self._motion
+            if order == 0:
+                values = f(t)
+            elif order == 1:
+                h = 1e-5
+                values = (np.asarray(f(t + h), float) - np.asarray(f(t - h), float)) / (2 * h)
+            else:
+                h = 1e-4
+                values = (
+                    np.asarray(f(t + h), float) - 2 * np.asarray(f(t), float)
+                    + np.asarray(f(t - h), float)
+                ) / h**2  # fmt: skip
+        elif self._splines is None or not self._times[0] < t < self._times[-1]:
+            end = self._tracks[:, 0 if self._splines is None or t <= self._times[0] else -1]
+            values = end if order == 0 else np.zeros(3)
+        else:
+            values = [spline(t, nu=order) for spline in self._splines]
+        x, y, angle = values
+        return float(x), float(y), float(angle)
+
+    def positions(self, rest: np.ndarray, t: float, order: int = 0) -> np.ndarray:
+        """Where the rest positions ``rest`` (k, 2) are at time t, shape (k, 2); with
+        ``order`` 1 or 2 their velocities or accelerations."""
+        center = rest.mean(axis=0) if self.center is None else self.center
+        rel = rest - center
+        x, y, angle = self.at(t)
+        theta = np.radians(angle)
+        c, s = np.cos(theta), np.sin(theta)
+        turned = np.c_[c * rel[:, 0] - s * rel[:, 1], s * rel[:, 0] + c * rel[:, 1]]
+        if order == 0:
+            return center + turned + [x, y]
+        dx, dy, dangle = self.at(t, 1)
+        w = np.radians(dangle)
+        quarter = np.c_[-turned[:, 1], turned[:, 0]]  # d(turned)/d(theta)
+        if order == 1:
+            return w * quarter + [dx, dy]
+        ddx, ddy, ddangle = self.at(t, 2)
+        return np.radians(ddangle) * quarter - w**2 * turned + [ddx, ddy]
+
+    def __repr__(self) -> str:
+        return "RigidPath(...)"
+
+
+def _fix_disks_check(spec: dict, body) -> tuple[str, str] | None:
+    path = spec.get("path")
+    if path is None:
+        return None
+    times = path["times"]
+    if any(b <= a for a, b in zip(times, times[1:], strict=False)):
+        return "path", "times must be strictly increasing"
+    for key in ("x", "y", "angle"):
+        if key in path and len(path[key]) != len(times):
+            return (
+                "path",
+                f"{key} must have as many entries as times ({len(times)}), got {len(path[key])}",
+            )
+    return None
+
+
+def _path_table(spec):
+    if spec is None:
+        return None
+    return RigidPath(
+        spec["times"],
+        spec.get("x"),
+        spec.get("y"),
+        spec.get("angle"),
+        spec.get("center"),
+        spec["interpolation"],
+    )
+
+
 @scene_type(
     "constraint",
     "fix_disks",
@@ -217,10 +384,36 @@ class FixMiddle(Constraint):
             check=coordinate_letters,
             doc="coordinates held of each of them: any of x, y, r",
         ),
+        "path": Field(
+            "table",
+            table={
+                "times": Field(
+                    "list", required=True, check=numbers(), doc="keyframe times", unit="s"
+                ),
+                "x": Field("list", check=numbers(), doc="translation x at each time"),
+                "y": Field("list", check=numbers(), doc="translation y at each time"),
+                "angle": Field("list", check=numbers(), doc="rotation at each time", unit="degree"),
+                "center": Field(
+                    "list", check=numbers(2), doc="centre of the rotation (default: centroid)"
+                ),
+                "interpolation": Field(
+                    "str",
+                    default="smooth",
+                    check=one_of("smooth", "linear"),
+                    doc="between keyframes: a smooth monotone curve that starts and stops at "
+                    "rest, or straight lines (a blow at every keyframe)",
+                ),
+            },
+            doc="drive the held disks along a rigid motion over time (a head that turns, a "
+            "pole carried); their x and y follow it",
+        ),
     },
     build=lambda spec, body: FixDisks(
-        [d % body.curve.n_disks for d in spec["disks"]], coords=spec["coords"]
+        [d % body.curve.n_disks for d in spec["disks"]],
+        coords=spec["coords"],
+        path=_path_table(spec.get("path")),
     ),
+    check=_fix_disks_check,
     example={"disks": [0, -1], "coords": "xy"},
 )
 class FixDisks(Constraint):
@@ -234,9 +427,16 @@ class FixDisks(Constraint):
         Which coordinates of each disk to fix, any of ``"x"``, ``"y"``, ``"r"``.
     values : array_like, shape (len(disks), len(coords)), optional
         Values to hold them at. Default: their values on the curve given to :func:`reduce`.
+    path : RigidPath, optional
+        Drive the held disks' x and y along a rigid motion over time (from their values
+        above at rest); the radii stay. The work the driving does is counted in the
+        simulation's energy balance.
     """
 
-    def __init__(self, disks, coords: str = "xyr", values=None):
+    def __init__(self, disks, coords: str = "xyr", values=None, path=None):
+        if path is not None and not isinstance(path, RigidPath):
+            raise ConstraintError(f"FixDisks: path must be a RigidPath, got {path!r}")
+        self.path = path
         self._offsets = _parse_coords(coords, "FixDisks")
         self.coords = coords
         self.disks = disks
@@ -258,6 +458,32 @@ class FixDisks(Constraint):
         if self.values is None:
             return cols, curve.p[cols]
         return cols, self.values.ravel()
+
+    def driven(self, curve):
+        """With a path: the held coordinates and ``values(t, order=0)``, their values (or
+        velocities, accelerations for ``order`` 1, 2) at time t; else None."""
+        if self.path is None:
+            return None
+        cols, values = self.fixed(curve)
+        values = values.reshape(-1, len(self._offsets))
+        n_held = values.shape[0]
+        rest = np.zeros((n_held, 2))
+        # x and y of each held disk at rest (from the held values where held, else the curve)
+        idx = _disk_indices(self.disks, curve.n_disks, repr(self))
+        rest[:] = curve.disks[idx, :2]
+        for k, off in enumerate(self._offsets):
+            if off < 2:
+                rest[:, off] = values[:, k]
+
+        def at(t, order=0):
+            moved = self.path.positions(rest, t, order)
+            out = values.copy() if order == 0 else np.zeros_like(values)
+            for k, off in enumerate(self._offsets):
+                if off < 2:
+                    out[:, k] = moved[:, off]
+            return out.ravel()
+
+        return cols, at
 
     def __repr__(self) -> str:
         disks = np.asarray(self.disks).tolist()
@@ -479,6 +705,19 @@ class Reduction:
         self.pivot_indices = pivot_indices
         self.constraints = constraints
         self._gram_solve = None
+        #: ``(indices, values(t))`` of coordinates driven along a path (``FixDisks(path=)``).
+        self.driven: list = []
+
+    def at(self, t: float) -> Reduction:
+        """This reduction with the driven coordinates' values at time t in ``q0`` (itself if
+        nothing is driven)."""
+        if not self.driven:
+            return self
+        out = copy.copy(self)
+        out.q0 = self.q0.copy()
+        for cols, values in self.driven:
+            out.q0[cols] = values(t)
+        return out
 
     @property
     def free(self) -> int:
@@ -710,9 +949,21 @@ every coordinate it fixes is already fixed by #0 FixEnds(coords='xy')
     )
     A = sp.csr_array(sp.vstack(all_a)) if all_a else sp.csr_array((0, n))
     b = np.concatenate(all_b) if all_b else np.zeros(0)
-    return Reduction(
+    out = Reduction(
         G, q0, A, b, free_idx, fixed_idx, np.array(sorted(pivots), dtype=int), constraints
     )
+    for i, c in enumerate(constraints):
+        driven = c.driven(curve) if hasattr(c, "driven") else None
+        if driven is None:
+            continue
+        used = [a.indices for _, a, _ in general]  # coordinates the general equations use
+        if used and np.intersect1d(driven[0], np.concatenate(used)).size:
+            raise ConstraintError(
+                f"{_label(i, c)} drives coordinates that a general equation uses; a path "
+                "moves only coordinates held by coordinate fixes alone"
+            )
+        out.driven.append(driven)
+    return out
 
 
 def _eliminate(general, constraints, is_fixed, q0, fixed_by, scale):
@@ -838,4 +1089,6 @@ def stack(reductions) -> Reduction:
         constraints=tuple(c for r in reductions for c in r.constraints),
     )
     stacked.parts = reductions  # the strands' own reductions, for batched solvers
+    for r, o in zip(reductions, n, strict=True):
+        stacked.driven.extend((cols + o, values) for cols, values in r.driven)
     return stacked

@@ -115,6 +115,16 @@ def _per_strand(items, n: int, what: str) -> tuple[tuple, ...]:
     return tuple(tuple(x) for x in items)
 
 
+def _driven_rates(driven, t: float, v: np.ndarray, a: np.ndarray | None = None) -> None:
+    """Set the velocity (and acceleration) of driven coordinates to their path's at time t,
+    in place. The Newmark relations would otherwise turn the prescribed positions into
+    accelerations that ring without decay at ``rho_inf = 1``."""
+    for cols, values in driven:
+        v[cols] = values(t, 1)
+        if a is not None:
+            a[cols] = values(t, 2)
+
+
 def _force_masks(forces: tuple[tuple, ...]):
     """None if every strand has the same forces, else ``[(force, strand mask), ...]``."""
     if all(f is forces[0] for f in forces):
@@ -285,7 +295,7 @@ class Simulation:
             self._batched = BatchedReduction.from_parts(self.reduction.parts)
         self._degree, self._knots = curves[0].degree, curves[0].knots
         p0 = np.concatenate([k.p for k in curves])
-        p = self.reduction.expand(self.reduction.project(p0))
+        p = self.reduction.at(float(t0)).expand(self.reduction.project(p0))  # paths at t0
         #: The one test of a state (``geometry.validity``): what the curve constructor accepts.
         self.validity = StateCheck(self._knots, self._degree, n)
         problem = self.validity.problem(p)
@@ -357,10 +367,16 @@ class Simulation:
         self._prev_matrices = None
         dt = self.dt
         self._p = p
+        red = self.reduction
+        driven_a = np.zeros_like(p)
+        if red.driven:  # driven coordinates start at their path's velocity and acceleration
+            v = v.copy()
+            _driven_rates(red.driven, t0, v, driven_a)
         if self.scheme in ("explicit", "alpha"):
-            red = self.reduction
             elastic = self._asm.K @ p if self.rest is None else self._asm.elastic_force
             rhs = self._f - elastic - self._asm.D @ v - self._asm.inertia(v)
+            if red.driven:
+                rhs = rhs - self._asm.M @ driven_a
             try:
                 a = solve(red.reduce_matrix(self._asm.M), red.reduce_vector(rhs))
             except SimulationError as exc:  # a singular mass matrix
@@ -369,11 +385,14 @@ class Simulation:
                     step=0,
                     time=t0,
                 ) from None
-            a = red.expand_velocity(a)
+            a = red.expand_velocity(a) + driven_a
             self._a = a
+            self._reaction = self._asm.M @ a - rhs  # the constraint forces at the start
             self._p_prev = p - dt * v + 0.5 * dt**2 * a
         else:
             self._p_prev = p - dt * v
+            for cols, values in red.driven:  # the path's own motion from the first step
+                self._p_prev[cols] = values(t0 - dt)
         # Chosen so that the three-point velocity estimate at the start equals v.
         self._p_prev2 = 2.0 * dt * v - 3.0 * p + 4.0 * self._p_prev
         self.state = self._make_state(0, t0, p, v, 0.0, 0.0)
@@ -458,16 +477,25 @@ class Simulation:
         A, b = linear_system(self.scheme, dt, now, p, p_prev, inertia_force, paper)
         if self._batched is not None:
             red = self._batched
+        red = red.at(t)  # driven coordinates at the new time
         try:
             q = solve(red.reduce_matrix(A), red.reduce_vector(b - A @ red.q0))
         except SimulationError as exc:  # a singular system
             raise SimulationError(
                 f"simulation failed at step {step} (t = {t:.6g}): {exc}", step=step, time=t
             ) from None
-        return self._finish_step(step, t, red.expand(q), now)
+        p_new = red.expand(q)
+        scale = 4.0 * dt**2 if self.scheme == "implicit" else dt**2
+        return self._finish_step(step, t, p_new, now, lambda: (A @ p_new - b) / scale)
 
-    def _finish_step(self, step: int, t: float, p_new: np.ndarray, now: Matrices) -> State:
-        """Check and assemble the new state of a paper scheme's step; account for energy."""
+    def _finish_step(
+        self, step: int, t: float, p_new: np.ndarray, now: Matrices, reaction=None
+    ) -> State:
+        """Check and assemble the new state of a paper scheme's step; account for energy.
+
+        ``reaction()`` gives the constraint forces ``M a + D v + K p + I v - f`` of the step
+        (in full coordinates): their work on driven coordinates counts as external work.
+        """
         s, dt = self.state, self.dt
         p, p_prev = self._p, self._p_prev
         self._check(p_new, step, t)
@@ -485,10 +513,28 @@ class Simulation:
         self._asm, self._f = asm, f_new
         dp = p_new - p
         dissipated = s.dissipated + float(dp @ (now.D @ dp)) / dt
-        work = s.work + 0.5 * float((f_old + self._f) @ dp)
+        work = s.work + 0.5 * float((f_old + self._f) @ dp) + self._driving_work(reaction, dp)
         self._p_prev2, self._p_prev, self._p = p_prev, p, p_new
         self.state = self._make_state(step, t, p_new, v_new, dissipated, work, energies)
         return self.state
+
+    def _driving_work(self, reaction, dp: np.ndarray) -> float:
+        """The work of the constraint forces on the driven coordinates over a step.
+
+        ``reaction()`` is the constraint force of the step's equation in full coordinates.
+        The paper's schemes balance forces at t (centred differences): their force does
+        work over ``(p+ - p-)/2``; the alpha scheme balances at t+: the trapezoid of the
+        last two forces over ``dp``.
+        """
+        driven = (self._batched if self._batched is not None else self.reduction).driven
+        if not driven or reaction is None:
+            return 0.0
+        force = reaction()
+        if self._alpha is not None:
+            force, self._reaction = 0.5 * (force + self._reaction), force
+        else:
+            dp = 0.5 * (dp + self._p - self._p_prev)  # (p+ - p-) / 2
+        return float(sum(force[cols] @ dp[cols] for cols, _ in driven))
 
     def _step_implicit_rest(self) -> State:
         """The paper's implicit scheme (eq. 22) with a rest shape: ``K p+`` becomes the
@@ -498,6 +544,7 @@ class Simulation:
         red = self._batched if self._batched is not None else self.reduction
         p, p_prev = self._p, self._p_prev
         step, t = s.step + 1, s.time + dt
+        red = red.at(t)  # driven coordinates at the new time
         now = self._matrices_at_next()
         v = velocity_estimate(self.scheme, self.inertia, p, p_prev, self._p_prev2, dt)
         inertia_force = self._asm.inertia(v)
@@ -522,7 +569,7 @@ class Simulation:
             motion = max(float(np.abs(new - p).max()), 1e-14 * scale)
             left = size * min(1.0, size / previous) if previous > 0 else size
             previous, iterate = size, new
-            if left <= self.newton_tol * motion or size <= 1e-13 * scale:  # or round-off
+            if left <= self.newton_tol * motion or size <= 1e-10 * scale:  # or negligible
                 break
             if iteration == self.max_newton:
                 raise self._fail(
@@ -534,7 +581,7 @@ class Simulation:
             tangent = BlockDiagonal(blocks)
             if self._batched is None:
                 tangent = self.plan.scatter.sparse_from_dense(blocks)
-        return self._finish_step(step, t, iterate, now)
+        return self._finish_step(step, t, iterate, now, lambda: (A @ iterate - b) / (4 * dt**2))
 
     def _step_alpha(self) -> State:
         """One generalized-alpha step (see :mod:`ddbsc.dynamics.alpha`).
@@ -555,11 +602,14 @@ class Simulation:
         # Predictor: constant velocity. The acceleration of an unbalanced start holds the
         # stiff modes' full force; extrapolating with it overshoots far.
         p = p0 + dt * v0
+        for cols, values in red.driven:  # driven coordinates where the path has them
+            p[cols] = values(t)
         scale = max(float(np.abs(p0).max()), 1e-300)
         previous = np.inf
         for iteration in range(self.max_newton + 1):
             a = par.acceleration(p, p0, v0, a0, dt)
             v = par.velocity(a, v0, a0, dt)
+            _driven_rates(red.driven, t, v, a)
             elastic = asm.elastic_force - f + tangent @ (p - q)  # K p - f, linearised at q
             inertia = asm.inertia(v)
             residual = par.residual(mats.M, mats.D, elastic, 0.0, inertia, a, a0, v)
@@ -577,7 +627,7 @@ class Simulation:
             # the error left after this correction, from the contraction seen so far
             left = size * min(1.0, size / previous) if previous > 0 else size
             previous = size
-            if iteration > 0 and (left <= self.newton_tol * motion or size <= 1e-13 * scale):
+            if iteration > 0 and (left <= self.newton_tol * motion or size <= 1e-10 * scale):
                 break
             if iteration == self.max_newton:
                 raise self._fail(
@@ -594,6 +644,7 @@ class Simulation:
         self._check(p, step, t)
         a = par.acceleration(p, p0, v0, a0, dt)
         v = par.velocity(a, v0, a0, dt)
+        _driven_rates(red.driven, t, v, a)
         d = p - q  # the last correction: energies from the quadratic model about q
         force_q = asm.elastic_force
         potential = asm.potential_energy() + float(force_q @ d) + 0.5 * float(d @ (tangent @ d))
@@ -603,7 +654,7 @@ class Simulation:
         f_old = self._f
         dp = p - p0
         dissipated = s.dissipated + float(dp @ (mats.D @ dp)) / dt
-        work = s.work + 0.5 * float((f_old + f) @ dp)
+        work = s.work + 0.5 * float((f_old + f) @ dp) + self._driving_work(lambda: residual, dp)
         self._asm, self._f, self._tangent, self._q = asm, f, tangent, q
         self._p_prev2, self._p_prev, self._p, self._a = self._p_prev, p0, p, a
         self.state = self._make_state(step, t, p, v, dissipated, work, energies)
@@ -627,6 +678,8 @@ class Simulation:
         if self._alpha is not None:
             out["acceleration"] = self._a.copy()
             out["linearisation"] = self._q.copy()
+            if self.reduction.driven:
+                out["reaction"] = self._reaction.copy()
         return out
 
     def restore(self, checkpoint) -> State:
@@ -662,16 +715,19 @@ class Simulation:
         q = p
         if self._alpha is not None:
             try:
-                a, q = (
-                    np.array(checkpoint[k], dtype=float) for k in ("acceleration", "linearisation")
-                )
+                keys = ("acceleration", "linearisation")
+                keys += ("reaction",) * bool(self.reduction.driven)
+                a, q, *reaction = (np.array(checkpoint[k], dtype=float) for k in keys)
             except (KeyError, TypeError, ValueError) as exc:
                 raise CheckpointError(f"not a checkpoint of the alpha scheme: {exc}") from None
-            if any(x.shape != self._p.shape or not np.all(np.isfinite(x)) for x in (a, q)):
+            arrays = (a, q, *reaction)
+            if any(x.shape != self._p.shape or not np.all(np.isfinite(x)) for x in arrays):
                 raise CheckpointError(
-                    "checkpoint acceleration or linearisation point has the wrong shape or is "
-                    "not finite"
+                    "checkpoint acceleration, linearisation point or reaction has the wrong "
+                    "shape or is not finite"
                 )
+            if reaction:
+                self._reaction = reaction[0]
             problem = self.validity.problem(q)
             if problem is not None:
                 raise CheckpointError(f"checkpoint holds an impossible curve: {problem}")

@@ -266,6 +266,9 @@ def markdown() -> str:
             out += [f"### `{name}`", "", (entry.doc or name).rstrip(".") + ".", ""]
             if entry.fields:
                 out += [fields_table(dict(entry.fields)), ""]
+                for key, spec in entry.fields.items():  # keys of its sub-tables
+                    if spec.kind == "table" and isinstance(spec.table, dict):
+                        out += [f"Keys of `{key}`:", "", fields_table(spec.table), ""]
             else:
                 out += ["No keys besides `type`.", ""]
             out += ["```toml", example_table(kind, name), "```", ""]
