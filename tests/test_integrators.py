@@ -296,6 +296,7 @@ def test_explicit_instability_is_reported_with_step_time_and_hint():
         dt=dt,
         grid=GRID,
         velocity=0.1 * np.tile([0.0, 1.0, 0.0], 6),
+        monitor=False,  # the state checks alone (the monitor stops it at step 1: test_monitor)
     )
     err, kept = _collect(sim, 500)
     print(f"explicit blow-up: {err}")

@@ -164,6 +164,8 @@ def test_run_set_grid_and_scheme(capsys, tmp_path):
         "material.alpha=80",
         "--set",
         "simulation.inertia=paper",
+        "--set",
+        "simulation.dt=0.002",  # stable: at 0.008 the monitor stops the explicit run
     )
     assert code == 0, err
     params = json.loads((out / "summary.json").read_text())["parameters"]

@@ -184,6 +184,21 @@ def test_energy_never_rises_under_the_implicit_scheme(gamma):
     assert energy[-1] < energy[0]
 
 
+def test_the_implicit_step_iterates_newton_to_its_tolerance():
+    """With a rest shape the implicit scheme's elastic force is taken at t + dt (nonlinear):
+    the step iterates Newton on the exact tangent until what is left is below newton_tol of
+    the step's motion (it once stopped after the first linear solve)."""
+    runs = {}
+    for tol in (1e-6, 1e-13):
+        sim = Simulation(**released(0.0), scheme="implicit", dt=0.02, newton_tol=tol,
+                         max_newton=40)  # fmt: skip
+        runs[tol] = (np.array([s.p for s in sim.run(5)]), sim.newton_iterations)
+    (loose, iterations), (tight, more) = runs[1e-6], runs[1e-13]
+    assert 5 <= iterations < more
+    motion = np.abs(tight[0] - released(0.0)["curve"].p).max()
+    assert np.abs(loose - tight).max() <= 1e-5 * motion
+
+
 def test_alpha_without_dissipation_conserves_energy_at_second_order():
     spreads = []
     for dt in (4e-3, 2e-3, 1e-3):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import numbers
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -21,12 +22,22 @@ from .alpha import AlphaParameters
 from .constraints import Constraint, reduce, stack
 from .forces import load_tangent, total_force
 from .integrators import INERTIA, MASS, SCHEMES, Matrices, linear_system, solve, velocity_estimate
+from .monitor import Monitor, Watch
 from .rest import rest_curves
 
 HINT = "try a smaller dt, the implicit scheme, or ConstantRadii()"
 
 #: Largest time step: beyond it dt**2 overflows (no simulation has a use for it).
 MAX_DT = 1e150
+
+#: ``dt="auto"`` and ``tolerance``: the finest substep is the step / 2**MAX_HALVINGS.
+MAX_HALVINGS = 6
+
+#: What one substep of a refined step changes; saved before it, put back if it is rejected.
+_STEP_STATE = (
+    "_p", "_p_prev", "_p_prev2", "_a", "_q", "_asm", "_f", "_tangent", "_prev_matrices",
+    "_reaction", "state", "newton_iterations", "dt", "_history_dt",
+)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -178,8 +189,9 @@ class Simulation:
         1 keeps every frequency (no numerical dissipation), smaller values damp the
         frequencies the step does not resolve, 0 the most.
     newton_tol : float, default 1e-8
-        ``scheme="alpha"``: a step is accepted when the error Newton's iteration leaves
-        (estimated from the last two corrections) is below this fraction of the step's motion.
+        ``scheme="alpha"``, and the implicit scheme with a rest shape: a step is accepted
+        when the error Newton's iteration leaves (estimated from the last two corrections)
+        is below this fraction of the step's motion.
     max_newton : int, default 12
         ``scheme="alpha"``, and the implicit scheme with a rest shape: Newton iterations
         allowed per step before the step fails.
@@ -188,12 +200,40 @@ class Simulation:
         None (default) is the paper's energy, measured from zero, exactly as without this
         option; "initial" the initial curve(s); or one rest curve per strand (a single one
         for every strand), on the same knots and degree.
+    monitor : bool or Monitor, default True
+        Check every step's energy balance and the growth of the state
+        (:mod:`ddbsc.dynamics.monitor`); a step that fails the check raises a
+        :class:`SimulationError` that names it and a smaller dt, and leaves the last good
+        state. False: no checks.
+    tolerance : float, optional
+        ``scheme="implicit"`` or ``"alpha"``: adaptive substeps. Each step of ``dt`` is
+        taken in substeps ``dt / 2**k`` (k <= 6) chosen so that the local error estimate
+        of every substep (``dt^2 |beta - 1/6| |a+ - a|`` for alpha, the third difference
+        of the positions for the implicit scheme) stays below ``tolerance`` times the
+        initial curves' extent; a substep above it is taken again at half the size, one
+        far below it lets the next one double. A step that fails (Newton, an impossible
+        state, the monitor) is also retried in halves. ``dt`` stays the step of the run:
+        states, frames and ``state.step`` count whole steps. The tolerance bounds each
+        substep's local error; the global error is what those add up to (on a stiff
+        transient, alpha with ``tolerance=1e-6`` ends 2.4e-3 of the extent from a tight
+        reference, 1e-3 gives 2e-2). The paper's implicit scheme is first order: its
+        error is mostly its own damping, which the estimate does not see; for accuracy
+        prefer ``scheme="alpha"``.
+
+    With ``dt="auto"`` the step is chosen from the initial state's frequencies (the
+    explicit scheme: 0.5 of its stability limit ``2 / omega_max``; the implicit ones: a
+    hundredth of the slowest mode's period) and a failed step is retried in halves, as
+    with ``tolerance``.
 
     Attributes
     ----------
     newton_iterations : int
-        Newton iterations taken so far (``scheme="alpha"``; 0 otherwise): with
+        Newton iterations taken so far (``scheme="alpha"`` and the implicit scheme with a
+        rest shape; 0 otherwise), beyond the first solve of each step: with
         ``state.step`` it gives the average per step.
+    substeps, rejected : int
+        Substeps taken and substeps rejected so far by ``tolerance`` or ``dt="auto"``
+        (0 without them).
 
     Raises
     ------
@@ -233,6 +273,8 @@ class Simulation:
         newton_tol: float = 1e-8,
         max_newton: int = 12,
         rest=None,
+        monitor: bool | Monitor = True,
+        tolerance: float | None = None,
     ):
         for name, value, allowed in (
             ("scheme", scheme, SCHEMES),
@@ -241,10 +283,23 @@ class Simulation:
         ):
             if value not in allowed:
                 raise ParameterError(f"{name} must be one of {allowed}, got {value!r}")
-        if not (_is_real(dt) and math.isfinite(dt) and dt > 0):
-            raise ParameterError(f"dt must be a finite number > 0, got {dt!r}")
+        self._auto = isinstance(dt, str) and dt == "auto"
+        if self._auto:
+            dt = 1.0  # chosen below, from the initial state
+        elif not (_is_real(dt) and math.isfinite(dt) and dt > 0):
+            raise ParameterError(f"dt must be a finite number > 0 or 'auto', got {dt!r}")
         if float(dt) > MAX_DT:  # dt**2 overflows a float beyond 1e154
             raise ParameterError(f"dt must be at most {MAX_DT:g}, got {dt!r}")
+        if tolerance is not None:
+            if scheme == "explicit":
+                raise ParameterError(
+                    "tolerance (adaptive substeps) is for the implicit schemes: the explicit "
+                    "scheme's step is bounded by stability, use dt='auto'"
+                )
+            if not (_is_real(tolerance) and math.isfinite(tolerance) and tolerance > 0):
+                raise ParameterError(f"tolerance must be a number > 0, got {tolerance!r}")
+        self.tolerance = None if tolerance is None else float(tolerance)
+        self._monitor = Monitor.from_option(monitor)
         if not isinstance(material, Material):
             raise ParameterError(f"material must be a Material, got {type(material).__name__}")
         if isinstance(constraints, Constraint):  # one constraint for the usual list of one
@@ -310,13 +365,29 @@ class Simulation:
         if v.shape != p.shape or not np.all(np.isfinite(v)):
             raise ParameterError(f"velocity must be {p.size} finite numbers, got shape {v.shape}")
         v = self.reduction.expand_velocity(self.reduction.project_velocity(v))
+        if self._auto:
+            self.dt = self._automatic_dt(p, float(t0))
         self._start(p, v, float(t0))
+        self.substeps = self.rejected = 0
+        self._substep = self.dt  # the substep size a refined run continues with
+        extent = np.ptp(p.reshape(-1, 3)[:, :2], axis=0).max()
+        #: The curves' initial extent: the length scale of ``tolerance`` and the monitor.
+        self.extent = float(extent) if extent > 0 else 1.0
+        self._watch = None
+        if self._monitor is not None:
+            self._watch = self._new_watch(p)
 
     # -- internals --------------------------------------------------------------------
     def _assemble(self, p: np.ndarray, t: float) -> tuple[Assembly, np.ndarray]:
         if self._alpha is not None:
             return self._assemble_tangent(p, t)[:2]
         return self._forces(Assembly(self.plan, p), p, t)
+
+    def _new_watch(self, p: np.ndarray) -> Watch:
+        sweep = np.zeros_like(p)
+        sweep[0::3] = self.extent / self.dt  # every disk across the extent in one step
+        floor = 1e-8 * float(self._asm.kinetic_energy(sweep))
+        return Watch(self._monitor, self.state, p, self.extent, floor)
 
     def _assemble_tangent(self, p: np.ndarray, t: float):
         """The assembly with the tangent, the forces, and the tangent ``T`` of the residual
@@ -365,7 +436,7 @@ class Simulation:
         self._asm, self._f = self._assemble(p, t0)
         self._q = p  # where self._asm was assembled (the alpha scheme linearises there)
         self._prev_matrices = None
-        dt = self.dt
+        dt = self._history_dt = self.dt
         self._p = p
         red = self.reduction
         driven_a = np.zeros_like(p)
@@ -432,10 +503,63 @@ class Simulation:
             return Matrices(2 * now.M - old.M, 2 * now.D - old.D, 2 * now.K - old.K, now.f)
         return now
 
-    def _fail(self, step: int, t: float, what: str) -> SimulationError:
+    def _fail(self, step: int, t: float, what: str, hint: str = HINT) -> SimulationError:
         return SimulationError(
-            f"simulation failed at step {step} (t = {t:.6g}): {what}; {HINT}", step=step, time=t
+            f"simulation failed at step {step} (t = {t:.6g}): {what}; {hint}", step=step, time=t
         )
+
+    def _omega_range(self, p: np.ndarray, t: float) -> tuple[float | None, float]:
+        """The slowest positive and the fastest angular frequency of the scheme's
+        linearisation at ``p``: the generalized eigenvalues of the reduced stiffness and
+        mass (the paper's K, or the tangent with a rest shape)."""
+        import scipy.linalg as sla
+
+        asm, f = self._forces(Assembly(self.plan, p), p, t)
+        mats = self._matrices(asm, f)
+        red = self._batched if self._batched is not None else self.reduction
+        K, M = red.reduce_matrix(mats.K), red.reduce_matrix(mats.M)
+        if isinstance(K, BlockDiagonal):
+            pairs = zip(K.blocks, M.blocks, strict=True)
+        else:
+            if K.shape[0] > 3000:  # the extremes only
+                from scipy.sparse.linalg import eigsh
+
+                top = eigsh(sp.csc_array(K), k=1, M=sp.csc_array(M), which="LA")[0]
+                return None, float(np.sqrt(max(top[0], 0.0)))
+            pairs = [(K.toarray(), M.toarray())]
+        lam = np.concatenate([sla.eigvals(k, m).real for k, m in pairs])
+        top = float(lam.max())
+        positive = lam[lam > 1e-12 * top] if top > 0 else lam[:0]
+        slow = float(np.sqrt(positive.min())) if positive.size else None
+        return slow, float(np.sqrt(max(top, 0.0)))
+
+    def _automatic_dt(self, p: np.ndarray, t: float) -> float:
+        """The step of ``dt="auto"`` (see the class docstring)."""
+        slow, fast = self._omega_range(p, t)
+        if self.scheme == "explicit":
+            if fast <= 0:
+                raise ParameterError("dt='auto': the system has no stiffness to bound the step")
+            return 1.0 / fast  # half the stability limit 2 / omega_max
+        if slow is None:
+            raise ParameterError(
+                "dt='auto': no mode with a positive frequency to resolve (the system has no "
+                "stiffness): give dt"
+            )
+        return 2 * np.pi / slow / 100.0
+
+    def _advice(self) -> str:
+        """What to do about a step the monitor rejected."""
+        if self.scheme == "explicit":
+            try:
+                fast = self._omega_range(self._p, self.state.time)[1]
+            except (ArithmeticError, ValueError, np.linalg.LinAlgError, SimulationError):
+                fast = 0.0
+            if fast > 0:
+                return (
+                    f"omega_max dt = {fast * self.dt:.3g} (the explicit scheme is stable below "
+                    f"2): use dt <= {1.0 / fast:.3g}, scheme='alpha', or dt='auto'"
+                )
+        return f"try dt = {self.dt / 4:.3g}, dt='auto' or a tolerance"
 
     def _check(self, p: np.ndarray, step: int, t: float) -> None:
         problem = self.validity.problem(p)
@@ -452,11 +576,120 @@ class Simulation:
             If the new state is not finite, a radius reaches zero, the region is lost, the
             system is singular or the arithmetic overflows; the state stays the last good one.
         """
+        if self.tolerance is None and not self._auto:
+            return self._step_monitored()
+        return self._step_refined()
+
+    def _save(self) -> dict:
+        saved = {k: getattr(self, k, None) for k in _STEP_STATE}
+        if self._watch is not None:
+            saved["_watch"] = self._watch.state()
+        return saved
+
+    def _load(self, saved: dict) -> None:
+        for k, v in saved.items():
+            if k == "_watch":
+                self._watch.load(v)
+            else:
+                setattr(self, k, v)
+
+    def _step_once(self) -> State:
         try:
             return self._step()
         except (OverflowError, FloatingPointError, ZeroDivisionError) as exc:
             s = self.state
             raise self._fail(s.step + 1, s.time + self.dt, f"arithmetic overflow ({exc})") from None
+
+    def _step_monitored(self) -> State:
+        if self._watch is None:
+            return self._step_once()
+        saved = self._save()
+        state = self._step_once()
+        problem = self._watch.problem(state)
+        if problem is not None:
+            self._load(saved)
+            raise self._fail(state.step, state.time, problem, self._advice())
+        return state
+
+    def _step_refined(self) -> State:
+        """One step of ``dt`` in substeps (``tolerance``, ``dt="auto"``; class docstring)."""
+        nominal, start = self.dt, self._save()
+        step, t = self.state.step + 1, self.state.time + nominal
+        finest = nominal / 2**MAX_HALVINGS
+        limit = np.inf if self.tolerance is None else self.tolerance
+        done, h, streak = 0.0, min(self._substep, nominal), 0
+        try:
+            while True:
+                # h is the proposed substep; the last piece may be shorter (not proposed on)
+                piece = nominal - done if nominal - done < h * (1 + 1e-9) else h
+                self._resize(piece)
+                saved = self._save()
+                try:
+                    self._step_monitored()
+                    failed, error = False, self._local_error(saved)
+                except SimulationError:
+                    if piece <= finest * (1 + 1e-9):
+                        raise
+                    failed, error = True, np.inf
+                if failed or (error > limit and piece > finest * (1 + 1e-9)):
+                    self._load(saved)
+                    self.rejected += 1
+                    h, streak = piece / 2, 0
+                    continue
+                self.substeps += 1
+                streak += 1
+                done += piece
+                # the local error goes as h^3: doubling costs 8x; after a few calm substeps
+                # only (a step the monitor refused would be refused again at once)
+                if error < limit / 8 and streak >= 4:
+                    h, streak = min(2 * h, nominal), 0
+                if done >= nominal * (1 - 1e-12):
+                    break
+        except SimulationError as exc:
+            self._load(start)
+            detail = str(exc).split("): ", 1)[-1]
+            raise SimulationError(
+                f"simulation failed at step {step} (t = {t:.6g}) in substeps down to dt/"
+                f"{2**MAX_HALVINGS}: {detail}",
+                step=step,
+                time=t,
+            ) from None
+        self._substep, self.dt = h, nominal
+        self.state = dataclasses.replace(self.state, step=step, time=t)
+        return self.state
+
+    def _local_error(self, saved: dict) -> float:
+        """The local error estimate of the substep just taken, relative to the extent (0
+        without a tolerance)."""
+        if self.tolerance is None:
+            return 0.0
+        if self._alpha is not None:
+            beta = self._alpha.beta
+            d = self.dt**2 * abs(beta - 1.0 / 6.0) * (self._a - saved["_a"])
+        else:  # the third difference of the positions: the scheme's own truncation
+            d = self._p - 3 * self._p_prev + 3 * self._p_prev2 - saved["_p_prev2"]
+        red = self._batched if self._batched is not None else self.reduction
+        for cols, _ in red.driven:  # prescribed: their motion is the path's, not an error
+            d[cols] = 0.0
+        return float(np.abs(d).max()) / self.extent
+
+    def _resize(self, h: float) -> None:
+        """Make ``h`` the step: the paper's schemes rebuild their history ``p(t - h)``,
+        ``p(t - 2 h)`` from the state's velocity and acceleration (alpha keeps p, v, a)."""
+        if h == self._history_dt:
+            self.dt = h
+            return
+        if self._alpha is None:
+            old, p, v = self._history_dt, self._p, self.state.velocity
+            a = (p - 2 * self._p_prev + self._p_prev2) / old**2
+            self._p_prev = p - h * v + 0.5 * h**2 * a
+            self._p_prev2 = p - 2 * h * v + 2 * h**2 * a
+            red = self._batched if self._batched is not None else self.reduction
+            t = self.state.time
+            for cols, values in red.driven:
+                self._p_prev[cols], self._p_prev2[cols] = values(t - h), values(t - 2 * h)
+            self._prev_matrices = None  # M(t - dt) of mass="extrapolate": not at t - h
+        self.dt = self._history_dt = h
 
     def _step(self) -> State:
         if self._alpha is not None:
@@ -569,7 +802,8 @@ class Simulation:
             motion = max(float(np.abs(new - p).max()), 1e-14 * scale)
             left = size * min(1.0, size / previous) if previous > 0 else size
             previous, iterate = size, new
-            if left <= self.newton_tol * motion or size <= 1e-10 * scale:  # or negligible
+            # the first solve has no previous correction to estimate what is left from
+            if iteration > 0 and (left <= self.newton_tol * motion or size <= 1e-10 * scale):
                 break
             if iteration == self.max_newton:
                 raise self._fail(
@@ -680,6 +914,10 @@ class Simulation:
             out["linearisation"] = self._q.copy()
             if self.reduction.driven:
                 out["reaction"] = self._reaction.copy()
+        if self._watch is not None:
+            out["monitor"] = self._watch.state()
+        if self.tolerance is not None or self._auto:
+            out["substep"] = np.array([self._substep, self._history_dt])
         return out
 
     def restore(self, checkpoint) -> State:
@@ -737,6 +975,20 @@ class Simulation:
         self._asm, self._f = self._assemble(q, t)
         self._q, self._p, self._p_prev, self._p_prev2 = q, p, p_prev, p_prev2
         self.state = self._make_state(int(step), float(t), p, v, float(dissipated), float(work))
+        for key, size in (("monitor", 3), ("substep", 2)):
+            if key not in checkpoint:
+                continue
+            values = np.asarray(checkpoint[key], dtype=float)
+            if values.shape != (size,) or not np.all(np.isfinite(values)):
+                raise CheckpointError(f"checkpoint {key} must be {size} finite numbers")
+            if key == "monitor" and self._watch is not None:
+                self._watch.load(values)
+            elif key == "substep" and (self.tolerance is not None or self._auto):
+                if not (0 < values[0] <= self.dt * (1 + 1e-12) and 0 < values[1] <= values[0]):
+                    raise CheckpointError("checkpoint substep sizes are not within the step")
+                self._substep, self._history_dt = float(values[0]), float(values[1])
+        if self._watch is not None and "monitor" not in checkpoint:
+            self._watch = self._new_watch(self._p)
         return self.state
 
     def run(

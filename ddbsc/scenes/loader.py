@@ -105,6 +105,8 @@ class Run:
     source: str = ""
     rho_inf: float = 0.8
     rest: str | None = None
+    tolerance: float | None = None
+    monitor: bool = True
 
     def simulations(self) -> list:
         """Fresh :class:`ddbsc.dynamics.simulation.Simulation` objects, one per body.
@@ -160,6 +162,8 @@ class Run:
                 rho_inf=self.rho_inf,
                 rest=self.rest,
                 dt=self.dt,
+                tolerance=self.tolerance,
+                monitor=self.monitor,
                 inertia=self.inertia,
                 mass=self.mass,
                 grid=build_grid(self.grid, curves),
@@ -318,6 +322,11 @@ def _build_run(doc: dict, values: dict, label: str, where: str) -> Run:
         raise SceneError(f"{label}: {err}{where}") from None
     sim, out = doc["simulation"], doc["output"]
     dt = sim["dt"]
+    if "tolerance" in sim and sim["scheme"] == "explicit":
+        raise SceneError(
+            f"{label}: simulation.tolerance: adaptive substeps are for the schemes implicit "
+            f"and alpha (the explicit step is bounded by stability){where}"
+        )
     if "steps" in sim and "duration" in sim:
         raise SceneError(f"{label}: simulation: give steps or duration, not both{where}")
     steps = sim.get("steps") or (
@@ -349,6 +358,8 @@ def _build_run(doc: dict, values: dict, label: str, where: str) -> Run:
         mass=sim["mass"],
         rho_inf=float(sim["rho_inf"]),
         rest=sim.get("rest"),
+        tolerance=sim.get("tolerance"),
+        monitor=sim["monitor"],
         grid=parse_grid(sim["grid"]),
         export_grid=tuple(out["grid"]) if "grid" in out else None,
         source=label,

@@ -520,6 +520,19 @@ SCENE = {
                 "strokes, tails and leaves keep their form) instead of from zero (the paper)",
             ),
             "dt": Field("number", default=0.008, check=positive, doc="time step", unit="s"),
+            "tolerance": Field(
+                "number",
+                check=positive,
+                doc="schemes implicit and alpha: adaptive substeps keeping each substep's "
+                "local error estimate below this fraction of the curves' extent (dt stays "
+                "the step of the frames)",
+            ),
+            "monitor": Field(
+                "bool",
+                default=True,
+                doc="check every step's energy balance and growth; a step that creates "
+                "energy stops the run with a message naming the step and a smaller dt",
+            ),
             "duration": Field(
                 "number", check=positive, doc="simulated time (default: 100 steps)", unit="s"
             ),
