@@ -141,14 +141,8 @@ def _disks(folder: Path, which: int):
 
     entries = read_pvd(folder / "disks.pvd")
     mesh = meshio.read(folder / entries[which][1], file_format="vtu")
-    curve = np.asarray(mesh.point_data["curve"], dtype=int)
-    disk = np.asarray(mesh.point_data["disk"], dtype=int)
-    ids = curve * (disk.max() + 1) + disk
-    order, inverse = np.unique(ids, return_inverse=True)
-    counts = np.bincount(inverse)
-    centres = np.stack([np.bincount(inverse, mesh.points[:, j]) / counts for j in (0, 1)], axis=-1)
-    radii = np.bincount(inverse, mesh.point_data["radius"]) / counts
-    return centres, radii, len(order)
+    radii = np.asarray(mesh.point_data["radius"], dtype=float)  # one vertex per disk
+    return mesh.points[:, :2], radii, len(radii)
 
 
 def _shape_stats(folder: Path) -> dict:
@@ -204,12 +198,12 @@ def run_variant(source: str, label: str, values: dict, outdir: str, base: dict |
             except ValueError:
                 summary = None
     if summary:
-        e = summary.get("energies", {})
-        if e.get("step"):
-            record["steps_done"] = int(e["step"][-1])
-            record["time"] = float(e["time"][-1])
+        final = summary.get("final") or {}
+        if "step" in final:
+            record["steps_done"] = int(final["step"])
+            record["time"] = float(final["time"])
             for key in ("kinetic", "potential", "dissipated", "work", "total"):
-                record[key] = float(e[key][-1])
+                record[key] = float(final[key])
         record |= _shape_stats(out)
     record["wall_s"] = time.perf_counter() - start
     return record

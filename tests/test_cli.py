@@ -14,6 +14,7 @@ import pytest
 from ddbsc import cli
 from ddbsc.cli import run as run_command
 from ddbsc.cli import validate as validate_command
+from ddbsc.output.energies import read_energies
 from ddbsc.output.export import SERIES, read_pvd
 from ddbsc.scenes import builtin_scenes
 
@@ -78,7 +79,9 @@ def test_run_overrides(capsys, tmp_path):
     assert code == 0 and err == ""
     summary = json.loads((out_dir / "summary.json").read_text())
     assert summary["parameters"]["dt"] == 0.02
-    assert [f["step"] for f in summary["frames"]] == [0, 3, 6]
+    assert summary["frames"]["count"] == 3 and summary["final"]["step"] == 6
+    energies = read_energies(out_dir / "energies.csv")
+    assert energies["step"][energies["frame"] >= 0].tolist() == [0, 3, 6]
 
 
 @pytest.mark.parametrize(
@@ -142,7 +145,9 @@ def test_ctrl_c_exits_130_with_finished_frames(capsys, tmp_path, monkeypatch):
             if frame["index"] == 1:
                 raise KeyboardInterrupt
 
-        return real(scene, outdir, progress, hook)
+        # inline: the writer calls back with each frame at once (a writer process calls
+        # back when it has written it, later); a real SIGINT is test_real_sigint_...'s
+        return real(scene, outdir, progress, hook, writer="inline")
 
     monkeypatch.setattr(run_command, "run_scene", interrupted)
     out_dir = tmp_path / "out"

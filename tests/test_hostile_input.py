@@ -1107,8 +1107,10 @@ def test_the_runner_writes_identical_energies_twice(tmp_path):
         scene = load_scene("experiment-1", {"simulation.steps": 5})
         summaries.append(run_scene(scene, tmp_path / str(k), progress=False)[0])
     a, b = (json.loads((tmp_path / str(k) / "summary.json").read_text()) for k in range(2))
-    assert a["energies"] == b["energies"]
-    assert summaries[0]["energies"] == summaries[1]["energies"]
+    assert a["final"] == b["final"]
+    assert summaries[0]["final"] == summaries[1]["final"]
+    csv = [(tmp_path / str(k) / "energies.csv").read_bytes() for k in range(2)]
+    assert csv[0] == csv[1]
 
 
 # -- bugs found: regression tests (and strict xfail reproducers for open ones) ----------
@@ -1575,9 +1577,8 @@ def _more_frames(contents):
 
 
 def _short_energies(contents):
-    for key in list(contents):
-        if key.startswith("energies."):
-            contents[key] = contents[key][:1]
+    # energies.csv holds the rows up to the interrupted run's last step, not 5 steps more
+    contents["step"] = np.array(int(contents["step"]) + 5)
 
 
 @pytest.mark.parametrize(
@@ -1599,9 +1600,7 @@ def _two_dimensional(key):
     return change
 
 
-@pytest.mark.parametrize(
-    "key", ["energies.time", "energies.kinetic", "energies.step", "batch0.scalars"]
-)
+@pytest.mark.parametrize("key", ["frame_times", "frame_steps", "batch0.scalars"])
 def test_cli_resume_with_two_dimensional_checkpoint_arrays_exits_2(
     key, interrupted_run, tmp_path, capsys
 ):

@@ -50,7 +50,7 @@ def test_render_single_run(tmp_path, backend):
     folder = fake_run(tmp_path / "run")
     written = render.render(folder, backend=backend)
     image = check_outputs(folder, 3)
-    assert len(written["svg"]) == 3
+    assert len(written["svg"]) == 4  # 3 frames and animation.svg
     # paper style: dark background, and the region's pink somewhere in the picture
     assert np.all(image[0, -1, :3] < 60)
     pink = np.array([0xF4, 0xA6, 0xC0])
@@ -94,7 +94,8 @@ def test_render_command_reports_the_fallback(tmp_path, capsys, monkeypatch):
 def test_render_command(tmp_path, capsys):
     folder = fake_run(tmp_path)
     assert cli.main(["render", str(folder), "--backend", "matplotlib"]) == 0
-    assert "3 PNG frames" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "3 PNG frames" in out and "3 SVG outlines" in out and "animation.svg" in out
     empty = tmp_path / "empty"
     empty.mkdir()
     assert cli.main(["render", str(empty)]) == 2
@@ -125,3 +126,88 @@ def test_sweep_that_stopped_early_renders_the_runs_it_has(tmp_path):
     with pytest.warns(RuntimeWarning, match="left out"):
         written = render.render(tmp_path, backend="matplotlib")
     assert len(written["png"]) == 3
+
+
+# -- for animators: timing, video, size, style, background, colours --------------------------
+def gif_durations(path):
+    from PIL import Image
+
+    durations = []
+    with Image.open(path) as im:
+        for k in range(im.n_frames):
+            im.seek(k)
+            durations.append(im.info["duration"])
+    return durations
+
+
+def test_playback_is_real_time_by_default():
+    indices, durations = render.playback([0.0, 0.1, 0.2, 0.3], speed=1.0)
+    assert indices == [0, 1, 2, 3] and np.allclose(durations, 0.1)
+    indices, durations = render.playback([0.0, 0.1, 0.2, 0.3], speed=0.5, fps=20)
+    assert indices == [0] * 4 + [1] * 4 + [2] * 4 + [3] and np.allclose(durations, 0.05)
+    fine = np.arange(0, 1.0001, 0.004)  # frames every 4 ms: resampled at 50 per second
+    indices, durations = render.playback(fine)
+    assert len(indices) == 51 and np.allclose(durations, 0.02) and indices[-1] == 250
+
+
+def test_gif_and_video_play_in_simulated_time(tmp_path):
+    folder = fake_run(tmp_path / "run", n_frames=5)  # t = 0 ... 0.4
+    video = tmp_path / "run.mp4"
+    render.render(folder, backend="matplotlib", video=video, size=(320, 240))
+    assert sum(gif_durations(folder / "render" / "animation.gif")) == 500  # 0.4 s + 0.1 s
+    import imageio_ffmpeg
+
+    reader = imageio_ffmpeg.read_frames(str(video))
+    meta = next(reader)
+    frames = list(reader)
+    assert meta["size"] == (320, 240) and meta["fps"] == 30.0
+    assert len(frames) == 13  # 0.4 s at 30 per second, and the first
+    assert abs(meta["duration"] - 13 / 30) < 0.02
+    render.render(folder, backend="matplotlib", speed=2.0, fps=10)
+    assert gif_durations(folder / "render" / "animation.gif") == [100, 100, 100]
+
+
+def test_clean_style_size_colours_and_transparency(tmp_path):
+    folder = fake_run(tmp_path / "run")
+    summary = json.loads((folder / "summary.json").read_text())
+    write_json(folder / "summary.json", summary | {"colors": ["#2060e0"]})
+    render.render(
+        folder, backend="matplotlib", size=(400, 300), style="clean", background="transparent"
+    )
+    image = iio.imread(folder / "render" / "frame_0001.png")
+    assert image.shape == (300, 400, 4)
+    assert image[0, 0, 3] == 0 and image[..., 3].max() == 255  # alpha: shape on nothing
+    solid = image[image[..., 3] == 255][:, :3].astype(int)
+    blue = np.all(np.abs(solid - [0x20, 0x60, 0xE0]) < 30, axis=-1)
+    red = np.all(np.abs(solid - [0xFF, 0x30, 0x30]) < 60, axis=-1)
+    assert blue.sum() > 100 and red.sum() == 0  # the scene's colour, no control circles
+    svg = (folder / "render" / "animation.svg").read_text()
+    assert 'fill="#2060e0"' in svg and "<rect" not in svg and "<animate" in svg
+    webm = tmp_path / "alpha.webm"
+    render.render(folder, backend="matplotlib", style="clean", background="transparent", video=webm)
+    import imageio_ffmpeg
+
+    reader = imageio_ffmpeg.read_frames(
+        str(webm), pix_fmt="rgba", bits_per_pixel=32, input_params=["-c:v", "libvpx-vp9"]
+    )
+    meta = next(reader)
+    first = np.frombuffer(next(reader), np.uint8).reshape(meta["size"][1], meta["size"][0], 4)
+    assert first[0, 0, 3] < 10 and first[..., 3].max() > 240
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--size", "641x480"], "even numbers"),
+        (["--size", "big"], "not WIDTHxHEIGHT"),
+        (["--background", "#zz0000"], "not a colour"),
+        (["--video", "x.avi"], "must end in .mp4, .webm, .mov"),
+        (["--video", "x.mp4", "--background", "transparent"], "no alpha channel"),
+        (["--speed", "0"], "speed must be a number > 0"),
+    ],
+)
+def test_render_options_that_cannot_be_honoured_exit_2(tmp_path, capsys, args, message):
+    folder = fake_run(tmp_path / "run", n_frames=2)
+    assert cli.main(["render", str(folder), "--backend", "matplotlib", *args]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("ddbsc: error: ") and message in err and len(err.splitlines()) == 1

@@ -17,6 +17,7 @@ import pytest
 
 from ddbsc import cli
 from ddbsc.errors import CheckpointError
+from ddbsc.output.energies import read_energies
 from ddbsc.output.export import SERIES, read_pvd
 from ddbsc.scenes import load_scene, run_scene
 from ddbsc.scenes.runner import CHECKPOINT
@@ -154,9 +155,13 @@ def test_sigkill_twice_then_resume_equals_an_uninterrupted_run(scene, tmp_path, 
     assert difference <= 1e-12, difference
     ref, res = (json.loads((d / "summary.json").read_text()) for d in (reference, out))
     assert res["status"] == "completed" and res["frames"] == ref["frames"]
-    for key, values in ref["energies"].items():
-        np.testing.assert_allclose(res["energies"][key], values, rtol=0, atol=1e-12)
-    last = ref["frames"][-1]["files"]["region"]
+    e_ref, e_res = (read_energies(d / "energies.csv") for d in (reference, out))
+    assert e_res.keys() == e_ref.keys() and len(e_ref["step"]) == 301
+    for key, values in e_ref.items():
+        np.testing.assert_allclose(
+            e_res[key], values, rtol=0, atol=1e-12 * max(1, abs(values).max())
+        )
+    last = read_pvd(reference / "region.pvd")[-1][1]
     np.testing.assert_allclose(
         meshio.read(out / last).points, meshio.read(reference / last).points, rtol=0, atol=1e-12
     )
@@ -192,16 +197,19 @@ def test_same_scene_twice_is_bitwise_identical(scene, tmp_path):
     path = tmp_path / "short.toml"
     path.write_text(text)
     runs = [run_scene(load_scene(path), tmp_path / f"run{i}", progress=False)[0] for i in (0, 1)]
-    assert runs[0]["energies"] == runs[1]["energies"]  # floats compared exactly
+    assert runs[0]["final"] == runs[1]["final"]  # floats compared exactly
+    energies = [(tmp_path / f"run{i}" / "energies.csv").read_bytes() for i in (0, 1)]
+    assert energies[0] == energies[1]
     a, b = (final_state(tmp_path / f"run{i}") for i in (0, 1))
     assert a.keys() == b.keys()
     for key in a:
         assert np.array_equal(a[key], b[key]), key
         if a[key].dtype.kind == "f":
             assert a[key].tobytes() == b[key].tobytes(), key
-    last = runs[0]["frames"][-1]["files"]["region"]
-    pa, pb = (meshio.read(tmp_path / f"run{i}" / last).points for i in (0, 1))
-    assert pa.tobytes() == pb.tobytes()
+    frames = sorted(p.name for p in (tmp_path / "run0").glob("frame_*.vtu"))
+    assert len(frames) == 4 * runs[0]["frames"]["count"]
+    for name in frames:  # the files themselves, byte for byte
+        assert (tmp_path / "run0" / name).read_bytes() == (tmp_path / "run1" / name).read_bytes()
 
 
 def run_cli(capsys, *args):

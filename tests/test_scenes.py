@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from ddbsc import Material, SceneError
+from ddbsc.output.energies import read_energies
 from ddbsc.scenes import builtin_scenes, load_scene, run_scene
 from ddbsc.scenes.loader import density_function
 
@@ -181,7 +182,7 @@ profile = { type = "constant", value = 2 }
     scene = load_scene(write(tmp_path, text))
     summaries = run_scene(scene, tmp_path / "out", progress=False)
     assert summaries[0]["status"] == "completed"
-    assert len(summaries[0]["frames"]) == 4
+    assert summaries[0]["frames"]["count"] == 4
 
 
 @pytest.mark.parametrize("name", sorted(builtin_scenes()))
@@ -191,8 +192,10 @@ def test_builtin_scene_runs_a_few_steps(name, tmp_path):
     summaries = run_scene(scene, tmp_path, progress=False)
     for summary in summaries:
         assert summary["status"] == "completed"
-        assert len(summary["frames"]) == 2
-        assert all(np.isfinite(summary["energies"]["total"]))
+        assert summary["frames"]["count"] == 2
+        energies = read_energies(tmp_path / summary["run"] / "energies.csv")
+        assert energies["step"].tolist() == [0, 1, 2]
+        assert np.all(np.isfinite(energies["total"]))
 
 
 # -- physics direction of the paper's figures (Table 1, Figs. 3 and 4) ----------------------
@@ -310,20 +313,22 @@ disks = [[0, 3, 0.05], [1, 3, 0.05], [2, 3, 0.05], [3, 3, 0.05]]
     assert summaries[0]["status"] == "completed"
 
 
-def test_region_lost_between_grid_nodes_is_a_simulation_failure(tmp_path, monkeypatch):
-    """A frame's curve is checked over whole knot spans, more strictly than a step (grid
-    nodes): a loss found there must end the run like any simulation failure."""
+def test_region_lost_while_stepping_is_a_simulation_failure(tmp_path, monkeypatch):
+    """A CurveError out of a step (the region lost) must end the run like any simulation
+    failure. (Frames are no longer rebuilt as checked curves: the step's StateCheck accepts
+    exactly what DiskBSpline accepts.)"""
     import json
 
-    from ddbsc import CurveError, DiskBSpline, SimulationError
-    from ddbsc.dynamics.simulation import State
+    from ddbsc import CurveError, Simulation, SimulationError
 
-    def curves(self):
-        if self.step >= 1:
+    real = Simulation.step
+
+    def step(self):
+        if self.state.step >= 0:  # the first step
             raise CurveError("the envelope does not exist at u = 0.5")
-        return tuple(DiskBSpline(q.reshape(-1, 3), self.degree, self.knots) for q in self.strands)
+        return real(self)
 
-    monkeypatch.setattr(State, "curves", property(curves))
+    monkeypatch.setattr(Simulation, "step", step)
     scene = load_scene("experiment-1", {"simulation.steps": 4, "output.every": 1})
     with pytest.raises(SimulationError, match="step 1 .*region lost.*u = 0.5"):
         run_scene(scene, tmp_path, progress=False)

@@ -29,11 +29,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def run_scene(scene, outdir: Path, progress: bool, on_frame, resume: bool = False) -> list[dict]:
+def run_scene(
+    scene, outdir: Path, progress: bool, on_frame, resume: bool = False, writer: str = "auto"
+) -> list[dict]:
     """The runner this command calls (:func:`ddbsc.scenes.run_scene`); tests replace it."""
     from ..scenes import run_scene as runner
 
-    return runner(scene, outdir, progress=progress, on_frame=on_frame, resume=resume)
+    return runner(scene, outdir, progress=progress, on_frame=on_frame, resume=resume, writer=writer)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -1,5 +1,9 @@
 """Writers for simulation output: VTU frames, PVD collections, JSON and SVG, all atomic.
 
+The meshes of a frame are :mod:`ddbsc.output.meshes`'; a whole run's files (with
+``energies.csv``, checkpoints and the summary, possibly in a writer process) are
+:mod:`ddbsc.output.writer`'s.
+
 Every file is first written to a temporary file in its own directory and then moved into
 place with :func:`os.replace`, so a reader (ParaView, ``ddbsc render``, an interrupted run)
 never sees half a file: a frame either exists completely or not at all, and a ``.pvd``
@@ -17,17 +21,31 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from ..geometry.curve import DiskBSpline
-from ..geometry.region import outline, region_mesh
+from .fields import region_velocity
+from .meshes import OUTLINE_SAMPLES, REGION_GRID, SERIES, SKELETON_SAMPLES
+from .vtk import VTUFormat
 
-#: The series written for every frame, in order; each has its own ``.pvd`` collection.
-SERIES = ("region", "outline", "skeleton", "disks")
-
-#: Resolution of exported geometry: region grid, outline samples, skeleton samples, circle points.
-REGION_GRID = (81, 21)
-OUTLINE_SAMPLES = 200
-SKELETON_SAMPLES = 200
-CIRCLE_POINTS = 48
+__all__ = [
+    "COLLECTION",
+    "SERIES",
+    "FrameWriter",
+    "atomic_write",
+    "disks_frame",
+    "frame_files",
+    "json_default",
+    "outline_frame",
+    "read_pvd",
+    "region_frame",
+    "region_velocity",
+    "skeleton_frame",
+    "svg_animation",
+    "svg_outline",
+    "write_json",
+    "write_mesh",
+    "write_collections",
+    "write_pvd",
+    "write_text",
+]
 
 
 def _file_mode() -> int:
@@ -105,23 +123,26 @@ def write_mesh(path: str | os.PathLike, mesh, compression: str | None = "zlib") 
     )
 
 
-def write_pvd(path: str | os.PathLike, entries: Sequence[tuple[float, str]]) -> Path:
+def write_pvd(path: str | os.PathLike, entries: Sequence[tuple]) -> Path:
     """Atomically write a ParaView collection.
 
     Parameters
     ----------
     path : path-like
-    entries : sequence of (time, file name)
-        File names relative to the ``.pvd``'s directory, in time order.
+    entries : sequence of (time, file name) or (time, file name, part)
+        File names relative to the ``.pvd``'s directory, in time order; ParaView shows the
+        parts of one time step (default 0) as the blocks of a multiblock dataset.
     """
     lines = [
         '<?xml version="1.0"?>',
         '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">',
         "  <Collection>",
     ]
-    for time, name in entries:
+    for time, name, *part in entries:
+        part = int(part[0]) if part else 0
         lines.append(
-            f'    <DataSet timestep="{float(time)!r}" group="" part="0" file={quoteattr(name)}/>'
+            f'    <DataSet timestep="{float(time)!r}" group="" part="{part}" '
+            f"file={quoteattr(name)}/>"
         )
     lines += ["  </Collection>", "</VTKFile>", ""]
     return write_text(path, "\n".join(lines))
@@ -136,71 +157,23 @@ def read_pvd(path: str | os.PathLike) -> list[tuple[float, str]]:
 
 
 # -- geometry as meshes -----------------------------------------------------------------------
-def _merge(parts, cell_type: str):
-    """Concatenate per-curve ``(points (n, 2), cells, point_data)`` into one meshio.Mesh."""
-    import meshio
+def _geometry(curves, materials=None, grid=REGION_GRID):
+    from .meshes import FrameGeometry
 
-    points, cells, data = [], [], {}
-    offset = 0
-    for i, (pts, cl, pdata) in enumerate(parts):
-        points.append(pts)
-        cells.append(cl + offset)
-        pdata = dict(pdata, curve=np.full(len(pts), i, dtype=np.int32))
-        for key, value in pdata.items():
-            data.setdefault(key, []).append(np.asarray(value))
-        offset += len(pts)
-    pts = np.concatenate(points)
-    pts = np.column_stack([pts, np.zeros(len(pts))])
-    return meshio.Mesh(
-        pts,
-        [(cell_type, np.concatenate(cells).astype(np.int64))],
-        point_data={k: np.concatenate(v) for k, v in data.items()},
-    )
+    return FrameGeometry(curves, materials, grid)
 
 
-def _closed_lines(n: int) -> np.ndarray:
-    i = np.arange(n)
-    return np.stack([i, (i + 1) % n], axis=-1)
-
-
-def _open_lines(n: int) -> np.ndarray:
-    i = np.arange(n - 1)
-    return np.stack([i, i + 1], axis=-1)
-
-
-def region_velocity(curve: DiskBSpline, pdot, u, v) -> np.ndarray:
-    """Velocity ``J(u, v) pdot`` of region points, shape ``u.shape + (2,)``."""
-    first, block = curve.jacobian_local(u, v)
-    local = np.asarray(pdot, dtype=float).reshape(-1, 3)[
-        first[..., None] + np.arange(curve.degree + 1)
+def _pdot(curves, velocities):
+    if velocities is None:
+        return [np.zeros(3 * c.n_disks) for c in curves]
+    return [
+        np.zeros(3 * c.n_disks) if v is None else np.asarray(v, float)
+        for c, v in zip(curves, velocities, strict=True)
     ]
-    return np.einsum("...ij,...j->...i", block, local.reshape(local.shape[:-2] + (-1,)))
-
-
-def _density(material, name: str, u, v):
-    if material is None:
-        return np.zeros(np.shape(u))
-    try:
-        value = material.density(name, u, v)
-    except Exception:  # a density given on the assembly grid cannot be sampled elsewhere
-        value = np.mean(getattr(material, name))
-    return np.broadcast_to(np.asarray(value, dtype=float), np.shape(u))
-
-
-def _tension_density(curve: DiskBSpline, material, u, v, h: float = 1e-6):
-    """``1/2 (alpha11 |s_u|^2 + alpha22 |s_v|^2)`` by central differences (one-sided at ends)."""
-    lo, hi = curve.domain
-    up, um = np.minimum(u + h, hi), np.maximum(u - h, lo)
-    vp, vm = np.minimum(v + h, 1.0), np.maximum(v - h, -1.0)
-    su = (curve.evaluate(up, v) - curve.evaluate(um, v)) / (up - um)[..., None]
-    sv = (curve.evaluate(u, vp) - curve.evaluate(u, vm)) / (vp - vm)[..., None]
-    a11 = _density(material, "alpha11", u, v)
-    a22 = _density(material, "alpha22", u, v)
-    return 0.5 * (a11 * np.sum(su**2, axis=-1) + a22 * np.sum(sv**2, axis=-1))
 
 
 def region_frame(curves, velocities=None, materials=None, grid=REGION_GRID):
-    """Triangulated regions (with end caps) of several curves, merged into one mesh.
+    """The region mesh of several curves (see :mod:`ddbsc.output.meshes`) as a meshio.Mesh.
 
     Parameters
     ----------
@@ -208,79 +181,68 @@ def region_frame(curves, velocities=None, materials=None, grid=REGION_GRID):
     velocities : sequence of ndarray (3N,), optional
         Generalized velocities ``pdot``; zero if omitted.
     materials : sequence of Material or None, optional
-        Used for the energy densities; zero densities if omitted.
+        For the energy densities; zero densities if omitted.
     grid : (int, int)
-        Region grid ``(nu, nv)`` of :func:`ddbsc.region_mesh`.
+        Region grid ``(nu, nv)``.
 
     Returns
     -------
     meshio.Mesh
-        Triangles; point data ``u``, ``v``, ``curve`` (index), ``radius`` ``r(u)``,
-        ``velocity`` (n, 2) ``= J pdot``, ``kinetic_energy_density`` ``1/2 mu |J pdot|^2``
-        and ``tension_density`` ``1/2 (alpha11 |s_u|^2 + alpha22 |s_v|^2)``. End-cap points
-        carry the ``(u, v)`` of the end column they continue, and so its velocity and
-        densities.
+        Quads and the caps' corner triangles; ``displacement`` and ``stretch`` are measured
+        from these same curves (zero and one).
     """
-    velocities = velocities if velocities is not None else [None] * len(curves)
-    materials = materials if materials is not None else [None] * len(curves)
-    parts = []
-    for curve, pdot, material in zip(curves, velocities, materials, strict=True):
-        mesh = region_mesh(curve, *grid)
-        u, v = mesh.point_data["u"], mesh.point_data["v"]
-        pdot = np.zeros(3 * curve.n_disks) if pdot is None else pdot
-        vel = region_velocity(curve, pdot, u, v)
-        mu = _density(material, "mu", u, v)
-        data = {
-            "u": u,
-            "v": v,
-            "radius": curve.radius(u),
-            "velocity": vel,
-            "kinetic_energy_density": 0.5 * mu * np.sum(vel**2, axis=-1),
-            "tension_density": _tension_density(curve, material, u, v),
-        }
-        parts.append((mesh.points[:, :2], mesh.cells[0].data, data))
-    return _merge(parts, "triangle")
+    geometry = _geometry(curves, materials, grid)
+    return geometry.region([c.disks for c in curves], _pdot(curves, velocities)).to_meshio()
 
 
 def outline_frame(curves, n_u: int = OUTLINE_SAMPLES):
     """Closed outlines (with end caps) as line cells; point data ``curve``."""
-    parts = []
-    for curve in curves:
-        pts = outline(curve, n_u)
-        parts.append((pts, _closed_lines(len(pts)), {}))
-    return _merge(parts, "line")
+    from .meshes import FrameGeometry
+
+    geometry = FrameGeometry(curves, grid=(2, 2), outline_samples=n_u)
+    return geometry.outline([c.disks for c in curves]).to_meshio()
 
 
 def skeleton_frame(curves, n: int = SKELETON_SAMPLES):
-    """Skeletons ``c(u)`` as line cells; point data ``curve``, ``u`` and ``radius``."""
-    parts = []
-    for curve in curves:
-        u = np.linspace(*curve.domain, n)
-        parts.append((curve.skeleton(u), _open_lines(n), {"u": u, "radius": curve.radius(u)}))
-    return _merge(parts, "line")
+    """Skeletons ``c(u)`` as line cells; point data ``curve``, ``u``, ``radius``, ``velocity``."""
+    from .meshes import FrameGeometry
+
+    geometry = FrameGeometry(curves, grid=(2, 2), skeleton_samples=n)
+    return geometry.skeleton([c.disks for c in curves], _pdot(curves, None)).to_meshio()
 
 
-def disks_frame(curves, n: int = CIRCLE_POINTS):
-    """Control circles as closed line loops; point data ``curve``, ``disk`` and ``radius``."""
-    angles = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
-    ring = np.stack([np.cos(angles), np.sin(angles)], axis=-1)
-    parts = []
-    for curve in curves:
-        d = curve.disks
-        pts = (d[:, None, :2] + d[:, None, 2:3] * ring).reshape(-1, 2)
-        cells = np.concatenate([_closed_lines(n) + k * n for k in range(len(d))])
-        data = {"disk": np.repeat(np.arange(len(d)), n), "radius": np.repeat(d[:, 2], n)}
-        parts.append((pts, cells, data))
-    return _merge(parts, "line")
+def disks_frame(curves, velocities=None):
+    """Control disks as vertices; point data ``curve``, ``disk``, ``radius``, ``diameter``,
+    ``velocity``, ``radius_rate``, ``displacement``."""
+    geometry = _geometry(curves, grid=(2, 2))
+    return geometry.disks([c.disks for c in curves], _pdot(curves, velocities)).to_meshio()
 
 
 # -- time series ----------------------------------------------------------------------------
+#: The collection of every series, as parts of each time step.
+COLLECTION = "run.pvd"
+
+
+def frame_files(index: int) -> dict[str, str]:
+    """File names of frame ``index``, by series."""
+    return {series: f"frame_{index:04d}_{series}.vtu" for series in SERIES}
+
+
+def write_collections(outdir: Path, frames: Sequence[dict]) -> None:
+    """Write ``{series}.pvd`` and ``run.pvd`` listing ``frames`` (records with time, files)."""
+    for series in SERIES:
+        write_pvd(outdir / f"{series}.pvd", [(f["time"], f["files"][series]) for f in frames])
+    entries = [(f["time"], f["files"][s], k) for f in frames for k, s in enumerate(SERIES)]
+    write_pvd(outdir / COLLECTION, entries)
+
+
 class FrameWriter:
-    """Writes the frames of one run and keeps a ``.pvd`` collection per series.
+    """Writes the frames of one run and keeps its ParaView collections.
 
     Frame ``k`` is ``frame_{k:04d}_{series}.vtu`` for each series in :data:`SERIES`; the
-    collections are ``{series}.pvd``. After every frame all collections are rewritten, each
-    listing exactly the frames whose files are all complete.
+    collections are ``{series}.pvd`` and ``run.pvd`` (every series, as parts). Each
+    :meth:`write` rewrites the collections, which list exactly the frames whose files are
+    all complete.
 
     Parameters
     ----------
@@ -288,47 +250,93 @@ class FrameWriter:
         Created if missing.
     grid : (int, int)
         Region grid of the exported mesh.
+    geometry : FrameGeometry, optional
+        The sampling of the run's curves; built from the first frame's curves otherwise
+        (which are then the reference of ``displacement`` and ``stretch``).
     """
 
-    def __init__(self, outdir: str | os.PathLike, grid=REGION_GRID):
+    def __init__(self, outdir: str | os.PathLike, grid=REGION_GRID, geometry=None):
         self.outdir = Path(outdir)
         self.outdir.mkdir(parents=True, exist_ok=True)
         self.grid = tuple(grid)
+        self.geometry = geometry
         self.frames: list[dict] = []
+        self._formats: dict = {}
 
     def write(self, time: float, curves, velocities=None, materials=None, step: int = 0) -> dict:
-        """Write one frame of all series, then the collections; return the frame record."""
-        index = len(self.frames)
-        meshes = {
-            "region": region_frame(curves, velocities, materials, self.grid),
-            "outline": outline_frame(curves),
-            "skeleton": skeleton_frame(curves),
-            "disks": disks_frame(curves),
-        }
-        files = {}
-        for series in SERIES:
-            name = f"frame_{index:04d}_{series}.vtu"
-            write_mesh(self.outdir / name, meshes[series])
-            files[series] = name
-        record = {"index": index, "step": int(step), "time": float(time), "files": files}
-        self.frames.append(record)
+        """Write one frame of curves (DiskBSpline) and the collections; return its record."""
+        if self.geometry is None:
+            self.geometry = _geometry(curves, materials, self.grid)
+        record = self.write_disks(step, time, [c.disks for c in curves], _pdot(curves, velocities))
         self.write_collections()
         return record
 
-    def write_collections(self) -> None:
-        """Rewrite every ``{series}.pvd`` from the completed frames."""
+    def write_disks(self, step: int, time: float, disks, pdot, field_data=None) -> dict:
+        """Write frame ``len(frames)`` from control disks and velocities (one array per curve,
+        in the geometry's order), without the collections; return its record."""
+        index = len(self.frames)
+        meshes = self.geometry.frame(disks, pdot)
+        fields = {"TimeValue": np.array([float(time)]), "step": np.array([int(step)])}
+        fields |= field_data or {}
+        files = frame_files(index)
         for series in SERIES:
-            entries = [(f["time"], f["files"][series]) for f in self.frames]
-            write_pvd(self.outdir / f"{series}.pvd", entries)
+            piece = meshes[series]
+            piece.field_data = fields
+            fmt = self._formats.get(series)
+            if fmt is None:
+                fmt = self._formats[series] = VTUFormat(piece)
+            data = fmt.tobytes(piece)
+            atomic_write(self.outdir / files[series], lambda tmp, d=data: Path(tmp).write_bytes(d))
+        record = {"index": index, "step": int(step), "time": float(time), "files": files}
+        self.frames.append(record)
+        return record
+
+    def write_collections(self) -> None:
+        """Rewrite every ``{series}.pvd`` and ``run.pvd`` from the completed frames."""
+        write_collections(self.outdir, self.frames)
 
 
 # -- SVG ------------------------------------------------------------------------------------
+def _svg_frame(bounds, outlines, width):
+    if bounds is None:
+        pts = np.concatenate(outlines)
+        (x0, y0), (x1, y1) = pts.min(axis=0), pts.max(axis=0)
+        pad = 0.05 * max(x1 - x0, y1 - y0, 1e-12)
+        bounds = (x0 - pad, x1 + pad, y0 - pad, y1 + pad)
+    x0, x1, y0, y1 = bounds
+    height = width * (y1 - y0) / (x1 - x0)
+    return bounds, height, width / (x1 - x0)
+
+
+def _svg_head(width, height, background) -> list[str]:
+    out = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        f'<svg xmlns="http://www.w3.org/2000/svg" width="{width:.0f}" height="{height:.0f}" '
+        f'viewBox="0 0 {width:.3f} {height:.3f}">',
+    ]
+    if background:
+        out.append(f'<rect width="100%" height="100%" fill="{background}"/>')
+    return out
+
+
+def _svg_path(pts, bounds, scale, digits: int = 2) -> str:
+    x0, _, _, y1 = bounds
+    sx = (pts[:, 0] - x0) * scale
+    sy = (y1 - pts[:, 1]) * scale
+    f = f"{{:.{digits}f}} {{:.{digits}f}}"
+    return "M " + " L ".join(f.format(a, b) for a, b in zip(sx, sy, strict=True)) + " Z"
+
+
+def _per_outline(value, n: int) -> list[str]:
+    return [value] * n if isinstance(value, str) else list(value)
+
+
 def svg_outline(
     path: str | os.PathLike,
     outlines: Sequence[np.ndarray],
     bounds: tuple[float, float, float, float] | None = None,
-    fill: str = "#f4a6c0",
-    stroke: str = "#2fbf4a",
+    fill: str | Sequence[str] = "#f4a6c0",
+    stroke: str | Sequence[str] = "#2fbf4a",
     background: str | None = "#1e1e1e",
     width: float = 800.0,
 ) -> Path:
@@ -341,30 +349,64 @@ def svg_outline(
         Closed polygons (first point not repeated).
     bounds : (xmin, xmax, ymin, ymax), optional
         Drawing area in model units; default the outlines' bounding box with a margin.
-    fill, stroke, background : str
-        SVG colours; ``background=None`` leaves it transparent.
+    fill, stroke : str or sequence of str
+        SVG colours, one for all outlines or one per outline.
+    background : str or None
+        SVG colour; None leaves it transparent.
     width : float
         Picture width in pixels; the height keeps the aspect ratio.
     """
-    if bounds is None:
-        pts = np.concatenate(outlines)
-        (x0, y0), (x1, y1) = pts.min(axis=0), pts.max(axis=0)
-        pad = 0.05 * max(x1 - x0, y1 - y0, 1e-12)
-        bounds = (x0 - pad, x1 + pad, y0 - pad, y1 + pad)
-    x0, x1, y0, y1 = bounds
-    height = width * (y1 - y0) / (x1 - x0)
-    scale = width / (x1 - x0)
-    out = [
-        '<?xml version="1.0" encoding="UTF-8"?>',
-        f'<svg xmlns="http://www.w3.org/2000/svg" width="{width:.0f}" height="{height:.0f}" '
-        f'viewBox="0 0 {width:.3f} {height:.3f}">',
-    ]
-    if background:
-        out.append(f'<rect width="100%" height="100%" fill="{background}"/>')
-    for pts in outlines:
-        sx = (pts[:, 0] - x0) * scale
-        sy = (y1 - pts[:, 1]) * scale
-        d = "M " + " L ".join(f"{a:.2f} {b:.2f}" for a, b in zip(sx, sy, strict=True)) + " Z"
-        out.append(f'<path d="{d}" fill="{fill}" stroke="{stroke}" stroke-width="1.5"/>')
+    bounds, height, scale = _svg_frame(bounds, outlines, width)
+    fills, strokes = _per_outline(fill, len(outlines)), _per_outline(stroke, len(outlines))
+    out = _svg_head(width, height, background)
+    for pts, f, s in zip(outlines, fills, strokes, strict=True):
+        d = _svg_path(pts, bounds, scale)
+        out.append(f'<path d="{d}" fill="{f}" stroke="{s}" stroke-width="1.5"/>')
+    out += ["</svg>", ""]
+    return write_text(path, "\n".join(out))
+
+
+def svg_animation(
+    path: str | os.PathLike,
+    frames: Sequence[Sequence[np.ndarray]],
+    durations: Sequence[float],
+    bounds: tuple[float, float, float, float],
+    fill: str | Sequence[str] = "#f4a6c0",
+    stroke: str | Sequence[str] = "#2fbf4a",
+    background: str | None = "#1e1e1e",
+    width: float = 800.0,
+) -> Path:
+    """Write outlines that change from frame to frame as an animated SVG (SMIL, looping).
+
+    Each outline is one ``<path>`` whose ``d`` steps through the frames (``<animate
+    calcMode="discrete">``), each shown for its duration; browsers play it, vector editors
+    open the first frame. Every frame must have the same outlines with the same numbers of
+    points.
+
+    Parameters
+    ----------
+    frames : sequence of sequence of ndarray (n, 2)
+        Per frame, the closed outlines.
+    durations : sequence of float
+        Seconds each frame is shown.
+    bounds, fill, stroke, background, width
+        As for :func:`svg_outline`.
+    """
+    bounds, height, scale = _svg_frame(bounds, frames[0], width)
+    n = len(frames[0])
+    fills, strokes = _per_outline(fill, n), _per_outline(stroke, n)
+    total = float(np.sum(durations))
+    starts = np.concatenate([[0.0], np.cumsum(durations)[:-1]]) / total
+    key_times = ";".join(f"{t:.6f}" for t in starts)
+    out = _svg_head(width, height, background)
+    for k in range(n):
+        values = ";".join(_svg_path(frame[k], bounds, scale, 1) for frame in frames)
+        first = _svg_path(frames[0][k], bounds, scale, 1)
+        out.append(f'<path d="{first}" fill="{fills[k]}" stroke="{strokes[k]}" stroke-width="1.5">')
+        out.append(
+            f'<animate attributeName="d" dur="{total:.4f}s" repeatCount="indefinite" '
+            f'calcMode="discrete" keyTimes="{key_times}" values="{values}"/>'
+        )
+        out.append("</path>")
     out += ["</svg>", ""]
     return write_text(path, "\n".join(out))

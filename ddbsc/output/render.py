@@ -1,12 +1,26 @@
-"""Pictures of a run's output folder: PNG frames, an animated GIF, an energy plot and SVGs.
+"""Pictures of a run's output folder: PNG frames, an animated GIF, a video, an energy plot, SVGs.
 
-Style of the paper's figures: pink region, green outline, white skeleton and red control
-circles on a dark background. A sweep (a folder with ``sweep.json``) is drawn as side-by-side
-panels, one per run. Frames are drawn with pyvista off-screen; where that is impossible (no
-OpenGL) matplotlib draws them instead, with a warning.
+Two styles:
+
+- ``debug`` (the default): the paper's figures, pink region, green outline, white skeleton
+  and red control circles on a dark background, with the time as a title;
+- ``clean``: for animation, the filled shapes with their outline only, no title.
+
+The region of each curve takes the ``color`` of its scene entry (``summary.json``'s
+``colors``) where one is given. ``background`` is a colour or ``"transparent"`` (PNG
+frames with alpha, a WebM or MOV video with alpha). A sweep (a folder with
+``sweep.json``) is drawn as side-by-side panels, one per run. Frames are drawn with
+pyvista off-screen; where that is impossible (no OpenGL) matplotlib draws them instead,
+with a warning.
+
+Playback is in real time by default: the GIF shows every frame for the simulated time
+until the next one, the video resamples the frames at its frame rate; ``speed`` scales
+both (2 plays twice as fast).
 
 Everything goes to ``DIR/render/``: ``frame_0000.png`` ..., ``animation.gif``,
-``energy.png`` and ``svg/[run/]frame_0000.svg`` (the outline of each frame).
+``animation.svg`` (SMIL, plays in a browser; a vector editor opens its first frame),
+``energy.png`` and ``svg/[run/]frame_0000.svg`` (each frame's filled outlines); the video
+wherever ``video`` says.
 """
 
 from __future__ import annotations
@@ -14,17 +28,20 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import math
 import os
 import warnings
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..errors import DDBSCError
-from .export import SERIES, read_pvd, svg_outline
+from .energies import FILE as ENERGIES_FILE
+from .energies import read_energies
+from .export import SERIES, read_pvd, svg_animation, svg_outline
 
 if TYPE_CHECKING:
     import meshio
@@ -34,13 +51,133 @@ REGION = "#f4a6c0"
 OUTLINE = "#35d04f"
 SKELETON = "#ffffff"
 DISKS = "#ff3030"
+CLEAN_BACKGROUND = "#ffffff"
 PANEL_PIXELS = 640
+STYLES = ("debug", "clean")
+#: Video containers and how they are encoded (codec, pixel format, pixel format with alpha).
+VIDEO_FORMATS = {
+    ".mp4": ("libx264", "yuv420p", None),
+    ".webm": ("libvpx-vp9", "yuv420p", "yuva420p"),
+    ".mov": ("prores_ks", "yuv422p10le", "yuva444p10le"),
+}
+#: Frame rate of a video when none is given, and the highest of a GIF (browsers slow down
+#: GIF frames shorter than 20 ms).
+VIDEO_FPS, GIF_MAX_FPS = 30.0, 50.0
+#: Frames per second of playback time in ``animation.svg``, at most.
+SVG_FPS = 25.0
 
 
 class RenderError(DDBSCError):
-    """An output folder that cannot be rendered (missing or unreadable files)."""
+    """An output folder that cannot be rendered (missing or unreadable files), or options
+    that cannot be honoured (a size, a colour, a video format)."""
 
 
+# -- colours and styles -----------------------------------------------------------------------
+def parse_color(text: str, what: str = "colour") -> tuple[float, float, float, float]:
+    """RGBA in [0, 1] of ``"#rrggbb"``, ``"#rgb"``, a matplotlib colour name or ``"transparent"``.
+
+    Raises
+    ------
+    RenderError
+        If the text is no colour.
+    """
+    if isinstance(text, str) and text.strip().lower() in ("transparent", "none"):
+        return (0.0, 0.0, 0.0, 0.0)
+    try:
+        from matplotlib.colors import to_rgba
+
+        return tuple(float(c) for c in to_rgba(text))
+    except ImportError:  # pragma: no cover - matplotlib is part of the render extra
+        value = str(text).lstrip("#")
+        if len(value) == 3:
+            value = "".join(2 * c for c in value)
+        try:
+            return tuple(int(value[i : i + 2], 16) / 255 for i in (0, 2, 4)) + (1.0,)
+        except ValueError:
+            pass
+    except ValueError:
+        pass
+    raise RenderError(f"{what} {text!r}: not a colour (#rrggbb, a name, or transparent)")
+
+
+def _hex(rgba) -> str:
+    return "#" + "".join(f"{round(255 * c):02x}" for c in rgba[:3])
+
+
+def _darker(color: str, amount: float = 0.45) -> str:
+    rgba = parse_color(color)
+    return _hex([c * (1 - amount) for c in rgba[:3]])
+
+
+@dataclass(frozen=True)
+class Style:
+    """How frames are drawn.
+
+    Attributes
+    ----------
+    name : {"debug", "clean"}
+    background : str or None
+        ``"#rrggbb"``; None is transparent.
+    """
+
+    name: str = "debug"
+    background: str | None = BACKGROUND
+
+    @property
+    def debug(self) -> bool:
+        return self.name == "debug"
+
+    def fill(self, colors, curve: int) -> str:
+        """Fill colour of curve ``curve`` (its scene colour, else the region pink)."""
+        if colors and curve < len(colors) and colors[curve]:
+            return _hex(parse_color(colors[curve], f"the colour of curve {curve}"))
+        return REGION
+
+    def stroke(self, colors, curve: int) -> str:
+        """Outline colour: green (debug) or a darker shade of the fill (clean)."""
+        return OUTLINE if self.debug else _darker(self.fill(colors, curve))
+
+    @property
+    def text(self) -> str:
+        rgba = parse_color(self.background) if self.background else (0, 0, 0, 0)
+        return "white" if self.background is None or sum(rgba[:3]) < 1.5 else "black"
+
+
+def make_style(name: str = "debug", background: str | None = None) -> Style:
+    """A :class:`Style` from the command's options (``background`` default per style).
+
+    Raises
+    ------
+    RenderError
+        For an unknown style or a background that is no colour.
+    """
+    if name not in STYLES:
+        raise RenderError(f"style {name!r}: must be one of {', '.join(STYLES)}")
+    if background is None:
+        return Style(name, BACKGROUND if name == "debug" else CLEAN_BACKGROUND)
+    rgba = parse_color(background, "background")
+    return Style(name, None if rgba[3] == 0 else _hex(rgba))
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """``"WxH"`` -> (W, H): even numbers of pixels from 16 to 8192 (what a video needs).
+
+    Raises
+    ------
+    RenderError
+    """
+    try:
+        w, h = (int(x) for x in str(text).lower().split("x"))
+    except ValueError:
+        raise RenderError(f"size {text!r}: not WIDTHxHEIGHT in pixels, e.g. 1280x720") from None
+    if not (16 <= w <= 8192 and 16 <= h <= 8192) or w % 2 or h % 2:
+        raise RenderError(
+            f"size {text!r}: width and height must be even numbers from 16 to 8192 pixels"
+        )
+    return w, h
+
+
+# -- reading a run ------------------------------------------------------------------------------
 @dataclass
 class Series:
     """The frames of one run: per frame, one meshio mesh per series."""
@@ -50,6 +187,13 @@ class Series:
     times: list[float]
     frames: list[dict]
     summary: dict
+    energies: dict = field(default_factory=dict)
+
+    @property
+    def colors(self) -> list:
+        """The scene colour of each curve (None where not given)."""
+        colors = self.summary.get("colors")
+        return list(colors) if isinstance(colors, list) else []
 
 
 def load_run(folder: Path, label: str = "") -> Series:
@@ -58,7 +202,7 @@ def load_run(folder: Path, label: str = "") -> Series:
     Raises
     ------
     RenderError
-        If a collection, a frame or the summary is missing or unreadable.
+        If a collection, a frame, the summary or ``energies.csv`` is missing or unreadable.
     """
     lists = {}
     for name in SERIES:
@@ -83,7 +227,16 @@ def load_run(folder: Path, label: str = "") -> Series:
             raise RenderError(f"{summary_path}: not readable JSON ({err})") from None
         if not isinstance(summary, dict):
             raise RenderError(f"{summary_path}: not a summary written by `ddbsc run`")
-    return Series(label, folder, times, frames, summary)
+    energies = {}
+    csv_path = folder / ENERGIES_FILE
+    if csv_path.is_file():
+        try:
+            energies = read_energies(csv_path)
+        except (ValueError, UnicodeDecodeError) as err:
+            raise RenderError(f"{csv_path}: not an energies table ({err})") from None
+    elif isinstance(summary.get("energies"), dict):  # a folder written before energies.csv
+        energies = {k: np.asarray(v) for k, v in summary["energies"].items()}
+    return Series(label, folder, times, frames, summary, energies)
 
 
 def read_frame(path: Path) -> meshio.Mesh:
@@ -140,11 +293,42 @@ def load_output(folder: str | os.PathLike) -> list[Series]:
     return out
 
 
+# -- frame geometry ---------------------------------------------------------------------------
+_RING = np.linspace(0.0, 2 * np.pi, 49)
+
+
+def disk_circles(mesh) -> list[np.ndarray]:
+    """The control circles of a frame's disks mesh as closed polylines (49, 2) each.
+
+    Reads the disks as vertices with a ``radius`` (and, for folders written before them,
+    as the line loops of the circles).
+    """
+    pts = mesh.points[:, :2]
+    if "vertex" not in {c.type for c in mesh.cells}:  # line loops of the old format
+        segs = mesh.points[mesh.cells[0].data][:, :, :2]
+        return list(segs)
+    ring = np.stack([np.cos(_RING), np.sin(_RING)], -1)
+    radius = np.asarray(mesh.point_data["radius"], dtype=float).ravel()
+    return list(pts[:, None, :] + radius[:, None, None] * ring)
+
+
 def bounds(runs: list[Series], margin: float = 0.06) -> tuple[float, float, float, float]:
     """``(xmin, xmax, ymin, ymax)`` enclosing every frame of every run, with a margin."""
-    pts = np.concatenate(
-        [f[s].points[:, :2] for r in runs for f in r.frames for s in ("region", "disks")]
-    )
+    return frame_bounds([f for r in runs for f in r.frames], margin)
+
+
+def frame_bounds(frames: list[dict], margin: float = 0.06) -> tuple[float, float, float, float]:
+    """``(xmin, xmax, ymin, ymax)`` enclosing frames (meshio meshes by series), with a margin."""
+    parts = []
+    for f in frames:
+        parts.append(f["region"].points[:, :2])
+        d = f["disks"]
+        if "radius" in d.point_data and "vertex" in {c.type for c in d.cells}:
+            rad = np.asarray(d.point_data["radius"], dtype=float).ravel()[:, None]
+            parts += [d.points[:, :2] - rad, d.points[:, :2] + rad]
+        else:
+            parts.append(d.points[:, :2])
+    pts = np.concatenate(parts)
     (x0, y0), (x1, y1) = pts.min(axis=0), pts.max(axis=0)
     pad = margin * max(x1 - x0, y1 - y0, 1e-12)
     return x0 - pad, x1 + pad, y0 - pad, y1 + pad
@@ -155,10 +339,10 @@ def _frame(run: Series, k: int) -> dict:
     return run.frames[min(k, len(run.frames) - 1)]
 
 
-def _outlines(mesh) -> list[np.ndarray]:
-    """The closed outline polygons of a frame's outline mesh, one per curve."""
-    curve = mesh.point_data["curve"]
-    return [mesh.points[curve == c, :2] for c in np.unique(curve)]
+def _outlines(mesh) -> list[tuple[int, np.ndarray]]:
+    """The closed outline polygons of a frame's outline mesh: (curve, points (n, 2))."""
+    curve = np.asarray(mesh.point_data["curve"]).ravel()
+    return [(int(c), mesh.points[curve == c, :2]) for c in np.unique(curve)]
 
 
 def _window(box) -> tuple[int, int]:
@@ -169,10 +353,26 @@ def _window(box) -> tuple[int, int]:
     return int(max(width, 240)) // 2 * 2, int(max(height, 240)) // 2 * 2
 
 
+def _fit(box, w: int, h: int):
+    """The box grown about its centre to the aspect of a ``w x h`` panel."""
+    x0, x1, y0, y1 = box
+    cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+    half_w, half_h = (x1 - x0) / 2, (y1 - y0) / 2
+    if half_w / half_h < w / h:
+        half_w = half_h * w / h
+    else:
+        half_h = half_w * h / w
+    return cx - half_w, cx + half_w, cy - half_h, cy + half_h
+
+
 def _has_colour(image: np.ndarray, colour: str, tol: int = 40) -> bool:
     """True if some pixel of an RGB(A) image is within ``tol`` of ``colour`` (``"#rrggbb"``)."""
     rgb = np.array([int(colour[i : i + 2], 16) for i in (1, 3, 5)])
     return bool(np.any(np.all(np.abs(image[..., :3].astype(int) - rgb) < tol, axis=-1)))
+
+
+def _rgb255(color: str) -> np.ndarray:
+    return np.array([int(color[i : i + 2], 16) for i in (1, 3, 5)], dtype=np.uint8)
 
 
 # -- pyvista --------------------------------------------------------------------------------
@@ -185,117 +385,309 @@ def _quiet_vtk() -> None:
         pass
 
 
-def _draw_pyvista(runs: list[Series], box, pngs: list[Path]) -> list[np.ndarray]:
+def _polylines(pv, loops: list[np.ndarray], closed: bool):
+    """Polylines through the given point lists (closed: back to the first point)."""
+    pts, cells, offset = [], [], 0
+    for loop in loops:
+        n = len(loop)
+        pts.append(loop)
+        ids = list(range(offset, offset + n)) + ([offset] if closed else [])
+        cells += [len(ids), *ids]
+        offset += n
+    points = np.column_stack([np.concatenate(pts), np.zeros(offset)])
+    return pv.PolyData(points, lines=np.array(cells))
+
+
+def _draw_pyvista(runs: list[Series], box, n: int, size, style: Style) -> list[np.ndarray]:
     import pyvista as pv
 
     pv.OFF_SCREEN = True
     _quiet_vtk()
-    w, h = _window(box)
-    plotter = pv.Plotter(off_screen=True, shape=(1, len(runs)), window_size=(w * len(runs), h))
-    plotter.set_background(BACKGROUND)
-    x0, x1, y0, y1 = box
+    w, h = size
+    panel = (w // len(runs), h)
+    plotter = pv.Plotter(off_screen=True, shape=(1, len(runs)), window_size=(w, h))
+    transparent = style.background is None
+    plotter.set_background(style.background or "black")
+    plotter.enable_anti_aliasing("ssaa")  # smooth edges (and alpha for compositing)
+    lw = 2.0  # supersampling draws lines at twice the resolution: twice the width
+    x0, x1, y0, y1 = _fit(box, *panel)
     centre = ((x0 + x1) / 2, (y0 + y1) / 2, 0.0)
+    fills = {(i, c) for i, r in enumerate(runs) for c in range(max(1, len(r.colors)))}
+    fill_colours = {style.fill(runs[i].colors, c) for i, c in fills} | {REGION}
     images = []
     try:
-        for k, png in enumerate(pngs):
+        for k in range(n):
             for i, run in enumerate(runs):
                 plotter.subplot(0, i)
                 frame = _frame(run, k)
-                meshes = {s: pv.from_meshio(frame[s]) for s in SERIES}
+                region = pv.from_meshio(frame["region"])
+                curve = np.asarray(region.point_data["curve"]).astype(int).ravel()
+                colours = np.array(
+                    [_rgb255(style.fill(run.colors, c)) for c in range(curve.max() + 1)]
+                )
+                region.point_data["rgb"] = colours[curve]
                 plotter.add_mesh(
-                    meshes["region"], name="region", color=REGION, lighting=False, render=False
+                    region, name="region", scalars="rgb", rgb=True, lighting=False, render=False
                 )
+                loops = _outlines(frame["outline"])
+                outline = _polylines(pv, [p for _, p in loops], closed=True)
+                strokes = np.array([_rgb255(style.stroke(run.colors, c)) for c, _ in loops])
+                outline.cell_data["rgb"] = strokes
                 plotter.add_mesh(
-                    meshes["outline"], name="outline", color=OUTLINE, line_width=3, render=False
+                    outline,
+                    name="outline",
+                    scalars="rgb",
+                    rgb=True,
+                    line_width=lw * (3 if style.debug else 2),
+                    render=False,
                 )
-                plotter.add_mesh(
-                    meshes["skeleton"], name="skeleton", color=SKELETON, line_width=2, render=False
-                )
-                plotter.add_mesh(
-                    meshes["disks"], name="disks", color=DISKS, line_width=1.5, render=False
-                )
-                title = f"{run.label}  t = {run.times[min(k, len(run.times) - 1)]:.3f} s"
-                plotter.add_text(
-                    title.strip(), font_size=9, color="white", name="title", render=False
-                )
+                if style.debug:
+                    plotter.add_mesh(
+                        pv.from_meshio(frame["skeleton"]),
+                        name="skeleton",
+                        color=SKELETON,
+                        line_width=lw * 2,
+                        render=False,
+                    )
+                    plotter.add_mesh(
+                        _polylines(pv, disk_circles(frame["disks"]), closed=False),
+                        name="disks",
+                        color=DISKS,
+                        line_width=lw * 1.5,
+                        render=False,
+                    )
+                    title = f"{run.label}  t = {run.times[min(k, len(run.times) - 1)]:.3f} s"
+                    plotter.add_text(
+                        title.strip(), font_size=9, color=style.text, name="title", render=False
+                    )
                 plotter.camera.focal_point = centre
                 plotter.camera.position = (centre[0], centre[1], 10.0 * (x1 - x0))
                 plotter.camera.up = (0.0, 1.0, 0.0)
                 plotter.enable_parallel_projection()
-                plotter.camera.parallel_scale = max((y1 - y0) / 2, (x1 - x0) / 2 * h / w)
+                plotter.camera.parallel_scale = (y1 - y0) / 2
             plotter.render()
-            image = plotter.screenshot(str(png), return_img=True)
-            if k == 0 and not _has_colour(image, REGION):
+            image = plotter.screenshot(None, transparent_background=transparent, return_img=True)
+            if k == 0 and not any(_has_colour(image, c) for c in fill_colours):
                 # a broken OpenGL context can render nothing without raising
                 raise RuntimeError("pyvista rendered an empty picture")
-            images.append(image)
+            images.append(np.ascontiguousarray(image))
     finally:
         plotter.close()
     return images
 
 
 # -- matplotlib -------------------------------------------------------------------------------
-def draw_frame(ax, frame: dict, box, scale: float = 1.0) -> None:
-    """Draw one frame (meshes by series) on a matplotlib axis in the paper's style.
+def draw_frame(
+    ax, frame: dict, box, scale: float = 1.0, style: Style | None = None, colors=None
+) -> None:
+    """Draw one frame (meshes by series) on a matplotlib axis.
 
-    ``box`` is ``(x0, x1, y0, y1)``; ``scale`` multiplies the line widths.
+    ``box`` is ``(x0, x1, y0, y1)``; ``scale`` multiplies the line widths; ``style``
+    (default debug, the paper's) and the curves' ``colors`` as in :class:`Style`.
     """
     from matplotlib.collections import LineCollection
 
-    ax.set_facecolor(BACKGROUND)
-    for poly in _outlines(frame["outline"]):
-        ax.fill(poly[:, 0], poly[:, 1], color=REGION, zorder=1)
+    style = style or Style()
+    ax.set_facecolor(style.background or (0, 0, 0, 0))
+    for curve, poly in _outlines(frame["outline"]):
+        ax.fill(poly[:, 0], poly[:, 1], color=style.fill(colors, curve), zorder=1, lw=0)
         closed = np.vstack([poly, poly[:1]])
-        ax.plot(closed[:, 0], closed[:, 1], color=OUTLINE, lw=2 * scale, zorder=2)
-    for name, colour, lw in (("skeleton", SKELETON, 1.5), ("disks", DISKS, 1.0)):
-        mesh = frame[name]
+        lw = (2 if style.debug else 1.5) * scale
+        ax.plot(closed[:, 0], closed[:, 1], color=style.stroke(colors, curve), lw=lw, zorder=2)
+    if style.debug:
+        mesh = frame["skeleton"]
         segs = mesh.points[mesh.cells[0].data][:, :, :2]
-        ax.add_collection(LineCollection(segs, colors=colour, linewidths=lw * scale, zorder=3))
+        ax.add_collection(LineCollection(segs, colors=SKELETON, linewidths=1.5 * scale, zorder=3))
+        circles = disk_circles(frame["disks"])
+        ax.add_collection(LineCollection(circles, colors=DISKS, linewidths=1.0 * scale, zorder=3))
     ax.set_xlim(box[0], box[1])
     ax.set_ylim(box[2], box[3])
     ax.set_aspect("equal")
     ax.axis("off")
 
 
-def _draw_matplotlib(runs: list[Series], box, pngs: list[Path]) -> list[np.ndarray]:
+def _draw_matplotlib(runs: list[Series], box, n: int, size, style: Style) -> list[np.ndarray]:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    w, h = _window(box)
-    x0, x1, y0, y1 = box
+    w, h = size
+    dpi = 100
+    panel = _fit(box, w // len(runs), h)
     images = []
-    for k, png in enumerate(pngs):
-        fig, axes = plt.subplots(1, len(runs), figsize=(w * len(runs) / 100, h / 100), dpi=100)
-        fig.patch.set_facecolor(BACKGROUND)
-        for ax, run in zip(np.atleast_1d(axes), runs, strict=True):
-            draw_frame(ax, _frame(run, k), box)
-            t = run.times[min(k, len(run.times) - 1)]
-            ax.set_title(f"{run.label}  t = {t:.3f} s".strip(), color="white", fontsize=9)
-        fig.savefig(png, facecolor=BACKGROUND)
+    for k in range(n):
+        fig = plt.figure(figsize=(w / dpi, h / dpi), dpi=dpi)
+        fig.patch.set_facecolor(style.background or (0, 0, 0, 0))
+        for i, run in enumerate(runs):
+            ax = fig.add_axes((i / len(runs), 0.0, 1.0 / len(runs), 1.0))
+            draw_frame(ax, _frame(run, k), panel, style=style, colors=run.colors)
+            ax.set_xlim(panel[0], panel[1])
+            ax.set_ylim(panel[2], panel[3])
+            if style.debug:
+                t = run.times[min(k, len(run.times) - 1)]
+                ax.text(
+                    0.02,
+                    0.98,
+                    f"{run.label}  t = {t:.3f} s".strip(),
+                    color=style.text,
+                    fontsize=9,
+                    transform=ax.transAxes,
+                    va="top",
+                )
         fig.canvas.draw()
-        images.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
+        image = np.asarray(fig.canvas.buffer_rgba()).copy()
         plt.close(fig)
+        images.append(image if style.background is None else image[..., :3].copy())
     return images
+
+
+# -- timing -------------------------------------------------------------------------------------
+def playback(times, speed: float = 1.0, fps: float | None = None):
+    """Which frame to show at each step of an animation, and for how long.
+
+    Parameters
+    ----------
+    times : sequence of float
+        Simulated time of each frame, increasing.
+    speed : float
+        Playback speed: 1 is real time, 2 twice as fast.
+    fps : float, optional
+        Resample at this frame rate (a video's); by default every frame is shown for the
+        simulated time until the next one (the last for the mean interval), resampled at
+        :data:`GIF_MAX_FPS` where frames are closer than that.
+
+    Returns
+    -------
+    indices : list of int
+        Frame shown at each step.
+    durations : list of float
+        Seconds each step is shown.
+    """
+    t = np.asarray(times, dtype=float)
+    if not (np.isfinite(speed) and speed > 0):
+        raise RenderError(f"speed must be a number > 0, got {speed}")
+    if fps is not None and not (np.isfinite(fps) and fps > 0):
+        raise RenderError(f"fps must be a number > 0, got {fps}")
+    if len(t) == 1:
+        return [0], [1.0 / (fps or VIDEO_FPS)]
+    span = (t[-1] - t[0]) / speed
+    gaps = np.diff(t) / speed
+    if fps is None and gaps.min() >= 1.0 / GIF_MAX_FPS:
+        return list(range(len(t))), [*gaps.tolist(), float(gaps.mean())]
+    rate = fps or GIF_MAX_FPS
+    count = int(math.floor(span * rate + 1e-9)) + 1
+    clock = t[0] + np.arange(count) * speed / rate
+    indices = np.searchsorted(t, clock + 1e-9 * (t[-1] - t[0]), side="right") - 1
+    return indices.tolist(), [1.0 / rate] * count
+
+
+def _centiseconds(durations) -> list[int]:
+    """Durations in milliseconds on GIF's 10 ms grid, rounded without drifting."""
+    ends = np.round(np.cumsum(durations) * 100.0).astype(int)
+    cs = np.diff(np.concatenate([[0], ends]))
+    return (np.maximum(cs, 2) * 10).tolist()
+
+
+def write_gif(path: Path, images: list[np.ndarray], fps=None, durations=None) -> Path:
+    """Animated GIF of equally sized RGB(A) frames, looping.
+
+    Give ``durations`` (seconds per frame) or a frame rate ``fps``.
+    """
+    import imageio.v3 as iio
+
+    if durations is None:
+        durations = [1.0 / float(fps)] * len(images)
+    ms = _centiseconds(durations)
+    frames = np.stack(images)
+    kwargs = {"duration": ms if len(ms) > 1 else ms[0], "loop": 0}
+    if frames.shape[-1] == 4:
+        kwargs["disposal"] = 2  # transparent frames: clear before drawing the next one
+    iio.imwrite(path, frames, extension=".gif", **kwargs)
+    return path
+
+
+def check_video(path: Path, alpha: bool) -> None:
+    """Raise :class:`RenderError` if a video cannot be written at ``path`` (its suffix, an
+    alpha channel in MP4, imageio-ffmpeg missing), before any frame is drawn."""
+    suffix = path.suffix.lower()
+    if suffix not in VIDEO_FORMATS:
+        raise RenderError(
+            f"{path}: a video must end in {', '.join(VIDEO_FORMATS)} (MP4: H.264, WebM: VP9, "
+            "MOV: ProRes)"
+        )
+    if alpha and VIDEO_FORMATS[suffix][2] is None:
+        raise RenderError(
+            f"{path}: MP4 (H.264) has no alpha channel; for a transparent background write "
+            ".webm or .mov, or give the background a colour"
+        )
+    try:
+        import imageio_ffmpeg  # noqa: F401
+    except ImportError:
+        raise RenderError('a video needs imageio-ffmpeg: pip install "ddbsc[render]"') from None
+    if not path.parent.is_dir():
+        raise RenderError(f"{path}: no folder {path.parent} to write the video to")
+
+
+def write_video(path: Path, images: list[np.ndarray], fps: float) -> Path:
+    """A video of equally sized frames: ``.mp4`` (H.264), ``.webm`` (VP9) or ``.mov``
+    (ProRes); RGBA frames keep their alpha in WebM and MOV.
+
+    Raises
+    ------
+    RenderError
+        For another suffix, an alpha channel in MP4, or without ``imageio-ffmpeg``.
+    """
+    path = Path(path)
+    alpha = images[0].shape[-1] == 4
+    check_video(path, alpha)
+    import imageio_ffmpeg
+
+    codec, pixels, alpha_pixels = VIDEO_FORMATS[path.suffix.lower()]
+    h, w = images[0].shape[:2]
+    params = ["-profile:v", "4444"] if codec == "prores_ks" and alpha else []
+    if codec == "libvpx-vp9":
+        params += ["-b:v", "0", "-crf", "30"]
+    writer = imageio_ffmpeg.write_frames(
+        str(path),
+        (w, h),
+        pix_fmt_in="rgba" if alpha else "rgb24",
+        pix_fmt_out=alpha_pixels if alpha else pixels,
+        fps=fps,
+        codec=codec,
+        macro_block_size=1,
+        output_params=params or None,
+        quality=None if codec != "libx264" else 8,
+    )
+    writer.send(None)
+    try:
+        for image in images:
+            writer.send(np.ascontiguousarray(image))
+    finally:
+        writer.close()
+    return path
 
 
 # -- plots and files --------------------------------------------------------------------------
 def energy_plot(runs: list[Series], path: Path) -> Path | None:
-    """Energies against time from each run's ``summary.json`` (one panel per run)."""
+    """Energies against time from each run's ``energies.csv`` (one panel per run)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    runs = [r for r in runs if r.summary.get("energies", {}).get("time")]
+    runs = [r for r in runs if len(r.energies.get("time", ()))]
     if not runs:
         return None
     fig, axes = plt.subplots(1, len(runs), figsize=(5 * len(runs), 3.6), squeeze=False)
     for ax, run in zip(axes[0], runs, strict=True):
-        e = run.summary["energies"]
+        e = run.energies
         for key in ("kinetic", "potential", "total", "dissipated", "work"):
-            ax.plot(e["time"], e[key], label=key, lw=2 if key == "total" else 1)
+            if key in e:
+                ax.plot(e["time"], e[key], label=key, lw=2 if key == "total" else 1)
+        for key in ("tension", "rigidity"):
+            if key in e:
+                ax.plot(e["time"], e[key], label=key, lw=1, ls="--")
         ax.set_xlabel("time [s]")
         ax.set_ylabel("energy")
         ax.set_title(f"{run.summary.get('scene', '')} {run.label}".strip())
@@ -307,16 +699,22 @@ def energy_plot(runs: list[Series], path: Path) -> Path | None:
     return path
 
 
-def write_gif(path: Path, images: list[np.ndarray], fps: float) -> Path:
-    """Animated GIF of equally sized RGB frames, looping."""
+def _write_png(path: Path, image: np.ndarray) -> None:
     import imageio.v3 as iio
 
-    iio.imwrite(path, np.stack(images), extension=".gif", duration=1000.0 / fps, loop=0)
-    return path
+    iio.imwrite(path, image, extension=".png")
 
 
 def render(
-    folder: str | os.PathLike, backend: str = "auto", fps: float = 10.0
+    folder: str | os.PathLike,
+    backend: str = "auto",
+    fps: float | None = None,
+    *,
+    speed: float = 1.0,
+    size: tuple[int, int] | None = None,
+    style: str = "debug",
+    background: str | None = None,
+    video: str | os.PathLike | None = None,
 ) -> dict[str, list[Path]]:
     """Render an output folder of ``ddbsc run``.
 
@@ -326,21 +724,37 @@ def render(
         A run folder, or a sweep folder with ``sweep.json``.
     backend : {"auto", "pyvista", "matplotlib"}
         ``"auto"`` tries pyvista and falls back to matplotlib with a warning.
-    fps : float
-        Frame rate of the GIF.
+    fps : float, optional
+        Frame rate of the GIF and the video (default: the GIF shows each frame for its
+        simulated interval, the video is at :data:`VIDEO_FPS`); playback is real time at
+        any rate.
+    speed : float
+        Playback speed (1: real time).
+    size : (int, int), optional
+        Width and height of the pictures in pixels (default: 640 for the longer side of a
+        panel).
+    style : {"debug", "clean"}
+    background : str, optional
+        A colour or ``"transparent"``; default dark (debug) or white (clean).
+    video : path-like, optional
+        Also write a video there (``.mp4``, ``.webm`` or ``.mov``).
 
     Returns
     -------
     dict
-        Written files by kind: ``"png"``, ``"gif"``, ``"energy"``, ``"svg"``.
+        Written files by kind: ``"png"``, ``"gif"``, ``"video"``, ``"energy"``, ``"svg"``
+        (the per-frame outlines and ``animation.svg``).
 
     Raises
     ------
     RenderError
-        If the folder holds no completed frames.
+        If the folder holds no completed frames, or an option cannot be honoured.
     """
     if backend not in ("auto", "pyvista", "matplotlib"):
         raise ValueError(f"backend must be auto, pyvista or matplotlib, got {backend!r}")
+    look = make_style(style, background)
+    if video is not None:
+        check_video(Path(video), look.background is None)
     runs = load_output(folder)
     out = Path(folder) / "render"
     out.mkdir(exist_ok=True)
@@ -348,11 +762,18 @@ def render(
         old.unlink()
     box = bounds(runs)
     n = max(len(r.frames) for r in runs)
+    svg_width = 800.0  # pixels of a panel's SVG, unless a size is given
+    if size is None:
+        w, h = _window(box)
+        size = (w * len(runs), h)
+    else:
+        size = (int(size[0]), int(size[1]))
+        svg_width = float(size[0] // len(runs))
     pngs = [out / f"frame_{k:04d}.png" for k in range(n)]
     images = None
     if backend in ("auto", "pyvista"):
         try:
-            images = _draw_pyvista(runs, box, pngs)
+            images = _draw_pyvista(runs, box, n, size, look)
         except Exception as err:
             if backend == "pyvista":
                 raise
@@ -363,15 +784,59 @@ def render(
                 stacklevel=2,
             )
     if images is None:
-        images = _draw_matplotlib(runs, box, pngs)
-    written = {"png": pngs, "gif": [write_gif(out / "animation.gif", images, fps)]}
+        images = _draw_matplotlib(runs, box, n, size, look)
+    for png, image in zip(pngs, images, strict=True):
+        _write_png(png, image)
+    times = max(runs, key=lambda r: len(r.times)).times
+    indices, durations = playback(times, speed, fps)
+    gif = write_gif(out / "animation.gif", [images[i] for i in indices], durations=durations)
+    written = {"png": pngs, "gif": [gif], "video": []}
+    if video is not None:
+        vi, _ = playback(times, speed, fps or VIDEO_FPS)
+        written["video"] = [write_video(Path(video), [images[i] for i in vi], fps or VIDEO_FPS)]
     energy = energy_plot(runs, out / "energy.png")
     written["energy"] = [energy] if energy else []
     written["svg"] = []
+    width = svg_width
     for run in runs:
         svg_dir = out / "svg" / run.label if run.label else out / "svg"
         svg_dir.mkdir(parents=True, exist_ok=True)
         for k, frame in enumerate(run.frames):
             path = svg_dir / f"frame_{k:04d}.svg"
-            written["svg"].append(svg_outline(path, _outlines(frame["outline"]), box))
+            written["svg"].append(_svg_frame(path, frame, run, box, look, width))
+    longest = max(runs, key=lambda r: len(r.frames))
+    written["svg"].append(_svg_animation(out / "animation.svg", longest, box, look, speed, width))
     return written
+
+
+def _svg_frame(path, frame, run: Series, box, style: Style, width) -> Path:
+    loops = _outlines(frame["outline"])
+    return svg_outline(
+        path,
+        [p for _, p in loops],
+        box,
+        fill=[style.fill(run.colors, c) for c, _ in loops],
+        stroke=[style.stroke(run.colors, c) for c, _ in loops],
+        background=style.background,
+        width=width,
+    )
+
+
+def _svg_animation(path, run: Series, box, style: Style, speed: float, width) -> Path:
+    indices, durations = playback(run.times, speed, min(SVG_FPS, GIF_MAX_FPS))
+    if len(run.times) > 1:
+        natural, dn = playback(run.times, speed)
+        if len(natural) <= len(indices):  # fewer, uneven frames: keep them as they are
+            indices, durations = natural, dn
+    loops = [_outlines(run.frames[i]["outline"]) for i in indices]
+    curves = [c for c, _ in loops[0]]
+    return svg_animation(
+        path,
+        [[p for _, p in frame] for frame in loops],
+        durations,
+        box,
+        fill=[style.fill(run.colors, c) for c in curves],
+        stroke=[style.stroke(run.colors, c) for c in curves],
+        background=style.background,
+        width=width,
+    )

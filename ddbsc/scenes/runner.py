@@ -3,18 +3,27 @@
 Output of one run (``outdir``)::
 
     frame_0000_region.vtu ... frame_0000_disks.vtu   one file per series and saved frame
-    region.pvd outline.pvd skeleton.pvd disks.pvd    ParaView collections (completed frames)
-    summary.json                                     energies, parameters, timings, versions
+    run.pvd                                          ParaView collection of every series
+    region.pvd outline.pvd skeleton.pvd disks.pvd    ParaView collections, one per series
+    energies.csv                                     energies, one row per step
+    summary.json                                     parameters, final energies, timings
     checkpoint.npz                                   state at the last saved frame (resume)
+
+(:mod:`ddbsc.output.meshes` describes the meshes and their fields,
+:mod:`ddbsc.output.energies` the columns of ``energies.csv``.) The files are written by
+:mod:`ddbsc.output.writer`, in a process of its own where it can: the stepping loop hands
+each frame over and goes on.
 
 A sweep writes one such folder per value, named by the value (``alpha=40``), and a
 ``sweep.json`` listing them.
 
-``checkpoint.npz`` is rewritten (atomically) after every saved frame. It holds
-:meth:`~ddbsc.Simulation.checkpoint` of every simulation (batch), the step, the frame list,
-the energies so far and a hash of the run's validated scene document, so that
-``run_scene(..., resume=True)`` (``ddbsc run SCENE --resume DIR``) continues an interrupted
-run and ends with the same files and the same final state as an uninterrupted one.
+``checkpoint.npz`` is rewritten (atomically) after every saved frame, after the frame and
+the energy rows before it. It holds :meth:`~ddbsc.Simulation.checkpoint` of every
+simulation (batch), the step, the frame list and a hash of the run's validated scene
+document, so that ``run_scene(..., resume=True)`` (``ddbsc run SCENE --resume DIR``)
+continues an interrupted run (from the checkpoint's frames and the rows of
+``energies.csv`` up to its step) and ends with the same files and the same final state as
+an uninterrupted one.
 """
 
 from __future__ import annotations
@@ -33,17 +42,20 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import CheckpointError
-from ..output.export import SERIES, FrameWriter, atomic_write, json_default, write_json
+from ..output.export import COLLECTION, SERIES, json_default, write_collections, write_json
 from .loader import Run, Scene
 
 ENERGIES = ("kinetic", "potential", "dissipated", "work")
 
-#: Seconds between rewrites of ``summary.json`` while a run goes on (it is always written
-#: when the run completes, fails or is interrupted).
-SUMMARY_EVERY_S = 2.0
+#: Seconds between rewrites of ``summary.json`` with a checkpoint while a run goes on (it is
+#: always written when the run completes, fails or is interrupted).
+SUMMARY_EVERY_S = 1.0
 
 CHECKPOINT = "checkpoint.npz"
-CHECKPOINT_FORMAT = 1
+#: 2: the energies moved to ``energies.csv`` (1 held them, every step, in the checkpoint).
+CHECKPOINT_FORMAT = 2
+#: Version of the layout of ``summary.json``.
+SUMMARY_FORMAT = 2
 
 
 class Progress:
@@ -118,6 +130,7 @@ def _clean(outdir: Path, keep: int = 0) -> None:
         if not keep:
             (outdir / f"{series}.pvd").unlink(missing_ok=True)
     if not keep:
+        (outdir / COLLECTION).unlink(missing_ok=True)
         (outdir / CHECKPOINT).unlink(missing_ok=True)
     for path in outdir.glob(".*.tmp"):
         path.unlink(missing_ok=True)
@@ -129,29 +142,21 @@ def scene_hash(run: Run) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
-def write_checkpoint(path: Path, run: Run, sims, step: int, frames, energies) -> Path:
-    """Atomically write the checkpoint of a run at ``step`` (see the module docstring)."""
+def checkpoint_arrays(digest: str, sims, step: int, frames) -> dict:
+    """The checkpoint of a run at ``step`` (see the module docstring), as arrays for
+    ``np.savez``; ``digest`` is :func:`scene_hash` of the run, ``frames`` (step, time) pairs."""
     arrays = {
         "format": np.array(CHECKPOINT_FORMAT),
-        "scene_hash": np.array(scene_hash(run)),
+        "scene_hash": np.array(digest),
         "step": np.array(int(step)),
         "batches": np.array(len(sims)),
         # binary arrays, not JSON: cheap to write after every frame, and exact
-        "frame_steps": np.array([f["step"] for f in frames], dtype=np.int64),
-        "frame_times": np.array([f["time"] for f in frames], dtype=float),
-    }
-    arrays |= {
-        f"energies.{key}": np.array(values, dtype=np.int64 if key == "step" else float)
-        for key, values in energies.items()
+        "frame_steps": np.array([f[0] for f in frames], dtype=np.int64),
+        "frame_times": np.array([f[1] for f in frames], dtype=float),
     }
     for i, sim in enumerate(sims):
         arrays |= {f"batch{i}.{key}": value for key, value in sim.checkpoint().items()}
-
-    def write(tmp):
-        with open(tmp, "wb") as fh:
-            np.savez(fh, **arrays)
-
-    return atomic_write(path, write)
+    return arrays
 
 
 def read_checkpoint(path: Path, run: Run) -> dict:
@@ -160,8 +165,8 @@ def read_checkpoint(path: Path, run: Run) -> dict:
     Returns
     -------
     dict
-        ``step`` (int), ``frames`` (list of frame records), ``energies`` (dict of lists) and
-        ``batches`` (one dict of arrays per simulation, for :meth:`Simulation.restore`).
+        ``step`` (int), ``frames`` (list of frame records) and ``batches`` (one dict of
+        arrays per simulation, for :meth:`Simulation.restore`).
 
     Raises
     ------
@@ -194,15 +199,7 @@ def read_checkpoint(path: Path, run: Run) -> dict:
             }
             for i, (step, t) in enumerate(zip(steps, times, strict=True))
         ]
-        energies = {}
-        for key in ("step", "time", "total", *ENERGIES):
-            values = contents[f"energies.{key}"]
-            if values.ndim != 1:
-                raise ValueError(f"energies.{key} has shape {values.shape}, expected (steps,)")
-            energies[key] = values.tolist()
-        if len({len(v) for v in energies.values()}) != 1:
-            raise ValueError("energy lists of different lengths")
-        out = {"step": int(contents["step"]), "frames": frames, "energies": energies}
+        out = {"step": int(contents["step"]), "frames": frames}
         n = int(contents["batches"])
         present = {k.split(".", 1)[0] for k in contents if k.startswith("batch") and "." in k}
         if present != {f"batch{i}" for i in range(n)}:  # also bounds the loop below
@@ -234,12 +231,10 @@ def read_checkpoint(path: Path, run: Run) -> dict:
 
 def _inconsistency(checkpoint: dict, folder: Path) -> str | None:
     """What makes a checkpoint disagree with itself or with its folder, or None."""
-    step, frames, energies = checkpoint["step"], checkpoint["frames"], checkpoint["energies"]
+    step, frames = checkpoint["step"], checkpoint["frames"]
     if step < 0:
         return f"negative step {step}"
-    if len(energies["step"]) != step + 1:
-        return f"{len(energies['step'])} energy records for {step + 1} states"
-    times = [f["time"] for f in frames] + energies["time"]
+    times = [f["time"] for f in frames]
     if not all(np.isfinite(times)):
         return "non-finite times"
     frame_steps = [f["step"] for f in frames]
@@ -260,6 +255,7 @@ def run_scene(
     progress: bool = True,
     on_frame: Callable[[dict], None] | None = None,
     resume: bool = False,
+    writer: str = "auto",
 ) -> list[dict]:
     """Run every run of a scene and write its output.
 
@@ -276,6 +272,9 @@ def run_scene(
         Continue an interrupted run in ``outdir`` from its ``checkpoint.npz`` (the frames
         written so far are kept). Runs of a sweep that had not started yet start from the
         beginning, completed ones are kept as they are.
+    writer : {"auto", "background", "inline"}
+        Where the files are written (:func:`ddbsc.output.writer.open_output`): ``"auto"``
+        in a writer process where one can be started, otherwise in this one.
 
     Returns
     -------
@@ -298,7 +297,13 @@ def run_scene(
     if not scene.is_sweep:
         return [
             run_one(
-                scene, scene.runs[0], outdir, progress=progress, on_frame=on_frame, resume=resume
+                scene,
+                scene.runs[0],
+                outdir,
+                progress=progress,
+                on_frame=on_frame,
+                resume=resume,
+                writer=writer,
             )
         ]
     if resume and not (outdir / "sweep.json").is_file():
@@ -320,9 +325,15 @@ def run_scene(
             progress=progress,
             on_frame=on_frame,
             resume=resume and (outdir / run.label / CHECKPOINT).is_file(),
+            writer=writer,
         )
         for run in scene.runs
     ]
+
+
+def _colors(run: Run) -> list[str | None]:
+    """The ``color`` of each curve of the scene document (None where not given)."""
+    return [c.get("color") for c in run.document.get("curves", [])]
 
 
 def run_one(
@@ -333,16 +344,35 @@ def run_one(
     progress: bool = True,
     on_frame: Callable[[dict], None] | None = None,
     resume: bool = False,
+    writer: str = "auto",
 ) -> dict:
     """Run one simulation of a scene into ``outdir``; see :func:`run_scene`."""
     from ..dynamics.simulation import HINT
     from ..errors import CurveError, SimulationError
+    from ..output.energies import FILE as ENERGIES_FILE
+    from ..output.energies import CurveEnergies, truncate_energies
+    from ..output.meshes import REGION_GRID, FrameGeometry
+    from ..output.writer import ROWS_EVERY, WriterConfig, open_output
 
     start = time.perf_counter()
     outdir.mkdir(parents=True, exist_ok=True)
     checkpoint = read_checkpoint(outdir / CHECKPOINT, run) if resume else None
     batches = run.batches()
     sims = [sim for sim, _ in batches]
+    order = [i for _, members in batches for i in members]
+    inverse = np.argsort(order)  # body order -> strand position
+
+    def per_curve(arrays):
+        """(S 3N,) arrays of the batches -> one (N, 3) array per body, in body order."""
+        strands = [
+            q.reshape(-1, 3)
+            for a, sim in zip(arrays, sims, strict=True)
+            for q in a.reshape(sim.n_strands, -1)
+        ]
+        return [strands[j] for j in inverse]
+
+    # The reference of displacement and stretch: the initial state (before a restore).
+    initial = per_curve([sim.state.p for sim in sims])
     if checkpoint is not None:
         if len(checkpoint["batches"]) != len(sims):
             raise CheckpointError(
@@ -357,15 +387,35 @@ def run_one(
                 f"{outdir / CHECKPOINT}: damaged checkpoint, cannot resume ({err}); run the "
                 "scene again without --resume"
             ) from None
+        try:  # the rows written after the checkpoint go, as its later frames do
+            truncate_energies(outdir / ENERGIES_FILE, checkpoint["step"])
+        except (OSError, ValueError) as err:
+            raise CheckpointError(
+                f"{outdir / ENERGIES_FILE}: cannot resume ({err}); run the scene again "
+                "without --resume"
+            ) from None
     _clean(outdir, keep=len(checkpoint["frames"]) if checkpoint else 0)
-    order = [i for _, members in batches for i in members]
-    inverse = np.argsort(order)  # strand position -> body order
-    writer = FrameWriter(outdir, run.export_grid or (81, 21))
     if checkpoint is not None:
-        writer.frames.extend(checkpoint["frames"])
-        writer.write_collections()  # drop frames written after the checkpoint
-    materials = [b.material for b in run.bodies]
+        write_collections(outdir, checkpoint["frames"])  # drop frames written after it
+    geometry = FrameGeometry(
+        [b.curve for b in run.bodies],
+        [b.material for b in run.bodies],
+        run.export_grid or REGION_GRID,
+    )
+    geometry.set_reference(initial)
+    names = [b.name for b in run.bodies]
+    config = WriterConfig(
+        str(outdir),
+        geometry,
+        CurveEnergies(sims, order),
+        names,
+        frames=checkpoint["frames"] if checkpoint else [],
+        append=checkpoint is not None,
+    )
+    digest = scene_hash(run)
+    sent = [(f["step"], f["time"]) for f in checkpoint["frames"]] if checkpoint else []
     summary = {
+        "format": SUMMARY_FORMAT,
         "scene": scene.name,
         "description": scene.description,
         "source": str(scene.source),
@@ -383,98 +433,141 @@ def run_one(
             "grid": run.grid,
             "scene": run.document,
         },
-        "curves": [b.name for b in run.bodies],
-        "energy_note": "sums over all curves; total = kinetic + potential",
-        "energies": checkpoint["energies"]
-        if checkpoint
-        else {"step": [], "time": [], "total": []} | {k: [] for k in ENERGIES},
-        "frames": writer.frames,
+        "curves": names,
+        "colors": _colors(run),
+        "files": {
+            "energies": ENERGIES_FILE,
+            "collection": COLLECTION,
+            "series": {s: f"{s}.pvd" for s in SERIES},
+        },
+        "energy_note": "sums over all curves; total = kinetic + potential; every step in "
+        "energies.csv",
+        "final": {},
+        "frames": {},
         "timings": {},
         "versions": versions(),
     }
     timing = {"steps": 0.0, "writing": 0.0, "summary": -math.inf}
+    rows = []
+    output = open_output(config, on_frame, mode=writer)
 
-    def record(states):
-        e = summary["energies"]
-        e["step"].append(int(states[0].step))
-        e["time"].append(float(states[0].time))
-        for key in ENERGIES:
-            e[key].append(float(sum(getattr(s, key) for s in states)))
-        e["total"].append(e["kinetic"][-1] + e["potential"][-1])
+    def record(states, frame):
+        s0 = states[0]
+        totals = tuple(float(sum(getattr(s, key) for s in states)) for key in ENERGIES)
+        rows.append(
+            (
+                int(s0.step),
+                float(s0.time),
+                frame,
+                totals,
+                tuple(s.p for s in states),
+                tuple(s.velocity for s in states),
+            )
+        )
+        summary["final"] = (
+            {"step": int(s0.step), "time": float(s0.time)}
+            | dict(zip(ENERGIES, totals, strict=True))
+            | {"total": totals[0] + totals[1]}
+        )
 
     def save(states):
         t0 = time.perf_counter()
-        curves = [c for s in states for c in s.curves]
-        velocities = [v for s in states for v in s.velocity.reshape(len(s.curves), -1)]
-        frame = writer.write(
-            states[0].time,
-            [curves[j] for j in inverse],
-            [velocities[j] for j in inverse],
-            materials,
-            step=states[0].step,
+        s0 = states[0]
+        output.frame(
+            list(rows),
+            s0.step,
+            s0.time,
+            per_curve([s.p for s in states]),
+            per_curve([s.velocity for s in states]),
         )
-        write_checkpoint(
-            outdir / CHECKPOINT, run, sims, states[0].step, writer.frames, summary["energies"]
-        )
+        rows.clear()
+        sent.append((int(s0.step), float(s0.time)))
+        output.checkpoint(outdir / CHECKPOINT, checkpoint_arrays(digest, sims, s0.step, sent))
         if time.perf_counter() - timing["summary"] > SUMMARY_EVERY_S:
-            finish("running")  # throttled: the summary grows with the number of steps
+            finish("running")  # with the checkpoint, at most once a SUMMARY_EVERY_S
+        output.poll()
         timing["writing"] += time.perf_counter() - t0
-        if on_frame is not None:
-            on_frame(frame)
 
     def finish(status, message=""):
         wall = time.perf_counter() - start
         summary["status"], summary["message"] = status, message
-        n = len(summary["energies"]["step"]) - 1
+        done = summary["final"].get("step", 0)
+        n = done - (checkpoint["step"] if checkpoint else 0)  # steps taken by this process
+        summary["frames"] = {
+            "count": len(sent),
+            "every": run.every,
+            "last_step": sent[-1][0] if sent else None,
+            "last_time": sent[-1][1] if sent else None,
+        }
         summary["timings"] = {
             "wall_s": wall,
             "steps_s": timing["steps"],
             "writing_s": timing["writing"],
-            "steps_done": n,
+            "writer": output.mode,
+            "steps_done": done,
             "steps_per_s": n / timing["steps"] if timing["steps"] > 0 else None,
         }
-        write_json(outdir / "summary.json", summary)
+        if rows and status != "running":
+            output.rows(list(rows))
+            rows.clear()
+        output.summary(summary)
         timing["summary"] = time.perf_counter()
+
+    def close():
+        busy = output.close()
+        summary["timings"]["writer_busy_s"] = busy
 
     label = " ".join(filter(None, [scene.name, run.label])) + ": "
     bar = Progress(run.steps, label, enabled=progress)
     states = [sim.state for sim in sims]
     first = states[0].step + 1
     k = first - 1
-    if checkpoint is None:
-        record(states)
     try:
-        if checkpoint is None:
-            save(states)
-        for k in range(first, run.steps + 1):
-            t0 = time.perf_counter()
-            states = [sim.step() for sim in sims]
-            timing["steps"] += time.perf_counter() - t0
-            record(states)
-            if k % run.every == 0 or k == run.steps:
+        try:
+            if checkpoint is None:
+                record(states, 0)
                 save(states)
-            bar.update(k, states[0].time)
-    except KeyboardInterrupt:
-        writer.write_collections()
-        finish("interrupted", f"interrupted after {len(writer.frames)} frames")
+            for k in range(first, run.steps + 1):
+                t0 = time.perf_counter()
+                states = [sim.step() for sim in sims]
+                timing["steps"] += time.perf_counter() - t0
+                saving = k % run.every == 0 or k == run.steps
+                record(states, len(sent) if saving else None)
+                if saving:
+                    save(states)
+                elif len(rows) >= ROWS_EVERY:
+                    t0 = time.perf_counter()
+                    output.rows(list(rows))
+                    rows.clear()
+                    output.poll()
+                    timing["writing"] += time.perf_counter() - t0
+                bar.update(k, states[0].time)
+        except KeyboardInterrupt:
+            finish("interrupted", f"interrupted after {len(sent)} frames")
+            close()
+            raise
+        except SimulationError as err:
+            if bar.tty:
+                sys.stderr.write("\n")
+            finish("failed", str(err))
+            close()
+            raise
+        except CurveError as err:
+            message = (
+                f"simulation failed at step {k} (t = {k * run.dt:.6g}): region lost: {err}; {HINT}"
+            )
+            finish("failed", message)
+            close()
+            raise SimulationError(message, step=k, time=k * run.dt) from None
+        except (RuntimeError, ArithmeticError, np.linalg.LinAlgError) as err:
+            # e.g. a singular matrix: the engine could not take the step
+            message = f"simulation failed at step {k} ({type(err).__name__}: {err})"
+            finish("failed", message)
+            close()
+            raise SimulationError(message, step=k, time=k * run.dt) from err
+        finish("completed")
+        close()
+    except BaseException:
+        output.abort()  # a failure of the output itself (or a second Ctrl-C): stop it
         raise
-    except SimulationError as err:
-        if bar.tty:
-            sys.stderr.write("\n")
-        finish("failed", str(err))
-        raise
-    except CurveError as err:
-        # The frame's curve check is stricter than the step's (it covers whole knot spans,
-        # not only the grid nodes): the region was lost between nodes.
-        message = (
-            f"simulation failed at step {k} (t = {k * run.dt:.6g}): region lost: {err}; {HINT}"
-        )
-        finish("failed", message)
-        raise SimulationError(message, step=k, time=k * run.dt) from None
-    except (RuntimeError, ArithmeticError, np.linalg.LinAlgError) as err:
-        # e.g. a singular matrix: the engine could not take the step
-        message = f"simulation failed at step {k} ({type(err).__name__}: {err})"
-        finish("failed", message)
-        raise SimulationError(message, step=k, time=k * run.dt) from err
-    finish("completed")
     return summary

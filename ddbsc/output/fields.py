@@ -1,0 +1,262 @@
+"""Fields of the region for output: velocity and energy densities, from exact derivatives.
+
+The energy densities are those of the paper's functional (``docs/math.md``), per unit
+parameter area ``du dv``:
+
+- tension ``1/2 (alpha11 |s_u|^2 + alpha22 |s_v|^2)``,
+- rigidity ``1/2 (beta11 |s_uu|^2 + beta12 |s_uv|^2 + beta22 |s_vv|^2)``,
+- kinetic ``1/2 mu |s_dot|^2`` with ``s_dot = J p_dot``,
+
+with ``potential = tension + rigidity`` and ``total = potential + kinetic``. The derivatives
+of ``s`` are exact (the jets of :mod:`ddbsc.geometry.jets`, as in
+:meth:`DiskBSpline.derivatives`). :func:`densities` is the one place where the formula is
+written: a rest shape, for instance, would change it there.
+
+Two ways in: :func:`energy_densities` for one curve at any points (the engine-facing
+reference), and :class:`Sampler` for many curves that share their knots, on a fixed
+tensor grid of (u, v) (the frame writer and the per-curve energies of ``energies.csv``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+
+from ..geometry.bspline import basis_derivatives
+from ..geometry.curve import DiskBSpline
+from ..geometry.jets import region_jet
+from ..material import Material
+
+#: The material densities the fields need.
+COEFFICIENTS = ("mu", "alpha11", "alpha22", "beta11", "beta12", "beta22")
+#: The energy densities of :func:`densities`, in output order.
+ENERGIES = ("kinetic", "tension", "rigidity", "potential", "total")
+
+
+def coefficients(material: Material | None, u, v) -> dict[str, np.ndarray | float]:
+    """Material densities at parameters ``u, v`` (all zero without a material).
+
+    A density given as values on the assembly grid (an ``(nu, nv)`` array) is defined only
+    there; elsewhere its mean over the grid stands in for it.
+
+    Returns
+    -------
+    dict
+        ``name -> float or ndarray of u's shape`` for every name of :data:`COEFFICIENTS`.
+    """
+    if material is None:
+        return dict.fromkeys(COEFFICIENTS, 0.0)
+    out = {}
+    for name in COEFFICIENTS:
+        value = getattr(material, name)
+        if isinstance(value, np.ndarray) and value.shape != np.shape(u):
+            out[name] = float(np.mean(value))
+        else:
+            value = material.density(name, u, v)
+            out[name] = value if np.ndim(value) else float(value)
+    return out
+
+
+def densities(
+    d: np.ndarray, sdot: np.ndarray, coef: Mapping[str, np.ndarray | float]
+) -> dict[str, np.ndarray]:
+    """The energy densities from the derivatives of ``s`` and its velocity.
+
+    Parameters
+    ----------
+    d : ndarray, shape (..., 6, 2)
+        ``s, s_u, s_v, s_uu, s_uv, s_vv`` (as :meth:`DiskBSpline.derivatives` returns them).
+    sdot : ndarray, shape (..., 2)
+        Velocity ``J p_dot`` of the same points.
+    coef : mapping
+        The densities of :data:`COEFFICIENTS`, numbers or arrays broadcasting to ``(...)``.
+
+    Returns
+    -------
+    dict
+        ``name -> ndarray (...)`` for every name of :data:`ENERGIES`.
+    """
+    sq = np.einsum("...ki,...ki->...k", d, d)  # |s|^2, |s_u|^2, ... per component
+    tension = 0.5 * (coef["alpha11"] * sq[..., 1] + coef["alpha22"] * sq[..., 2])
+    rigidity = 0.5 * (
+        coef["beta11"] * sq[..., 3] + coef["beta12"] * sq[..., 4] + coef["beta22"] * sq[..., 5]
+    )
+    kinetic = 0.5 * coef["mu"] * np.einsum("...i,...i->...", sdot, sdot)
+    shape = d.shape[:-2]
+    out = {
+        "kinetic": kinetic,
+        "tension": tension,
+        "rigidity": rigidity,
+        "potential": tension + rigidity,
+    }
+    out["total"] = out["potential"] + kinetic
+    return {k: np.broadcast_to(v, shape) for k, v in out.items()}
+
+
+def region_velocity(curve: DiskBSpline, pdot, u, v) -> np.ndarray:
+    """Velocity ``J(u, v) pdot`` of region points, shape ``broadcast(u, v).shape + (2,)``."""
+    first, block = curve.jacobian_local(u, v)
+    local = np.asarray(pdot, dtype=float).reshape(-1, 3)[
+        first[..., None] + np.arange(curve.degree + 1)
+    ]
+    return np.einsum("...ij,...j->...i", block, local.reshape(local.shape[:-2] + (-1,)))
+
+
+def energy_densities(
+    curve: DiskBSpline, material: Material | None, pdot, u, v
+) -> dict[str, np.ndarray]:
+    """Energy densities of one curve at region points ``(u, v)``.
+
+    Parameters
+    ----------
+    curve : DiskBSpline
+    material : Material or None
+        None gives zero densities.
+    pdot : array_like, shape (3N,)
+        Generalized velocity.
+    u, v : array_like
+        Parameters, broadcasting to a common shape ``(...)``.
+
+    Returns
+    -------
+    dict
+        ``name -> ndarray (...)`` for every name of :data:`ENERGIES`.
+    """
+    u, v = np.broadcast_arrays(np.asarray(u, dtype=float), np.asarray(v, dtype=float))
+    d = curve.derivatives(u, v)
+    sdot = region_velocity(curve, pdot, u, v)
+    return densities(d, sdot, coefficients(material, u, v))
+
+
+# -- many curves on one tensor grid ---------------------------------------------------------
+#: Size of the imaginary step of the velocity (relative to the largest rate): small enough
+#: that its square vanishes against every real part, far from underflow.
+_STEP = 1e-100
+
+
+def _tensor_jets_loop(d, v, step, out, sdot):  # pragma: no cover - compiled by numba
+    for s in range(d.shape[0]):
+        for i in range(d.shape[1]):
+            di = d[s, i]
+            for j in range(v.size):
+                sx, sy = region_jet(di, v[j])
+                for k in range(6):
+                    out[s, i, j, k, 0] = sx[k].real
+                    out[s, i, j, k, 1] = sy[k].real
+                sdot[s, i, j, 0] = sx[0].imag / step
+                sdot[s, i, j, 1] = sy[0].imag / step
+
+
+_KERNEL = []
+
+
+def _kernel():
+    """The compiled loop of :func:`tensor_jets`, or None without numba."""
+    if not _KERNEL:
+        try:
+            import numba
+
+            _KERNEL.append(numba.njit(cache=True)(_tensor_jets_loop))
+        except ImportError:  # pragma: no cover - numba is a core dependency
+            _KERNEL.append(None)
+    return _KERNEL[0]
+
+
+def tensor_jets(d: np.ndarray, rates: np.ndarray, v: np.ndarray, compiled: bool = True):
+    """``s``, its exact (u, v)-derivatives and its velocity on a tensor grid, many curves at once.
+
+    The jets of eq. (4) (:func:`~ddbsc.geometry.jets.region_jet`, as in
+    :meth:`DiskBSpline.derivatives`) are evaluated at ``d + i h rates``: their real parts
+    are ``s`` and its derivatives, the imaginary part of ``s`` divided by ``h`` is its
+    derivative along the rates, ``s_dot = J p_dot`` (a complex step: no difference is
+    taken, so it is exact to round-off).
+
+    Parameters
+    ----------
+    d : ndarray, shape (S, nu, 4, 3)
+        ``[x, y, r]`` and their u-derivatives of orders 0..3 at the u-points of each curve.
+    rates : ndarray, shape (S, nu, 4, 3)
+        The same of the velocities ``p_dot``.
+    v : ndarray, shape (nv,)
+    compiled : bool
+        Run the numba loop (point by point); False runs the same jets on numpy arrays.
+
+    Returns
+    -------
+    jets : ndarray, shape (S, nu, nv, 6, 2)
+        ``s, s_u, s_v, s_uu, s_uv, s_vv`` at every (curve, u, v).
+    sdot : ndarray, shape (S, nu, nv, 2)
+    """
+    d = np.asarray(d, dtype=float)
+    rates = np.asarray(rates, dtype=float)
+    v = np.ascontiguousarray(v, dtype=float)
+    scale = float(np.max(np.abs(rates), initial=0.0))
+    step = _STEP / scale if scale > 0 else 1.0
+    z = np.ascontiguousarray(d + 1j * (step * rates))
+    kernel = _kernel() if compiled else None
+    shape = d.shape[:2] + (v.size,)
+    if kernel is not None:
+        out, sdot = np.empty(shape + (6, 2)), np.empty(shape + (2,))
+        kernel(z, v, step, out, sdot)
+        return out, sdot
+    sx, sy = region_jet(np.moveaxis(z, (2, 3), (0, 1))[..., None], v)
+    jets = np.stack(
+        [np.stack([np.broadcast_to(c, shape) for c in jet], -1) for jet in (sx, sy)], -1
+    )
+    return jets.real.copy(), jets[..., 0, :].imag / step
+
+
+class Sampler:
+    """Curves that share degree and knots, sampled at fixed u-points: the basis kept once.
+
+    Parameters
+    ----------
+    degree : int
+    knots : ndarray
+    u : ndarray, shape (nu,)
+        Parameters in the domain.
+    spans : ndarray of int, shape (nu,), optional
+        Knot span of each point (a one-sided limit at a knot; see
+        :func:`~ddbsc.geometry.bspline.basis_derivatives`).
+    """
+
+    def __init__(self, degree: int, knots: np.ndarray, u: np.ndarray, spans=None):
+        self.degree, self.knots = int(degree), np.asarray(knots, dtype=float)
+        self.u = np.asarray(u, dtype=float)
+        span, ders = basis_derivatives(self.knots, self.degree, self.u, 3, spans)
+        self.index = span[:, None] - self.degree + np.arange(self.degree + 1)  # (nu, p + 1)
+        self.ders = ders  # (nu, 4, p + 1)
+
+    def derivatives(self, disks: np.ndarray, order: int = 3) -> np.ndarray:
+        """``[x, y, r]`` and u-derivatives up to ``order``: (S, N, 3) -> (S, nu, order + 1, 3).
+
+        Also for velocities: ``disks`` may be the rates ``p_dot`` as (S, N, 3).
+        """
+        local = np.asarray(disks)[:, self.index]  # (S, nu, p + 1, 3)
+        return np.matmul(self.ders[None, :, : order + 1], local)
+
+    def fields(self, disks, pdot, v, coef=None, compiled: bool = True):
+        """Derivatives, velocity and (with ``coef``) energy densities on the grid ``u x v``.
+
+        Parameters
+        ----------
+        disks, pdot : ndarray, shape (S, N, 3)
+            Coordinates and generalized velocities of the S curves.
+        v : ndarray, shape (nv,)
+        coef : mapping, optional
+            Material densities as for :func:`densities`, arrays broadcasting to (S, nu, nv).
+
+        Returns
+        -------
+        d : ndarray, shape (S, nu, nv, 6, 2)
+        sdot : ndarray, shape (S, nu, nv, 2)
+        energies : dict of ndarray (S, nu, nv), or None without ``coef``
+        """
+        d, sdot = tensor_jets(self.derivatives(disks), self.derivatives(pdot), v, compiled)
+        return d, sdot, (None if coef is None else densities(d, sdot, coef))
+
+
+def integrate(energies: Mapping[str, np.ndarray], weights: np.ndarray) -> dict[str, np.ndarray]:
+    """Energies per curve: densities (S, nu, nv) summed with quadrature weights (nu, nv)."""
+    return {k: np.einsum("suv,uv->s", np.asarray(v), weights) for k, v in energies.items()}

@@ -1,0 +1,405 @@
+"""Writing a run's files, in the stepping process or beside it in a writer process.
+
+:class:`RunWriter` does the work: the frames (one VTU file per series, see
+:mod:`ddbsc.output.meshes`), the ParaView collections, ``energies.csv``, the checkpoint and
+``summary.json``, in the order they are asked for. What it is given are plain arrays (the
+disks and velocities of the curves, energies, checkpoint arrays), so that it can run in a
+process of its own: :func:`open_output` starts one where it can (Linux, not inside a
+daemonic process such as a Dask worker) and the stepping loop then only hands snapshots
+over, while the writer builds and writes the files on another core. Elsewhere, or with
+``mode="inline"``, the same writer runs in the stepping process.
+
+Order is kept in both modes: a checkpoint is written after the frames and energy rows sent
+before it, so that it never lists a frame or a row that is not on disk. Every file is
+written atomically (:func:`ddbsc.output.export.atomic_write`).
+
+Collections: ``{series}.pvd`` for each series of :data:`~ddbsc.output.meshes.SERIES`, and
+``run.pvd``, which lists the four as parts 0-3 of each time step, so that one file opens
+everything in ParaView. They are rewritten after a frame unless the last rewrite was less
+than ten of its own durations ago (long runs), and always at the end: a collection lists
+only complete frames, possibly not yet the last few.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .energies import FILE as ENERGIES_FILE
+from .energies import CurveEnergies, columns, format_row
+from .export import FrameWriter, atomic_write, write_json
+from .meshes import FrameGeometry
+
+#: Frames handed to a writer process and not yet written, at most: then the stepping waits.
+MAX_PENDING = 8
+#: Steps whose energy rows are gathered before they are sent (when no frame comes sooner).
+ROWS_EVERY = 64
+
+
+@dataclass
+class WriterConfig:
+    """What a :class:`RunWriter` needs, all picklable.
+
+    Attributes
+    ----------
+    outdir : str
+    geometry : FrameGeometry
+        The meshes' sampling, material densities and reference frame.
+    energies : CurveEnergies or None
+        Per-curve energies of each row (None: those columns hold zeros).
+    names : list of str
+        Curve names (the per-curve columns of ``energies.csv``).
+    frames : list of dict
+        Frames already on disk (a resumed run), kept in the collections.
+    append : bool
+        Continue an existing ``energies.csv`` (a resumed run) instead of starting one.
+    """
+
+    outdir: str
+    geometry: FrameGeometry
+    energies: CurveEnergies | None
+    names: list[str]
+    frames: list[dict] = field(default_factory=list)
+    append: bool = False
+
+
+class RunWriter:
+    """Writes the files of one run (see the module docstring)."""
+
+    def __init__(self, config: WriterConfig):
+        self.outdir = Path(config.outdir)
+        self.geometry = config.geometry
+        self.energies = config.energies
+        self._frames = FrameWriter(self.outdir, config.geometry.grid, config.geometry)
+        self._frames.frames.extend(config.frames)
+        self.frames = self._frames.frames
+        self.busy = 0.0
+        self._last = {}  # step -> (totals, per-curve) of the latest rows
+        self._collections = (-np.inf, 0.0)  # (when, how long) of the last rewrite
+        path = self.outdir / ENERGIES_FILE
+        self._csv = open(path, "a" if config.append else "w", encoding="utf-8")  # noqa: SIM115
+        if not config.append:
+            self._csv.write(",".join(columns(config.names)) + "\n")
+
+    # -- messages -------------------------------------------------------------------------
+    def rows(self, rows) -> None:
+        """Append rows ``(step, time, frame, (kinetic, potential, dissipated, work), ps, pdots)``
+        to ``energies.csv`` (buffered until the next frame or checkpoint)."""
+        start = time.perf_counter()
+        n = self.geometry.n_curves
+        for step, t, frame, totals, ps, pdots in rows:
+            per = self.energies(ps, pdots) if self.energies is not None else np.zeros((n, 4))
+            kinetic, potential, dissipated, work = totals
+            values = (
+                kinetic,
+                potential,
+                dissipated,
+                work,
+                kinetic + potential,
+                per[:, 1].sum(),
+                per[:, 2].sum(),
+            )
+            self._csv.write(format_row(step, t, frame, values, per))
+            self._last = {step: (values, per)}
+        self.busy += time.perf_counter() - start
+
+    def frame(self, step: int, t: float, disks, pdot) -> dict:
+        """Write frame ``len(frames)`` of the curves with these disks and velocities (one
+        array per curve, output order); returns its record."""
+        start = time.perf_counter()
+        record = self._frames.write_disks(step, t, disks, pdot, self._field_data(step))
+        self._csv.flush()
+        when, took = self._collections
+        if time.perf_counter() - when >= 10 * took:
+            self.collections()
+        self.busy += time.perf_counter() - start
+        return record
+
+    def _field_data(self, step: int) -> dict[str, np.ndarray]:
+        values, per = self._last.get(step, (None, None))
+        out = {}
+        if values is not None:
+            names = ("kinetic", "potential", "dissipated", "work", "total", "tension", "rigidity")
+            out |= {f"{k}_energy": np.array([float(x)]) for k, x in zip(names, values, strict=True)}
+            for j, k in enumerate(("kinetic", "tension", "rigidity", "potential")):
+                out[f"curve_{k}_energy"] = np.ascontiguousarray(per[:, j])
+        return out
+
+    def collections(self) -> None:
+        """Rewrite every collection from the frames written so far."""
+        start = time.perf_counter()
+        self._frames.write_collections()
+        now = time.perf_counter()
+        self._collections = (now, now - start)
+
+    def checkpoint(self, path: str, arrays: dict) -> None:
+        """Write a checkpoint (``np.savez`` of ``arrays``) after the rows and frames so far."""
+        start = time.perf_counter()
+        self._csv.flush()
+
+        def write(tmp):
+            with open(tmp, "wb") as fh:
+                np.savez(fh, **arrays)
+
+        atomic_write(path, write)
+        self.busy += time.perf_counter() - start
+
+    def summary(self, data: dict) -> None:
+        """Write ``summary.json``; ``writer_busy_s`` goes into its timings."""
+        self._csv.flush()
+        data = dict(data)
+        data["timings"] = dict(data.get("timings", {}), writer_busy_s=self.busy)
+        write_json(self.outdir / "summary.json", data)
+
+    def close(self) -> float:
+        """Write the collections, close ``energies.csv``; returns the writer's busy seconds."""
+        if not self._csv.closed:
+            self._csv.flush()
+            self.collections()
+            self._csv.close()
+        return self.busy
+
+    def handle(self, message: tuple):
+        """Run one message ``(name, *args)`` of :class:`BackgroundOutput`."""
+        name, *args = message
+        return getattr(self, name)(*args)
+
+
+# -- where the writer runs --------------------------------------------------------------------
+class InlineOutput:
+    """A :class:`RunWriter` called directly by the stepping loop."""
+
+    mode = "inline"
+
+    def __init__(self, config: WriterConfig, on_frame: Callable[[dict], None] | None = None):
+        self.writer = RunWriter(config)
+        self.on_frame = on_frame
+        self.frames = self.writer.frames
+        self._done: list[dict] = []
+
+    def rows(self, rows) -> None:
+        self.writer.rows(rows)
+
+    def frame(self, rows, step, t, disks, pdot) -> None:
+        self.writer.rows(rows)
+        self._done.append(self.writer.frame(step, t, disks, pdot))
+
+    def checkpoint(self, path, arrays) -> None:
+        self.writer.checkpoint(path, arrays)
+
+    def summary(self, data) -> None:
+        self.writer.summary(data)
+
+    def poll(self) -> None:
+        """Call ``on_frame`` with the frames written since the last call."""
+        while self._done:
+            record = self._done.pop(0)
+            if self.on_frame is not None:
+                self.on_frame(record)
+
+    def close(self) -> float:
+        busy = self.writer.close()
+        self.poll()
+        return busy
+
+    def abort(self) -> None:
+        self.writer.close()
+
+
+def _die_with_parent(parent: int) -> None:
+    """Linux: have the kernel kill this process when its parent dies (a SIGKILLed run must
+    not leave a writer behind that goes on writing into the folder)."""
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except Exception:  # pragma: no cover - only where prctl is missing
+        pass
+    if os.getppid() != parent:  # the parent died before prctl
+        os._exit(1)
+
+
+def _serve(conn, other, config: WriterConfig, parent: int) -> None:  # runs in the child
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    other.close()
+    _die_with_parent(parent)
+    writer = None
+    try:
+        writer = RunWriter(config)
+        while True:
+            try:
+                message = conn.recv()
+            except EOFError:  # the parent is gone
+                break
+            if message[0] == "close":
+                conn.send(("closed", writer.close()))
+                break
+            result = writer.handle(message)
+            if message[0] == "frame":
+                conn.send(("frame", result))
+    except BaseException as err:
+        errno = getattr(err, "errno", None)
+        text = getattr(err, "strerror", None) if errno is not None else None
+        if getattr(err, "filename", None) and text:
+            text = f"{text}: {err.filename}"
+        detail = (type(err).__name__, errno, text or str(err))
+        try:
+            conn.send(("error", detail))
+        except OSError:
+            pass
+    finally:
+        if writer is not None and not writer._csv.closed:
+            writer._csv.close()
+        conn.close()
+
+
+class OutputError(OSError):
+    """The writer process failed or stopped (raised in the stepping process)."""
+
+
+class BackgroundOutput:
+    """A :class:`RunWriter` in a process of its own, fed through a pipe.
+
+    At most :data:`MAX_PENDING` frames are in flight; ``on_frame`` is called in the stepping
+    process with each frame's record once its files are written. An error of the writer
+    (a full disk, a folder that became read-only) is raised in the stepping process as an
+    :class:`OSError` at the next call.
+    """
+
+    mode = "background"
+
+    def __init__(self, config: WriterConfig, on_frame: Callable[[dict], None] | None = None):
+        ctx = multiprocessing.get_context("fork")
+        self._conn, child = ctx.Pipe()
+        self.on_frame = on_frame
+        self.frames = list(config.frames)
+        self.pending = 0
+        self.busy = 0.0
+        self._closed = False
+        self._deferred: list | None = None
+        self._process = ctx.Process(
+            target=_serve,
+            args=(child, self._conn, config, os.getpid()),
+            name="ddbsc-writer",
+            daemon=True,
+        )
+        self._process.start()
+        child.close()
+
+    def _send(self, message) -> None:
+        try:
+            self._conn.send(message)
+        except OSError:  # BrokenPipeError: the writer stopped; its last reply says why
+            while self._receive(False):
+                pass
+            raise self._stopped() from None
+
+    def _stopped(self) -> OutputError:
+        self._process.join(timeout=5)
+        return OutputError(f"the output writer stopped (exit code {self._process.exitcode})")
+
+    def _receive(self, block: bool) -> bool:
+        """Handle one reply; False if there was none (``block=False``) or the pipe closed."""
+        try:
+            if not block and not self._conn.poll():
+                return False
+            kind, payload = self._conn.recv()
+        except (EOFError, OSError):
+            raise self._stopped() from None
+        if kind == "error":
+            name, errno, message = payload
+            self._process.join(timeout=5)
+            if errno is not None:
+                raise OutputError(errno, message)
+            raise OutputError(f"the output writer failed ({name}: {message})")
+        if kind == "frame":
+            self.pending -= 1
+            self.frames.append(payload)
+            if self.on_frame is not None:
+                if self._deferred is None:
+                    self.on_frame(payload)
+                else:  # closing: finish writing first, raise what on_frame raised after
+                    try:
+                        self.on_frame(payload)
+                    except BaseException as err:
+                        self._deferred.append(err)
+        elif kind == "closed":
+            self.busy, self._closed = payload, True
+        return True
+
+    def rows(self, rows) -> None:
+        self._send(("rows", rows))
+
+    def frame(self, rows, step, t, disks, pdot) -> None:
+        self._send(("rows", rows))
+        self._send(("frame", step, t, disks, pdot))
+        self.pending += 1
+        while self.pending >= MAX_PENDING:
+            self._receive(True)
+
+    def checkpoint(self, path, arrays) -> None:
+        self._send(("checkpoint", str(path), arrays))
+
+    def summary(self, data) -> None:
+        self._send(("summary", data))
+
+    def poll(self) -> None:
+        """Handle the replies that arrived (frames written, errors)."""
+        while self._receive(False):
+            pass
+
+    def close(self) -> float:
+        """Wait until everything sent is written; returns the writer's busy seconds."""
+        self._deferred = []
+        self._send(("close",))
+        while not self._closed:
+            self._receive(True)
+        self._process.join(timeout=10)
+        self._conn.close()
+        if self._deferred:
+            raise self._deferred[0]
+        return self.busy
+
+    def abort(self) -> None:
+        """Stop the writer without waiting (after an error of its own)."""
+        if self._process.is_alive():
+            self._process.kill()
+        self._process.join(timeout=5)
+        self._conn.close()
+
+
+def background_available() -> bool:
+    """True where a writer process can be started: fork exists (Linux) and this process
+    may have children (not a daemonic process, such as a Dask worker)."""
+    if sys.platform != "linux" or "fork" not in multiprocessing.get_all_start_methods():
+        return False
+    return not multiprocessing.current_process().daemon
+
+
+def open_output(
+    config: WriterConfig,
+    on_frame: Callable[[dict], None] | None = None,
+    mode: str = "auto",
+) -> InlineOutput | BackgroundOutput:
+    """A writer for a run: in a process of its own (``"background"``; ``"auto"`` where
+    :func:`background_available`) or in this one (``"inline"``).
+
+    With ``mode="auto"``, the environment variable ``DDBSC_WRITER`` (``inline`` or
+    ``background``) decides instead, if set.
+    """
+    if mode not in ("auto", "background", "inline"):
+        raise ValueError(f"mode must be auto, background or inline, got {mode!r}")
+    if mode == "auto" and os.environ.get("DDBSC_WRITER") in ("inline", "background"):
+        mode = os.environ["DDBSC_WRITER"]
+    if mode == "background" or (mode == "auto" and background_available()):
+        return BackgroundOutput(config, on_frame)
+    return InlineOutput(config, on_frame)
