@@ -33,6 +33,7 @@ from .errors import (
 from .geometry.curve import DiskBSpline
 from .geometry.region import outline, region_mesh
 from .material import Material
+from .output.notebook import RunFolder
 
 __version__ = "0.1.0"
 
@@ -61,6 +62,7 @@ __all__ = [
     "PinPoint",
     "PointForce",
     "Reduction",
+    "RunFolder",
     "SceneError",
     "Simulation",
     "SimulationError",

@@ -79,6 +79,27 @@ class State:
             raise AttributeError(f"this state holds {len(self.curves)} strands: use .curves")
         return self.curves[0]
 
+    # -- output (the code is in ddbsc.output.notebook) ---------------------------------
+    def to_meshio(self, material: Material | None = None, grid=None) -> dict:
+        """The meshes of this instant: ``{"region", "outline", "skeleton", "disks"}`` ->
+        ``meshio.Mesh``, with the fields of a frame file (:mod:`ddbsc.output.meshes`);
+        energy densities need the ``material``."""
+        from ..output.notebook import state_meshes
+
+        return {k: v.to_meshio() for k, v in state_meshes(self, material, grid).items()}
+
+    def to_pyvista(self, material: Material | None = None, grid=None):
+        """The meshes of :meth:`to_meshio` as a ``pyvista.MultiBlock`` (needs pyvista)."""
+        from ..output.notebook import multiblock, state_meshes
+
+        return multiblock(state_meshes(self, material, grid))
+
+    def _repr_png_(self) -> bytes | None:
+        """The picture Jupyter shows: the curves with skeleton and control circles."""
+        from ..output.notebook import state_png
+
+        return state_png(self)
+
 
 def _is_real(x) -> bool:
     """A real number that is not a bool (``True`` is no time step)."""
