@@ -81,6 +81,7 @@ FULL = {
     "curves": [
         {
             "name": "c",
+            "color": "#2060e0",
             "disks": DISKS,
             "degree": 3,
             "knots": [0, 0, 0, 0, 0.5, 1, 1, 1, 1],

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry.curve import DiskBSpline, region_point
-from .fields import ENERGIES, Sampler, coefficients
+from .fields import ENERGIES, Sampler, coefficients, densities, tensor_jets
 from .vtk import LINE, QUAD, TRIANGLE, VERTEX, Piece
 
 #: The meshes of a frame, in order.
@@ -289,11 +289,12 @@ class FrameGeometry:
         energies = {k: np.empty((S, m)) for k in ENERGIES} if with_energies else None
         for g, coef in zip(self.groups, self.coefficients, strict=True):
             x, xdot = self._stack(disks, g), self._stack(pdot, g)
-            d, sdot, dens = g.region.fields(x, xdot, self.v, coef if with_energies else None)
+            du = g.region.derivatives(x)
+            d, sdot = tensor_jets(du, g.region.derivatives(xdot), self.v)
+            dens = densities(d, sdot, coef) if with_energies else None
             grid_pts = d[..., 0, :].reshape(len(x), nu * nv, 2)
             pts = [grid_pts]
             if len(topo.source) > nu * nv:
-                du = g.region.derivatives(x, 1)
                 frac = np.arange(1, self.rings + 1) / self.rings
                 for end in (-1, 0):
                     c, r, t, n, phi = end_frames(du, end)
@@ -311,9 +312,7 @@ class FrameGeometry:
             speed[g.members] = np.hypot(*np.moveaxis(d[..., 1, :], -1, 0)).reshape(len(x), -1)[
                 :, src
             ]
-            radius[g.members] = np.repeat(g.region.derivatives(x, 0)[:, :, 0, 2], nv, axis=1)[
-                :, src
-            ]
+            radius[g.members] = np.repeat(du[:, :, 0, 2], nv, axis=1)[:, src]
             if with_energies:
                 for k in ENERGIES:
                     energies[k][g.members] = dens[k].reshape(len(x), nu * nv)[:, src]

@@ -22,10 +22,12 @@ only complete frames, possibly not yet the last few.
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
 import signal
 import sys
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -262,6 +264,27 @@ def _serve(conn, other, config: WriterConfig, parent: int) -> None:  # runs in t
         conn.close()
 
 
+@contextlib.contextmanager
+def _whole():
+    """Hold a Ctrl-C back until the block is done: a message half sent or half read
+    would leave the pipe unreadable. (KeyboardInterrupt is raised in the main thread
+    only; elsewhere there is nothing to hold back.)"""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught = []
+    previous = signal.signal(signal.SIGINT, lambda *args: caught.append(args))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if caught:
+        if callable(previous):
+            previous(*caught[0])
+        elif previous == signal.SIG_DFL:
+            os.kill(os.getpid(), signal.SIGINT)
+
+
 class OutputError(OSError):
     """The writer process failed or stopped (raised in the stepping process)."""
 
@@ -297,7 +320,8 @@ class BackgroundOutput:
 
     def _send(self, message) -> None:
         try:
-            self._conn.send(message)
+            with _whole():
+                self._conn.send(message)
         except OSError:  # BrokenPipeError: the writer stopped; its last reply says why
             while self._receive(False):
                 pass
@@ -312,7 +336,11 @@ class BackgroundOutput:
         try:
             if not block and not self._conn.poll():
                 return False
-            kind, payload = self._conn.recv()
+            while not self._conn.poll(0.1):  # a Ctrl-C while waiting is raised at once
+                if not self._process.is_alive() and not self._conn.poll():
+                    raise EOFError
+            with _whole():
+                kind, payload = self._conn.recv()
         except (EOFError, OSError):
             raise self._stopped() from None
         if kind == "error":

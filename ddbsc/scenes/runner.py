@@ -17,13 +17,14 @@ each frame over and goes on.
 A sweep writes one such folder per value, named by the value (``alpha=40``), and a
 ``sweep.json`` listing them.
 
-``checkpoint.npz`` is rewritten (atomically) after every saved frame, after the frame and
-the energy rows before it. It holds :meth:`~ddbsc.Simulation.checkpoint` of every
-simulation (batch), the step, the frame list and a hash of the run's validated scene
-document, so that ``run_scene(..., resume=True)`` (``ddbsc run SCENE --resume DIR``)
-continues an interrupted run (from the checkpoint's frames and the rows of
-``energies.csv`` up to its step) and ends with the same files and the same final state as
-an uninterrupted one.
+``checkpoint.npz`` is rewritten (atomically) with a saved frame at most every
+:data:`CHECKPOINT_EVERY_S`, and when the run ends however it ends (completed, failed,
+interrupted), after the frames and energy rows before it. It holds
+:meth:`~ddbsc.Simulation.checkpoint` of every simulation (batch), the step, the frame
+list and a hash of the run's validated scene document, so that ``run_scene(...,
+resume=True)`` (``ddbsc run SCENE --resume DIR``) continues an interrupted run (from the
+checkpoint's frames and the rows of ``energies.csv`` up to its step) and ends with the
+same files and the same final state as an uninterrupted one.
 """
 
 from __future__ import annotations
@@ -50,6 +51,10 @@ ENERGIES = ("kinetic", "potential", "dissipated", "work")
 #: Seconds between rewrites of ``summary.json`` with a checkpoint while a run goes on (it is
 #: always written when the run completes, fails or is interrupted).
 SUMMARY_EVERY_S = 1.0
+#: Seconds between checkpoints while a run goes on: the state of every saved frame is kept,
+#: and written at most this often (replacing a file is the slowest part of writing a frame)
+#: and when the run ends, however it ends. A killed run resumes from at most this far back.
+CHECKPOINT_EVERY_S = 0.5
 
 CHECKPOINT = "checkpoint.npz"
 #: 2: the energies moved to ``energies.csv`` (1 held them, every step, in the checkpoint).
@@ -447,7 +452,16 @@ def run_one(
         "timings": {},
         "versions": versions(),
     }
-    timing = {"steps": 0.0, "writing": 0.0, "summary": -math.inf}
+    timing = {"steps": 0.0, "writing": 0.0, "summary": -math.inf, "frames": []}
+    timing["checkpoint"] = -math.inf
+    latest = [None]  # the checkpoint of the last saved frame, until it is written
+
+    def write_latest():
+        if latest[0] is not None:
+            output.checkpoint(outdir / CHECKPOINT, latest[0])
+            latest[0] = None
+            timing["checkpoint"] = time.perf_counter()
+
     rows = []
     output = open_output(config, on_frame, mode=writer)
 
@@ -482,11 +496,15 @@ def run_one(
         )
         rows.clear()
         sent.append((int(s0.step), float(s0.time)))
-        output.checkpoint(outdir / CHECKPOINT, checkpoint_arrays(digest, sims, s0.step, sent))
-        if time.perf_counter() - timing["summary"] > SUMMARY_EVERY_S:
-            finish("running")  # with the checkpoint, at most once a SUMMARY_EVERY_S
+        latest[0] = checkpoint_arrays(digest, sims, s0.step, sent)
+        if time.perf_counter() - timing["checkpoint"] > CHECKPOINT_EVERY_S:
+            write_latest()
+            if time.perf_counter() - timing["summary"] > SUMMARY_EVERY_S:
+                finish("running")  # with a checkpoint, at most once a SUMMARY_EVERY_S
         output.poll()
-        timing["writing"] += time.perf_counter() - t0
+        took = time.perf_counter() - t0
+        timing["writing"] += took
+        timing["frames"].append(took)
 
     def finish(status, message=""):
         wall = time.perf_counter() - start
@@ -503,13 +521,18 @@ def run_one(
             "wall_s": wall,
             "steps_s": timing["steps"],
             "writing_s": timing["writing"],
+            "frame_writing_median_s": float(np.median(timing["frames"]))
+            if timing["frames"]
+            else None,
             "writer": output.mode,
             "steps_done": done,
             "steps_per_s": n / timing["steps"] if timing["steps"] > 0 else None,
         }
-        if rows and status != "running":
-            output.rows(list(rows))
-            rows.clear()
+        if status != "running":
+            write_latest()
+            if rows:
+                output.rows(list(rows))
+                rows.clear()
         output.summary(summary)
         timing["summary"] = time.perf_counter()
 

@@ -380,8 +380,20 @@ MATERIAL = {
     ),
 }
 
+
+def _color(value: str) -> str | None:
+    if re.fullmatch(r"#(?:[0-9a-fA-F]{3}){1,2}", value):
+        return None
+    return f"must be a colour #rrggbb (or #rgb), got {json.dumps(value)}"
+
+
 CURVE = {
     "name": Field("str", doc="name of the curve in the output (default: its key path)"),
+    "color": Field(
+        "str",
+        check=_color,
+        doc="fill colour of the curve in `ddbsc render`'s pictures, videos and SVGs, #rrggbb",
+    ),
     "disks": Field(
         "list",
         required=True,

@@ -1,0 +1,108 @@
+"""What writing the output costs a run (a script, not a test): the 7-strand hair scene.
+
+Runs the built-in ``hair`` scene (``--steps`` steps, a frame every ``--every``) ``--repeats``
+times in turn
+
+- without output (the simulations stepped alone),
+- with output written by the writer process (``writer="background"``, the default where it
+  can be started),
+- with output written in the stepping process (``writer="inline"``),
+
+and prints medians over the repeats of the time of a step, of a frame in the stepping loop
+(hand-off to the writer, or the whole writing inline), of the writer process's own work per
+frame, and of the wall time of the run. The target of issue 15: a frame costs the stepping
+loop at most a quarter of a step.
+
+Run with ``.venv/bin/python benchmarks/bench_output.py [--steps N] [--every K] [--repeats R]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ddbsc.scenes import load_scene, run_scene
+
+TARGET = 0.25  # a frame's cost in the stepping loop, in steps
+
+
+def stepping_alone(scene) -> tuple[float, float]:
+    """(median step, wall of setup and loop) of the scene's simulations, no output."""
+    start = time.perf_counter()
+    sims = [sim for sim, _ in scene.runs[0].batches()]
+    steps = []
+    for _ in range(scene.runs[0].steps):
+        t0 = time.perf_counter()
+        for sim in sims:
+            sim.step()
+        steps.append(time.perf_counter() - t0)
+    return float(np.median(steps)), time.perf_counter() - start
+
+
+def with_output(scene, folder: Path, writer: str) -> dict:
+    (summary,) = run_scene(scene, folder, progress=False, writer=writer)
+    t = summary["timings"]
+    frames = summary["frames"]["count"]
+    return {
+        "step": t["steps_s"] / t["steps_done"],
+        "frame": t["frame_writing_median_s"],
+        "busy": t["writer_busy_s"] / frames,
+        "wall": t["wall_s"],
+        "frames": frames,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=600)
+    parser.add_argument("--every", type=int, default=3, help="the scene's own is 3")
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args()
+    scene = load_scene("hair", {"simulation.steps": args.steps, "output.every": args.every})
+    root = Path(tempfile.mkdtemp(prefix="bench_output_"))
+    rows = {"alone": [], "background": [], "inline": []}
+    try:
+        with_output(scene, root / "warm", "background")  # compile and load the kernels once
+        for k in range(args.repeats):
+            rows["alone"].append(stepping_alone(scene))
+            for writer in ("background", "inline"):
+                rows[writer].append(with_output(scene, root / f"{writer}{k}", writer))
+                shutil.rmtree(root / f"{writer}{k}")
+    finally:
+        shutil.rmtree(root, ignore_errors=True)
+
+    def med(name, key):
+        return float(np.median([r[key] for r in rows[name]]))
+
+    step = float(np.median([r[0] for r in rows["alone"]]))
+    wall = float(np.median([r[1] for r in rows["alone"]]))
+    frames = rows["background"][0]["frames"]
+    print(
+        f"hair: 7 strands, {args.steps} steps, a frame every {args.every} ({frames} frames), "
+        f"medians of {args.repeats} runs"
+    )
+    print(f"  step, no output                     {1e3 * step:8.3f} ms")
+    for name in ("background", "inline"):
+        frame = med(name, "frame")
+        print(f"  [{name}] step                   {1e3 * med(name, 'step'):8.3f} ms")
+        print(
+            f"  [{name}] frame in the loop      {1e3 * frame:8.3f} ms = {frame / step:6.3f} steps"
+            f" (target <= {TARGET})"
+        )
+        print(f"  [{name}] writer's work/frame    {1e3 * med(name, 'busy'):8.3f} ms")
+        extra = (med(name, "wall") - wall) / frames
+        print(
+            f"  [{name}] wall {med(name, 'wall'):.2f} s against {wall:.2f} s without output: "
+            f"{1e3 * extra:.3f} ms = {extra / step:.3f} steps more per frame"
+        )
+    ok = med("background", "frame") / step <= TARGET
+    print(f"  target met (writer process): {'yes' if ok else 'NO'}")
+
+
+if __name__ == "__main__":
+    main()
