@@ -67,5 +67,5 @@ def test_a_run_folder_reads_back_and_shows_its_last_frame(tmp_path):
     assert set(run.frame()) == {"region", "outline", "skeleton", "disks"}
     image = iio.imread(io.BytesIO(run._repr_png_()))
     assert image.shape[1] == 480
-    pv = pytest.importorskip("pyvista")
+    pytest.importorskip("pyvista")
     assert run.to_pyvista(0)["disks"].n_points == scene.runs[0].bodies[0].curve.n_disks

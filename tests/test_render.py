@@ -211,3 +211,33 @@ def test_render_options_that_cannot_be_honoured_exit_2(tmp_path, capsys, args, m
     assert cli.main(["render", str(folder), "--backend", "matplotlib", *args]) == 2
     err = capsys.readouterr().err
     assert err.startswith("ddbsc: error: ") and message in err and len(err.splitlines()) == 1
+
+
+def test_curve_colours_come_from_the_scene(tmp_path):
+    from ddbsc.scenes import load_scene, run_scene
+
+    scene = tmp_path / "two.toml"
+    scene.write_text(
+        """
+[material]
+mu = 1
+alpha = 1
+[simulation]
+steps = 2
+[output]
+grid = [21, 5]
+[[curves]]
+color = "#2060e0"
+disks = [[0, 0, 0.2], [1, 0, 0.2], [2, 0, 0.2], [3, 0, 0.2]]
+[[curves]]
+color = "#e0a010"
+disks = [[0, 1, 0.2], [1, 1, 0.2], [2, 1, 0.2], [3, 1, 0.2]]
+"""
+    )
+    (summary,) = run_scene(load_scene(scene), tmp_path / "out", progress=False)
+    assert summary["colors"] == ["#2060e0", "#e0a010"]
+    render.render(tmp_path / "out", backend="matplotlib", style="clean")
+    image = iio.imread(tmp_path / "out" / "render" / "frame_0002.png")[..., :3].astype(int)
+    for colour in ([0x20, 0x60, 0xE0], [0xE0, 0xA0, 0x10]):
+        assert np.all(np.abs(image - colour) < 30, axis=-1).sum() > 500
+    assert np.all(image[0, 0] == 255)  # clean: white background

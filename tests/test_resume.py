@@ -102,10 +102,12 @@ def kill_after(proc: subprocess.Popen, outdir: Path, frames: int, timeout: float
 
 
 def assert_complete(outdir: Path) -> int:
-    """Every collection parses and every frame it lists reads completely; returns the count.
+    """Every collection parses and every frame it lists reads completely; returns the count
+    of ``region.pvd``.
 
-    The collections are rewritten one after another, so a kill between two of them leaves
-    the later ones one frame behind (each still lists only complete frames).
+    The collections are rewritten one after another (at most every half second), so a kill
+    between two of them leaves the others ahead of ``region.pvd``, the last one rewritten
+    (each still lists only complete frames).
     """
     counts = set()
     for series in SERIES:
@@ -115,8 +117,9 @@ def assert_complete(outdir: Path) -> int:
         for _, name in entries:
             mesh = meshio.read(outdir / name)
             assert len(mesh.points) > 0 and len(mesh.cells[0].data) > 0
-    assert max(counts) - min(counts) <= 1, counts
-    return min(counts)
+    region = len(read_pvd(outdir / "region.pvd"))
+    assert region == min(counts), counts
+    return region
 
 
 def final_state(outdir: Path) -> dict:

@@ -229,11 +229,15 @@ def frame_files(index: int) -> dict[str, str]:
 
 
 def write_collections(outdir: Path, frames: Sequence[dict]) -> None:
-    """Write ``{series}.pvd`` and ``run.pvd`` listing ``frames`` (records with time, files)."""
-    for series in SERIES:
-        write_pvd(outdir / f"{series}.pvd", [(f["time"], f["files"][series]) for f in frames])
+    """Write ``{series}.pvd`` and ``run.pvd`` listing ``frames`` (records with time, files).
+
+    ``region.pvd`` goes last: interrupted between two files, the collections that were
+    rewritten list more frames than it does, none fewer.
+    """
     entries = [(f["time"], f["files"][s], k) for f in frames for k, s in enumerate(SERIES)]
     write_pvd(outdir / COLLECTION, entries)
+    for series in (*SERIES[1:], SERIES[0]):
+        write_pvd(outdir / f"{series}.pvd", [(f["time"], f["files"][series]) for f in frames])
 
 
 class FrameWriter:

@@ -15,9 +15,9 @@ written atomically (:func:`ddbsc.output.export.atomic_write`).
 
 Collections: ``{series}.pvd`` for each series of :data:`~ddbsc.output.meshes.SERIES`, and
 ``run.pvd``, which lists the four as parts 0-3 of each time step, so that one file opens
-everything in ParaView. They are rewritten after a frame unless the last rewrite was less
-than ten of its own durations ago (long runs), and always at the end: a collection lists
-only complete frames, possibly not yet the last few.
+everything in ParaView. They are rewritten after the first frame, then after a frame at most
+every :data:`COLLECTIONS_EVERY_S` (or ten of the last rewrite's durations, in long runs), and
+always at the end: a collection lists only complete frames, possibly not yet the last few.
 """
 
 from __future__ import annotations
@@ -44,6 +44,9 @@ from .meshes import FrameGeometry
 MAX_PENDING = 8
 #: Steps whose energy rows are gathered before they are sent (when no frame comes sooner).
 ROWS_EVERY = 64
+#: Seconds between rewrites of the collections while a run goes on, at least (and ten times
+#: the last rewrite's own duration): they grow with the frames, and replacing a file costs.
+COLLECTIONS_EVERY_S = 0.5
 
 
 @dataclass
@@ -120,7 +123,7 @@ class RunWriter:
         record = self._frames.write_disks(step, t, disks, pdot, self._field_data(step))
         self._csv.flush()
         when, took = self._collections
-        if time.perf_counter() - when >= 10 * took:
+        if time.perf_counter() - when >= max(COLLECTIONS_EVERY_S, 10 * took):
             self.collections()
         self.busy += time.perf_counter() - start
         return record
