@@ -105,7 +105,7 @@ def assert_complete(outdir: Path) -> int:
     """Every collection parses and every frame it lists reads completely; returns the count
     of ``region.pvd``.
 
-    The collections are rewritten one after another (at most every half second), so a kill
+    The collections are rewritten one after another (at most every 0.1 s), so a kill
     between two of them leaves the others ahead of ``region.pvd``, the last one rewritten
     (each still lists only complete frames).
     """

@@ -16,7 +16,7 @@ written atomically (:func:`ddbsc.output.export.atomic_write`).
 Collections: ``{series}.pvd`` for each series of :data:`~ddbsc.output.meshes.SERIES`, and
 ``run.pvd``, which lists the four as parts 0-3 of each time step, so that one file opens
 everything in ParaView. They are rewritten after the first frame, then after a frame at most
-every :data:`COLLECTIONS_EVERY_S` (or ten of the last rewrite's durations, in long runs), and
+every :data:`COLLECTIONS_EVERY_S` (or twenty of the last rewrite's durations, in long runs), and
 always at the end: a collection lists only complete frames, possibly not yet the last few.
 """
 
@@ -44,9 +44,10 @@ from .meshes import FrameGeometry
 MAX_PENDING = 8
 #: Steps whose energy rows are gathered before they are sent (when no frame comes sooner).
 ROWS_EVERY = 64
-#: Seconds between rewrites of the collections while a run goes on, at least (and ten times
-#: the last rewrite's own duration): they grow with the frames, and replacing a file costs.
-COLLECTIONS_EVERY_S = 0.5
+#: Seconds between rewrites of the collections while a run goes on, at least, and at least
+#: twenty times the last rewrite's own duration: they grow with the frames, and replacing a
+#: file costs (ext4 writes the new file out before the rename).
+COLLECTIONS_EVERY_S = 0.1
 
 
 @dataclass
@@ -123,7 +124,7 @@ class RunWriter:
         record = self._frames.write_disks(step, t, disks, pdot, self._field_data(step))
         self._csv.flush()
         when, took = self._collections
-        if time.perf_counter() - when >= max(COLLECTIONS_EVERY_S, 10 * took):
+        if time.perf_counter() - when >= max(COLLECTIONS_EVERY_S, 20 * took):
             self.collections()
         self.busy += time.perf_counter() - start
         return record
