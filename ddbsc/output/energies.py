@@ -88,17 +88,35 @@ class CurveEnergies:
         ndarray, shape (n_curves, 4)
             ``kinetic, tension, rigidity, potential`` of each curve, in output order.
         """
-        out = np.empty((self.n_curves, len(PER_CURVE)))
-        rows = []
-        for (sampler, v, weights, coef, s), p, pdot in zip(self.batches, ps, pdots, strict=True):
-            x = np.asarray(p, dtype=float).reshape(s, -1, 3)
-            xdot = np.asarray(pdot, dtype=float).reshape(s, -1, 3)
-            _, _, dens = sampler.fields(x, xdot, v, coef)
+        return self.many([ps], [pdots])[0]
+
+    def many(self, ps, pdots) -> np.ndarray:
+        """:meth:`__call__` for R instants at once (one pass of the kernels over all).
+
+        Parameters
+        ----------
+        ps, pdots : sequence (R) of sequences of ndarray (S 3N,)
+
+        Returns
+        -------
+        ndarray, shape (R, n_curves, 4)
+        """
+        n_rows = len(ps)
+        out = np.empty((n_rows, self.n_curves, len(PER_CURVE)))
+        columns = []
+        for b, (sampler, v, weights, coef, s) in enumerate(self.batches):
+            x = np.stack([np.asarray(p[b], dtype=float).reshape(s, -1, 3) for p in ps])
+            xdot = np.stack([np.asarray(q[b], dtype=float).reshape(s, -1, 3) for q in pdots])
+            shape = x.shape
+            _, _, dens = sampler.fields(
+                x.reshape(-1, *shape[2:]), xdot.reshape(-1, *shape[2:]), v, coef
+            )
             e = integrate({k: dens[k] for k in ("kinetic", "tension", "rigidity")}, weights)
-            rows.append(np.column_stack([e["kinetic"], e["tension"], e["rigidity"]]))
-        values = np.concatenate(rows)
-        out[self.order, :3] = values
-        out[:, 3] = out[:, 1] + out[:, 2]
+            columns.append(
+                np.stack([e["kinetic"], e["tension"], e["rigidity"]], -1).reshape(n_rows, s, 3)
+            )
+        out[:, self.order, :3] = np.concatenate(columns, axis=1)
+        out[..., 3] = out[..., 1] + out[..., 2]
         return out
 
 

@@ -14,7 +14,9 @@ written: a rest shape, for instance, would change it there.
 
 Two ways in: :func:`energy_densities` for one curve at any points (the engine-facing
 reference), and :class:`Sampler` for many curves that share their knots, on a fixed
-tensor grid of (u, v) (the frame writer and the per-curve energies of ``energies.csv``).
+tensor grid of (u, v) (the frame writer and the per-curve energies of ``energies.csv``):
+the basis is evaluated once, the jets of eq. (4) in a compiled loop and ``s_dot = J p_dot``
+from the closed form of J.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from ..geometry.bspline import basis_derivatives
-from ..geometry.curve import DiskBSpline
+from ..geometry.curve import DiskBSpline, jacobian_coefficients
 from ..geometry.jets import region_jet
 from ..material import Material
 
@@ -130,81 +132,140 @@ def energy_densities(
 
 
 # -- many curves on one tensor grid ---------------------------------------------------------
-#: Size of the imaginary step of the velocity (relative to the largest rate): small enough
-#: that its square vanishes against every real part, far from underflow.
-_STEP = 1e-100
-
-
-def _tensor_jets_loop(d, v, step, out, sdot):  # pragma: no cover - compiled by numba
+def _tensor_jets_loop(d, v, out):  # pragma: no cover - compiled by numba
     for s in range(d.shape[0]):
         for i in range(d.shape[1]):
             di = d[s, i]
             for j in range(v.size):
                 sx, sy = region_jet(di, v[j])
                 for k in range(6):
-                    out[s, i, j, k, 0] = sx[k].real
-                    out[s, i, j, k, 1] = sy[k].real
-                sdot[s, i, j, 0] = sx[0].imag / step
-                sdot[s, i, j, 1] = sy[0].imag / step
+                    out[s, i, j, k, 0] = sx[k]
+                    out[s, i, j, k, 1] = sy[k]
 
 
-_KERNEL = []
+def _tensor_velocity_loop(d, rates, v, out):  # pragma: no cover - compiled by numba
+    # J_i p_dot_i summed = A0 [c, r]' + A1 [c', r']', with the entries of A0 and A1 written
+    # out as geometry.curve._coefficient_entries has them (docs/math.md, "The Jacobian in
+    # closed form"), on numbers: the list-free form compiles to a tight loop.
+    for s in range(d.shape[0]):
+        for i in range(d.shape[1]):
+            dcx, dcy, r, dr = d[s, i, 1, 0], d[s, i, 1, 1], d[s, i, 0, 2], d[s, i, 1, 2]
+            cdx, cdy, rd = rates[s, i, 0, 0], rates[s, i, 0, 1], rates[s, i, 0, 2]
+            dcdx, dcdy, drd = rates[s, i, 1, 0], rates[s, i, 1, 1], rates[s, i, 1, 2]
+            a = np.sqrt(dcx * dcx + dcy * dcy)
+            tx, ty = dcx / a, dcy / a
+            nx, ny = -ty, tx
+            for j in range(v.size):
+                vj = v[j]
+                w = vj * dr / a
+                root = np.sqrt(1.0 - w * w)
+                alpha = -(vj * vj) * r * dr / (a * a)
+                beta = vj * r / a
+                gamma = w * w / root
+                c_r, c_n = -(vj * vj) * dr / a, vj * root
+                c_t2, c_n2 = -(vj * vj) * r / a, -(vj * vj) * r * w / (a * root)
+                t = (tx, ty)
+                n = (nx, ny)
+                for k in range(2):
+                    ddc0 = alpha * (n[k] * nx - t[k] * tx) + beta * (
+                        gamma * (n[k] * tx) - root * (t[k] * nx)
+                    )
+                    ddc1 = alpha * (n[k] * ny - t[k] * ty) + beta * (
+                        gamma * (n[k] * ty) - root * (t[k] * ny)
+                    )
+                    out[s, i, j, k] = (
+                        (cdx if k == 0 else cdy)
+                        + (c_r * t[k] + c_n * n[k]) * rd
+                        + ddc0 * dcdx
+                        + ddc1 * dcdy
+                        + (c_t2 * t[k] + c_n2 * n[k]) * drd
+                    )
 
 
-def _kernel():
-    """The compiled loop of :func:`tensor_jets`, or None without numba."""
-    if not _KERNEL:
+_KERNELS: dict = {}
+
+
+def _compiled(loop):
+    """The numba-compiled ``loop``, or None without numba."""
+    if loop not in _KERNELS:
         try:
             import numba
 
-            _KERNEL.append(numba.njit(cache=True)(_tensor_jets_loop))
+            _KERNELS[loop] = numba.njit(cache=True)(loop)
         except ImportError:  # pragma: no cover - numba is a core dependency
-            _KERNEL.append(None)
-    return _KERNEL[0]
+            _KERNELS[loop] = None
+    return _KERNELS[loop]
 
 
-def tensor_jets(d: np.ndarray, rates: np.ndarray, v: np.ndarray, compiled: bool = True):
-    """``s``, its exact (u, v)-derivatives and its velocity on a tensor grid, many curves at once.
+def tensor_jets(d: np.ndarray, v: np.ndarray, compiled: bool = True) -> np.ndarray:
+    """``s`` and its exact (u, v)-derivatives on a tensor grid, for many curves at once.
 
     The jets of eq. (4) (:func:`~ddbsc.geometry.jets.region_jet`, as in
-    :meth:`DiskBSpline.derivatives`) are evaluated at ``d + i h rates``: their real parts
-    are ``s`` and its derivatives, the imaginary part of ``s`` divided by ``h`` is its
-    derivative along the rates, ``s_dot = J p_dot`` (a complex step: no difference is
-    taken, so it is exact to round-off).
+    :meth:`DiskBSpline.derivatives`), point by point in a compiled loop.
 
     Parameters
     ----------
     d : ndarray, shape (S, nu, 4, 3)
         ``[x, y, r]`` and their u-derivatives of orders 0..3 at the u-points of each curve.
-    rates : ndarray, shape (S, nu, 4, 3)
-        The same of the velocities ``p_dot``.
     v : ndarray, shape (nv,)
     compiled : bool
-        Run the numba loop (point by point); False runs the same jets on numpy arrays.
+        Run the numba loop; False runs the same jets on numpy arrays.
 
     Returns
     -------
-    jets : ndarray, shape (S, nu, nv, 6, 2)
+    ndarray, shape (S, nu, nv, 6, 2)
         ``s, s_u, s_v, s_uu, s_uv, s_vv`` at every (curve, u, v).
-    sdot : ndarray, shape (S, nu, nv, 2)
     """
-    d = np.asarray(d, dtype=float)
-    rates = np.asarray(rates, dtype=float)
+    d = np.ascontiguousarray(d, dtype=float)
     v = np.ascontiguousarray(v, dtype=float)
-    scale = float(np.max(np.abs(rates), initial=0.0))
-    step = _STEP / scale if scale > 0 else 1.0
-    z = np.ascontiguousarray(d + 1j * (step * rates))
-    kernel = _kernel() if compiled else None
+    kernel = _compiled(_tensor_jets_loop) if compiled else None
     shape = d.shape[:2] + (v.size,)
     if kernel is not None:
-        out, sdot = np.empty(shape + (6, 2)), np.empty(shape + (2,))
-        kernel(z, v, step, out, sdot)
-        return out, sdot
-    sx, sy = region_jet(np.moveaxis(z, (2, 3), (0, 1))[..., None], v)
-    jets = np.stack(
+        out = np.empty(shape + (6, 2))
+        kernel(d, v, out)
+        return out
+    sx, sy = region_jet(np.moveaxis(d, (2, 3), (0, 1))[..., None], v)
+    return np.stack(
         [np.stack([np.broadcast_to(c, shape) for c in jet], -1) for jet in (sx, sy)], -1
     )
-    return jets.real.copy(), jets[..., 0, :].imag / step
+
+
+def tensor_velocity(
+    d: np.ndarray, rates: np.ndarray, v: np.ndarray, compiled: bool = True
+) -> np.ndarray:
+    """``s_dot = J p_dot`` on a tensor grid: ``A0 [c, r]' + A1 [c', r']'`` with the closed
+    form of J (:func:`~ddbsc.geometry.curve.jacobian_coefficients`; compiled, point by
+    point, or on numpy arrays).
+
+    Parameters
+    ----------
+    d : ndarray, shape (S, nu, >=2, 3)
+        ``[x, y, r]`` and their first u-derivative at the u-points.
+    rates : ndarray, shape (S, nu, >=2, 3)
+        The same of the velocities ``p_dot``.
+    v : ndarray, shape (nv,)
+    compiled : bool
+
+    Returns
+    -------
+    ndarray, shape (S, nu, nv, 2)
+    """
+    kernel = _compiled(_tensor_velocity_loop) if compiled else None
+    if kernel is not None:
+        out = np.empty(d.shape[:2] + (np.size(v), 2))
+        kernel(
+            np.ascontiguousarray(d, dtype=float),
+            np.ascontiguousarray(rates, dtype=float),
+            np.ascontiguousarray(v, dtype=float),
+            out,
+        )
+        return out
+    x = d[:, :, None]
+    a0, a1 = jacobian_coefficients(x[..., 1, :2], x[..., 0, 2], x[..., 1, 2], v)
+    r = rates[:, :, None]
+    return np.einsum("...ij,...j->...i", a0, r[..., 0, :]) + np.einsum(
+        "...ij,...j->...i", a1, r[..., 1, :]
+    )
 
 
 class Sampler:
@@ -225,16 +286,22 @@ class Sampler:
         self.degree, self.knots = int(degree), np.asarray(knots, dtype=float)
         self.u = np.asarray(u, dtype=float)
         span, ders = basis_derivatives(self.knots, self.degree, self.u, 3, spans)
-        self.index = span[:, None] - self.degree + np.arange(self.degree + 1)  # (nu, p + 1)
-        self.ders = ders  # (nu, 4, p + 1)
+        n = self.knots.size - self.degree - 1
+        # Dense (order, point, disk) matrices: one matrix product per order for all curves.
+        self.matrix = np.zeros((4, self.u.size, n))
+        rows = np.arange(self.u.size)[:, None]
+        for k in range(4):
+            self.matrix[k, rows, span[:, None] - self.degree + np.arange(self.degree + 1)] = ders[
+                :, k
+            ]
 
     def derivatives(self, disks: np.ndarray, order: int = 3) -> np.ndarray:
         """``[x, y, r]`` and u-derivatives up to ``order``: (S, N, 3) -> (S, nu, order + 1, 3).
 
         Also for velocities: ``disks`` may be the rates ``p_dot`` as (S, N, 3).
         """
-        local = np.asarray(disks)[:, self.index]  # (S, nu, p + 1, 3)
-        return np.matmul(self.ders[None, :, : order + 1], local)
+        out = self.matrix[: order + 1] @ np.asarray(disks, dtype=float)[:, None]
+        return np.moveaxis(out, 1, 2)  # (S, nu, order + 1, 3)
 
     def fields(self, disks, pdot, v, coef=None, compiled: bool = True):
         """Derivatives, velocity and (with ``coef``) energy densities on the grid ``u x v``.
@@ -253,7 +320,9 @@ class Sampler:
         sdot : ndarray, shape (S, nu, nv, 2)
         energies : dict of ndarray (S, nu, nv), or None without ``coef``
         """
-        d, sdot = tensor_jets(self.derivatives(disks), self.derivatives(pdot), v, compiled)
+        du = self.derivatives(disks)
+        d = tensor_jets(du, v, compiled)
+        sdot = tensor_velocity(du, self.derivatives(pdot, 1), v, compiled)
         return d, sdot, (None if coef is None else densities(d, sdot, coef))
 
 

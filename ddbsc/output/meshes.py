@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry.curve import DiskBSpline, region_point
-from .fields import ENERGIES, Sampler, coefficients, densities, tensor_jets
+from .fields import ENERGIES, Sampler, coefficients, densities, tensor_jets, tensor_velocity
 from .vtk import LINE, QUAD, TRIANGLE, VERTEX, Piece
 
 #: The meshes of a frame, in order.
@@ -290,7 +290,8 @@ class FrameGeometry:
         for g, coef in zip(self.groups, self.coefficients, strict=True):
             x, xdot = self._stack(disks, g), self._stack(pdot, g)
             du = g.region.derivatives(x)
-            d, sdot = tensor_jets(du, g.region.derivatives(xdot), self.v)
+            d = tensor_jets(du, self.v)
+            sdot = tensor_velocity(du, g.region.derivatives(xdot, 1), self.v)
             dens = densities(d, sdot, coef) if with_energies else None
             grid_pts = d[..., 0, :].reshape(len(x), nu * nv, 2)
             pts = [grid_pts]

@@ -100,9 +100,14 @@ class RunWriter:
         """Append rows ``(step, time, frame, (kinetic, potential, dissipated, work), ps, pdots)``
         to ``energies.csv`` (buffered until the next frame or checkpoint)."""
         start = time.perf_counter()
+        if not rows:
+            return
         n = self.geometry.n_curves
-        for step, t, frame, totals, ps, pdots in rows:
-            per = self.energies(ps, pdots) if self.energies is not None else np.zeros((n, 4))
+        if self.energies is not None:
+            every = self.energies.many([r[4] for r in rows], [r[5] for r in rows])
+        else:
+            every = np.zeros((len(rows), n, 4))
+        for (step, t, frame, totals, _, _), per in zip(rows, every, strict=True):
             kinetic, potential, dissipated, work = totals
             values = (
                 kinetic,
