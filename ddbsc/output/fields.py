@@ -197,6 +197,15 @@ def _compiled(loop):
     return _KERNELS[loop]
 
 
+def warm_kernels() -> None:
+    """Compile (or load from numba's cache) the loops of :func:`tensor_jets` and
+    :func:`tensor_velocity` now: before a fork, so that the writer process only runs them."""
+    d = np.zeros((1, 1, 4, 3))
+    d[0, 0, 1, 0] = 1.0
+    tensor_jets(d, np.zeros(1))
+    tensor_velocity(d, np.zeros((1, 1, 2, 3)), np.zeros(1))
+
+
 def tensor_jets(d: np.ndarray, v: np.ndarray, compiled: bool = True) -> np.ndarray:
     """``s`` and its exact (u, v)-derivatives on a tensor grid, for many curves at once.
 

@@ -4,8 +4,9 @@
 :mod:`ddbsc.output.meshes`), the ParaView collections, ``energies.csv``, the checkpoint and
 ``summary.json``, in the order they are asked for. What it is given are plain arrays (the
 disks and velocities of the curves, energies, checkpoint arrays), so that it can run in a
-process of its own: :func:`open_output` starts one where it can (Linux, not inside a
-daemonic process such as a Dask worker) and the stepping loop then only hands snapshots
+process of its own: :func:`open_output` starts one where it safely can (Linux, a process
+running no other Python thread and allowed children: not a Dask worker nor a notebook
+kernel; see :func:`background_available`) and the stepping loop then only hands snapshots
 over, while the writer builds and writes the files on another core. Elsewhere, or with
 ``mode="inline"``, the same writer runs in the stepping process.
 
@@ -38,6 +39,7 @@ import numpy as np
 from .energies import FILE as ENERGIES_FILE
 from .energies import CurveEnergies, columns, format_row
 from .export import FrameWriter, atomic_write, write_json
+from .fields import warm_kernels
 from .meshes import FrameGeometry
 
 #: Frames handed to a writer process and not yet written, at most: then the stepping waits.
@@ -310,6 +312,7 @@ class BackgroundOutput:
     mode = "background"
 
     def __init__(self, config: WriterConfig, on_frame: Callable[[dict], None] | None = None):
+        warm_kernels()  # compiled here: the child then takes no lock of the compiler
         ctx = multiprocessing.get_context("fork")
         self._conn, child = ctx.Pipe()
         self.on_frame = on_frame
@@ -415,9 +418,13 @@ class BackgroundOutput:
 
 
 def background_available() -> bool:
-    """True where a writer process can be started: fork exists (Linux) and this process
-    may have children (not a daemonic process, such as a Dask worker)."""
+    """True where a writer process can be started safely: fork exists (Linux), this process
+    may have children (not a daemonic one, such as a Dask worker) and it runs no other
+    Python thread (a thread-based Dask worker, a notebook kernel: a fork copies the locks
+    such threads hold)."""
     if sys.platform != "linux" or "fork" not in multiprocessing.get_all_start_methods():
+        return False
+    if threading.current_thread() is not threading.main_thread() or threading.active_count() > 1:
         return False
     return not multiprocessing.current_process().daemon
 
