@@ -86,22 +86,21 @@ def main() -> None:
         f"hair: 7 strands, {args.steps} steps, a frame every {args.every} ({frames} frames), "
         f"medians of {args.repeats} runs"
     )
-    print(f"  step, no output                     {1e3 * step:8.3f} ms")
+    print(f"  no output      step {1e3 * step:7.3f} ms, wall {wall:6.2f} s")
+    ratios = {}
     for name in ("background", "inline"):
-        frame = med(name, "frame")
-        print(f"  [{name}] step                   {1e3 * med(name, 'step'):8.3f} ms")
-        print(
-            f"  [{name}] frame in the loop      {1e3 * frame:8.3f} ms = {frame / step:6.3f} steps"
-            f" (target <= {TARGET})"
-        )
-        print(f"  [{name}] writer's work/frame    {1e3 * med(name, 'busy'):8.3f} ms")
+        # the frame against the steps of the same run: both under the same load
+        ratio = float(np.median([r["frame"] / r["step"] for r in rows[name]]))
+        ratios[name] = ratio
         extra = (med(name, "wall") - wall) / frames
         print(
-            f"  [{name}] wall {med(name, 'wall'):.2f} s against {wall:.2f} s without output: "
-            f"{1e3 * extra:.3f} ms = {extra / step:.3f} steps more per frame"
+            f"  {name:10s}     step {1e3 * med(name, 'step'):7.3f} ms, "
+            f"wall {med(name, 'wall'):6.2f} s ({1e3 * extra:+.2f} ms a frame); "
+            f"a frame costs the loop {1e3 * med(name, 'frame'):.3f} ms = {ratio:.3f} steps, "
+            f"the writer {1e3 * med(name, 'busy'):.3f} ms"
         )
-    ok = med("background", "frame") / step <= TARGET
-    print(f"  target met (writer process): {'yes' if ok else 'NO'}")
+    ok = ratios["background"] <= TARGET
+    print(f"  target (a frame <= {TARGET} step, writer process): {'met' if ok else 'NOT met'}")
 
 
 if __name__ == "__main__":
