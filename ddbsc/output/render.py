@@ -385,16 +385,17 @@ def _quiet_vtk() -> None:
         pass
 
 
-def _polylines(pv, loops: list[np.ndarray], closed: bool):
-    """Polylines through the given point lists (closed: back to the first point)."""
+def _polylines(pv, loops: list[np.ndarray], closed: bool, z: float = 0.0):
+    """Polylines through the given point lists (closed: back to the first point) at height
+    ``z`` (lines above the region, towards the camera, are never hidden by it)."""
     pts, cells, offset = [], [], 0
     for loop in loops:
         n = len(loop)
-        pts.append(loop)
+        pts.append(loop[:, :2])
         ids = list(range(offset, offset + n)) + ([offset] if closed else [])
         cells += [len(ids), *ids]
         offset += n
-    points = np.column_stack([np.concatenate(pts), np.zeros(offset)])
+    points = np.column_stack([np.concatenate(pts), np.full(offset, z)])
     return pv.PolyData(points, lines=np.array(cells))
 
 
@@ -412,6 +413,7 @@ def _draw_pyvista(runs: list[Series], box, n: int, size, style: Style) -> list[n
     lw = 2.0  # supersampling draws lines at twice the resolution: twice the width
     x0, x1, y0, y1 = _fit(box, *panel)
     centre = ((x0 + x1) / 2, (y0 + y1) / 2, 0.0)
+    lift = 1e-3 * (x1 - x0)
     fills = {(i, c) for i, r in enumerate(runs) for c in range(max(1, len(r.colors)))}
     fill_colours = {style.fill(runs[i].colors, c) for i, c in fills} | {REGION}
     images = []
@@ -430,7 +432,7 @@ def _draw_pyvista(runs: list[Series], box, n: int, size, style: Style) -> list[n
                     region, name="region", scalars="rgb", rgb=True, lighting=False, render=False
                 )
                 loops = _outlines(frame["outline"])
-                outline = _polylines(pv, [p for _, p in loops], closed=True)
+                outline = _polylines(pv, [p for _, p in loops], closed=True, z=lift)
                 strokes = np.array([_rgb255(style.stroke(run.colors, c)) for c, _ in loops])
                 outline.cell_data["rgb"] = strokes
                 plotter.add_mesh(
@@ -442,15 +444,18 @@ def _draw_pyvista(runs: list[Series], box, n: int, size, style: Style) -> list[n
                     render=False,
                 )
                 if style.debug:
+                    skeleton = frame["skeleton"]
+                    curve = np.asarray(skeleton.point_data["curve"]).ravel()
+                    lines = [skeleton.points[curve == c] for c in np.unique(curve)]
                     plotter.add_mesh(
-                        pv.from_meshio(frame["skeleton"]),
+                        _polylines(pv, lines, closed=False, z=2 * lift),
                         name="skeleton",
                         color=SKELETON,
                         line_width=lw * 2,
                         render=False,
                     )
                     plotter.add_mesh(
-                        _polylines(pv, disk_circles(frame["disks"]), closed=False),
+                        _polylines(pv, disk_circles(frame["disks"]), closed=False, z=3 * lift),
                         name="disks",
                         color=DISKS,
                         line_width=lw * 1.5,
