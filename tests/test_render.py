@@ -103,7 +103,9 @@ def test_render_command(tmp_path, capsys):
     assert json.loads((folder / "summary.json").read_text())["scene"] == "fake"
 
 
-@pytest.mark.parametrize("damage", ["pvd-not-xml", "vtu-not-vtk", "summary-not-json", "gone"])
+@pytest.mark.parametrize(
+    "damage", ["pvd-not-xml", "vtu-not-vtk", "summary-not-json", "gone", "energies-not-csv"]
+)
 def test_damaged_output_folders_give_render_errors(tmp_path, damage):
     folder = fake_run(tmp_path)
     target = {
@@ -111,9 +113,12 @@ def test_damaged_output_folders_give_render_errors(tmp_path, damage):
         "vtu-not-vtk": folder / "frame_0001_region.vtu",
         "summary-not-json": folder / "summary.json",
         "gone": folder / "frame_0002_disks.vtu",
+        "energies-not-csv": folder / "energies.csv",
     }[damage]
     if damage == "gone":
         target.unlink()
+    elif damage == "energies-not-csv":
+        target.write_text("step,time,frame,kinetic\n0,0.0,0,1.0\n1,x,,2\n3\n")
     else:
         target.write_text("this is not what it should be {")
     with pytest.raises(render.RenderError, match=target.name):
