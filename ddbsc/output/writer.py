@@ -444,6 +444,11 @@ def open_output(
         raise ValueError(f"mode must be auto, background or inline, got {mode!r}")
     if mode == "auto" and os.environ.get("DDBSC_WRITER") in ("inline", "background"):
         mode = os.environ["DDBSC_WRITER"]
-    if mode == "background" or (mode == "auto" and background_available()):
+    if mode == "background":
         return BackgroundOutput(config, on_frame)
+    if mode == "auto" and background_available():
+        try:
+            return BackgroundOutput(config, on_frame)
+        except OSError:  # no process to be had (a limit on processes or memory)
+            pass
     return InlineOutput(config, on_frame)
