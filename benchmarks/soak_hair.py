@@ -4,8 +4,8 @@ Runs the built-in ``hair`` scene (several strands fixed at the root under gravit
 sinusoidal gust) for ``--steps`` steps without writing any output, stepping the strands as
 ``ddbsc run`` does (batched; ``--per-strand`` for one Simulation each), and checks every
 state of every strand for non-finite coordinates, velocities, energies and radii. Every
-``--check-every`` steps the full curves are also rebuilt and validated (envelope and radii, as
-the exporter does). Without a ``hair`` scene, the same kind of scene is built with the API.
+``--check-every`` steps the full curves are also rebuilt and validated (envelope and radii, what
+DiskBSpline accepts). Without a ``hair`` scene, the same kind of scene is built with the API.
 
 It prints the peak resident memory (``resource.getrusage``) at the start, after the first
 tenth of the run and at the end, the speed in steps per second, and ends with ``PASS`` or
