@@ -1,2 +1,11 @@
-"""Output: VTK/PVD/JSON/SVG files of a run (:mod:`~ddbsc.output.export`) and pictures of
-them (:mod:`~ddbsc.output.render`)."""
+"""Output: what a run writes and how it is looked at.
+
+- :mod:`~ddbsc.output.fields`: velocity and energy densities from the exact derivatives of s;
+- :mod:`~ddbsc.output.meshes`: the meshes of a frame (region, outline, skeleton, disks);
+- :mod:`~ddbsc.output.vtk`: meshes in VTK terms and the VTU writer;
+- :mod:`~ddbsc.output.energies`: ``energies.csv``;
+- :mod:`~ddbsc.output.export`: atomic files, collections, SVG;
+- :mod:`~ddbsc.output.writer`: a run's files, in a writer process or inline;
+- :mod:`~ddbsc.output.render`: pictures, GIF, video and SVG animation of a run folder;
+- :mod:`~ddbsc.output.notebook`: states and run folders in memory and in Jupyter.
+"""
