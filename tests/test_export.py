@@ -362,7 +362,9 @@ def test_truncate_energies_keeps_the_rows_up_to_a_step(tmp_path):
 
 @pytest.mark.parametrize("writer", ["inline", "background"])
 def test_ctrl_c_keeps_the_finished_frames(tmp_path, writer):
-    scene = load_scene("experiment-2", {"simulation.steps": 12, "output.every": 2})
+    # 31 frames: a writer process is never more than MAX_PENDING frames behind, so the
+    # interruption at its third frame comes while the run is still going
+    scene = load_scene("experiment-2", {"simulation.steps": 60, "output.every": 2})
     done = []
 
     def interrupt_after_three(frame):

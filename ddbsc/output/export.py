@@ -30,6 +30,7 @@ __all__ = [
     "SERIES",
     "FrameWriter",
     "atomic_write",
+    "atomic_write_buffers",
     "disks_frame",
     "frame_files",
     "json_default",
@@ -80,6 +81,35 @@ def atomic_write(path: str | os.PathLike, write: Callable[[str], None]) -> Path:
     try:
         write(tmp)
         os.chmod(tmp, _FILE_MODE)  # mkstemp makes 0600 files; give the usual permissions
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def atomic_write_buffers(path: str | os.PathLike, buffers: Sequence) -> Path:
+    """Atomically write the concatenation of ``buffers`` (bytes-like) to ``path``.
+
+    As :func:`atomic_write`, but the data go through the temporary file's own descriptor in
+    one ``writev``: no second open, and no truncation, which ext4 answers by writing the
+    file out when it is closed (the frames of a run are written this way).
+    """
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        try:
+            views = [memoryview(b).cast("B") for b in buffers]
+            while views:
+                n = os.writev(fd, views[:1024])  # IOV_MAX
+                while views and n >= len(views[0]):
+                    n -= len(views[0])
+                    views.pop(0)
+                if n:
+                    views[0] = views[0][n:]
+            os.fchmod(fd, _FILE_MODE)
+        finally:
+            os.close(fd)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -289,8 +319,7 @@ class FrameWriter:
             fmt = self._formats.get(series)
             if fmt is None:
                 fmt = self._formats[series] = VTUFormat(piece)
-            data = fmt.tobytes(piece)
-            atomic_write(self.outdir / files[series], lambda tmp, d=data: Path(tmp).write_bytes(d))
+            atomic_write_buffers(self.outdir / files[series], fmt.buffers(piece))
         record = {"index": index, "step": int(step), "time": float(time), "files": files}
         self.frames.append(record)
         return record

@@ -142,6 +142,7 @@ class VTUFormat:
         self._static = b"".join(
             np.uint64(a.nbytes).tobytes() + a.tobytes() for _, _, a in reversed(static)
         )
+        self._sizes = [np.uint64(v.nbytes).tobytes() for _, _, v in self._layout[:-3]]
 
         def entry(section, name, value, extra=""):
             attrs = f" Name={quoteattr(name)}" if name is not None else ""
@@ -181,19 +182,35 @@ class VTUFormat:
         self._head = "\n".join(xml).encode("ascii")
         self._tail = b"\n</AppendedData>\n</VTKFile>\n"
 
-    def tobytes(self, piece: Piece) -> bytes:
-        """The VTU file of ``piece`` (whose structure must be this format's)."""
+    def buffers(self, piece: Piece) -> list:
+        """The VTU file of ``piece`` (whose structure must be this format's) as a list of
+        bytes-like pieces, the arrays without a copy where their type is already right."""
         if sys.byteorder != "little":  # pragma: no cover - every platform ddbsc runs on
             raise NotImplementedError("VTU output is written little-endian only")
         data = {"field": piece.field_data, "point": piece.point_data, "cell": piece.cell_data}
-        blocks = []
-        for section, name, model in self._layout[:-3]:
-            value = _array(piece.points if section == "points" else data[section][name])
-            if value.shape != model.shape or value.dtype != model.dtype:
+        out = [self._head, self._static]
+        for (section, name, model), size in zip(
+            reversed(self._layout[:-3]), reversed(self._sizes), strict=True
+        ):
+            value = piece.points if section == "points" else data[section][name]
+            if not (
+                isinstance(value, np.ndarray)
+                and value.dtype == model.dtype
+                and value.shape == model.shape
+                and value.flags.c_contiguous
+            ):
+                value = _array(value)
                 if value.size != model.size:
                     where = "points" if name is None else f"{section} data {name!r}"
                     raise ValueError(f"{where}: shape {value.shape}, the format's {model.shape}")
                 value = np.ascontiguousarray(value.astype(model.dtype).reshape(model.shape))
-            blocks += [value.tobytes(), np.uint64(value.nbytes).tobytes()]
-        blocks.reverse()
-        return b"".join([self._head, self._static, *blocks, self._tail])
+            out += [size, value]
+        out.append(self._tail)
+        return out
+
+    def tobytes(self, piece: Piece) -> bytes:
+        """The VTU file of ``piece`` (whose structure must be this format's)."""
+        return b"".join(
+            bytes(b) if isinstance(b, bytes) else memoryview(b).tobytes()
+            for b in self.buffers(piece)
+        )

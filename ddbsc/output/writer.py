@@ -166,9 +166,20 @@ class RunWriter:
         self.busy += time.perf_counter() - start
 
     def summary(self, data: dict) -> None:
-        """Write ``summary.json``; ``writer_busy_s`` goes into its timings."""
+        """Write ``summary.json``, with the frames as written here (the stepping process
+        may have counted one that an interruption kept from being handed over, or not one
+        that was) and ``writer_busy_s`` in its timings."""
         self._csv.flush()
         data = dict(data)
+        last = self.frames[-1] if self.frames else None
+        data["frames"] = dict(
+            data.get("frames", {}),
+            count=len(self.frames),
+            last_step=last and last["step"],
+            last_time=last and last["time"],
+        )
+        if data.get("status") == "interrupted":
+            data["message"] = f"interrupted after {len(self.frames)} frames"
         data["timings"] = dict(data.get("timings", {}), writer_busy_s=self.busy)
         write_json(self.outdir / "summary.json", data)
 
@@ -245,6 +256,12 @@ def _serve(conn, other, config: WriterConfig, parent: int) -> None:  # runs in t
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
     other.close()
     _die_with_parent(parent)
+    # The lowest priority: the stepping's compiled kernels run on several threads that wait
+    # for each other, so a writer competing for their cores slows every step (by 10x on two
+    # cores); niced, it takes what they leave, and the stepping waits for it only when
+    # MAX_PENDING frames are behind.
+    with contextlib.suppress(OSError):
+        os.nice(19)
     writer = None
     try:
         writer = RunWriter(config)

@@ -539,6 +539,14 @@ def run_one(
     def close():
         busy = output.close()
         summary["timings"]["writer_busy_s"] = busy
+        frames = output.frames  # as written (what summary.json says too)
+        summary["frames"] |= {
+            "count": len(frames),
+            "last_step": frames[-1]["step"] if frames else None,
+            "last_time": frames[-1]["time"] if frames else None,
+        }
+        if summary["status"] == "interrupted":
+            summary["message"] = f"interrupted after {len(frames)} frames"
 
     label = " ".join(filter(None, [scene.name, run.label])) + ": "
     bar = Progress(run.steps, label, enabled=progress)
