@@ -103,6 +103,25 @@ def test_many_curves_at_once_equal_the_curve_methods(curves, compiled):
         np.testing.assert_allclose(sdot[k], vel, rtol=0, atol=1e-12 * np.abs(vel).max())
 
 
+def test_the_compiled_pass_equals_numpy(curves):
+    """Jets, J pdot and densities in one compiled loop against the numpy arithmetic."""
+    a = curves[0]
+    rng = np.random.default_rng(6)
+    disks = np.stack([a.disks, a.with_p(a.p * 0.9 + 0.1).disks])
+    pdot = rng.normal(size=disks.shape)
+    sampler = Sampler(3, a.knots, np.linspace(0, 1, 11))
+    v = np.linspace(-1, 1, 5)
+    uu, vv = np.meshgrid(sampler.u, v, indexing="ij")
+    coef = {k: MATERIALS[0].density(k, uu, vv) for k in ("mu", "alpha11", "alpha22")}
+    coef |= {"beta11": 1.0 + uu, "beta12": np.stack([vv**2, 2 * vv**2]), "beta22": 3.0}
+    fast = sampler.fields(disks, pdot, v, coef)
+    slow = sampler.fields(disks, pdot, v, coef, compiled=False)
+    for x, y in zip(fast[:2], slow[:2], strict=True):
+        np.testing.assert_allclose(x, y, rtol=1e-13, atol=1e-13 * np.abs(y).max())
+    for name in ENERGIES:
+        np.testing.assert_allclose(fast[2][name], slow[2][name], rtol=1e-12)
+
+
 def test_frame_densities_are_the_engine_facing_function(curves):
     geometry = FrameGeometry(curves, MATERIALS, grid=(17, 5))
     pdot = [np.random.default_rng(3).normal(size=3 * c.n_disks) for c in curves]

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .fields import Sampler, coefficients, integrate
+from .fields import Sampler, coefficient_array, coefficients, integrate
 
 FILE = "energies.csv"
 #: The sums over all curves, in column order after ``step, time, frame``.
@@ -68,7 +68,7 @@ class CurveEnergies:
             grid = plan.grid
             sampler = Sampler(plan.degree, plan.knots, grid.u, grid.spans)
             uu, vv = np.meshgrid(grid.u, grid.v, indexing="ij")
-            coef = coefficients(plan.material, uu, vv)
+            coef = coefficient_array(coefficients(plan.material, uu, vv), 1, *uu.shape)
             self.batches.append(
                 (sampler, np.asarray(grid.v), np.asarray(grid.weights), coef, plan.strands)
             )

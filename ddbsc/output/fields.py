@@ -28,6 +28,7 @@ import numpy as np
 from ..geometry.bspline import basis_derivatives
 from ..geometry.curve import DiskBSpline, jacobian_coefficients
 from ..geometry.jets import region_jet
+from ..jit import register_jitable
 from ..material import Material
 
 #: The material densities the fields need.
@@ -60,6 +61,20 @@ def coefficients(material: Material | None, u, v) -> dict[str, np.ndarray | floa
     return out
 
 
+@register_jitable
+def point_densities(sq, sq_dot, mu, a11, a22, b11, b12, b22):
+    """The formula: kinetic, tension and rigidity densities from squared norms.
+
+    ``sq`` holds ``|s|^2, |s_u|^2, |s_v|^2, |s_uu|^2, |s_uv|^2, |s_vv|^2`` (a sequence of
+    numbers or of arrays), ``sq_dot`` is ``|s_dot|^2``; the material densities broadcast
+    against them. Compiled into the frame writer's loop as it is (:mod:`ddbsc.jit`).
+    """
+    kinetic = 0.5 * mu * sq_dot
+    tension = 0.5 * (a11 * sq[1] + a22 * sq[2])
+    rigidity = 0.5 * (b11 * sq[3] + b12 * sq[4] + b22 * sq[5])
+    return kinetic, tension, rigidity
+
+
 def densities(
     d: np.ndarray, sdot: np.ndarray, coef: Mapping[str, np.ndarray | float]
 ) -> dict[str, np.ndarray]:
@@ -79,19 +94,16 @@ def densities(
     dict
         ``name -> ndarray (...)`` for every name of :data:`ENERGIES`.
     """
-    sq = np.einsum("...ki,...ki->...k", d, d)  # |s|^2, |s_u|^2, ... per component
-    tension = 0.5 * (coef["alpha11"] * sq[..., 1] + coef["alpha22"] * sq[..., 2])
-    rigidity = 0.5 * (
-        coef["beta11"] * sq[..., 3] + coef["beta12"] * sq[..., 4] + coef["beta22"] * sq[..., 5]
+    sq = np.moveaxis(np.einsum("...ki,...ki->...k", d, d), -1, 0)  # |s|^2, |s_u|^2, ...
+    kinetic, tension, rigidity = point_densities(
+        sq, np.einsum("...i,...i->...", sdot, sdot), *(coef[k] for k in COEFFICIENTS)
     )
-    kinetic = 0.5 * coef["mu"] * np.einsum("...i,...i->...", sdot, sdot)
-    shape = d.shape[:-2]
-    out = {
-        "kinetic": kinetic,
-        "tension": tension,
-        "rigidity": rigidity,
-        "potential": tension + rigidity,
-    }
+    return _complete(kinetic, tension, rigidity, d.shape[:-2])
+
+
+def _complete(kinetic, tension, rigidity, shape) -> dict[str, np.ndarray]:
+    out = {"kinetic": kinetic, "tension": tension, "rigidity": rigidity}
+    out["potential"] = tension + rigidity
     out["total"] = out["potential"] + kinetic
     return {k: np.broadcast_to(v, shape) for k, v in out.items()}
 
@@ -143,43 +155,83 @@ def _tensor_jets_loop(d, v, out):  # pragma: no cover - compiled by numba
                     out[s, i, j, k, 1] = sy[k]
 
 
+@register_jitable
+def point_velocity(d, rates, v):
+    """``s_dot = J p_dot`` at one point: ``A0 [c, r]' + A1 [c', r']'``.
+
+    ``d`` and ``rates`` are (>= 2, 3): ``[x, y, r]`` and their u-derivative, of the curve
+    and of its velocity. The entries of A0 and A1 are written out as
+    :func:`ddbsc.geometry.curve._coefficient_entries` has them (``docs/math.md``, "The
+    Jacobian in closed form"), on numbers, so that they compile to a tight loop.
+    """
+    dcx, dcy, r, dr = d[1, 0], d[1, 1], d[0, 2], d[1, 2]
+    a = np.sqrt(dcx * dcx + dcy * dcy)
+    tx, ty = dcx / a, dcy / a
+    nx, ny = -ty, tx
+    w = v * dr / a
+    root = np.sqrt(1.0 - w * w)
+    alpha = -(v * v) * r * dr / (a * a)
+    beta = v * r / a
+    gamma = w * w / root
+    c_r, c_n = -(v * v) * dr / a, v * root
+    c_t2, c_n2 = -(v * v) * r / a, -(v * v) * r * w / (a * root)
+    # ds/dc' = alpha (N N^T - T T^T) + beta (gamma N T^T - S T N^T), entry by entry
+    m00 = alpha * (nx * nx - tx * tx) + beta * (gamma * nx * tx - root * tx * nx)
+    m01 = alpha * (nx * ny - tx * ty) + beta * (gamma * nx * ty - root * tx * ny)
+    m10 = alpha * (ny * nx - ty * tx) + beta * (gamma * ny * tx - root * ty * nx)
+    m11 = alpha * (ny * ny - ty * ty) + beta * (gamma * ny * ty - root * ty * ny)
+    r_dot, dr_dot = rates[0, 2], rates[1, 2]
+    vx = (
+        rates[0, 0]
+        + (c_r * tx + c_n * nx) * r_dot
+        + m00 * rates[1, 0]
+        + m01 * rates[1, 1]
+        + (c_t2 * tx + c_n2 * nx) * dr_dot
+    )
+    vy = (
+        rates[0, 1]
+        + (c_r * ty + c_n * ny) * r_dot
+        + m10 * rates[1, 0]
+        + m11 * rates[1, 1]
+        + (c_t2 * ty + c_n2 * ny) * dr_dot
+    )
+    return vx, vy
+
+
 def _tensor_velocity_loop(d, rates, v, out):  # pragma: no cover - compiled by numba
-    # J_i p_dot_i summed = A0 [c, r]' + A1 [c', r']', with the entries of A0 and A1 written
-    # out as geometry.curve._coefficient_entries has them (docs/math.md, "The Jacobian in
-    # closed form"), on numbers: the list-free form compiles to a tight loop.
     for s in range(d.shape[0]):
         for i in range(d.shape[1]):
-            dcx, dcy, r, dr = d[s, i, 1, 0], d[s, i, 1, 1], d[s, i, 0, 2], d[s, i, 1, 2]
-            cdx, cdy, rd = rates[s, i, 0, 0], rates[s, i, 0, 1], rates[s, i, 0, 2]
-            dcdx, dcdy, drd = rates[s, i, 1, 0], rates[s, i, 1, 1], rates[s, i, 1, 2]
-            a = np.sqrt(dcx * dcx + dcy * dcy)
-            tx, ty = dcx / a, dcy / a
-            nx, ny = -ty, tx
             for j in range(v.size):
-                vj = v[j]
-                w = vj * dr / a
-                root = np.sqrt(1.0 - w * w)
-                alpha = -(vj * vj) * r * dr / (a * a)
-                beta = vj * r / a
-                gamma = w * w / root
-                c_r, c_n = -(vj * vj) * dr / a, vj * root
-                c_t2, c_n2 = -(vj * vj) * r / a, -(vj * vj) * r * w / (a * root)
-                t = (tx, ty)
-                n = (nx, ny)
-                for k in range(2):
-                    ddc0 = alpha * (n[k] * nx - t[k] * tx) + beta * (
-                        gamma * (n[k] * tx) - root * (t[k] * nx)
-                    )
-                    ddc1 = alpha * (n[k] * ny - t[k] * ty) + beta * (
-                        gamma * (n[k] * ty) - root * (t[k] * ny)
-                    )
-                    out[s, i, j, k] = (
-                        (cdx if k == 0 else cdy)
-                        + (c_r * t[k] + c_n * n[k]) * rd
-                        + ddc0 * dcdx
-                        + ddc1 * dcdy
-                        + (c_t2 * t[k] + c_n2 * n[k]) * drd
-                    )
+                out[s, i, j, 0], out[s, i, j, 1] = point_velocity(d[s, i], rates[s, i], v[j])
+
+
+def _fields_loop(d, rates, v, coef, jets, sdot, dens):  # pragma: no cover - compiled
+    # jets, velocity and the kinetic, tension and rigidity densities of every point, in
+    # one pass; coef is (6, Sc, nu, nv) (COEFFICIENTS) with Sc 1 (shared by all) or S
+    sq = np.empty(6)
+    for s in range(d.shape[0]):
+        c = s if coef.shape[1] > 1 else 0
+        for i in range(d.shape[1]):
+            di = d[s, i]
+            for j in range(v.size):
+                sx, sy = region_jet(di, v[j])
+                for k in range(6):
+                    jets[s, i, j, k, 0] = sx[k]
+                    jets[s, i, j, k, 1] = sy[k]
+                    sq[k] = sx[k] * sx[k] + sy[k] * sy[k]
+                vx, vy = point_velocity(di, rates[s, i], v[j])
+                sdot[s, i, j, 0], sdot[s, i, j, 1] = vx, vy
+                kinetic, tension, rigidity = point_densities(
+                    sq,
+                    vx * vx + vy * vy,
+                    coef[0, c, i, j],
+                    coef[1, c, i, j],
+                    coef[2, c, i, j],
+                    coef[3, c, i, j],
+                    coef[4, c, i, j],
+                    coef[5, c, i, j],
+                )
+                dens[s, i, j, 0], dens[s, i, j, 1], dens[s, i, j, 2] = kinetic, tension, rigidity
 
 
 _KERNELS: dict = {}
@@ -198,12 +250,15 @@ def _compiled(loop):
 
 
 def warm_kernels() -> None:
-    """Compile (or load from numba's cache) the loops of :func:`tensor_jets` and
-    :func:`tensor_velocity` now: before a fork, so that the writer process only runs them."""
+    """Compile (or load from numba's cache) the compiled loops now: before a fork, so that
+    the writer process only runs them."""
     d = np.zeros((1, 1, 4, 3))
     d[0, 0, 1, 0] = 1.0
-    tensor_jets(d, np.zeros(1))
-    tensor_velocity(d, np.zeros((1, 1, 2, 3)), np.zeros(1))
+    v = np.zeros(1)
+    tensor_jets(d, v)
+    tensor_velocity(d, np.zeros((1, 1, 2, 3)), v)
+    out = np.empty((1, 1, 1, 6, 2)), np.empty((1, 1, 1, 2)), np.empty((1, 1, 1, 3))
+    _compiled(_fields_loop)(d, np.zeros((1, 1, 2, 3)), v, np.zeros((6, 1, 1, 1)), *out)
 
 
 def tensor_jets(d: np.ndarray, v: np.ndarray, compiled: bool = True) -> np.ndarray:
@@ -320,8 +375,11 @@ class Sampler:
         disks, pdot : ndarray, shape (S, N, 3)
             Coordinates and generalized velocities of the S curves.
         v : ndarray, shape (nv,)
-        coef : mapping, optional
-            Material densities as for :func:`densities`, arrays broadcasting to (S, nu, nv).
+        coef : mapping or ndarray, optional
+            Material densities as for :func:`densities`, arrays broadcasting to (S, nu, nv),
+            or as :func:`coefficient_array` returns them.
+        compiled : bool
+            One compiled pass over the points; False: the same on numpy arrays.
 
         Returns
         -------
@@ -329,10 +387,48 @@ class Sampler:
         sdot : ndarray, shape (S, nu, nv, 2)
         energies : dict of ndarray (S, nu, nv), or None without ``coef``
         """
-        du = self.derivatives(disks)
+        return tensor_fields(self.derivatives(disks), self.derivatives(pdot, 1), v, coef, compiled)
+
+
+def tensor_fields(du, rates, v, coef=None, compiled: bool = True):
+    """:func:`tensor_jets`, :func:`tensor_velocity` and (with ``coef``) :func:`densities`
+    on a tensor grid, in one compiled pass (the arguments as :meth:`Sampler.fields` has them,
+    ``du`` (S, nu, 4, 3) and ``rates`` (S, nu, >=2, 3) its derivatives)."""
+    v = np.ascontiguousarray(v, dtype=float)
+    kernel = _compiled(_fields_loop) if compiled and coef is not None else None
+    if kernel is None:
         d = tensor_jets(du, v, compiled)
-        sdot = tensor_velocity(du, self.derivatives(pdot, 1), v, compiled)
+        sdot = tensor_velocity(du, rates, v, compiled)
+        if coef is not None and not isinstance(coef, Mapping):
+            coef = {
+                k: np.asarray(c)[:, None] if c.shape[0] == 1 else c
+                for k, c in zip(COEFFICIENTS, coef, strict=True)
+            }
         return d, sdot, (None if coef is None else densities(d, sdot, coef))
+    if isinstance(coef, Mapping):
+        coef = coefficient_array(coef, du.shape[0], du.shape[1], v.size)
+    shape = du.shape[:2] + (v.size,)
+    d, sdot, dens = np.empty(shape + (6, 2)), np.empty(shape + (2,)), np.empty(shape + (3,))
+    kernel(
+        np.ascontiguousarray(du, dtype=float),
+        np.ascontiguousarray(rates[:, :, :2], dtype=float),
+        v,
+        coef,
+        d,
+        sdot,
+        dens,
+    )
+    return d, sdot, _complete(dens[..., 0], dens[..., 1], dens[..., 2], shape)
+
+
+def coefficient_array(coef: Mapping, n: int, nu: int, nv: int) -> np.ndarray:
+    """Material densities (numbers or arrays broadcasting to (n, nu, nv)) as one array
+    (6, Sc, nu, nv) in the order of :data:`COEFFICIENTS`, Sc 1 where all curves share them."""
+    shared = all(np.ndim(coef[k]) < 3 for k in COEFFICIENTS)
+    shape = (1 if shared else n, nu, nv)
+    return np.ascontiguousarray(
+        np.stack([np.broadcast_to(np.asarray(coef[k], dtype=float), shape) for k in COEFFICIENTS])
+    )
 
 
 def integrate(energies: Mapping[str, np.ndarray], weights: np.ndarray) -> dict[str, np.ndarray]:

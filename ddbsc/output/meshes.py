@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry.curve import DiskBSpline, region_point
-from .fields import ENERGIES, Sampler, coefficients, densities, tensor_jets, tensor_velocity
+from .fields import ENERGIES, Sampler, coefficient_array, coefficients, tensor_fields
 from .vtk import LINE, QUAD, TRIANGLE, VERTEX, Piece
 
 #: The meshes of a frame, in order.
@@ -45,6 +45,9 @@ SERIES = ("region", "outline", "skeleton", "disks")
 REGION_GRID = (81, 21)
 OUTLINE_SAMPLES, CAP_ARC = 200, 32
 SKELETON_SAMPLES = 200
+
+
+_SIDES = np.array([-1.0, 1.0])
 
 
 def cap_rings(nv: int) -> int:
@@ -200,9 +203,8 @@ class FrameGeometry:
         for g in self.groups:
             uu, vv = np.meshgrid(g.region.u, self.v, indexing="ij")
             per = [coefficients(materials[i], uu, vv) for i in g.members]
-            self.coefficients.append(
-                {k: np.stack([np.broadcast_to(p[k], uu.shape) for p in per]) for k in per[0]}
-            )
+            stacked = {k: np.stack([np.broadcast_to(p[k], uu.shape) for p in per]) for k in per[0]}
+            self.coefficients.append(coefficient_array(stacked, len(per), *uu.shape))
         self._static = self._static_data()
         self.reference = None
         self.set_reference([c.disks for c in curves])
@@ -290,9 +292,9 @@ class FrameGeometry:
         for g, coef in zip(self.groups, self.coefficients, strict=True):
             x, xdot = self._stack(disks, g), self._stack(pdot, g)
             du = g.region.derivatives(x)
-            d = tensor_jets(du, self.v)
-            sdot = tensor_velocity(du, g.region.derivatives(xdot, 1), self.v)
-            dens = densities(d, sdot, coef) if with_energies else None
+            d, sdot, dens = tensor_fields(
+                du, g.region.derivatives(xdot, 1), self.v, coef if with_energies else None
+            )
             grid_pts = d[..., 0, :].reshape(len(x), nu * nv, 2)
             pts = [grid_pts]
             if len(topo.source) > nu * nv:
@@ -308,15 +310,20 @@ class FrameGeometry:
                     rings = col[:, None] + frac[None, :, None, None] * (arc - col)[:, None]
                     pts.append(rings.reshape(len(x), -1, 2))
             points[g.members] = np.concatenate(pts, axis=1)
-            src = topo.source
-            velocity[g.members] = sdot.reshape(len(x), nu * nv, 2)[:, src]
-            speed[g.members] = np.hypot(*np.moveaxis(d[..., 1, :], -1, 0)).reshape(len(x), -1)[
-                :, src
-            ]
-            radius[g.members] = np.repeat(du[:, :, 0, 2], nv, axis=1)[:, src]
+            # every field on the grid as one (S, nu nv, F) array, spread to the cap points
+            # (which carry their end column's values) by one gather
+            columns = [sdot, np.hypot(d[..., 1, 0], d[..., 1, 1])[..., None]]
+            columns.append(np.broadcast_to(du[:, :, None, 0, 2:3], d.shape[:3] + (1,)))
             if with_energies:
-                for k in ENERGIES:
-                    energies[k][g.members] = dens[k].reshape(len(x), nu * nv)[:, src]
+                columns += [dens[k][..., None] for k in ENERGIES]
+            grid = np.concatenate(columns, axis=-1).reshape(len(x), nu * nv, -1)
+            spread = grid[:, topo.source]
+            velocity[g.members] = spread[..., :2]
+            speed[g.members] = spread[..., 2]
+            radius[g.members] = spread[..., 3]
+            if with_energies:
+                for n, k in enumerate(ENERGIES):
+                    energies[k][g.members] = spread[..., 4 + n]
         return {
             "points": points,
             "velocity": velocity,
@@ -349,9 +356,9 @@ class FrameGeometry:
         pts = np.empty((self.n_curves, n_out, 2))
         for g in self.groups:
             du = g.outline.derivatives(self._stack(disks, g), 1)
-            c, dc, r, dr = du[:, :, 0, :2], du[:, :, 1, :2], du[:, :, 0, 2], du[:, :, 1, 2]
-            lower = region_point(c, dc, r, dr, -1.0)
-            upper = region_point(c[:, ::-1], dc[:, ::-1], r[:, ::-1], dr[:, ::-1], 1.0)
+            c, dc = du[:, :, None, 0, :2], du[:, :, None, 1, :2]
+            sides = region_point(c, dc, du[:, :, None, 0, 2], du[:, :, None, 1, 2], _SIDES)
+            lower, upper = sides[:, :, 0], sides[:, ::-1, 1]
             c1, r1, t1, n1, phi1 = end_frames(du, -1)
             end = _arc(c1, r1, t1, n1, phi1[:, None] * np.linspace(1.0, -1.0, self.cap_arc))
             c0, r0, t0, n0, phi0 = end_frames(du, 0)

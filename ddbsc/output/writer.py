@@ -17,7 +17,8 @@ written atomically (:func:`ddbsc.output.export.atomic_write`).
 Collections: ``{series}.pvd`` for each series of :data:`~ddbsc.output.meshes.SERIES`, and
 ``run.pvd``, which lists the four as parts 0-3 of each time step, so that one file opens
 everything in ParaView. They are rewritten after the first frame, then after a frame at most
-every :data:`COLLECTIONS_EVERY_S` (or twenty of the last rewrite's durations, in long runs), and
+every :data:`COLLECTIONS_EVERY_S` (or twenty of the last rewrite's durations, in long runs) or
+when a quarter more frames than they list are written (:data:`COLLECTIONS_MIN_NEW`), and
 always at the end: a collection lists only complete frames, possibly not yet the last few.
 """
 
@@ -50,6 +51,10 @@ ROWS_EVERY = 64
 #: twenty times the last rewrite's own duration: they grow with the frames, and replacing a
 #: file costs (ext4 writes the new file out before the rename).
 COLLECTIONS_EVERY_S = 0.1
+#: ... or when the frames not yet listed reach a quarter of those listed (at least this
+#: many): a short or slowed-down run still shows its progress; a long one rewrites them a
+#: number of times that grows with the logarithm of its frames only.
+COLLECTIONS_MIN_NEW = 8
 
 
 @dataclass
@@ -91,7 +96,7 @@ class RunWriter:
         self.frames = self._frames.frames
         self.busy = 0.0
         self._last = {}  # step -> (totals, per-curve) of the latest rows
-        self._collections = (-np.inf, 0.0)  # (when, how long) of the last rewrite
+        self._collections = (-np.inf, 0.0, 0)  # when, how long, frames of the last rewrite
         path = self.outdir / ENERGIES_FILE
         self._csv = open(path, "a" if config.append else "w", encoding="utf-8")  # noqa: SIM115
         if not config.append:
@@ -130,8 +135,9 @@ class RunWriter:
         start = time.perf_counter()
         record = self._frames.write_disks(step, t, disks, pdot, self._field_data(step))
         self._csv.flush()
-        when, took = self._collections
-        if time.perf_counter() - when >= max(COLLECTIONS_EVERY_S, 20 * took):
+        when, took, listed = self._collections
+        due = time.perf_counter() - when >= max(COLLECTIONS_EVERY_S, 20 * took)
+        if due or len(self.frames) - listed >= max(COLLECTIONS_MIN_NEW, listed // 4):
             self.collections()
         self.busy += time.perf_counter() - start
         return record
@@ -151,7 +157,7 @@ class RunWriter:
         start = time.perf_counter()
         self._frames.write_collections()
         now = time.perf_counter()
-        self._collections = (now, now - start)
+        self._collections = (now, now - start, len(self.frames))
 
     def checkpoint(self, path: str, arrays: dict) -> None:
         """Write a checkpoint (``np.savez`` of ``arrays``) after the rows and frames so far."""

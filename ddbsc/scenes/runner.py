@@ -336,6 +336,33 @@ def run_scene(
     ]
 
 
+def _spare_a_core(writer_process: bool) -> int | None:
+    """With a writer process, one numba thread fewer for the stepping (returns the number to
+    restore, or None): its kernels' threads wait for each other, and with the writer on one
+    of their cores every step is slowed (measured: 15 times on two cores), while a core of
+    its own costs the stepping little. The numbers stay the same: each strand's sums are a
+    single thread's at any thread count."""
+    if not writer_process:
+        return None
+    try:
+        import numba
+
+        n = numba.get_num_threads()
+        if n <= 1:
+            return None
+        numba.set_num_threads(n - 1)
+        return n
+    except Exception:  # pragma: no cover - no numba threading layer
+        return None
+
+
+def _restore_threads(n: int | None) -> None:
+    if n is not None:
+        import numba
+
+        numba.set_num_threads(n)
+
+
 def _colors(run: Run) -> list[str | None]:
     """The ``color`` of each curve of the scene document (None where not given)."""
     return [c.get("color") for c in run.document.get("curves", [])]
@@ -464,6 +491,7 @@ def run_one(
 
     rows = []
     output = open_output(config, on_frame, mode=writer)
+    threads = _spare_a_core(output.mode == "background")
 
     def record(states, frame):
         s0 = states[0]
@@ -601,4 +629,6 @@ def run_one(
     except BaseException:
         output.abort()  # a failure of the output itself (or a second Ctrl-C): stop it
         raise
+    finally:
+        _restore_threads(threads)
     return summary
