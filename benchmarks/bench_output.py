@@ -51,6 +51,8 @@ def with_output(scene, folder: Path, writer: str) -> dict:
     return {
         "step": t["steps_s"] / t["steps_done"],
         "frame": t["frame_writing_median_s"],
+        "handoff": (t["writing_s"] - t["writer_wait_s"]) / frames,
+        "wait": t["writer_wait_s"] / frames,
         "busy": t["writer_busy_s"] / frames,
         "wall": t["wall_s"],
         "frames": frames,
@@ -99,6 +101,13 @@ def main() -> None:
             f"a frame costs the loop {1e3 * med(name, 'frame'):.3f} ms = {ratio:.3f} steps, "
             f"the writer {1e3 * med(name, 'busy'):.3f} ms"
         )
+        if name == "background":
+            handoff = float(np.median([r["handoff"] / r["step"] for r in rows[name]]))
+            print(
+                f"  {'':10s}     of which handing the frame over {1e3 * med(name, 'handoff'):.3f}"
+                f" ms = {handoff:.3f} steps, waiting for the writer to catch up "
+                f"{1e3 * med(name, 'wait'):.3f} ms"
+            )
     ok = ratios["background"] <= TARGET
     print(f"  target (a frame <= {TARGET} step, writer process): {'met' if ok else 'NOT met'}")
 

@@ -208,6 +208,7 @@ class InlineOutput:
     """A :class:`RunWriter` called directly by the stepping loop."""
 
     mode = "inline"
+    waited = 0.0
 
     def __init__(self, config: WriterConfig, on_frame: Callable[[dict], None] | None = None):
         self.writer = RunWriter(config)
@@ -262,12 +263,6 @@ def _serve(conn, other, config: WriterConfig, parent: int) -> None:  # runs in t
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
     other.close()
     _die_with_parent(parent)
-    # The lowest priority: the stepping's compiled kernels run on several threads that wait
-    # for each other, so a writer competing for their cores slows every step (by 10x on two
-    # cores); niced, it takes what they leave, and the stepping waits for it only when
-    # MAX_PENDING frames are behind.
-    with contextlib.suppress(OSError):
-        os.nice(19)
     writer = None
     try:
         writer = RunWriter(config)
@@ -342,6 +337,7 @@ class BackgroundOutput:
         self.frames = list(config.frames)
         self.pending = 0
         self.busy = 0.0
+        self.waited = 0.0  # seconds the stepping waited for the writer to catch up
         self._closed = False
         self._deferred: list | None = None
         self._process = ctx.Process(
@@ -406,8 +402,11 @@ class BackgroundOutput:
         self._send(("rows", rows))
         self._send(("frame", step, t, disks, pdot))
         self.pending += 1
-        while self.pending >= MAX_PENDING:
-            self._receive(True)
+        if self.pending >= MAX_PENDING:
+            start = time.perf_counter()
+            while self.pending >= MAX_PENDING:
+                self._receive(True)
+            self.waited += time.perf_counter() - start
 
     def checkpoint(self, path, arrays) -> None:
         self._send(("checkpoint", str(path), arrays))

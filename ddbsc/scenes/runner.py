@@ -147,20 +147,21 @@ def scene_hash(run: Run) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
-def checkpoint_arrays(digest: str, sims, step: int, frames) -> dict:
+def checkpoint_arrays(digest: str, batches, step: int, frames) -> dict:
     """The checkpoint of a run at ``step`` (see the module docstring), as arrays for
-    ``np.savez``; ``digest`` is :func:`scene_hash` of the run, ``frames`` (step, time) pairs."""
+    ``np.savez``: ``digest`` is :func:`scene_hash` of the run, ``batches`` the
+    :meth:`~ddbsc.Simulation.checkpoint` of each simulation, ``frames`` (step, time) pairs."""
     arrays = {
         "format": np.array(CHECKPOINT_FORMAT),
         "scene_hash": np.array(digest),
         "step": np.array(int(step)),
-        "batches": np.array(len(sims)),
+        "batches": np.array(len(batches)),
         # binary arrays, not JSON: cheap to write after every frame, and exact
         "frame_steps": np.array([f[0] for f in frames], dtype=np.int64),
         "frame_times": np.array([f[1] for f in frames], dtype=float),
     }
-    for i, sim in enumerate(sims):
-        arrays |= {f"batch{i}.{key}": value for key, value in sim.checkpoint().items()}
+    for i, batch in enumerate(batches):
+        arrays |= {f"batch{i}.{key}": value for key, value in batch.items()}
     return arrays
 
 
@@ -481,11 +482,13 @@ def run_one(
     }
     timing = {"steps": 0.0, "writing": 0.0, "summary": -math.inf, "frames": []}
     timing["checkpoint"] = -math.inf
-    latest = [None]  # the checkpoint of the last saved frame, until it is written
+    latest = [None]  # (step, simulations' checkpoints, frames) of the last saved frame
 
     def write_latest():
         if latest[0] is not None:
-            output.checkpoint(outdir / CHECKPOINT, latest[0])
+            step, batches, n = latest[0]
+            arrays = checkpoint_arrays(digest, batches, step, sent[:n])
+            output.checkpoint(outdir / CHECKPOINT, arrays)
             latest[0] = None
             timing["checkpoint"] = time.perf_counter()
 
@@ -524,7 +527,7 @@ def run_one(
         )
         rows.clear()
         sent.append((int(s0.step), float(s0.time)))
-        latest[0] = checkpoint_arrays(digest, sims, s0.step, sent)
+        latest[0] = (s0.step, [sim.checkpoint() for sim in sims], len(sent))
         if time.perf_counter() - timing["checkpoint"] > CHECKPOINT_EVERY_S:
             write_latest()
             if time.perf_counter() - timing["summary"] > SUMMARY_EVERY_S:
@@ -567,6 +570,7 @@ def run_one(
     def close():
         busy = output.close()
         summary["timings"]["writer_busy_s"] = busy
+        summary["timings"]["writer_wait_s"] = output.waited
         frames = output.frames  # as written (what summary.json says too)
         summary["frames"] |= {
             "count": len(frames),
