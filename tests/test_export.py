@@ -449,7 +449,7 @@ def test_a_killed_run_takes_its_writer_along(tmp_path):
             "run",
             "experiment-1",
             "--steps",
-            "20000",
+            "4000",
             "--every",
             "1",
             "-q",

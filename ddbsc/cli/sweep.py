@@ -6,14 +6,16 @@ The sweep itself (variants, tasks, the comparison files) is :mod:`ddbsc.sweep`.
 from __future__ import annotations
 
 import argparse
-import math
+import os
 import sys
 import time
 from pathlib import Path
 
 from ..errors import SceneError
-from ..sweep import parse_sets, sweep
-from .common import EXIT_FAILED, EXIT_OK, run_overrides
+from .common import EXIT_FAILED, EXIT_OK, add_override_arguments, run_overrides
+
+#: Most local worker processes (each a Python with the engine: about 300 MB).
+MAX_WORKERS = 64
 
 HELP = "run every combination of --set values as tasks on Dask"
 
@@ -35,6 +37,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--steps", type=int, metavar="N", help="number of steps of every variant")
     parser.add_argument("--dt", type=float, metavar="DT", help="time step of every variant")
     parser.add_argument("--every", type=int, metavar="K", help="save every K-th step")
+    add_override_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -45,17 +48,22 @@ def run(args: argparse.Namespace) -> int:
     SceneError
         For bad ``--set`` or ``--workers`` values and a broken scene (exit code 2).
     """
+    # Dask's own warnings (a cancelled task after Ctrl-C, a worker killed at shutdown) are
+    # not the command's messages; its workers read this too.
+    os.environ.setdefault("DASK_LOGGING__DISTRIBUTED", "error")
+    from ..output.folder import safe_component
     from ..scenes import load_scene
+    from ..sweep import check_sweep, parse_sets, sweep
 
     sets = parse_sets(args.sets)
     if not sets:
         raise SceneError("sweep: give at least one --set KEY=V1,V2,...")
-    if args.workers < 1:
-        raise SceneError("sweep: --workers must be >= 1")
+    if not 1 <= args.workers <= MAX_WORKERS:
+        raise SceneError(f"sweep: --workers must be 1 to {MAX_WORKERS}")
     base = run_overrides(args)
     scene = load_scene(args.scene, base)
-    outdir = Path(args.output or Path("results") / f"{scene.name}-sweep")
-    n = math.prod(len(v) for v in sets.values())
+    outdir = Path(args.output or Path("results") / f"{safe_component(scene.name)}-sweep")
+    n = check_sweep(args.scene, sets, base)
     where = args.scheduler or f"a local cluster of {args.workers} workers"
     print(f"sweep of {scene.name}: {n} variants on {where}", file=sys.stderr)
 
@@ -74,6 +82,7 @@ def run(args: argparse.Namespace) -> int:
         n_workers=args.workers,
         base=base,
         report=report,
+        check=False,
     )
     failed = [r for r in records if r["status"] != "completed"]
     print(

@@ -9,18 +9,24 @@ from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
+import scipy.sparse as sp
 
 from ..assembly import Assembly, AssemblyPlan, default_grid
-from ..batched import BatchedReduction
+from ..batched import BatchedReduction, BlockDiagonal
 from ..errors import CheckpointError, ConstraintError, ParameterError, SimulationError
 from ..geometry.curve import DiskBSpline
 from ..geometry.validity import StateCheck
 from ..material import Material
+from .alpha import AlphaParameters
 from .constraints import Constraint, reduce, stack
-from .forces import total_force
+from .forces import load_tangent, total_force
 from .integrators import INERTIA, MASS, SCHEMES, Matrices, linear_system, solve, velocity_estimate
+from .rest import rest_curves
 
 HINT = "try a smaller dt, the implicit scheme, or ConstantRadii()"
+
+#: Largest time step: beyond it dt**2 overflows (no simulation has a use for it).
+MAX_DT = 1e150
 
 
 @dataclass(frozen=True)
@@ -158,8 +164,10 @@ class Simulation:
         applies to every strand.
     forces : iterable of force objects, or one iterable per strand
         See :mod:`ddbsc.dynamics.forces`; a flat list applies to every strand.
-    scheme : {"implicit", "explicit"}
-        Eq. (22)/(23) or eq. (24)/(25).
+    scheme : {"implicit", "explicit", "alpha"}
+        Eq. (22)/(23) (first order, strongly dissipative), eq. (24)/(25) (second order,
+        conditionally stable), or generalized-alpha (second order, implicit, Newton on the
+        exact tangent; :mod:`ddbsc.dynamics.alpha`).
     dt : float
         Time step, > 0.
     grid : (int, int) or Grid, optional
@@ -176,6 +184,27 @@ class Simulation:
         Initial time.
     kernel : {"auto", "numba", "numpy"}
         Kernels of a Gauss grid (see :class:`ddbsc.assembly.AssemblyPlan`).
+    rho_inf : float, default 0.8
+        ``scheme="alpha"`` only: the spectral radius at infinite step size, in [0, 1]:
+        1 keeps every frequency (no numerical dissipation), smaller values damp the
+        frequencies the step does not resolve, 0 the most.
+    newton_tol : float, default 1e-8
+        ``scheme="alpha"``: a step is accepted when the error Newton's iteration leaves
+        (estimated from the last two corrections) is below this fraction of the step's motion.
+    max_newton : int, default 12
+        ``scheme="alpha"``, and the implicit scheme with a rest shape: Newton iterations
+        allowed per step before the step fails.
+    rest : None, "initial", DiskBSpline or sequence of DiskBSpline
+        The shape the elastic energy is measured from (:mod:`ddbsc.assembly.rest`):
+        None (default) is the paper's energy, measured from zero, exactly as without this
+        option; "initial" the initial curve(s); or one rest curve per strand (a single one
+        for every strand), on the same knots and degree.
+
+    Attributes
+    ----------
+    newton_iterations : int
+        Newton iterations taken so far (``scheme="alpha"``; 0 otherwise): with
+        ``state.step`` it gives the average per step.
 
     Raises
     ------
@@ -211,6 +240,10 @@ class Simulation:
         velocity=None,
         t0: float = 0.0,
         kernel: str = "auto",
+        rho_inf: float = 0.8,
+        newton_tol: float = 1e-8,
+        max_newton: int = 12,
+        rest=None,
     ):
         for name, value, allowed in (
             ("scheme", scheme, SCHEMES),
@@ -221,9 +254,37 @@ class Simulation:
                 raise ParameterError(f"{name} must be one of {allowed}, got {value!r}")
         if not (_is_real(dt) and math.isfinite(dt) and dt > 0):
             raise ParameterError(f"dt must be a finite number > 0, got {dt!r}")
+        if float(dt) > MAX_DT:  # dt**2 overflows a float beyond 1e154
+            raise ParameterError(f"dt must be at most {MAX_DT:g}, got {dt!r}")
+        if not isinstance(material, Material):
+            raise ParameterError(f"material must be a Material, got {type(material).__name__}")
+        if isinstance(constraints, Constraint):  # one constraint for the usual list of one
+            constraints = [constraints]
+        if hasattr(forces, "generalized"):
+            forces = [forces]
+        for name, items in (("constraints", constraints), ("forces", forces)):
+            if isinstance(items, str | bytes) or not isinstance(items, Iterable):
+                raise ParameterError(
+                    f"{name} must be a list (or one list per strand), got {type(items).__name__}"
+                )
         if not (_is_real(t0) and math.isfinite(t0)):
             raise ParameterError(f"t0 must be a finite number, got {t0!r}")
         self.scheme, self.inertia, self.mass, self.dt = scheme, inertia, mass, float(dt)
+        if scheme == "alpha":
+            if inertia != "consistent" or mass != "current":
+                raise ParameterError(
+                    "scheme 'alpha' evaluates M and the inertia term at every Newton iterate: "
+                    "inertia must be 'consistent' and mass 'current'"
+                )
+            if not (_is_real(rho_inf) and math.isfinite(rho_inf)):
+                raise ParameterError(f"rho_inf must be a number in [0, 1], got {rho_inf!r}")
+            if not (_is_real(newton_tol) and 0 < newton_tol < 1):
+                raise ParameterError(f"newton_tol must lie in (0, 1), got {newton_tol!r}")
+            if not (isinstance(max_newton, int | np.integer) and max_newton >= 1):
+                raise ParameterError(f"max_newton must be an integer >= 1, got {max_newton!r}")
+        self._alpha = AlphaParameters.from_rho(rho_inf) if scheme == "alpha" else None
+        self.newton_tol, self.max_newton = float(newton_tol), int(max_newton)
+        self.newton_iterations = 0
         self.material = material
         curves = (curve,) if isinstance(curve, DiskBSpline) else tuple(curve)
         _check_strands(curves)
@@ -234,7 +295,11 @@ class Simulation:
         self.reduction = stack(reduce(c, k) for c, k in zip(self.constraints, curves, strict=True))
         if grid is None:  # the rule of the most demanding strand
             grid = default_grid(curves)
-        self.plan = AssemblyPlan(curves[0], material, grid, strands=n, kernel=kernel)
+        #: The rest curve of every strand, or None (the paper's energy, measured from zero).
+        self.rest = rest_curves(rest, curves)
+        self.plan = AssemblyPlan(
+            curves[0], material, grid, strands=n, kernel=kernel, rest=self.rest
+        )
         # Dense per-strand blocks when the strands are short and reduce alike.
         self._batched = None
         if self.plan.dense:
@@ -249,7 +314,10 @@ class Simulation:
             raise ConstraintError(
                 f"the constraints move the initial curve to an impossible one: {problem}"
             )
-        v = np.zeros_like(p) if velocity is None else np.asarray(velocity, dtype=float)
+        try:
+            v = np.zeros_like(p) if velocity is None else np.asarray(velocity, dtype=float)
+        except (TypeError, ValueError):
+            raise ParameterError(f"velocity must be {p.size} finite numbers") from None
         if v.shape != p.shape or not np.all(np.isfinite(v)):
             raise ParameterError(f"velocity must be {p.size} finite numbers, got shape {v.shape}")
         v = self.reduction.expand_velocity(self.reduction.project_velocity(v))
@@ -257,7 +325,39 @@ class Simulation:
 
     # -- internals --------------------------------------------------------------------
     def _assemble(self, p: np.ndarray, t: float) -> tuple[Assembly, np.ndarray]:
-        asm = Assembly(self.plan, p)
+        if self._alpha is not None:
+            return self._assemble_tangent(p, t)[:2]
+        return self._forces(Assembly(self.plan, p), p, t)
+
+    def _assemble_tangent(self, p: np.ndarray, t: float):
+        """The assembly with the tangent, the forces, and the tangent ``T`` of the residual
+        ``K(p) p - f(p)`` (a BlockDiagonal on the dense path, sparse otherwise)."""
+        n, strands = self.plan.n_disks, self.n_strands
+        if self._force_masks is None:
+            loads = load_tangent(self.forces[0], self.plan, p, t)
+            field, dense = loads.field, loads.matrix
+        else:
+            field, dense = None, None
+            for force, mask in self._force_masks:
+                part = load_tangent((force,), self.plan, p, t)
+                if part.field is not None:
+                    add = mask[:, None, None, None] * part.field
+                    field = add if field is None else field + add
+                if part.matrix is not None:
+                    rows = np.repeat(mask, 3 * n)[:, None]
+                    dense = rows * part.matrix if dense is None else dense + rows * part.matrix
+        asm, f = self._forces(Assembly(self.plan, p, tangent=True, loads=field), p, t)
+        if self._batched is not None:
+            tangent = asm.blocks[3]
+            if dense is not None:
+                blocks = dense.reshape(strands, 3 * n, strands, 3 * n)
+                tangent = tangent + BlockDiagonal(np.einsum("sisj->sij", blocks).copy())
+        else:
+            tangent = asm.H if dense is None else sp.csr_array(asm.H + dense)
+        self._tangent = tangent
+        return asm, f, tangent
+
+    def _forces(self, asm: Assembly, p: np.ndarray, t: float) -> tuple[Assembly, np.ndarray]:
         n = self.plan.n_disks
         curves = tuple(
             DiskBSpline.construct_fast(q.reshape(-1, 3), self._degree, self._knots)
@@ -274,12 +374,14 @@ class Simulation:
 
     def _start(self, p, v, t0):
         self._asm, self._f = self._assemble(p, t0)
+        self._q = p  # where self._asm was assembled (the alpha scheme linearises there)
         self._prev_matrices = None
         dt = self.dt
         self._p = p
-        if self.scheme == "explicit":
+        if self.scheme in ("explicit", "alpha"):
             red = self.reduction
-            rhs = self._f - self._asm.K @ p - self._asm.D @ v - self._asm.inertia(v)
+            elastic = self._asm.K @ p if self.rest is None else self._asm.elastic_force
+            rhs = self._f - elastic - self._asm.D @ v - self._asm.inertia(v)
             try:
                 a = solve(red.reduce_matrix(self._asm.M), red.reduce_vector(rhs))
             except SimulationError as exc:  # a singular mass matrix
@@ -289,6 +391,7 @@ class Simulation:
                     time=t0,
                 ) from None
             a = red.expand_velocity(a)
+            self._a = a
             self._p_prev = p - dt * v + 0.5 * dt**2 * a
         else:
             self._p_prev = p - dt * v
@@ -312,9 +415,17 @@ class Simulation:
         )
 
     def _matrices(self, asm: Assembly, f: np.ndarray) -> Matrices:
+        """M, D, K and f for the paper's schemes; with a rest shape, K is the tangent of the
+        elastic force at the assembly's coordinates and f carries the rest of the force
+        (``f - F(p) + T p``), so that ``f - K p = f - F(p)`` there."""
         if self._batched is not None:
-            return Matrices(*asm.blocks, f)
-        return Matrices(asm.M, asm.D, asm.K, f)
+            m, d, k = asm.blocks[:3]
+        else:
+            m, d, k = asm.M, asm.D, asm.K
+        if self.rest is not None:
+            k = asm.stiffness()
+            f = f - asm.elastic_force + k @ asm.p
+        return Matrices(m, d, k, f)
 
     def _matrices_at_next(self) -> Matrices:
         now = self._matrices(self._asm, self._f)
@@ -335,7 +446,25 @@ class Simulation:
 
     # -- public -----------------------------------------------------------------------
     def step(self) -> State:
-        """Advance one time step and return the new :class:`State`."""
+        """Advance one time step and return the new :class:`State`.
+
+        Raises
+        ------
+        SimulationError
+            If the new state is not finite, a radius reaches zero, the region is lost, the
+            system is singular or the arithmetic overflows; the state stays the last good one.
+        """
+        try:
+            return self._step()
+        except (OverflowError, FloatingPointError, ZeroDivisionError) as exc:
+            s = self.state
+            raise self._fail(s.step + 1, s.time + self.dt, f"arithmetic overflow ({exc})") from None
+
+    def _step(self) -> State:
+        if self._alpha is not None:
+            return self._step_alpha()
+        if self.rest is not None and self.scheme == "implicit":
+            return self._step_implicit_rest()
         s, dt, red = self.state, self.dt, self.reduction
         p, p_prev = self._p, self._p_prev
         step, t = s.step + 1, s.time + dt
@@ -356,7 +485,12 @@ class Simulation:
             raise SimulationError(
                 f"simulation failed at step {step} (t = {t:.6g}): {exc}", step=step, time=t
             ) from None
-        p_new = red.expand(q)
+        return self._finish_step(step, t, red.expand(q), now)
+
+    def _finish_step(self, step: int, t: float, p_new: np.ndarray, now: Matrices) -> State:
+        """Check and assemble the new state of a paper scheme's step; account for energy."""
+        s, dt = self.state, self.dt
+        p, p_prev = self._p, self._p_prev
         self._check(p_new, step, t)
         try:
             asm, f_new = self._assemble(p_new, t)
@@ -377,6 +511,125 @@ class Simulation:
         self.state = self._make_state(step, t, p_new, v_new, dissipated, work, energies)
         return self.state
 
+    def _step_implicit_rest(self) -> State:
+        """The paper's implicit scheme (eq. 22) with a rest shape: ``K p+`` becomes the
+        elastic force ``F(p+)``, solved by Newton's method on its exact tangent (M, D, the
+        loads and the inertia term stay at t, as in the paper's scheme)."""
+        s, dt = self.state, self.dt
+        red = self._batched if self._batched is not None else self.reduction
+        p, p_prev = self._p, self._p_prev
+        step, t = s.step + 1, s.time + dt
+        now = self._matrices_at_next()
+        v = velocity_estimate(self.scheme, self.inertia, p, p_prev, self._p_prev2, dt)
+        inertia_force = self._asm.inertia(v)
+        paper = None
+        if self.inertia == "paper":
+            paper, inertia_force = self._asm.mass_projection(self.plan.region_points(p_prev)), None
+        f = self._f  # the loads at t
+        force, tangent = self._asm.elastic_force, now.K  # at the iterate, starting from p
+        iterate, previous = p, np.inf
+        scale = max(float(np.abs(p).max()), 1e-300)
+        for iteration in range(self.max_newton + 1):
+            k_now = Matrices(now.M, now.D, tangent, f - force + tangent @ iterate)
+            A, b = linear_system(self.scheme, dt, k_now, p, p_prev, inertia_force, paper)
+            try:
+                q = solve(red.reduce_matrix(A), red.reduce_vector(b - A @ red.q0))
+            except SimulationError as exc:
+                raise SimulationError(
+                    f"simulation failed at step {step} (t = {t:.6g}): {exc}", step=step, time=t
+                ) from None
+            new = red.expand(q)
+            size = float(np.abs(new - iterate).max())
+            motion = max(float(np.abs(new - p).max()), 1e-14 * scale)
+            left = size * min(1.0, size / previous) if previous > 0 else size
+            previous, iterate = size, new
+            if left <= self.newton_tol * motion or size <= 1e-13 * scale:  # or round-off
+                break
+            if iteration == self.max_newton:
+                raise self._fail(
+                    step, t, f"Newton's method did not converge in {self.max_newton} iterations"
+                )
+            self._check(iterate, step, t)
+            self.newton_iterations += 1
+            _, force, blocks = self.plan.rest.evaluate(iterate)
+            tangent = BlockDiagonal(blocks)
+            if self._batched is None:
+                tangent = self.plan.scatter.sparse_from_dense(blocks)
+        return self._finish_step(step, t, iterate, now)
+
+    def _step_alpha(self) -> State:
+        """One generalized-alpha step (see :mod:`ddbsc.dynamics.alpha`).
+
+        ``self._asm`` is assembled at the linearisation point ``self._q`` (the last Newton
+        iterate of the previous step, next to its accepted state ``self._p``): the first
+        iteration solves the equations linearised there; every later iterate is assembled
+        once. A correction below ``newton_tol`` of the step's motion is applied without
+        assembling again (its linearisation error is second order in the correction).
+        """
+        s, dt, par = self.state, self.dt, self._alpha
+        step, t = s.step + 1, s.time + dt
+        red = self._batched if self._batched is not None else self.reduction
+        p0, v0, a0 = self._p, s.velocity, self._a
+        q, asm, tangent = self._q, self._asm, self._tangent
+        _, f = self._forces(asm, q, t)  # the loads at t+, at the linearisation point
+        mats = self._matrices(asm, f)
+        # Predictor: constant velocity. The acceleration of an unbalanced start holds the
+        # stiff modes' full force; extrapolating with it overshoots far.
+        p = p0 + dt * v0
+        scale = max(float(np.abs(p0).max()), 1e-300)
+        previous = np.inf
+        for iteration in range(self.max_newton + 1):
+            a = par.acceleration(p, p0, v0, a0, dt)
+            v = par.velocity(a, v0, a0, dt)
+            elastic = asm.elastic_force - f + tangent @ (p - q)  # K p - f, linearised at q
+            inertia = asm.inertia(v)
+            residual = par.residual(mats.M, mats.D, elastic, 0.0, inertia, a, a0, v)
+            jacobian = par.jacobian(mats.M, mats.D, tangent, dt)
+            try:
+                dq = solve(red.reduce_matrix(jacobian), -red.reduce_vector(residual))
+            except SimulationError as exc:
+                raise SimulationError(
+                    f"simulation failed at step {step} (t = {t:.6g}): {exc}", step=step, time=t
+                ) from None
+            dp = red.expand_velocity(dq)
+            p = p + dp
+            motion = max(float(np.abs(p - p0).max()), 1e-14 * scale)
+            size = float(np.abs(dp).max())
+            # the error left after this correction, from the contraction seen so far
+            left = size * min(1.0, size / previous) if previous > 0 else size
+            previous = size
+            if iteration > 0 and (left <= self.newton_tol * motion or size <= 1e-13 * scale):
+                break
+            if iteration == self.max_newton:
+                raise self._fail(
+                    step,
+                    t,
+                    f"Newton's method did not converge in {self.max_newton} iterations (last "
+                    f"correction {size:.3g}, {size / motion:.2g} of the step's motion)",
+                )
+            self._check(p, step, t)
+            self.newton_iterations += 1
+            q = p
+            asm, f, tangent = self._assemble_tangent(q, t)
+            mats = self._matrices(asm, f)
+        self._check(p, step, t)
+        a = par.acceleration(p, p0, v0, a0, dt)
+        v = par.velocity(a, v0, a0, dt)
+        d = p - q  # the last correction: energies from the quadratic model about q
+        force_q = asm.elastic_force
+        potential = asm.potential_energy() + float(force_q @ d) + 0.5 * float(d @ (tangent @ d))
+        energies = asm.kinetic_energy(v), potential
+        if not (math.isfinite(energies[0]) and math.isfinite(energies[1])):
+            raise self._fail(step, t, "non-finite energy")
+        f_old = self._f
+        dp = p - p0
+        dissipated = s.dissipated + float(dp @ (mats.D @ dp)) / dt
+        work = s.work + 0.5 * float((f_old + f) @ dp)
+        self._asm, self._f, self._tangent, self._q = asm, f, tangent, q
+        self._p_prev2, self._p_prev, self._p, self._a = self._p_prev, p0, p, a
+        self.state = self._make_state(step, t, p, v, dissipated, work, energies)
+        return self.state
+
     def checkpoint(self) -> dict[str, np.ndarray]:
         """Everything needed to continue this run exactly: a dict of numpy arrays.
 
@@ -385,13 +638,17 @@ class Simulation:
         deterministic, so a resumed run equals an uninterrupted one to round-off.
         """
         s = self.state
-        return {
+        out = {
             "p": self._p.copy(),
             "p_prev": self._p_prev.copy(),
             "p_prev2": self._p_prev2.copy(),
             "velocity": s.velocity.copy(),
             "scalars": np.array([s.step, s.time, s.dissipated, s.work], dtype=float),
         }
+        if self._alpha is not None:
+            out["acceleration"] = self._a.copy()
+            out["linearisation"] = self._q.copy()
+        return out
 
     def restore(self, checkpoint) -> State:
         """Continue from a :meth:`checkpoint`; returns the restored state.
@@ -423,10 +680,27 @@ class Simulation:
         problem = self.validity.problem(p)
         if problem is not None:
             raise CheckpointError(f"checkpoint holds an impossible curve: {problem}")
+        q = p
+        if self._alpha is not None:
+            try:
+                a, q = (
+                    np.array(checkpoint[k], dtype=float) for k in ("acceleration", "linearisation")
+                )
+            except (KeyError, TypeError, ValueError) as exc:
+                raise CheckpointError(f"not a checkpoint of the alpha scheme: {exc}") from None
+            if any(x.shape != self._p.shape or not np.all(np.isfinite(x)) for x in (a, q)):
+                raise CheckpointError(
+                    "checkpoint acceleration or linearisation point has the wrong shape or is "
+                    "not finite"
+                )
+            problem = self.validity.problem(q)
+            if problem is not None:
+                raise CheckpointError(f"checkpoint holds an impossible curve: {problem}")
+            self._a = a
         self._asm, f_prev = self._assemble(p_prev, t - self.dt)
         self._prev_matrices = self._matrices(self._asm, f_prev)
-        self._asm, self._f = self._assemble(p, t)
-        self._p, self._p_prev, self._p_prev2 = p, p_prev, p_prev2
+        self._asm, self._f = self._assemble(q, t)
+        self._q, self._p, self._p_prev, self._p_prev2 = q, p, p_prev, p_prev2
         self.state = self._make_state(int(step), float(t), p, v, float(dissipated), float(work))
         return self.state
 
@@ -436,8 +710,23 @@ class Simulation:
         """Take ``n_steps`` steps, yielding each new state (the initial state is not yielded).
 
         ``callback(state)``, if given, is called with every new state before it is yielded.
+
+        Raises
+        ------
+        ParameterError
+            If ``n_steps`` is not a whole number >= 0, or ``callback`` is not callable.
         """
-        for _ in range(int(n_steps)):
+        whole = isinstance(n_steps, numbers.Integral) or (
+            _is_real(n_steps) and math.isfinite(n_steps) and float(n_steps).is_integer()
+        )
+        if not (whole and not isinstance(n_steps, bool) and n_steps >= 0):
+            raise ParameterError(f"n_steps must be a whole number >= 0, got {n_steps!r}")
+        if callback is not None and not callable(callback):
+            raise ParameterError(f"callback must be callable, got {type(callback).__name__}")
+        return self._run(int(n_steps), callback)
+
+    def _run(self, n_steps: int, callback) -> Iterator[State]:
+        for _ in range(n_steps):
             state = self.step()
             if callback is not None:
                 callback(state)

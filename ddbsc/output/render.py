@@ -41,7 +41,8 @@ import numpy as np
 from ..errors import DDBSCError
 from .energies import FILE as ENERGIES_FILE
 from .energies import read_energies
-from .export import SERIES, read_pvd, svg_animation, svg_outline
+from .export import SERIES, atomic_write, read_pvd, svg_animation, svg_outline
+from .folder import FolderLock, is_safe_component, safe_component
 
 if TYPE_CHECKING:
     import meshio
@@ -234,9 +235,34 @@ def load_run(folder: Path, label: str = "") -> Series:
             energies = read_energies(csv_path)
         except (ValueError, UnicodeDecodeError) as err:
             raise RenderError(f"{csv_path}: not an energies table ({err})") from None
-    elif isinstance(summary.get("energies"), dict):  # a folder written before energies.csv
+    elif "energies" in summary:  # a folder written before energies.csv
+        problem = _energy_problem(summary["energies"])
+        if problem:
+            raise RenderError(f"{summary_path}: not a summary written by `ddbsc run` ({problem})")
         energies = {k: np.asarray(v) for k, v in summary["energies"].items()}
     return Series(label, folder, times, frames, summary, energies)
+
+
+#: The energy series of a summary that the energy plot draws, against ``time``.
+PLOTTED = ("kinetic", "potential", "total", "dissipated", "work")
+
+
+def _energy_problem(energies) -> str | None:
+    """What keeps the ``energies`` of a summary of before ``energies.csv`` from being
+    plotted, or None."""
+    if not isinstance(energies, dict):
+        return "energies is not a table"
+    if not energies.get("time"):
+        return None  # nothing to plot: no energy plot
+    for key in ("time", *PLOTTED):
+        values = energies.get(key)
+        if not isinstance(values, list):
+            return f"energies has no list {key!r}"
+        if len(values) != len(energies["time"]):
+            return f"energies.{key} has {len(values)} values for {len(energies['time'])} times"
+        if not all(isinstance(x, int | float) and not isinstance(x, bool) for x in values):
+            return f"energies.{key} holds values that are not numbers"
+    return None
 
 
 def read_frame(path: Path) -> meshio.Mesh:
@@ -277,9 +303,15 @@ def load_output(folder: str | os.PathLike) -> list[Series]:
         return [load_run(folder)]
     try:
         runs = json.loads(sweep.read_text())["runs"]
-        entries = [(str(r["dir"]), str(r["label"])) for r in runs]
+        entries = [(r["dir"], str(r["label"])) for r in runs]
     except (ValueError, KeyError, TypeError, UnicodeDecodeError) as err:
         raise RenderError(f"{sweep}: not a sweep index written by `ddbsc run` ({err})") from None
+    for sub, _ in entries:  # the index is read, not trusted: each run is a folder in it
+        if not is_safe_component(sub):
+            raise RenderError(
+                f"{sweep}: not a sweep index written by ddbsc (run folder {str(sub)[:60]!r} "
+                "is not a plain folder name)"
+            )
     out = []
     for sub, label in entries:
         if not (folder / sub / "region.pvd").is_file():
@@ -608,8 +640,7 @@ def write_gif(path: Path, images: list[np.ndarray], fps=None, durations=None) ->
     kwargs = {"duration": ms if len(ms) > 1 else ms[0], "loop": 0}
     if frames.shape[-1] == 4:
         kwargs["disposal"] = 2  # transparent frames: clear before drawing the next one
-    iio.imwrite(path, frames, extension=".gif", **kwargs)
-    return path
+    return atomic_write(path, lambda tmp: iio.imwrite(tmp, frames, extension=".gif", **kwargs))
 
 
 def check_video(path: Path, alpha: bool) -> None:
@@ -653,15 +684,26 @@ def write_video(path: Path, images: list[np.ndarray], fps: float) -> Path:
     params = ["-profile:v", "4444"] if codec == "prores_ks" and alpha else []
     if codec == "libvpx-vp9":
         params += ["-b:v", "0", "-crf", "30"]
+    params += ["-f", path.suffix.lower()[1:]]  # the temporary file's name has no suffix to go by
+
+    def write(tmp):
+        _encode(
+            imageio_ffmpeg, tmp, images, (w, h), alpha, alpha_pixels, pixels, fps, codec, params
+        )
+
+    return atomic_write(path, write)
+
+
+def _encode(imageio_ffmpeg, tmp, images, size, alpha, alpha_pixels, pixels, fps, codec, params):
     writer = imageio_ffmpeg.write_frames(
-        str(path),
-        (w, h),
+        str(tmp),
+        size,
         pix_fmt_in="rgba" if alpha else "rgb24",
         pix_fmt_out=alpha_pixels if alpha else pixels,
         fps=fps,
         codec=codec,
         macro_block_size=1,
-        output_params=params or None,
+        output_params=params,
         quality=None if codec != "libx264" else 8,
     )
     writer.send(None)
@@ -670,7 +712,6 @@ def write_video(path: Path, images: list[np.ndarray], fps: float) -> Path:
             writer.send(np.ascontiguousarray(image))
     finally:
         writer.close()
-    return path
 
 
 # -- plots and files --------------------------------------------------------------------------
@@ -699,15 +740,36 @@ def energy_plot(runs: list[Series], path: Path) -> Path | None:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     plt.close(fig)
     return path
 
 
-def _write_png(path: Path, image: np.ndarray) -> None:
+def write_png(path: Path, image: np.ndarray) -> Path:
+    """Atomically write an RGB(A) image as a PNG (never through a link at ``path``)."""
     import imageio.v3 as iio
 
-    iio.imwrite(path, image, extension=".png")
+    return atomic_write(path, lambda tmp: iio.imwrite(tmp, image, extension=".png"))
+
+
+#: Frame rates a GIF can play (its frame delay is in hundredths of a second).
+FPS_RANGE = (0.1, 100.0)
+
+
+def _folder(path: Path) -> Path:
+    """Create ``path`` if needed; refuse one that is a symbolic link (it could lead anywhere).
+
+    Raises
+    ------
+    RenderError
+        If ``path`` is a symbolic link.
+    """
+    if path.is_symlink():
+        raise RenderError(
+            f"{path}: a symbolic link; ddbsc render writes only into a real folder (remove it)"
+        )
+    path.mkdir(exist_ok=True)
+    return path
 
 
 def render(
@@ -753,16 +815,31 @@ def render(
     Raises
     ------
     RenderError
-        If the folder holds no completed frames, or an option cannot be honoured.
+        If the folder holds no completed frames, an option cannot be honoured (``backend``,
+        ``fps`` outside :data:`FPS_RANGE`, a size, a colour, a video format), or
+        ``DIR/render`` (or a folder in it) is a symbolic link.
+    FolderInUseError
+        If another process is rendering the same folder.
     """
     if backend not in ("auto", "pyvista", "matplotlib"):
-        raise ValueError(f"backend must be auto, pyvista or matplotlib, got {backend!r}")
+        raise RenderError(f"render: backend must be auto, pyvista or matplotlib, got {backend!r}")
+    lo, hi = FPS_RANGE
+    if fps is not None and not (
+        isinstance(fps, int | float) and not isinstance(fps, bool) and lo <= fps <= hi
+    ):
+        raise RenderError(f"render: fps must be a number from {lo:g} to {hi:g}, got {fps!r}")
+    if not (isinstance(speed, int | float) and math.isfinite(speed) and speed > 0):
+        raise RenderError(f"render: speed must be a number > 0, got {speed!r}")
     look = make_style(style, background)
     if video is not None:
         check_video(Path(video), look.background is None)
     runs = load_output(folder)
-    out = Path(folder) / "render"
-    out.mkdir(exist_ok=True)
+    out = _folder(Path(folder) / "render")
+    with FolderLock(out):
+        return _render(runs, out, backend, fps, speed, size, look, video)
+
+
+def _render(runs, out: Path, backend, fps, speed, size, look, video) -> dict[str, list[Path]]:
     for old in out.glob("frame_*.png"):
         old.unlink()
     box = bounds(runs)
@@ -791,7 +868,7 @@ def render(
     if images is None:
         images = _draw_matplotlib(runs, box, n, size, look)
     for png, image in zip(pngs, images, strict=True):
-        _write_png(png, image)
+        write_png(png, image)
     times = max(runs, key=lambda r: len(r.times)).times
     indices, durations = playback(times, speed, fps)
     gif = write_gif(out / "animation.gif", [images[i] for i in indices], durations=durations)
@@ -804,8 +881,9 @@ def render(
     written["svg"] = []
     width = svg_width
     for run in runs:
-        svg_dir = out / "svg" / run.label if run.label else out / "svg"
-        svg_dir.mkdir(parents=True, exist_ok=True)
+        svg_dir = _folder(out / "svg")
+        if run.label:
+            svg_dir = _folder(svg_dir / safe_component(run.label))
         for k, frame in enumerate(run.frames):
             path = svg_dir / f"frame_{k:04d}.svg"
             written["svg"].append(_svg_frame(path, frame, run, box, look, width))

@@ -27,6 +27,7 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import os
+import re
 import signal
 import sys
 import threading
@@ -184,8 +185,10 @@ class RunWriter:
             last_step=last and last["step"],
             last_time=last and last["time"],
         )
-        if data.get("status") == "interrupted":
-            data["message"] = f"interrupted after {len(self.frames)} frames"
+        if data.get("status") == "interrupted":  # "interrupted after 3 frames", "terminated ..."
+            data["message"] = re.sub(
+                r"after \d+ frames", f"after {len(self.frames)} frames", data.get("message", "")
+            )
         data["timings"] = dict(data.get("timings", {}), writer_busy_s=self.busy)
         write_json(self.outdir / "summary.json", data)
 

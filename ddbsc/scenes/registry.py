@@ -143,14 +143,26 @@ def scene_type(
     return declare
 
 
+def _builtin() -> None:
+    """Register the built-in types (declared in the engine modules) if not yet imported."""
+    import importlib
+
+    for module in ("ddbsc.dynamics.forces", "ddbsc.dynamics.constraints"):
+        importlib.import_module(module)
+
+
 def types(kind: str) -> Mapping[str, SceneType]:
     """The registered types of ``kind`` by name, in registration order (a read-only view).
+
+    The built-in types are registered on first use (importing the engine modules that
+    declare them), so that the schema is complete however ``ddbsc`` was imported.
 
     Raises
     ------
     KeyError
         For an unknown kind.
     """
+    _builtin()
     return MappingProxyType(_TYPES[kind])
 
 
@@ -162,6 +174,7 @@ def lookup(kind: str, name: str) -> SceneType:
     KeyError
         If it is not registered (a table that passed the schema always is).
     """
+    _builtin()
     try:
         return _TYPES[kind][name]
     except KeyError:

@@ -30,23 +30,34 @@ same files and the same final state as an uninterrupted one.
 from __future__ import annotations
 
 import hashlib
+import io
 import json
+import logging
 import math
 import os
 import platform
+import re
+import signal
 import sys
+import threading
 import time
 import zipfile
 from collections.abc import Callable
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import CheckpointError
+from ..errors import CheckpointError, Terminated
+from ..limits import frame_count
 from ..output.export import COLLECTION, SERIES, json_default, write_collections, write_json
+from ..output.folder import HOLDER, FolderLock, is_temporary, safe_component
+from .gridspec import grid_record
 from .loader import Run, Scene
 
 ENERGIES = ("kinetic", "potential", "dissipated", "work")
+
+log = logging.getLogger(__name__)
 
 #: Seconds between rewrites of ``summary.json`` with a checkpoint while a run goes on (it is
 #: always written when the run completes, fails or is interrupted).
@@ -57,52 +68,78 @@ SUMMARY_EVERY_S = 1.0
 CHECKPOINT_EVERY_S = 0.5
 
 CHECKPOINT = "checkpoint.npz"
-#: 2: the energies moved to ``energies.csv`` (1 held them, every step, in the checkpoint).
-CHECKPOINT_FORMAT = 2
+#: 3: the energies moved to ``energies.csv`` (2 held them, every step, with a digest).
+CHECKPOINT_FORMAT = 3
 #: Version of the layout of ``summary.json``.
 SUMMARY_FORMAT = 2
 
 
 class Progress:
-    """A small progress bar on stderr: steps, steps/s and simulated time.
+    """The progress of a run: a tqdm bar on a terminal, log lines otherwise.
 
-    On a terminal the line is redrawn at most ten times a second; otherwise one line is
-    printed per quarter of the run.
+    Parameters
+    ----------
+    total : int
+        Steps of the run.
+    label : str
+        Put before the bar (the scene and the run).
+    stream : file, optional
+        Where the bar goes (default: stderr).
+    enabled : bool or None
+        True: a bar on ``stream``, terminal or not; None: a bar only if ``stream`` is a
+        terminal; False: no bar. Without a bar, the progress is logged (``logging.INFO``
+        of ``ddbsc.scenes.runner``) once per quarter of the run.
     """
 
-    def __init__(self, total: int, label: str = "", stream=None, enabled: bool = True):
+    def __init__(self, total: int, label: str = "", stream=None, enabled: bool | None = True):
         self.total, self.label = total, label
         self.stream = stream if stream is not None else sys.stderr
-        self.enabled = enabled
-        self.tty = enabled and hasattr(self.stream, "isatty") and self.stream.isatty()
+        if enabled is None:
+            enabled = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.bar = None
+        if enabled:
+            from tqdm import tqdm
+
+            self.bar = tqdm(
+                total=total,
+                desc=label.rstrip(": "),
+                unit="step",
+                file=self.stream,
+                mininterval=0.1,
+            )
         self.start = time.perf_counter()
-        self.last = 0.0
         self.quarter = 0
 
+    @property
+    def tty(self) -> bool:
+        """True while a bar is shown (a failure message then starts on a new line)."""
+        return self.bar is not None
+
     def update(self, step: int, sim_time: float) -> None:
-        if not self.enabled:
+        """Record that ``step`` of the run is done, at simulated time ``sim_time``."""
+        if self.bar is not None:
+            self.bar.set_postfix_str(f"t = {sim_time:.4g} s", refresh=False)
+            self.bar.update(step - self.bar.n)
+            if step >= self.total:
+                self.close()
             return
-        now = time.perf_counter()
-        elapsed = max(now - self.start, 1e-9)
-        done = step == self.total
-        if self.tty and (now - self.last >= 0.1 or done):
-            width = 30
-            fill = int(width * step / max(self.total, 1))
-            self.stream.write(
-                f"\r{self.label}[{'#' * fill}{'.' * (width - fill)}] {step}/{self.total} steps "
-                f"{step / elapsed:6.1f} steps/s  t = {sim_time:.4g} s"
-            )
-            if done:
-                self.stream.write("\n")
-            self.stream.flush()
-            self.last = now
-        elif not self.tty and (4 * step) // max(self.total, 1) > self.quarter:
+        if (4 * step) // max(self.total, 1) > self.quarter:
             self.quarter = (4 * step) // max(self.total, 1)
-            self.stream.write(
-                f"{self.label}{step}/{self.total} steps, {step / elapsed:.1f} steps/s, "
-                f"t = {sim_time:.4g} s\n"
+            elapsed = max(time.perf_counter() - self.start, 1e-9)
+            log.info(
+                "%s%d/%d steps, %.1f steps/s, t = %.4g s",
+                self.label,
+                step,
+                self.total,
+                step / elapsed,
+                sim_time,
             )
-            self.stream.flush()
+
+    def close(self) -> None:
+        """End the bar (its line stays)."""
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
 
 
 def versions() -> dict:
@@ -122,23 +159,39 @@ def versions() -> dict:
     }
 
 
+#: Files of a run folder that ddbsc writes (besides the frames): cleaning touches no other.
+RUN_FILES = ("summary.json", CHECKPOINT, "energies.csv", HOLDER)
+FRAME_FILE = re.compile(rf"frame_(\d{{4,}})_({'|'.join(SERIES)})\.vtu")
+OWNED = re.compile(
+    "|".join(
+        [
+            FRAME_FILE.pattern,
+            *(rf"{s}\.pvd" for s in SERIES),
+            *map(re.escape, (COLLECTION, *RUN_FILES)),
+        ]
+    )
+)
+
+
 def _clean(outdir: Path, keep: int = 0) -> None:
     """Remove frames (from index ``keep`` on) and collections of an earlier run in the folder.
 
-    Temporary files left by a killed process go too.
+    Temporary files that a killed ddbsc process left go too. Only files named as ddbsc
+    names its output are touched (:data:`OWNED`): a user's ``frame_notes.vtu`` or editor
+    swap file stays.
     """
-    for series in SERIES:
-        for path in outdir.glob(f"frame_*_{series}.vtu"):
-            index = path.name.split("_")[1]
-            if not (index.isdigit() and int(index) < keep):
-                path.unlink()
-        if not keep:
-            (outdir / f"{series}.pvd").unlink(missing_ok=True)
+    for path in outdir.iterdir():
+        name = path.name
+        frame = FRAME_FILE.fullmatch(name)
+        if frame and int(frame.group(1)) >= keep and not path.is_dir():
+            path.unlink(missing_ok=True)
+        elif is_temporary(name, OWNED) and not path.is_dir():
+            path.unlink(missing_ok=True)
     if not keep:
+        for series in SERIES:
+            (outdir / f"{series}.pvd").unlink(missing_ok=True)
         (outdir / COLLECTION).unlink(missing_ok=True)
         (outdir / CHECKPOINT).unlink(missing_ok=True)
-    for path in outdir.glob(".*.tmp"):
-        path.unlink(missing_ok=True)
 
 
 def scene_hash(run: Run) -> str:
@@ -147,26 +200,108 @@ def scene_hash(run: Run) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
-def checkpoint_arrays(digest: str, batches, step: int, frames) -> dict:
-    """The checkpoint of a run at ``step`` (see the module docstring), as arrays for
-    ``np.savez``: ``digest`` is :func:`scene_hash` of the run, ``batches`` the
-    :meth:`~ddbsc.Simulation.checkpoint` of each simulation, ``frames`` (step, time) pairs."""
+def _digest(arrays: dict[str, np.ndarray]) -> str:
+    """SHA-256 over every entry but ``digest``: names, dtypes, shapes and bytes, in order."""
+    h = hashlib.sha256()
+    for key in sorted(arrays):
+        if key == "digest":
+            continue
+        value = np.ascontiguousarray(arrays[key])
+        h.update(f"{key}\0{value.dtype.str}\0{value.shape}\0".encode())
+        h.update(value.tobytes())
+    return h.hexdigest()
+
+
+def checkpoint_arrays(digest: str, saved: list[dict], step: int, frames) -> dict:
+    """The entries of a checkpoint at ``step``, with their digest (see the module
+    docstring): ``digest`` is :func:`scene_hash` of the run, ``saved`` the
+    :meth:`~ddbsc.Simulation.checkpoint` of each simulation, ``frames`` (step, time) pairs.
+    The writer (:meth:`ddbsc.output.writer.RunWriter.checkpoint`) writes them."""
     arrays = {
         "format": np.array(CHECKPOINT_FORMAT),
         "scene_hash": np.array(digest),
         "step": np.array(int(step)),
-        "batches": np.array(len(batches)),
-        # binary arrays, not JSON: cheap to write after every frame, and exact
+        "batches": np.array(len(saved)),
+        # binary arrays, not JSON: cheap to write, and exact
         "frame_steps": np.array([f[0] for f in frames], dtype=np.int64),
         "frame_times": np.array([f[1] for f in frames], dtype=float),
     }
-    for i, batch in enumerate(batches):
-        arrays |= {f"batch{i}.{key}": value for key, value in batch.items()}
+    for i, checkpoint in enumerate(saved):
+        arrays |= {f"batch{i}.{key}": value for key, value in checkpoint.items()}
+    arrays["digest"] = np.array(_digest(arrays))
     return arrays
 
 
-def read_checkpoint(path: Path, run: Run) -> dict:
-    """The checkpoint of ``run`` at ``path``, checked against the run's scene.
+#: Room for an ``.npy`` header (numpy writes 128 bytes for these arrays).
+NPY_HEADER = 4096
+
+
+def layouts(sims) -> list[dict[str, int]]:
+    """The entries of each simulation's :meth:`~Simulation.checkpoint` and their sizes: what
+    a checkpoint of a run with these simulations holds (the engine decides, by scheme)."""
+    return [{key: value.size for key, value in sim.checkpoint().items()} for sim in sims]
+
+
+def _entry_bounds(run: Run, batches: list[dict[str, int]]) -> dict[str, int]:
+    """The largest number of elements each known entry of the run's checkpoint may hold."""
+    frames = frame_count(run.steps, run.every)
+    bounds = {"format": 1, "scene_hash": 1, "digest": 1, "step": 1, "batches": 1}
+    bounds |= {"frame_steps": frames, "frame_times": frames}
+    for i, layout in enumerate(batches):
+        bounds |= {f"batch{i}.{key}": size for key, size in layout.items()}
+    return bounds
+
+
+def _load_entries(path: Path, bounds: dict[str, int]) -> dict[str, np.ndarray]:
+    """The known entries of the ``.npz`` at ``path``, each read only if its declared and its
+    real size fit its bound (a ``<U64`` string or 8-byte numbers); others are not read.
+
+    Raises
+    ------
+    ValueError
+        For a missing entry, or one larger than its bound.
+    """
+    limit = (NPY_HEADER + 512) * len(bounds) + 8 * sum(bounds.values())
+    if path.stat().st_size > 4 * limit:  # zip overhead is far smaller than the arrays
+        raise ValueError(f"{path.stat().st_size} bytes, more than this scene's checkpoint holds")
+    out = {}
+    with zipfile.ZipFile(path) as archive:
+        infos = {info.filename: info for info in archive.infolist()}
+        for key, count in bounds.items():
+            info = infos.get(f"{key}.npy")
+            if info is None:
+                raise ValueError(f"no entry {key!r}")
+            # 8-byte numbers; the two hashes are strings of 64 four-byte characters
+            bound = NPY_HEADER + (256 if key in ("scene_hash", "digest") else 8) * count
+            if info.file_size > bound:
+                raise ValueError(
+                    f"entry {key!r} declares {info.file_size} bytes, more than the {bound} "
+                    "it can hold for this scene"
+                )
+            with archive.open(info) as fh:
+                raw = fh.read(bound + 1)
+            if len(raw) > bound:
+                raise ValueError(f"entry {key!r} holds more than the {bound} bytes it declares")
+            out[key] = np.lib.format.read_array(io.BytesIO(raw), allow_pickle=False)
+            if out[key].size > count:
+                raise ValueError(f"entry {key!r} has {out[key].size} values, at most {count}")
+    return out
+
+
+def read_checkpoint(path: Path, run: Run, batches: list[dict[str, int]] | None = None) -> dict:
+    """The checkpoint of ``run`` at ``path``, checked against its digest and the run's scene.
+
+    Reading is bounded: only the entries a checkpoint of this run has are read, each only
+    when its declared size fits what the run can produce (its steps, frames and its
+    simulations' entries), so a forged archive costs no more than a real one.
+
+    Parameters
+    ----------
+    path : Path
+    run : Run
+    batches : list of dict, optional
+        :func:`layouts` of the run's simulations; default: those of :meth:`Run.batches`
+        (which builds them).
 
     Returns
     -------
@@ -177,7 +312,8 @@ def read_checkpoint(path: Path, run: Run) -> dict:
     Raises
     ------
     CheckpointError
-        If the file is missing, damaged, or was written for another scene or other options.
+        If the file is missing, damaged, edited (its digest), or was written for another
+        scene or other options.
     """
     if not path.is_file():
         raise CheckpointError(
@@ -185,13 +321,19 @@ def read_checkpoint(path: Path, run: Run) -> dict:
             "`ddbsc run`? a run writes its checkpoint with its first frame); run the scene "
             "again without --resume"
         )
+    if batches is None:
+        batches = layouts([sim for sim, _ in run.batches()])
     try:
         if not zipfile.is_zipfile(path):
             raise ValueError("not a .npz archive")
-        with np.load(path, allow_pickle=False) as data:
-            contents = {key: data[key] for key in data.files}
-        if int(contents["format"]) != CHECKPOINT_FORMAT:
-            raise ValueError(f"format {int(contents['format'])}, expected {CHECKPOINT_FORMAT}")
+        contents = _load_entries(path, _entry_bounds(run, batches))
+        if contents["format"].shape != () or int(contents["format"]) != CHECKPOINT_FORMAT:
+            raise ValueError(f"format {contents['format']}, expected {CHECKPOINT_FORMAT}")
+        if str(contents["digest"]) != _digest(contents):
+            raise ValueError(
+                "its digest does not match its contents: it was edited, or pieced together "
+                "from other checkpoints"
+            )
         digest = str(contents["scene_hash"])
         steps, times = contents["frame_steps"], contents["frame_times"]
         if steps.shape != times.shape or steps.ndim != 1:
@@ -207,30 +349,28 @@ def read_checkpoint(path: Path, run: Run) -> dict:
         ]
         out = {"step": int(contents["step"]), "frames": frames}
         n = int(contents["batches"])
-        present = {k.split(".", 1)[0] for k in contents if k.startswith("batch") and "." in k}
-        if present != {f"batch{i}" for i in range(n)}:  # also bounds the loop below
-            raise ValueError(f"batches = {n}, but the file holds {len(present)} batch entries")
+        if n != len(batches):
+            raise ValueError(f"{n} simulations saved, the scene has {len(batches)}")
         out["batches"] = [
-            {k.split(".", 1)[1]: v for k, v in contents.items() if k.startswith(f"batch{i}.")}
-            for i in range(n)
+            {key: contents[f"batch{i}.{key}"] for key in layout} for i, layout in enumerate(batches)
         ]
     except Exception as err:  # zip, npy, JSON or key errors: all mean a damaged file
         raise CheckpointError(
             f"{path}: damaged checkpoint, cannot resume ({type(err).__name__}: {err}); "
             "run the scene again without --resume"
         ) from None
-    problem = _inconsistency(out, path.parent)
-    if problem:
-        raise CheckpointError(
-            f"{path}: damaged checkpoint, cannot resume ({problem}); run the scene again "
-            "without --resume"
-        )
     if digest != scene_hash(run):
         raise CheckpointError(
             f"{path}: the checkpoint belongs to another scene or other options than "
             f"{run.source or 'this scene'}{f' ({run.label})' if run.label else ''}; resume "
             "with the same scene file and the same --steps, --dt and --every as the "
             "interrupted run"
+        )
+    problem = _inconsistency(out, path.parent)
+    if problem:
+        raise CheckpointError(
+            f"{path}: damaged checkpoint, cannot resume ({problem}); run the scene again "
+            "without --resume"
         )
     return out
 
@@ -258,7 +398,7 @@ def run_scene(
     scene: Scene,
     outdir: str | os.PathLike,
     *,
-    progress: bool = True,
+    progress: bool | None = False,
     on_frame: Callable[[dict], None] | None = None,
     resume: bool = False,
     writer: str = "auto",
@@ -270,8 +410,10 @@ def run_scene(
     scene : Scene
     outdir : path-like
         Output folder; a sweep writes one subfolder per run.
-    progress : bool
-        Show a progress bar on stderr.
+    progress : bool or None
+        A progress bar (tqdm) on stderr: True always, None when stderr is a terminal, False
+        (the default, for calls from Python) never. Without a bar, the progress is logged
+        at ``logging.INFO`` (``ddbsc.scenes.runner``).
     on_frame : callable, optional
         Called with each frame record after the frame and its collections are written.
     resume : bool
@@ -312,29 +454,34 @@ def run_scene(
                 writer=writer,
             )
         ]
-    if resume and not (outdir / "sweep.json").is_file():
-        raise CheckpointError(f"{outdir}: no sweep.json, not the output folder of this sweep")
-    write_json(
-        outdir / "sweep.json",
-        {
-            "scene": scene.name,
-            "description": scene.description,
-            "keys": list(scene.sweep),
-            "runs": [{"label": r.label, "values": r.values, "dir": r.label} for r in scene.runs],
-        },
-    )
-    return [
-        run_one(
-            scene,
-            run,
-            outdir / run.label,
-            progress=progress,
-            on_frame=on_frame,
-            resume=resume and (outdir / run.label / CHECKPOINT).is_file(),
-            writer=writer,
+    with FolderLock(outdir):
+        if resume and not (outdir / "sweep.json").is_file():
+            raise CheckpointError(f"{outdir}: no sweep.json, not the output folder of this sweep")
+        dirs = [safe_component(r.label) for r in scene.runs]
+        write_json(
+            outdir / "sweep.json",
+            {
+                "scene": scene.name,
+                "description": scene.description,
+                "keys": list(scene.sweep),
+                "runs": [
+                    {"label": r.label, "values": r.values, "dir": d}
+                    for r, d in zip(scene.runs, dirs, strict=True)
+                ],
+            },
         )
-        for run in scene.runs
-    ]
+        return [
+            run_one(
+                scene,
+                run,
+                outdir / d,
+                progress=progress,
+                on_frame=on_frame,
+                resume=resume and (outdir / d / CHECKPOINT).is_file(),
+                writer=writer,
+            )
+            for run, d in zip(scene.runs, dirs, strict=True)
+        ]
 
 
 def _spare_a_core(writer_process: bool) -> int | None:
@@ -374,12 +521,28 @@ def run_one(
     run: Run,
     outdir: Path,
     *,
-    progress: bool = True,
+    progress: bool | None = False,
     on_frame: Callable[[dict], None] | None = None,
     resume: bool = False,
     writer: str = "auto",
 ) -> dict:
-    """Run one simulation of a scene into ``outdir``; see :func:`run_scene`."""
+    """Run one simulation of a scene into ``outdir``; see :func:`run_scene`.
+
+    The folder is held (:class:`~ddbsc.output.folder.FolderLock`) from before its checkpoint
+    is read or anything in it is cleaned until the summary is written.
+
+    Raises
+    ------
+    FolderInUseError
+        If another process holds ``outdir``.
+    """
+    start = time.perf_counter()
+    outdir.mkdir(parents=True, exist_ok=True)
+    with FolderLock(outdir):
+        return _run_one(scene, run, outdir, start, progress, on_frame, resume, writer)
+
+
+def _run_one(scene, run, outdir, start, progress, on_frame, resume, writer) -> dict:
     from ..dynamics.simulation import HINT
     from ..errors import CurveError, SimulationError
     from ..output.energies import FILE as ENERGIES_FILE
@@ -387,9 +550,6 @@ def run_one(
     from ..output.meshes import REGION_GRID, FrameGeometry
     from ..output.writer import ROWS_EVERY, WriterConfig, open_output
 
-    start = time.perf_counter()
-    outdir.mkdir(parents=True, exist_ok=True)
-    checkpoint = read_checkpoint(outdir / CHECKPOINT, run) if resume else None
     batches = run.batches()
     sims = [sim for sim, _ in batches]
     order = [i for _, members in batches for i in members]
@@ -406,12 +566,9 @@ def run_one(
 
     # The reference of displacement and stretch: the initial state (before a restore).
     initial = per_curve([sim.state.p for sim in sims])
-    if checkpoint is not None:
-        if len(checkpoint["batches"]) != len(sims):
-            raise CheckpointError(
-                f"{outdir / CHECKPOINT}: {len(checkpoint['batches'])} simulations saved, the "
-                f"scene has {len(sims)}"
-            )
+    checkpoint = None
+    if resume:
+        checkpoint = read_checkpoint(outdir / CHECKPOINT, run, layouts(sims))
         try:
             for sim, saved in zip(sims, checkpoint["batches"], strict=True):
                 sim.restore(saved)
@@ -463,7 +620,9 @@ def run_one(
             "scheme": run.scheme,
             "inertia": run.inertia,
             "mass": run.mass,
-            "grid": run.grid,
+            "grid": grid_record(
+                run.grid, [(sim, [run.bodies[i].name for i in m]) for sim, m in batches]
+            ),
             "scene": run.document,
         },
         "curves": names,
@@ -483,18 +642,16 @@ def run_one(
     timing = {"steps": 0.0, "writing": 0.0, "summary": -math.inf, "frames": []}
     timing["checkpoint"] = -math.inf
     latest = [None]  # (step, simulations' checkpoints, frames) of the last saved frame
-
-    def write_latest():
-        if latest[0] is not None:
-            step, batches, n = latest[0]
-            arrays = checkpoint_arrays(digest, batches, step, sent[:n])
-            output.checkpoint(outdir / CHECKPOINT, arrays)
-            latest[0] = None
-            timing["checkpoint"] = time.perf_counter()
-
     rows = []
     output = open_output(config, on_frame, mode=writer)
     threads = _spare_a_core(output.mode == "background")
+
+    def write_latest():
+        if latest[0] is not None:
+            step, saved, n = latest[0]
+            output.checkpoint(outdir / CHECKPOINT, checkpoint_arrays(digest, saved, step, sent[:n]))
+            latest[0] = None
+            timing["checkpoint"] = time.perf_counter()
 
     def record(states, frame):
         s0 = states[0]
@@ -578,12 +735,23 @@ def run_one(
             "last_time": frames[-1]["time"] if frames else None,
         }
         if summary["status"] == "interrupted":
-            summary["message"] = f"interrupted after {len(frames)} frames"
+            summary["message"] = _with_frames(summary["message"], len(frames))
 
     label = " ".join(filter(None, [scene.name, run.label])) + ": "
-    bar = Progress(run.steps, label, enabled=progress)
     states = [sim.state for sim in sims]
     first = states[0].step + 1
+    grid = summary["parameters"]["grid"]
+    log.info(
+        "%s%d steps of dt = %g (%s, grid %s), from step %d, into %s",
+        label,
+        run.steps,
+        run.dt,
+        run.scheme,
+        grid["rule"],
+        first - 1,
+        outdir,
+    )
+    bar = Progress(run.steps, label, enabled=progress)
     k = first - 1
     try:
         try:
@@ -605,34 +773,81 @@ def run_one(
                     output.poll()
                     timing["writing"] += time.perf_counter() - t0
                 bar.update(k, states[0].time)
-        except KeyboardInterrupt:
-            finish("interrupted", f"interrupted after {len(sent)} frames")
-            close()
+        except KeyboardInterrupt as err:
+            bar.close()
+            with deferred_signals():  # a second Ctrl-C must not cut the summary short
+                how = "terminated (SIGTERM)" if isinstance(err, Terminated) else "interrupted"
+                finish("interrupted", f"{how} after {len(sent)} frames")
+                close()
             raise
         except SimulationError as err:
-            if bar.tty:
-                sys.stderr.write("\n")
-            finish("failed", str(err))
-            close()
+            bar.close()
+            with deferred_signals():
+                finish("failed", str(err))
+                close()
             raise
         except CurveError as err:
+            # A curve the step accepted and DiskBSpline did not (they check the same since
+            # the step's StateCheck; kept for curves from elsewhere): the region was lost.
             message = (
                 f"simulation failed at step {k} (t = {k * run.dt:.6g}): region lost: {err}; {HINT}"
             )
-            finish("failed", message)
-            close()
+            bar.close()
+            with deferred_signals():
+                finish("failed", message)
+                close()
             raise SimulationError(message, step=k, time=k * run.dt) from None
-        except (RuntimeError, ArithmeticError, np.linalg.LinAlgError) as err:
+        except (RuntimeError, ArithmeticError, np.linalg.LinAlgError, MemoryError) as err:
             # e.g. a singular matrix: the engine could not take the step
+            bar.close()
             message = f"simulation failed at step {k} ({type(err).__name__}: {err})"
-            finish("failed", message)
-            close()
+            with deferred_signals():
+                finish("failed", message)
+                close()
             raise SimulationError(message, step=k, time=k * run.dt) from err
-        finish("completed")
-        close()
+        bar.close()
+        with deferred_signals():
+            finish("completed")
+            close()
     except BaseException:
         output.abort()  # a failure of the output itself (or a second Ctrl-C): stop it
         raise
     finally:
         _restore_threads(threads)
+    log.info(
+        "%scompleted %d steps in %.2f s, %d frames",
+        label,
+        summary["final"].get("step", 0),
+        summary["timings"]["wall_s"],
+        summary["frames"]["count"],
+    )
     return summary
+
+
+def _with_frames(message: str, n: int) -> str:
+    """An interruption's message with the number of frames as written."""
+    return re.sub(r"after \d+ frames", f"after {n} frames", message)
+
+
+@contextmanager
+def deferred_signals():
+    """Hold SIGINT and SIGTERM back while the block writes the run's last files.
+
+    A signal that comes meanwhile is dropped (the run is ending anyway); outside the main
+    thread, where handlers cannot be set, the block runs as it is.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught = []
+    previous = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        try:
+            previous[sig] = signal.signal(sig, lambda signum, frame: caught.append(signum))
+        except (ValueError, OSError):  # pragma: no cover - not settable here
+            pass
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from . import registry
+from .gridspec import SPELLINGS, grid_problem
 
 Check = Callable[[Any], str | None]
 
@@ -42,7 +43,8 @@ class Field:
     ----------
     kind : str
         ``"number"``, ``"int"``, ``"str"``, ``"bool"``, ``"list"``, ``"table"``, ``"tables"``
-        (array of tables), ``"density"`` (number or ``{along_u, u}`` table) or ``"any"``.
+        (array of tables), ``"density"`` (number or ``{along_u, u}`` table), ``"grid"`` (an
+        array ``[nu, nv]`` or a grid spelling, :mod:`ddbsc.scenes.gridspec`) or ``"any"``.
     required : bool
     default : object
     check : callable, optional
@@ -103,6 +105,17 @@ def _show(x) -> str:
     return text if len(text) <= 40 else text[:37] + "..."
 
 
+def described(check: Check, text: str, **json_schema) -> Check:
+    """Attach what ``check`` accepts, for the scene reference and the JSON Schema.
+
+    ``check.text`` is a short phrase (``"> 0"``), ``check.json_schema`` the JSON Schema
+    keywords it implies (``{"exclusiveMinimum": 0}``). Returns ``check``.
+    """
+    check.text = text
+    check.json_schema = json_schema
+    return check
+
+
 def positive(x) -> str | None:
     return None if _finite(x) and x > 0 else f"must be > 0, got {_show(x)}"
 
@@ -115,13 +128,18 @@ def finite(x) -> str | None:
     return None if _finite(x) else f"must be finite, got {_show(x)}"
 
 
+described(positive, "> 0", exclusiveMinimum=0)
+described(nonnegative, ">= 0", minimum=0)
+described(finite, "finite")
+
+
 def one_of(*choices: str) -> Check:
     def check(x):
         return (
             None if x in choices else f"must be one of {', '.join(map(repr, choices))}, got {x!r}"
         )
 
-    return check
+    return described(check, "one of " + ", ".join(f"`{c}`" for c in choices), enum=list(choices))
 
 
 def numbers(length: int | None = None, min_length: int = 1, each: Check | None = None) -> Check:
@@ -140,7 +158,11 @@ def numbers(length: int | None = None, min_length: int = 1, each: Check | None =
                 return f"entry {i} {msg}"
         return None
 
-    return check
+    count = f"{length}" if length is not None else f"{min_length} or more"
+    items = {"type": "number"} | getattr(each, "json_schema", {})
+    sizes = {"minItems": length or min_length} | ({"maxItems": length} if length else {})
+    sign = f", each {each.text}" if each is not None and hasattr(each, "text") else ""
+    return described(check, f"{count} numbers{sign}", items=items, **sizes)
 
 
 def matrix(columns: int | None = None) -> Check:
@@ -156,7 +178,11 @@ def matrix(columns: int | None = None) -> Check:
                 return f"row {i} {msg}"
         return None
 
-    return check
+    row = {"type": "array", "items": {"type": "number"}, "minItems": 1}
+    if columns is not None:
+        row |= {"minItems": columns, "maxItems": columns}
+    text = f"rows of {columns} numbers" if columns is not None else "rows of equal length"
+    return described(check, text, items=row, minItems=1)
 
 
 def all_checks(*checks: Check) -> Check:
@@ -180,6 +206,7 @@ _TYPES: dict[str, Callable[[Any], bool]] = {
     "table": lambda x: isinstance(x, dict),
     "tables": lambda x: isinstance(x, list) and all(isinstance(a, dict) for a in x),
     "density": lambda x: _is_number(x) or isinstance(x, dict),
+    "grid": lambda x: isinstance(x, list | str),
     "any": lambda x: True,
 }
 
@@ -192,6 +219,7 @@ _NAMES = {
     "table": "a table",
     "tables": "an array of tables",
     "density": "a number or a table {along_u = [...], u = [...]}",
+    "grid": f"[nu, nv] or one of {SPELLINGS}",
     "any": "anything",
 }
 
@@ -272,7 +300,28 @@ def validate_value(value, spec: Field, where: str):
     return value
 
 
+#: Deepest nesting of tables and arrays inside a typed table (profiles of profiles).
+MAX_DEPTH = 16
+
+
+def _depth(doc) -> int:
+    """Nesting depth of tables and arrays in ``doc``, counted without recursion."""
+    deepest, stack = 0, [(doc, 0)]
+    while stack:
+        node, level = stack.pop()
+        if isinstance(node, dict | list):
+            deepest = max(deepest, level + 1)
+            if deepest > MAX_DEPTH:
+                break
+            stack.extend(
+                (x, level + 1) for x in (node.values() if isinstance(node, dict) else node)
+            )
+    return deepest
+
+
 def _validate_union(doc: dict, union: Union, path: str) -> dict:
+    if _depth(doc) > MAX_DEPTH:
+        raise SchemaError(path, f"nested more than {MAX_DEPTH} tables and arrays deep")
     kind = doc.get("type")
     variants = union.variants
     if kind is not None and not isinstance(kind, str):
@@ -323,7 +372,7 @@ MAX_GRID = (4001, 201)
 
 
 # -- the scene document ---------------------------------------------------------------------
-def _grid(x):
+def _export_grid(x):
     if len(x) != 2 or not all(isinstance(a, int) and not isinstance(a, bool) for a in x):
         return f"must be two integers [nu, nv], got {x!r}"
     if min(x) < 3:
@@ -349,8 +398,27 @@ def disk_indices(x) -> str | None:
     return None
 
 
+described(
+    coordinate_letters, "letters of `x`, `y`, `r`, each once", pattern="^(?!.*(.).*\\1)[xyr]+$"
+)
+described(
+    disk_indices, "disk indices (negative: from the end)", items={"type": "integer"}, minItems=1
+)
+_COUNTS = r"\s*[0-9]+\s*,\s*[0-9]+"
+_GRID_PATTERN = rf"^\s*(gauss|aligned|(uniform\s*:)?{_COUNTS}|(gauss|aligned)\s*:{_COUNTS})\s*$"
+described(
+    grid_problem,
+    "a grid spelling (see Grids)",
+    oneOf=[
+        {"type": "array", "items": {"type": "integer", "minimum": 3}, "minItems": 2, "maxItems": 2},
+        {"type": "string", "pattern": _GRID_PATTERN},
+    ],
+)
+
+
 #: The time profiles ``scale(t)`` of forces (``ddbsc.dynamics.forces`` registers them).
 PROFILE = Union("profile")
+
 
 #: The ``profile`` key of every force type.
 PROFILE_FIELD = Field(
@@ -431,8 +499,19 @@ SCENE = {
             "scheme": Field(
                 "str",
                 default="implicit",
-                check=one_of("implicit", "explicit"),
-                doc="time integration: implicit (eqs. 22/23) or explicit (eqs. 24/25)",
+                check=one_of("implicit", "explicit", "alpha"),
+                doc="time integration: implicit (eqs. 22/23, first order), explicit (eqs. "
+                "24/25) or alpha (generalized-alpha: second order, implicit, Newton on the "
+                "exact tangent)",
+            ),
+            "rho_inf": Field(
+                "number",
+                default=0.8,
+                check=lambda x: (
+                    None if _finite(x) and 0 <= x <= 1 else f"must lie in [0, 1], got {_show(x)}"
+                ),
+                doc="scheme alpha: spectral radius at infinite step size (1: no numerical "
+                "dissipation; smaller: the unresolved high frequencies are damped)",
             ),
             "inertia": Field(
                 "str",
@@ -446,19 +525,29 @@ SCENE = {
                 check=one_of("current", "extrapolate"),
                 doc="implicit scheme: matrices at t + dt taken as M(t), or 2 M(t) - M(t - dt)",
             ),
+            "rest": Field(
+                "str",
+                check=one_of("initial"),
+                doc="measure the elastic energy from the curves as drawn (a rest shape: "
+                "strokes, tails and leaves keep their form) instead of from zero (the paper)",
+            ),
             "dt": Field("number", default=0.008, check=positive, doc="time step", unit="s"),
             "duration": Field(
                 "number", check=positive, doc="simulated time (default: 100 steps)", unit="s"
             ),
             "steps": Field(
                 "int",
-                check=lambda x: None if x >= 1 else f"must be >= 1, got {x}",
+                check=described(
+                    lambda x: None if x >= 1 else f"must be >= 1, got {x}", ">= 1", minimum=1
+                ),
                 doc="number of steps, instead of duration",
             ),
             "grid": Field(
-                "list",
-                check=_grid,
-                doc="the paper's finite-difference assembly grid [nu, nv] (default: Gauss points)",
+                "grid",
+                default="gauss",
+                check=grid_problem,
+                doc="assembly grid: Gauss points (default) or the paper's finite differences, "
+                "on its uniform grid or knot-aligned (see Grids)",
             ),
         },
         doc="time stepping and assembly",
@@ -470,10 +559,20 @@ SCENE = {
             "every": Field(
                 "int",
                 default=1,
-                check=lambda x: None if x >= 1 else "must be >= 1",
+                check=described(lambda x: None if x >= 1 else "must be >= 1", ">= 1", minimum=1),
                 doc="save every k-th step (and the last)",
             ),
-            "grid": Field("list", check=_grid, doc="exported region grid [nu, nv]"),
+            "grid": Field(
+                "list",
+                check=described(
+                    _export_grid,
+                    "2 integers >= 3",
+                    items={"type": "integer", "minimum": 3},
+                    minItems=2,
+                    maxItems=2,
+                ),
+                doc="nodes [nu, nv] of the exported region mesh (default [81, 21])",
+            ),
         },
         doc="what is written",
     ),
@@ -481,7 +580,7 @@ SCENE = {
         "tables",
         required=True,
         table=CURVE,
-        check=lambda x: None if x else "empty",
+        check=described(lambda x: None if x else "empty", "at least one", minItems=1),
         doc="the curves, each simulated on its own",
     ),
     "constraints": Field("tables", table=CONSTRAINT, doc="applied to every curve"),
