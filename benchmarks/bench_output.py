@@ -3,7 +3,8 @@
 Runs the built-in ``hair`` scene (``--steps`` steps, a frame every ``--every``) ``--repeats``
 times in turn
 
-- without output (the simulations stepped alone),
+- without output (the simulations stepped alone), also with one numba thread fewer (as
+  the stepping has while a writer process runs: a fair baseline for it),
 - with output written by the writer process (``writer="background"``, the default where it
   can be started),
 - with output written in the stepping process (``writer="inline"``),
@@ -31,8 +32,21 @@ from ddbsc.scenes import load_scene, run_scene
 TARGET = 0.25  # a frame's cost in the stepping loop, in steps
 
 
-def stepping_alone(scene) -> tuple[float, float]:
-    """(median step, wall of setup and loop) of the scene's simulations, no output."""
+def stepping_alone(scene, spare: bool = False) -> tuple[float, float]:
+    """(median step, wall of setup and loop) of the scene's simulations, no output; with
+    ``spare``, on one numba thread fewer (what the runner leaves a writer process)."""
+    import numba
+
+    threads = numba.get_num_threads()
+    if spare and threads > 1:
+        numba.set_num_threads(threads - 1)
+    try:
+        return _stepping(scene)
+    finally:
+        numba.set_num_threads(threads)
+
+
+def _stepping(scene) -> tuple[float, float]:
     start = time.perf_counter()
     sims = [sim for sim, _ in scene.runs[0].batches()]
     steps = []
@@ -67,11 +81,12 @@ def main() -> None:
     args = parser.parse_args()
     scene = load_scene("hair", {"simulation.steps": args.steps, "output.every": args.every})
     root = Path(tempfile.mkdtemp(prefix="bench_output_"))
-    rows = {"alone": [], "background": [], "inline": []}
+    rows = {"alone": [], "spare": [], "background": [], "inline": []}
     try:
         with_output(scene, root / "warm", "background")  # compile and load the kernels once
         for k in range(args.repeats):
             rows["alone"].append(stepping_alone(scene))
+            rows["spare"].append(stepping_alone(scene, spare=True))
             for writer in ("background", "inline"):
                 rows[writer].append(with_output(scene, root / f"{writer}{k}", writer))
                 shutil.rmtree(root / f"{writer}{k}")
@@ -89,12 +104,18 @@ def main() -> None:
         f"medians of {args.repeats} runs"
     )
     print(f"  no output      step {1e3 * step:7.3f} ms, wall {wall:6.2f} s")
+    spare = [float(np.median([r[i] for r in rows["spare"]])) for i in (0, 1)]
+    print(
+        f"  no output, a numba thread fewer: step {1e3 * spare[0]:7.3f} ms, wall {spare[1]:6.2f} s"
+        " (the baseline of the writer process)"
+    )
     ratios = {}
     for name in ("background", "inline"):
         # the frame against the steps of the same run: both under the same load
         ratio = float(np.median([r["frame"] / r["step"] for r in rows[name]]))
         ratios[name] = ratio
-        extra = (med(name, "wall") - wall) / frames
+        base = spare[1] if name == "background" else wall
+        extra = (med(name, "wall") - base) / frames
         print(
             f"  {name:10s}     step {1e3 * med(name, 'step'):7.3f} ms, "
             f"wall {med(name, 'wall'):6.2f} s ({1e3 * extra:+.2f} ms a frame); "

@@ -277,9 +277,12 @@ def _serve(conn, other, config: WriterConfig, parent: int) -> None:  # runs in t
             if message[0] == "close":
                 conn.send(("closed", writer.close()))
                 break
-            result = writer.handle(message)
             if message[0] == "frame":
-                conn.send(("frame", result))
+                _, rows, *args = message
+                writer.rows(rows)
+                conn.send(("frame", writer.frame(*args)))
+            else:
+                writer.handle(message)
     except BaseException as err:
         errno = getattr(err, "errno", None)
         text = getattr(err, "strerror", None) if errno is not None else None
@@ -402,8 +405,7 @@ class BackgroundOutput:
         self._send(("rows", rows))
 
     def frame(self, rows, step, t, disks, pdot) -> None:
-        self._send(("rows", rows))
-        self._send(("frame", step, t, disks, pdot))
+        self._send(("frame", rows, step, t, disks, pdot))  # one message: one pickle, one write
         self.pending += 1
         if self.pending >= MAX_PENDING:
             start = time.perf_counter()
