@@ -88,25 +88,26 @@ class CurveEnergies:
         ndarray, shape (n_curves, 4)
             ``kinetic, tension, rigidity, potential`` of each curve, in output order.
         """
-        return self.many([ps], [pdots])[0]
+        return self.many([np.asarray(p)[None] for p in ps], [np.asarray(q)[None] for q in pdots])[0]
 
     def many(self, ps, pdots) -> np.ndarray:
         """:meth:`__call__` for R instants at once (one pass of the kernels over all).
 
         Parameters
         ----------
-        ps, pdots : sequence (R) of sequences of ndarray (S 3N,)
+        ps, pdots : sequence of ndarray (R, S 3N)
+            Per simulation, the coordinates and velocities of the R instants.
 
         Returns
         -------
         ndarray, shape (R, n_curves, 4)
         """
-        n_rows = len(ps)
+        n_rows = len(ps[0])
         out = np.empty((n_rows, self.n_curves, len(PER_CURVE)))
         columns = []
-        for b, (sampler, v, weights, coef, s) in enumerate(self.batches):
-            x = np.stack([np.asarray(p[b], dtype=float).reshape(s, -1, 3) for p in ps])
-            xdot = np.stack([np.asarray(q[b], dtype=float).reshape(s, -1, 3) for q in pdots])
+        for (sampler, v, weights, coef, s), p, q in zip(self.batches, ps, pdots, strict=True):
+            x = np.asarray(p, dtype=float).reshape(n_rows, s, -1, 3)
+            xdot = np.asarray(q, dtype=float).reshape(n_rows, s, -1, 3)
             shape = x.shape
             _, _, dens = sampler.fields(
                 x.reshape(-1, *shape[2:]), xdot.reshape(-1, *shape[2:]), v, coef

@@ -105,18 +105,19 @@ class RunWriter:
 
     # -- messages -------------------------------------------------------------------------
     def rows(self, rows) -> None:
-        """Append rows ``(step, time, frame, (kinetic, potential, dissipated, work), ps, pdots)``
-        to ``energies.csv`` (buffered until the next frame or checkpoint)."""
+        """Append the rows of :func:`pack_rows` to ``energies.csv`` (buffered until the next
+        frame or checkpoint)."""
         start = time.perf_counter()
-        if not rows:
+        if rows is None:
             return
+        steps, times, frames, totals, ps, pdots = rows
         n = self.geometry.n_curves
         if self.energies is not None:
-            every = self.energies.many([r[4] for r in rows], [r[5] for r in rows])
+            every = self.energies.many(ps, pdots)
         else:
-            every = np.zeros((len(rows), n, 4))
-        for (step, t, frame, totals, _, _), per in zip(rows, every, strict=True):
-            kinetic, potential, dissipated, work = totals
+            every = np.zeros((len(steps), n, 4))
+        for step, t, frame, row, per in zip(steps, times, frames, totals, every, strict=True):
+            kinetic, potential, dissipated, work = row
             values = (
                 kinetic,
                 potential,
@@ -204,6 +205,23 @@ class RunWriter:
         """Run one message ``(name, *args)`` of :class:`BackgroundOutput`."""
         name, *args = message
         return getattr(self, name)(*args)
+
+
+def pack_rows(rows) -> tuple | None:
+    """Energy rows ``(step, time, frame, (kinetic, potential, dissipated, work), ps, pdots)``
+    (``ps``, ``pdots``: one array (S 3N,) per simulation) as a few arrays, which cross to a
+    writer process faster than many small ones; None for no rows."""
+    if not rows:
+        return None
+    steps, times, frames, totals, ps, pdots = zip(*rows, strict=True)
+    return (
+        list(steps),
+        list(times),
+        list(frames),
+        np.array(totals, dtype=float),
+        [np.stack(b) for b in zip(*ps, strict=True)],
+        [np.stack(b) for b in zip(*pdots, strict=True)],
+    )
 
 
 # -- where the writer runs --------------------------------------------------------------------

@@ -548,7 +548,7 @@ def _run_one(scene, run, outdir, start, progress, on_frame, resume, writer) -> d
     from ..output.energies import FILE as ENERGIES_FILE
     from ..output.energies import CurveEnergies, truncate_energies
     from ..output.meshes import REGION_GRID, FrameGeometry
-    from ..output.writer import ROWS_EVERY, WriterConfig, open_output
+    from ..output.writer import ROWS_EVERY, WriterConfig, open_output, pack_rows
 
     batches = run.batches()
     sims = [sim for sim, _ in batches]
@@ -676,7 +676,7 @@ def _run_one(scene, run, outdir, start, progress, on_frame, resume, writer) -> d
         t0 = time.perf_counter()
         s0 = states[0]
         output.frame(
-            list(rows),
+            pack_rows(rows),
             s0.step,
             s0.time,
             per_curve([s.p for s in states]),
@@ -719,7 +719,7 @@ def _run_one(scene, run, outdir, start, progress, on_frame, resume, writer) -> d
         if status != "running":
             write_latest()
             if rows:
-                output.rows(list(rows))
+                output.rows(pack_rows(rows))
                 rows.clear()
         output.summary(summary)
         timing["summary"] = time.perf_counter()
@@ -768,7 +768,7 @@ def _run_one(scene, run, outdir, start, progress, on_frame, resume, writer) -> d
                     save(states)
                 elif len(rows) >= ROWS_EVERY:
                     t0 = time.perf_counter()
-                    output.rows(list(rows))
+                    output.rows(pack_rows(rows))
                     rows.clear()
                     output.poll()
                     timing["writing"] += time.perf_counter() - t0
