@@ -55,6 +55,7 @@ if TYPE_CHECKING:
     from .geometry.curve import DiskBSpline
     from .geometry.region import outline, region_mesh
     from .material import Material
+    from .output.notebook import RunFolder
 
 #: Where each public name lives. They are imported when first asked for, so that
 #: ``import ddbsc.cli`` costs no numpy, scipy or numba: the command sets its signal
@@ -101,6 +102,7 @@ _WHERE = {
     "outline": "geometry.region",
     "region_mesh": "geometry.region",
     "Material": "material",
+    "RunFolder": "output.notebook",
 }
 
 
@@ -153,6 +155,7 @@ __all__ = [
     "PointForce",
     "Reduction",
     "RigidPath",
+    "RunFolder",
     "SceneError",
     "Simulation",
     "SimulationError",

@@ -98,8 +98,13 @@ def disks_scene(n: int) -> str:
 
 
 def summary_without(key: str):
-    def change(summary):
+    """A summary of before energies.csv (energy lists in it) that lacks one of them."""
+
+    def change(summary, out: Path):
+        energies = {k: [0.0, 1.0] for k in ("time", "kinetic", "potential", "total", "work")}
+        summary["energies"] = energies | {"dissipated": [0.0, 0.5]}
         del summary["energies"][key]
+        (out / "energies.csv").unlink()
 
     return change
 
@@ -108,7 +113,7 @@ def edit_summary(run_folder, change):
     def setup(work: Path) -> None:
         out = copy_run(run_folder, work / "out")
         summary = json.loads((out / "summary.json").read_text())
-        change(summary)
+        change(summary, out)
         (out / "summary.json").write_text(json.dumps(summary))
 
     return setup
@@ -500,7 +505,9 @@ def toml_string(text: str) -> str:
 
 def test_cases_are_bounded(server):
     """The bounds themselves: a case past its time is killed, past its memory gets none."""
-    slow = server.run(["run", "hair", "-q", "-o", "out", "--every", "1"], timeout=1.0)
+    slow = server.run(
+        ["run", "hair", "-q", "-o", "out", "--steps", "100000", "--every", "1000"], timeout=1.0
+    )
     assert slow.timed_out and slow.seconds < 5
     hungry = server.run(
         ["run", "scene.toml", "-q", "-o", "out", "--steps", "1"],
@@ -515,14 +522,14 @@ def test_cases_are_bounded(server):
 
 def test_sigterm_and_sigint_in_a_case(server):
     """SIGTERM ends like Ctrl-C with 143, SIGINT with 130; both keep a true summary."""
-    argv = ["run", "hair", "-q", "-o", "out", "--every", "1"]
+    argv = ["run", "hair", "-q", "-o", "out", "--steps", "20000", "--every", "100"]
     for signum, code in ((signal.SIGTERM, 143), (signal.SIGINT, 130)):
         outcome = server.run(argv, signal_after=(1.5, signum))
         assert_promise(outcome, {code})
         summary = json.loads((outcome.root / "work" / "out" / "summary.json").read_text())
         assert summary["status"] == "interrupted", summary["status"]
         assert summary["message"].startswith("terminated" if code == 143 else "interrupted")
-        assert len(summary["frames"]) >= 1
+        assert summary["frames"]["count"] >= 1
 
 
 def test_corpus_files_are_left_alone(server, run_folder):

@@ -48,12 +48,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run_scene(
-    scene, outdir: Path, progress: bool | None, on_frame, resume: bool = False
+    scene,
+    outdir: Path,
+    progress: bool | None,
+    on_frame,
+    resume: bool = False,
+    writer: str = "auto",
 ) -> list[dict]:
     """The runner this command calls (:func:`ddbsc.scenes.run_scene`); tests replace it."""
     from ..scenes import run_scene as runner
 
-    return runner(scene, outdir, progress=progress, on_frame=on_frame, resume=resume)
+    return runner(scene, outdir, progress=progress, on_frame=on_frame, resume=resume, writer=writer)
 
 
 def overrides(args: argparse.Namespace) -> dict:
