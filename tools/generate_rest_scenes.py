@@ -80,6 +80,10 @@ def rod_tables(disks, *, mass, stretching, bending, damping):
     dc = curve.skeleton(u, 1)
     a0 = np.hypot(dc[:, 0], dc[:, 1])
     r0 = curve.radius(u)
+    mass, stretching, bending, damping = (
+        np.asarray(f(u) if callable(f) else f, dtype=float)
+        for f in (mass, stretching, bending, damping)
+    )
     return {
         "mu": mass * a0 / 2,
         "gamma": damping * a0 / 2,
@@ -165,9 +169,12 @@ def curled_tail() -> str:
         14,
     )
     tables = rod_tables(disks, mass=rho_a, stretching=ea, bending=ei, damping=damping)
+    L = length(disks)
     q = rho_a * G
     wind = 12.0 * q  # per unit length
     value = wind * length(disks) / 2  # per unit parameter area (a0 about L, v over [-1, 1])
+    omega1 = 1.8751**2 * np.sqrt(ei / (rho_a * L**4))  # a straight cantilever's
+    zeta, f1 = 100 * damping / (2 * rho_a * omega1), omega1 / (2 * np.pi)
     return f"""\
 # A cat's curled tail (a rest-shape scene): the tail is drawn curled, and it keeps that curl:
 # the elastic energy is measured from the drawn shape ([simulation] rest = "initial"), not from
@@ -180,7 +187,7 @@ def curled_tail() -> str:
 # s. Length {L:.0f} mm, mass {rho_a * L * 1000:.0f} g ({rho_a:g} kg/mm), bending stiffness
 # EI = {ei:.3g} kg mm^3/s^2 (gravity q L^3 / EI = {q * L**3 / ei:.2f}), stretching
 # EA = 4 EI / r^2 = {ea:.3g} kg mm/s^2 (a solid round rod of radius {r_mid:.0f} mm), damping
-# {damping:g} kg/(mm s) (about {100 * damping / (2 * rho_a * 3.516 * np.sqrt(ei / (rho_a * L**4))):.0f} % of critical in the first mode).
+# {damping:g} kg/(mm s) (about {zeta:.0f} % of critical in the first mode, {f1:.1f} Hz).
 # The wind is {wind / q:.0f} times the weight per unit length at its peak. Radii are held.
 
 [scene]
@@ -221,8 +228,118 @@ profile = {{ type = "gust", start = 0.5, rise = 0.1, hold = 0.1, fall = 0.2 }}
 """
 
 
+def drooping_palm() -> str:
+    # A frond: rises at 50 degrees and arches down by 70 degrees along its length; wide in the
+    # middle, pointed at the tip. Its stem (the rachis) is stiffer and heavier near the crown.
+    L, rho_a, ei, damping = 450.0, 6.0e-4, 5.9e7, 8.0e-4
+    r_stem = 8.0
+    ea = 4 * ei / r_stem**2
+    frond = stroke(
+        (0.0, 0.0),
+        L,
+        lambda s: np.radians(62.0 - 62.0 * s),
+        lambda s: 3.0 + 24.0 * np.sin(np.pi * s**0.75) ** 1.5 + 1.5 * (1 - s),
+        10,
+    )
+    taper = lambda u: 1.3 - 0.6 * u  # noqa: E731  (mean 1 over the frond)
+    stiff = lambda u: (1.6 - 1.2 * u) ** 2 / 1.12  # noqa: E731  (mean 1; 16 x at the crown)
+    tables = rod_tables(
+        frond,
+        mass=lambda u: rho_a * taper(u),
+        stretching=lambda u: ea * stiff(u),
+        bending=lambda u: ei * stiff(u),
+        damping=lambda u: damping * taper(u),
+    )
+    ell = length(frond)
+    trunk = stroke(
+        (0.0, 0.0),
+        482.0,
+        lambda s: np.radians(87.0 - 8.0 * s),
+        lambda s: 24.0 - 10.0 * s,
+        7,
+    )
+    crown = np.round(DiskBSpline(trunk).skeleton(1.0), 1)
+    fronds = []
+    for k, turn in enumerate((-30.0, -8.0, 16.0)):
+        right = transformed(frond, turn)
+        left = transformed(frond, turn, mirror=True)
+        fronds.append((f"frond-right-{k + 1}", right + [*crown, 0]))
+        fronds.append((f"frond-left-{k + 1}", left + [*crown, 0]))
+    trunk_tables = rod_tables(trunk, mass=0.02, stretching=1e9, bending=1e11, damping=0.0)
+    q = rho_a * G
+    wind = 1.1 * q
+    value = wind * ell / 2
+    omega1 = 1.8751**2 * np.sqrt(ei / (rho_a * ell**4))
+    held = ", ".join(str(i) for i in range(2, len(trunk)))
+    grams, m_root, m_tip = 1000 * rho_a * ell, rho_a * taper(0.0), rho_a * taper(1.0)
+    ei_root, ei_tip, droop = ei * stiff(0.0), ei * stiff(1.0), q * ell**3 / ei
+    f1 = omega1 / (2 * np.pi)
+    return f"""\
+# Palm leaves that keep their arch (a rest-shape scene): six fronds, drawn arching out of the
+# crown of a trunk, keep that shape as their rest shape ([simulation] rest = "initial"); the
+# paper's palm-leaves scene has no rest shape and its leaves change length under the loads.
+# Their weight comes on over 0.6 s and they droop; from 1.2 s a wind from the left rises,
+# blows in waves of 0.9 Hz and dies away at 3.3 s; then they settle back to their drooped
+# shape by 5 s. Each frond's stem is clamped at the crown (first two disks).
+#
+# The fronds are rods (ddbsc.Material.rod, tabulated along u by tools/generate_rest_scenes.py,
+# which writes this file): lengths in mm, mass in kg, time in s. A frond is {ell:.0f} mm long and
+# weighs {grams:.0f} g, heavier near the crown ({m_root:.2g} kg/mm) than at the tip ({m_tip:.2g});
+# its bending stiffness EI falls from {ei_root:.3g} to {ei_tip:.3g} kg mm^3/s^2 along it (mean
+# weight q L^3 / EI = {droop:.1f}: it droops visibly), EA = 4 EI / r^2 with r = {r_stem:.0f} mm;
+# first bending mode about {f1:.1f} Hz. All fronds share one shape (rotated or mirrored), so
+# they share the material and are stepped as one batch. The wind peaks at {wind / q:.1f} x their
+# weight.
+# The trunk is scenery: its centres are held. No radius is held: the radii keep their size by
+# their own stiffness (the radial term of Material.rod).
+
+[scene]
+name = "drooping-palm"
+description = "rest shape: palm fronds droop under their weight, wave in the wind and recover"
+
+{material_text(tables)}
+
+[simulation]
+rest = "initial"
+scheme = "implicit"
+dt = 0.02
+duration = 5.0
+
+[output]
+every = 2
+grid = [81, 9]
+
+[[constraints]]
+type = "fix_disks"
+disks = [0, 1]
+coords = "xyr"
+
+[[forces]]
+type = "gravity"
+g = [0, {-G:g}]
+profile = {{ type = "keyframes", times = [0, 0.6], values = [0, 1], interpolation = "smooth" }}
+
+[[forces]]
+type = "distributed"
+value = [{number(value)}, 0]
+profile = {{ type = "product", of = [
+    {{ type = "gust", start = 1.2, rise = 0.5, hold = 1.0, fall = 0.6 }},
+    {{ type = "sinusoid", frequency = 0.9, amplitude = 0.5, offset = 1, phase = -1.5708 }},
+] }}
+
+[[curves]]
+name = "trunk"
+disks = {disks_text(trunk)}
+constraints = [{{ type = "fix_disks", disks = [{held}], coords = "xy" }}]
+
+{material_text(trunk_tables, header="[curves.material]")}
+
+{curves_text(fronds)}
+"""
+
+
 def main() -> None:
-    for name, make in (("curled-tail", curled_tail),):
+    for name, make in (("curled-tail", curled_tail), ("drooping-palm", drooping_palm)):
         path = SCENES / f"{name}.toml"
         path.write_text(make())
         print(f"wrote {path.relative_to(ROOT)}")
