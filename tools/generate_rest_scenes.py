@@ -338,8 +338,116 @@ constraints = [{{ type = "fix_disks", disks = [{held}], coords = "xy" }}]
 """
 
 
+def lock(phi_deg, end_deg, lift, top=(0.0, 40.0), scalp=95.0, drop=110.0, n_disks=10):
+    """A lock of hair rooted on the scalp (the circle ``scalp`` about ``top``) at angle
+    ``phi_deg``, combed around the head (clockwise if ``end_deg < phi_deg``) to ``end_deg``,
+    lifting off the scalp by ``lift`` as it goes, then falling ``drop`` straight down."""
+    t = np.linspace(0.0, 1.0, 200)
+    psi = np.radians(phi_deg + (end_deg - phi_deg) * t)
+    rho = scalp + 3.0 + lift * t**0.6
+    arc = np.column_stack([top[0] + rho * np.cos(psi), top[1] + rho * np.sin(psi)])
+    line = arc[-1] + np.column_stack([np.zeros(60), -np.linspace(0.0, drop, 60)])
+    pts = np.vstack([arc, line[1:]])
+    seg = np.hypot(*np.diff(pts, axis=0).T)
+    s = np.concatenate([[0.0], np.cumsum(seg)]) / seg.sum()
+    radius = 7.0 - 3.5 * s
+    return np.round(greville_disks(np.column_stack([pts, radius]), n_disks), 1)
+
+
+def turning_head() -> str:
+    rho_a, damping = 1.3e-5, 2.0e-5
+    neck = (0.0, -110.0)
+    head = np.array([[0, -40, 80], [0, -13, 95], [0, 13, 100], [0, 40, 95]], dtype=float)
+    head_tables = rod_tables(head, mass=0.01, stretching=1e9, bending=1e11, damping=0.0)
+    locks = []
+    for k, phi in enumerate((84.0, 66.0, 48.0, 30.0)):
+        right = lock(phi, -25.0, lift=42.0 - 8.0 * k)
+        left = transformed(right, mirror=True)
+        ell = length(right)
+        ei = rho_a * G * ell**3 / 3.0  # a styled lock: its weight bends it, a little
+        ea = 4 * ei / 5.0**2
+        t = rod_tables(right, mass=rho_a, stretching=ea, bending=ei, damping=damping)
+        locks.append((k, right, left, t, ell, ei))
+    angle = "[0, 0, 30, -30, 0, 0]"
+    times = "[0, 0.5, 1.1, 2.0, 2.6, 3.6]"
+    path = (
+        f'{{ times = {times}, angle = {angle}, center = [{number(neck[0])}, {number(neck[1])}] }}'
+    )
+    curve_parts = []
+    for k, right, left, t, _, _ in locks:
+        for side, disks in (("right", right), ("left", left)):
+            curve_parts.append(
+                f'[[curves]]\nname = "lock-{side}-{k + 1}"\ndisks = {disks_text(disks)}\n\n'
+                + material_text(t, header="[curves.material]")
+            )
+    curves = "\n\n".join(curve_parts)
+    ells = [ell for *_, ell, _ in locks]
+    eis = [ei for *_, ei in locks]
+    held = ", ".join(str(i) for i in range(2, len(head)))
+    neck_text = f"({number(neck[0])}, {number(neck[1])})"
+    return f"""\
+# Hair on a head that turns (a rest-shape scene): eight locks, combed around the head and
+# falling to the shoulders, keep their style as their rest shape ([simulation] rest =
+# "initial"). Their roots (first two disks) are driven with the head: a fixed-disk constraint
+# with a path that rotates about the neck at {neck_text} by smooth keyframes
+# (angle = {angle} degrees at times = {times} s).
+# The head tilts one way, then the other, then back; the hair follows, swings and settles
+# back into its style. The head is scenery: its centres follow the same path; no radius is held, every radius keeps
+# its size by its own stiffness (the radial term of Material.rod).
+#
+# The locks are rods (ddbsc.Material.rod, tabulated along u by tools/generate_rest_scenes.py,
+# which writes this file): lengths in mm, mass in kg, time in s. A lock is {min(ells):.0f} to
+# {max(ells):.0f} mm long and weighs {rho_a:g} kg/mm (some 2000 hairs). Styled, it is stiffer
+# than its hairs apart: EI = q L^3 / 3 ({min(eis):.3g} to {max(eis):.3g} kg mm^3/s^2; held out
+# straight, its weight would bend its tip down by 3/8 of its length). EA = 4 EI / r^2 with
+# r = 5 mm. Each lock has its own shape, so its own material (the two of a mirrored pair share
+# one and are stepped together); the scene's [material] is only a default.
+
+[scene]
+name = "turning-head"
+description = "rest shape: styled locks of hair follow a head that turns, and keep their style"
+
+[material]
+mu = 1
+
+[simulation]
+rest = "initial"
+scheme = "implicit"
+dt = 0.0125
+duration = 3.6
+
+[output]
+every = 2
+grid = [61, 7]
+
+[[constraints]]
+type = "fix_disks"
+disks = [0, 1]
+coords = "xyr"
+path = {path}
+
+[[forces]]
+type = "gravity"
+g = [0, {-G:g}]
+profile = {{ type = "keyframes", times = [0, 0.4], values = [0, 1], interpolation = "smooth" }}
+
+[[curves]]
+name = "head"
+disks = {disks_text(head)}
+constraints = [{{ type = "fix_disks", disks = [{held}], coords = "xy", path = {path} }}]
+
+{material_text(head_tables, header="[curves.material]")}
+
+{curves}
+"""
+
+
 def main() -> None:
-    for name, make in (("curled-tail", curled_tail), ("drooping-palm", drooping_palm)):
+    for name, make in (
+        ("curled-tail", curled_tail),
+        ("drooping-palm", drooping_palm),
+        ("turning-head", turning_head),
+    ):
         path = SCENES / f"{name}.toml"
         path.write_text(make())
         print(f"wrote {path.relative_to(ROOT)}")
