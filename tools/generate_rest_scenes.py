@@ -371,7 +371,7 @@ def turning_head() -> str:
     angle = "[0, 0, 30, -30, 0, 0]"
     times = "[0, 0.5, 1.1, 2.0, 2.6, 3.6]"
     path = (
-        f'{{ times = {times}, angle = {angle}, center = [{number(neck[0])}, {number(neck[1])}] }}'
+        f"{{ times = {times}, angle = {angle}, center = [{number(neck[0])}, {number(neck[1])}] }}"
     )
     curve_parts = []
     for k, right, left, t, _, _ in locks:
@@ -392,8 +392,8 @@ def turning_head() -> str:
 # with a path that rotates about the neck at {neck_text} by smooth keyframes
 # (angle = {angle} degrees at times = {times} s).
 # The head tilts one way, then the other, then back; the hair follows, swings and settles
-# back into its style. The head is scenery: its centres follow the same path; no radius is held, every radius keeps
-# its size by its own stiffness (the radial term of Material.rod).
+# back into its style. The head is scenery: its centres follow the same path. No radius is
+# held: every radius keeps its size by its own stiffness (the radial term of Material.rod).
 #
 # The locks are rods (ddbsc.Material.rod, tabulated along u by tools/generate_rest_scenes.py,
 # which writes this file): lengths in mm, mass in kg, time in s. A lock is {min(ells):.0f} to
