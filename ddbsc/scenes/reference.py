@@ -180,10 +180,14 @@ sampled points; `ddbsc import-svg` uses the fit.
 
 ## Units
 
-Lengths, masses and forces are in the scene's own units (the built-in scenes use pixel-like
-units, a few hundred across); times are in seconds. Densities are per unit area of the
-parameter rectangle u x v (v in [-1, 1] across the curve), not per unit drawn area; the
-`distributed` force is per unit parameter area too.
+Lengths, masses and forces are in the scene's own units (the paper's built-in scenes use
+pixel-like units, a few hundred across; the rest-shape scenes `curled-tail`, `drooping-palm`
+and `turning-head` millimetres and kilograms); times are in seconds. Densities are per unit
+area of the parameter rectangle u x v (v in [-1, 1] across the curve), not per unit drawn
+area; the `distributed` force is per unit parameter area too. For a rod with a rest shape,
+`ddbsc.Material.rod` turns a mass, a stretching and a bending stiffness per unit length into
+these densities; a scene gives them as values along u (`tools/generate_rest_scenes.py`
+writes the rest-shape scenes so).
 
 ## Grids
 
