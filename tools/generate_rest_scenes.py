@@ -330,7 +330,11 @@ profile = {{ type = "product", of = [
 [[curves]]
 name = "trunk"
 disks = {disks_text(trunk)}
-constraints = [{{ type = "fix_disks", disks = [{held}], coords = "xy" }}]
+
+[[curves.constraints]]
+type = "fix_disks"
+disks = [{held}]
+coords = "xy"
 
 {material_text(trunk_tables, header="[curves.material]")}
 
@@ -434,7 +438,12 @@ profile = {{ type = "keyframes", times = [0, 0.4], values = [0, 1], interpolatio
 [[curves]]
 name = "head"
 disks = {disks_text(head)}
-constraints = [{{ type = "fix_disks", disks = [{held}], coords = "xy", path = {path} }}]
+
+[[curves.constraints]]
+type = "fix_disks"
+disks = [{held}]
+coords = "xy"
+path = {path}
 
 {material_text(head_tables, header="[curves.material]")}
 
