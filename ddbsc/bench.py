@@ -38,6 +38,12 @@ SCENE = (
     "x 8 cubic disks (length 1), clamped: FixDisks([0, 1], 'xy') + ConstantRadii(), "
     "Gravity([0, -9.81]), implicit dt = 0.008, default grid, one batch"
 )
+REST_SCENE = (
+    "x 8 cubic Greville disks (length 1, radius 0.01), rest = 'initial', Material.rod of "
+    "PyElastica's rods (rho A = 0.314, EA = 314, EI = 7.85e-3, damping 0.1 rho A), clamped: "
+    "FixDisks([0, 1], 'xy') + ConstantRadii(), Gravity([0, -9.81]), implicit dt = 0.008, "
+    "default grid, one batch"
+)
 PYELASTICA_ELEMENTS = 20
 #: Densities of the strands. Bending beta = 20: with beta = 2 the tension alpha (which
 #: contracts, see docs/math.md) folds strands into near-cusps (|c'| down to 1e-4
@@ -53,10 +59,58 @@ def peak_rss_mb() -> float:
     return peak / 2**20 if sys.platform == "darwin" else peak / 1024
 
 
-def strands_simulation(n: int, scheme: str = "implicit", **options):
+#: The rest-shape strands' rod (``--rest initial``): PyElastica's rods of the same run
+#: (density 1000, E = 1e6, radius 0.01, its damping constant 0.1 s^-1 on the velocity) as
+#: per-length properties for :meth:`ddbsc.Material.rod`.
+ROD = {"density": 1000.0, "youngs_modulus": 1e6, "damping_rate": 0.1}
+
+
+def rod_properties(radius: float = RADIUS) -> dict:
+    """``mass``, ``stretching``, ``bending``, ``damping`` per unit length of the :data:`ROD`.
+
+    A solid round rod: ``A = pi r^2``, ``I = pi r^4 / 4``; PyElastica's damper scales the
+    velocity by ``exp(-c dt)``, a force ``-c rho A v`` per length.
+    """
+    import math
+
+    area, second = math.pi * radius**2, math.pi * radius**4 / 4.0
+    rho_a = ROD["density"] * area
+    return {
+        "mass": rho_a,
+        "stretching": ROD["youngs_modulus"] * area,
+        "bending": ROD["youngs_modulus"] * second,
+        "damping": ROD["damping_rate"] * rho_a,
+    }
+
+
+def rest_strands(n: int):
+    """``n`` straight strands of length 1 (8 cubic disks at the Greville abscissae, radius
+    0.01), roots spread over 0.5 and directions over 30 degrees about +x, as the zero-rest
+    scene's; all of one length, so that one :meth:`Material.rod` fits every strand."""
+    import numpy as np
+
+    from .geometry.bspline import clamped_uniform_knots
+    from .geometry.curve import DiskBSpline
+
+    t = clamped_uniform_knots(DISKS, 3)
+    greville = np.array([t[i + 1 : i + 4].mean() for i in range(DISKS)])
+    s = (np.arange(n) + 0.5) / n - 0.5 if n > 1 else np.zeros(1)
+    out = []
+    for i in range(n):
+        angle = np.radians(30.0 * s[i]) if n > 1 else 0.0
+        root = np.array([0.5 * s[i], 0.0])
+        xy = root + np.outer(LENGTH * greville, [np.cos(angle), np.sin(angle)])
+        out.append(DiskBSpline(np.c_[xy, np.full(DISKS, RADIUS)], 3, t))
+    return out
+
+
+def strands_simulation(n: int, scheme: str = "implicit", rest=None, **options):
     """The benchmark scene: ``n`` clamped strands under gravity as one batched Simulation.
 
-    ``scheme`` and ``options`` (``rho_inf``, ...) go to :class:`Simulation`.
+    ``rest=None`` is the paper's energy on hair strands (:data:`MATERIAL`); ``rest="initial"``
+    the rest-shape rods of :func:`rest_strands` with :func:`rod_properties` (the rods
+    PyElastica times beside them). ``scheme`` and ``options`` (``rho_inf``, ...) go to
+    :class:`Simulation`.
     """
     from .dynamics.constraints import ConstantRadii, FixDisks
     from .dynamics.forces import Gravity
@@ -64,17 +118,21 @@ def strands_simulation(n: int, scheme: str = "implicit", **options):
     from .material import Material
     from .scenes.hair import hair_strands
 
-    curves = hair_strands(
-        n,
-        length=LENGTH,
-        disks=DISKS,
-        spread=0.5 if n > 1 else 0.0,
-        radius=RADIUS,
-        direction=0.0,
-        fan=30.0 if n > 1 else 0.0,
-        taper=1.0,
-    )
-    material = Material(**MATERIAL)
+    if rest is None:
+        curves = hair_strands(
+            n,
+            length=LENGTH,
+            disks=DISKS,
+            spread=0.5 if n > 1 else 0.0,
+            radius=RADIUS,
+            direction=0.0,
+            fan=30.0 if n > 1 else 0.0,
+            taper=1.0,
+        )
+        material = Material(**MATERIAL)
+    else:
+        curves = rest_strands(n)
+        material = Material.rod(curves[0], **rod_properties())
     return Simulation(
         curves,
         material,
@@ -82,6 +140,7 @@ def strands_simulation(n: int, scheme: str = "implicit", **options):
         forces=[Gravity(GRAVITY)],
         scheme=scheme,
         dt=DT,
+        rest=rest,
         **options,
     )
 
@@ -105,11 +164,17 @@ def _timed(step, repeats: int, steps: int | None, warmup: int, target_s: float) 
 
 
 def bench_strands(
-    n: int, repeats: int = 5, steps: int | None = None, warmup: int = 2, target_s: float = 0.3
+    n: int,
+    repeats: int = 5,
+    steps: int | None = None,
+    warmup: int = 2,
+    target_s: float = 0.3,
+    rest: str | None = None,
 ) -> dict:
-    """Time the ddbsc scene; see the module docstring."""
+    """Time the ddbsc scene (``rest``: see :func:`strands_simulation`); see the module
+    docstring."""
     t0 = time.perf_counter()
-    sim = strands_simulation(n)
+    sim = strands_simulation(n, rest=rest)
     setup = time.perf_counter() - t0
     timing = _timed(sim.step, repeats, steps, warmup, target_s)
     rate = timing["steps_per_second"]
@@ -126,15 +191,59 @@ def bench_strands(
         "repeats": timing["repeats"],
         "steps_per_repeat": timing["steps"],
         "steps_taken": warmup + (steps is None) + timing["repeats"] * timing["steps"],
-        "scene": f"{n} {'strand' if n == 1 else 'strands'} {SCENE}",
+        "scene": f"{n} {'strand' if n == 1 else 'strands'} {SCENE if rest is None else REST_SCENE}",
+        "rest": rest,
+        "newton_iterations_per_step": sim.newton_iterations / max(sim.state.step, 1),
     }
 
 
-def pyelastica_strands(n: int, seconds: float = 3.0, elements: int = PYELASTICA_ELEMENTS):
-    """Real-time factor of ``n`` clamped PyElastica rods under gravity, or None if absent.
+def pyelastica_cantilevers(
+    n: int,
+    *,
+    elements: int = PYELASTICA_ELEMENTS,
+    length: float = LENGTH,
+    radius: float = RADIUS,
+    density: float = 1000.0,
+    youngs_modulus: float = 1e6,
+    shear_modulus: float | None = None,
+    gravity: tuple[float, float] = GRAVITY,
+    dt: float | None = None,
+    damping: dict | None = None,
+    spacing: float = 0.02,
+):
+    """``n`` straight PyElastica rods along +x, clamped at x = 0, under gravity.
 
-    Warm-up (Numba compilation) is not timed; the timed loop stops after about
-    ``seconds`` of wall time.
+    The rods lie in the x-y plane (rod ``i`` at ``z = spacing i``), normal ``(0, 0, 1)``,
+    clamped by ``OneEndFixedBC`` (node 0 and the first director), loaded by
+    ``GravityForces`` and damped by ``AnalyticalLinearDamper(**damping)`` (default
+    ``damping_constant=0.1``, the benchmark's). Used by :func:`pyelastica_strands` and the
+    validation's comparison with PyElastica (``validation/rest_study.py``).
+
+    Parameters
+    ----------
+    n : int
+        Number of rods.
+    elements : int
+        Elements per rod.
+    length, radius, density, youngs_modulus : float
+        Geometry and material of every rod (SI units, as PyElastica's).
+    shear_modulus : float, optional
+        Default ``youngs_modulus / 3`` (Poisson ratio 1/2).
+    gravity : (float, float)
+        The in-plane gravity vector.
+    dt : float, optional
+        Time step (default ``0.01 * length / elements``, the benchmark's).
+    damping : dict, optional
+        Keyword arguments of ``AnalyticalLinearDamper`` besides ``time_step``; ``{}`` for
+        no damper at all.
+    spacing : float
+        Distance in z between neighbouring rods.
+
+    Returns
+    -------
+    (system, rods, stepper, dt) or None
+        The finalized ``BaseSystemCollection``, the list of ``CosseratRod``, a
+        ``PositionVerlet`` stepper and the time step; None if PyElastica is not installed.
     """
     try:
         import elastica as ea
@@ -145,32 +254,60 @@ def pyelastica_strands(n: int, seconds: float = 3.0, elements: int = PYELASTICA_
     class Rods(ea.BaseSystemCollection, ea.Constraints, ea.Forcing, ea.Damping):
         pass
 
-    dl = LENGTH / elements
-    dt = 0.01 * dl
-    t_setup = time.perf_counter()
-    system = Rods()
+    dt = 0.01 * length / elements if dt is None else dt
+    damping = {"damping_constant": 0.1} if damping is None else damping
+    shear = youngs_modulus / 3.0 if shear_modulus is None else shear_modulus
+    system, rods = Rods(), []
     for i in range(n):
         rod = ea.CosseratRod.straight_rod(
             elements,
-            np.array([0.0, 0.0, 0.02 * i]),
+            np.array([0.0, 0.0, spacing * i]),
             np.array([1.0, 0.0, 0.0]),
             np.array([0.0, 0.0, 1.0]),
-            LENGTH,
-            RADIUS,
-            1000.0,
-            youngs_modulus=1e6,
-            shear_modulus=1e6 / 3.0,
+            length,
+            radius,
+            density,
+            youngs_modulus=youngs_modulus,
+            shear_modulus=shear,
         )
         system.append(rod)
+        rods.append(rod)
         system.constrain(rod).using(
             ea.OneEndFixedBC, constrained_position_idx=(0,), constrained_director_idx=(0,)
         )
         system.add_forcing_to(rod).using(
-            ea.GravityForces, acc_gravity=np.array([GRAVITY[0], GRAVITY[1], 0.0])
+            ea.GravityForces, acc_gravity=np.array([gravity[0], gravity[1], 0.0])
         )
-        system.dampen(rod).using(ea.AnalyticalLinearDamper, damping_constant=0.1, time_step=dt)
+        if damping:
+            system.dampen(rod).using(ea.AnalyticalLinearDamper, time_step=dt, **damping)
     system.finalize()
-    stepper = ea.PositionVerlet()
+    return system, rods, ea.PositionVerlet(), dt
+
+
+def pyelastica_version() -> str:
+    """The installed PyElastica's version, or ``"?"``."""
+    try:
+        from importlib.metadata import version
+
+        return version("pyelastica")
+    except Exception:
+        return "?"
+
+
+def pyelastica_strands(n: int, seconds: float = 3.0, elements: int = PYELASTICA_ELEMENTS):
+    """Real-time factor of ``n`` clamped PyElastica rods under gravity, or None if absent.
+
+    The rods are :func:`pyelastica_cantilevers` with the defaults (E = 1e6, density 1000,
+    damping constant 0.1). Warm-up (Numba compilation) is not timed; the timed loop stops
+    after about ``seconds`` of wall time.
+    """
+    import numpy as np
+
+    t_setup = time.perf_counter()
+    built = pyelastica_cantilevers(n, elements=elements)
+    if built is None:
+        return None
+    system, rods, stepper, dt = built
     t = 0.0
     for _ in range(10):  # compiles the kernels
         t = stepper.step(system, t, dt)
@@ -185,15 +322,9 @@ def pyelastica_strands(n: int, seconds: float = 3.0, elements: int = PYELASTICA_
         if not wall < seconds:  # also ends for a NaN
             break
         block = min(2 * block, 2000)
-    finite = bool(np.all(np.isfinite(rod.position_collection)))
-    try:
-        from importlib.metadata import version
-
-        ver = version("pyelastica")
-    except Exception:
-        ver = "?"
+    finite = bool(np.all(np.isfinite(rods[-1].position_collection)))
     return {
-        "version": ver,
+        "version": pyelastica_version(),
         "rods": n,
         "elements": elements,
         "dt": dt,
@@ -205,4 +336,15 @@ def pyelastica_strands(n: int, seconds: float = 3.0, elements: int = PYELASTICA_
     }
 
 
-__all__ = ["bench_strands", "peak_rss_mb", "pyelastica_strands", "strands_simulation"]
+__all__ = [
+    "REST_SCENE",
+    "ROD",
+    "bench_strands",
+    "peak_rss_mb",
+    "pyelastica_cantilevers",
+    "pyelastica_strands",
+    "pyelastica_version",
+    "rest_strands",
+    "rod_properties",
+    "strands_simulation",
+]

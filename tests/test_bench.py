@@ -53,3 +53,24 @@ def test_scene_is_clamped_strands_under_gravity():
 def test_bad_arguments():
     assert cli.main(["bench", "strands", "--strands", "0"]) == 2
     assert cli.main(["bench", "nothing"]) == 2
+
+
+def test_bench_rest_initial(capsys):
+    argv = ["bench", "strands", "--strands", "2", "--steps", "2", "--repeats", "1"]
+    code = cli.main([*argv, "--warmup", "1", "--json", "--pyelastica", "off", "--rest", "initial"])
+    out, _ = capsys.readouterr()
+    assert code == 0
+    result = json.loads(out)
+    assert result["rest"] == "initial" and "rest = 'initial'" in result["scene"]
+    assert result["newton_iterations_per_step"] >= 0
+
+
+def test_rest_scene_is_the_pyelastica_rod():
+    sim = bench.strands_simulation(3, rest="initial")
+    assert sim.rest is not None and len(sim.rest) == 3
+    rod = bench.rod_properties()
+    assert rod["bending"] == pytest.approx(1e6 * 3.141592653589793 * 1e-8 / 4)
+    tips = [c.skeleton(1.0) - c.skeleton(0.0) for c in sim.rest]
+    assert all(abs(float((t @ t) ** 0.5) - 1.0) < 1e-12 for t in tips)
+    roots = sim.state.strands[:, :6]
+    assert next(sim.run(1)).strands[:, :6] == pytest.approx(roots)

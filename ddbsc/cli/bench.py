@@ -31,6 +31,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--repeats", type=int, default=5, metavar="R", help="timed blocks (5)")
     parser.add_argument("--steps", type=int, metavar="K", help="steps per block (auto: ~0.3 s)")
     parser.add_argument("--warmup", type=int, default=2, metavar="W", help="untimed steps (2)")
+    parser.add_argument(
+        "--rest",
+        choices=("none", "initial"),
+        default="none",
+        help="none: the paper's energy (hair strands); initial: rest-shape rods "
+        "(Material.rod of PyElastica's rods, rest = 'initial')",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument(
         "--pyelastica",
@@ -74,7 +81,8 @@ def run(args: argparse.Namespace) -> int:
         f"bench: {args.strands} strands would need about {{value}} of memory",
         "time fewer strands",
     )
-    result = bench_strands(args.strands, args.repeats, args.steps, args.warmup)
+    rest = None if args.rest == "none" else args.rest
+    result = bench_strands(args.strands, args.repeats, args.steps, args.warmup, rest=rest)
     pe = None
     if args.pyelastica == "auto":
         pe = pyelastica_strands(args.strands, seconds=args.pyelastica_seconds)
@@ -93,6 +101,10 @@ def run(args: argparse.Namespace) -> int:
     )
     print(f"  time per step     {duration(r['seconds_per_step'])}")
     print(f"  real-time factor  {r['real_time_factor']:.4g}x")
+    if rest is not None:
+        print(
+            f"  Newton iterations {r['newton_iterations_per_step']:.3g} per step (beyond the first)"
+        )
     print(f"  peak RSS          {r['peak_rss_mb']:.0f} MB")
     if pe is not None:
         print(
