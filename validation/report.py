@@ -27,7 +27,14 @@ from pathlib import Path
 
 import numpy as np
 
-from . import assembly_study, dynamics_study, experiments, gauss_study, physics_study
+from . import (
+    assembly_study,
+    dynamics_study,
+    experiments,
+    gauss_study,
+    physics_study,
+    rest_study,
+)
 from .common import fit_order, fmt, md_table
 
 #: Study parameters of the full report and of the quick one (tests, smoke runs).
@@ -42,6 +49,9 @@ FULL = {
     "sag": {},
     "damping": {},
     "table1": {},
+    "rest_eb": {},
+    "rest_elastica": {},
+    "rest_pyelastica": {},
 }
 QUICK = {
     "assembly": {"nus": (21, 41, 81), "degrees": (3,)},
@@ -58,6 +68,15 @@ QUICK = {
     "sag": {"nus": (41, 81)},
     "damping": {"dt": 2e-2, "duration": 4.5, "schemes": ("explicit",)},
     "table1": {"n_steps": 60},
+    "rest_eb": {"disks": (8, 16), "even_disks": (16,)},
+    "rest_elastica": {"disks": (8, 12, 16), "direct_disks": None},
+    "rest_pyelastica": {
+        "elements": (25, 50),
+        "disks": 12,
+        "duration": 0.5,
+        "settle": 1.0,
+        "pe_dt": 2e-5,
+    },
 }
 
 
@@ -180,6 +199,17 @@ def _stop_time(run) -> float:
 def _unchanged_radii(run) -> float:
     """Largest relative radius change of a completed run (inf if it stopped)."""
     return float(run.radius_change.max()) if run.failure is None else math.inf
+
+
+def _pe(measure):
+    """A PyElastica claim's measure: None (not run) when PyElastica is not installed."""
+    return lambda r: None if r.version is None else measure(r)
+
+
+def _pe_share(r) -> float:
+    """ddbsc-PyElastica settled difference over PyElastica's own error (finest grid)."""
+    finest = [k for k in r.settled_errors if k.startswith("PyElastica")][-1]
+    return r.settled_difference / r.settled_errors[finest]
 
 
 def _implicit_increase(i) -> float:
@@ -531,6 +561,94 @@ SECTIONS = (
         "Under Table 1's load free radii collapse and the engine stops the run when one reaches "
         "zero; with ConstantRadii the same experiment runs to the end.",
     ),
+    Section(
+        "rest_eb",
+        "11. Rest shapes: Euler-Bernoulli, small deflection",
+        rest_study.euler_bernoulli,
+        'A straight clamped strand with `rest="initial"` and `Material.rod` densities '
+        "(`validation/rest_study.py`, issue 13) under a small tip load and its own weight, and "
+        "its first three bending frequencies, against Euler-Bernoulli; disks at the Greville "
+        "abscissae, and evenly spaced for contrast.",
+        (
+            Claim(
+                "Greville disks: tip deflection within 0.5 % of P L^3 / (3 EI) and q L^4 / (8 EI)",
+                "largest relative error, every disk count",
+                lambda e: max(
+                    e.static_error("greville", r[1]) for r in e.rows if r[0] == "greville"
+                ),
+                Bound(high=5e-3),
+            ),
+            Claim(
+                "Greville disks, 16: the first three bending frequencies within 1 %",
+                "largest relative error",
+                lambda e: e.frequency_error("greville", 16),
+                Bound(high=1e-2),
+            ),
+            Claim(
+                "Evenly spaced disks, 16: converge slowly (static error above 0.5 %)",
+                "largest static relative error",
+                lambda e: e.static_error("even", 16),
+                Bound(5e-3),
+            ),
+        ),
+        "A rest-shape strand from `Material.rod` is an Euler-Bernoulli cantilever with the EI "
+        "and rho A it was given; draw it with Greville disks.",
+    ),
+    Section(
+        "rest_elastica",
+        "12. Rest shapes: the elastica, large deflection",
+        rest_study.elastica,
+        "The same cantilever under a dead vertical tip load, P L^2 / EI = 1, 3 and 10 (the tip "
+        "turns 82 degrees), solved by `static_solve`, against the elastica solved by "
+        "`scipy.integrate.solve_bvp`; the tip error as the disks are refined.",
+        (
+            Claim(
+                "16 Greville disks: tip within 1 % of the length of the elastica's, every load",
+                "largest |tip error| / L",
+                lambda r: r.error_at(16),
+                Bound(high=1e-2),
+            ),
+            Claim(
+                "The tip error converges in the number of disks faster than second order",
+                "steepest fitted slope over the loads (the slowest load)",
+                lambda r: max(r.orders.values()),
+                Bound(high=-2.0),
+            ),
+        ),
+        "The rest-shape energy, measured in a frame that turns with the curve, reproduces the "
+        "large-deflection elastica.",
+    ),
+    Section(
+        "rest_pyelastica",
+        "13. Rest shapes against PyElastica",
+        rest_study.pyelastica_comparison,
+        "A thin, nearly inextensible rod clamped at one end, released from horizontal under "
+        'gravity: ddbsc (`rest="initial"`, `Material.rod`) beside PyElastica\'s Cosserat rod '
+        "(a code nobody here wrote), both beside the gravity elastica for the settled shape.",
+        (
+            Claim(
+                "ddbsc's settled tip within 1e-3 L of the elastica",
+                "|tip error| / L",
+                _pe(lambda r: r.settled_errors[r.ddbsc_label]),
+                Bound(high=1e-3),
+            ),
+            Claim(
+                "The ddbsc-PyElastica difference is PyElastica's: its settled-tip error "
+                "falls at first order in its element length",
+                "fitted order",
+                _pe(lambda r: r.pe_order),
+                Bound(0.8, 1.3),
+            ),
+            Claim(
+                "... and the settled difference is PyElastica's own error against the elastica",
+                "difference / PyElastica's error, finest grid",
+                _pe(_pe_share),
+                Bound(0.8, 1.2),
+            ),
+        ),
+        "ddbsc's rod and PyElastica's agree up to PyElastica's first-order clamp error; "
+        "ddbsc is the closer of the two to the elastica.",
+    ),
 )
 
 
@@ -583,7 +701,7 @@ def summary(results: dict) -> list[str]:
     skipped = [r for r in rows if r[4] == "not run"]
     head = f"{len(rows)} claims tested: {len(rows) - len(failed) - len(skipped)} pass"
     head += f", {len(failed)} fail" if failed else ""
-    head += f", {len(skipped)} not run (fem_reference missing)" if skipped else ""
+    head += f", {len(skipped)} not run (fem_reference or PyElastica missing)" if skipped else ""
     table = md_table(
         ["#", "claim", "measured", "value", "bound", "verdict"],
         [
