@@ -604,7 +604,7 @@ SECTIONS = (
         (
             Claim(
                 "16 Greville disks: tip within 1 % of the length of the elastica's, every load",
-                "largest |tip error| / L",
+                "largest tip error / L",
                 lambda r: r.error_at(16),
                 Bound(high=1e-2),
             ),
@@ -628,7 +628,7 @@ SECTIONS = (
         (
             Claim(
                 "ddbsc's settled tip within 1e-3 L of the elastica",
-                "|tip error| / L",
+                "tip error / L",
                 _pe(lambda r: r.settled_errors[r.ddbsc_label]),
                 Bound(high=1e-3),
             ),
