@@ -261,6 +261,24 @@ def test_driving_work_closes_the_energy_balance_at_second_order():
     assert 1.7 < slope(dts, gaps) < 2.4, gaps
 
 
+def test_the_implicit_balance_never_rises_on_a_lock_of_a_turning_head():
+    """The paper's implicit scheme dissipates: with the driving's work counted over each
+    step's own motion (its forces balance at t + dt), ``E + dissipated - work`` never
+    rises, so the run monitor never mistakes the driving for energy created. (Counted over
+    ``(p+ - p-)/2`` the work lagged half a step: this lock, stepped alone, rose by a tenth
+    of its energy in step 42 and the monitor stopped it.)"""
+    from ddbsc.scenes.loader import load_scene
+
+    (run,) = load_scene("turning-head").runs
+    index = [b.name for b in run.bodies].index("lock-right-4")
+    sim = run.simulations()[index]
+    e0 = sim.state.energy
+    states = list(sim.run(80))
+    balance = np.array([0.0] + [s.energy + s.dissipated - s.work - e0 for s in states])
+    assert states[-1].work > 0
+    assert np.diff(balance).max() <= 1e-9 * max(s.energy for s in states)
+
+
 def test_alpha_resumes_a_carried_strand_exactly():
     straight = carried(scheme="alpha", dt=1e-3)
     whole = list(straight.run(40))[-1]

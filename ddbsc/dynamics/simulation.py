@@ -776,9 +776,12 @@ class Simulation:
         """The work of the constraint forces on the driven coordinates over a step.
 
         ``reaction()`` is the constraint force of the step's equation in full coordinates.
-        The paper's schemes balance forces at t (centred differences): their force does
-        work over ``(p+ - p-)/2``; the alpha scheme balances at t+: the trapezoid of the
-        last two forces over ``dp``.
+        The explicit scheme balances forces at t (centred differences): its force does
+        work over ``(p+ - p-)/2``; the implicit scheme balances at t+ (backward): its force
+        does work over ``dp``, so that its balance never rises (taken over ``(p+ - p-)/2``
+        the work lagged half a step and the balance of a strand on a turning head rose by
+        a tenth of its energy in a step); the alpha scheme balances at t+ with the
+        trapezoid of the last two forces over ``dp``.
         """
         driven = (self._batched if self._batched is not None else self.reduction).driven
         if not driven or reaction is None:
@@ -786,7 +789,7 @@ class Simulation:
         force = reaction()
         if self._alpha is not None:
             force, self._reaction = 0.5 * (force + self._reaction), force
-        else:
+        elif self.scheme == "explicit":
             dp = 0.5 * (dp + self._p - self._p_prev)  # (p+ - p-) / 2
         return float(sum(force[cols] @ dp[cols] for cols, _ in driven))
 
