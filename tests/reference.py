@@ -129,3 +129,15 @@ def distributed_force(curve, f, nu: int, nv: int) -> np.ndarray:
     w = weights(curve, nu, nv)
     jac = dense_jacobian(curve, nu, nv)
     return np.einsum("uv,uvkm,k->m", w, jac, np.asarray(f, dtype=float))
+
+
+def rel(a, b) -> float:
+    """Max-norm relative difference of ``a`` from ``b`` (arrays or sparse matrices); 0 if
+    both vanish, inf if only ``b`` does."""
+    a = a.toarray() if hasattr(a, "toarray") else np.asarray(a)
+    b = b.toarray() if hasattr(b, "toarray") else np.asarray(b)
+    scale = np.abs(b).max()
+    diff = np.abs(a - b).max()
+    if scale == 0:
+        return 0.0 if diff == 0 else np.inf
+    return float(diff / scale)

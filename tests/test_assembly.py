@@ -8,6 +8,7 @@ import reference as ref
 from conftest import valid_curves
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from reference import rel
 
 from ddbsc import DiskBSpline, DiskForce, Distributed, Gravity, Material, PointForce, assemble
 from ddbsc.assembly import (
@@ -30,12 +31,6 @@ MANY = settings(SETTINGS, max_examples=60)
 def wave(n: int = 6, degree: int = 3) -> DiskBSpline:
     x = np.linspace(0.0, 5.0, n)
     return DiskBSpline(np.c_[x, 0.6 * np.sin(x), 0.3 + 0.05 * np.cos(x)], degree)
-
-
-def rel(a, b) -> float:
-    a = a.toarray() if hasattr(a, "toarray") else np.asarray(a)
-    b = b.toarray() if hasattr(b, "toarray") else np.asarray(b)
-    return float(np.abs(a - b).max() / max(np.abs(b).max(), 1e-300))
 
 
 def order(hs, errs) -> float:

@@ -21,6 +21,7 @@ import sympy as sp
 from conftest import valid_curves
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from reference import rel
 
 import fem_reference as fr
 from ddbsc import DiskBSpline, Gravity, Material, Simulation, assemble
@@ -60,17 +61,6 @@ def gauss_assembly(curve, material, q: int, nv: int | None = None, kernel: str =
     plan = AssemblyPlan(curve, material, Grid.gauss(curve.knots, q, nv or q), kernel=kernel)
     assert plan.kernel == kernel
     return Assembly(plan, curve.p)
-
-
-def rel(a, b) -> float:
-    """Max-norm relative difference; 0 if both vanish, inf if only ``b`` does."""
-    a = a.toarray() if hasattr(a, "toarray") else np.asarray(a)
-    b = b.toarray() if hasattr(b, "toarray") else np.asarray(b)
-    scale = np.abs(b).max()
-    diff = np.abs(a - b).max()
-    if scale == 0:
-        return 0.0 if diff == 0 else np.inf
-    return float(diff / scale)
 
 
 def frob(a, b) -> float:

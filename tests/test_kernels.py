@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from reference import rel
 
 from ddbsc import DiskBSpline, Gravity, Material, Simulation, assembly
 from ddbsc.assembly import Assembly, AssemblyPlan, Grid
@@ -40,12 +41,6 @@ def curves(count: int = 3, degree: int = 3, disks: int = 7):
 
 def stacked(cs) -> np.ndarray:
     return np.concatenate([c.p for c in cs])
-
-
-def rel(a, b) -> float:
-    a = a.toarray() if hasattr(a, "toarray") else np.asarray(a)
-    b = b.toarray() if hasattr(b, "toarray") else np.asarray(b)
-    return float(np.abs(a - b).max() / max(np.abs(b).max(), 1e-300))
 
 
 @pytest.mark.parametrize("degree", [2, 3, 4, 5])

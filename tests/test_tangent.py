@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from reference import rel
 
 from ddbsc.assembly import integrands as I
 
@@ -107,12 +108,6 @@ def central_jacobian(f, p, h=1e-6):
         e[j] = h
         cols.append((f(p + e) - f(p - e)) / (2 * h))
     return np.column_stack(cols)
-
-
-def rel(a, b) -> float:
-    a = a.toarray() if hasattr(a, "toarray") else np.asarray(a)
-    b = b.toarray() if hasattr(b, "toarray") else np.asarray(b)
-    return float(np.abs(a - b).max() / np.abs(b).max())
 
 
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])

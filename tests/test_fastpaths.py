@@ -1,4 +1,4 @@
-"""Review of the compiled / dense fast paths: regression tests of the bugs found (fixed)
+"""The compiled / dense fast paths: regression tests of the bugs found in them (fixed)
 and coverage of the direct path (kernel-written full matrices) on the shapes the other
 tests do not reach."""
 
