@@ -27,7 +27,14 @@ from pathlib import Path
 
 import numpy as np
 
-from . import assembly_study, dynamics_study, experiments, gauss_study, physics_study
+from . import (
+    assembly_study,
+    dynamics_study,
+    experiments,
+    gauss_study,
+    physics_study,
+    schemes_study,
+)
 from .common import fit_order, fmt, md_table
 
 #: Study parameters of the full report and of the quick one (tests, smoke runs).
@@ -42,6 +49,9 @@ FULL = {
     "sag": {},
     "damping": {},
     "table1": {},
+    "tangent": {},
+    "schemes": {},
+    "monitor": {},
 }
 QUICK = {
     "assembly": {"nus": (21, 41, 81), "degrees": (3,)},
@@ -58,6 +68,24 @@ QUICK = {
     "sag": {"nus": (41, 81)},
     "damping": {"dt": 2e-2, "duration": 4.5, "schemes": ("explicit",)},
     "table1": {"n_steps": 60},
+    "tangent": {"n_modes": 1, "per_period": 200, "periods": 3},
+    "schemes": {
+        "curves": ("thin",),
+        "schemes": ("alpha, rho_inf = 1", "alpha, rho_inf = 0.8"),
+        "energy_curves": ("fat",),
+        "transient_rtol": None,
+        "transient_check_rtol": None,
+        "transient": (
+            schemes_study.LEAST_DISSIPATIVE,
+            "alpha, rho_inf = 0.8 (default)",
+            "explicit (paper)",
+        ),
+        "every": 8,
+        "strands": (1, 10),
+        "repeats": 3,
+        "block_s": 0.05,
+    },
+    "monitor": {"rtol": None, "alpha_t640": False, "every": 8},
 }
 
 
@@ -531,6 +559,147 @@ SECTIONS = (
         "Under Table 1's load free radii collapse and the engine stops the run when one reaches "
         "zero; with ConstantRadii the same experiment runs to the end.",
     ),
+    Section(
+        "tangent",
+        "11. The exact tangent: modes against the engine's own oscillation, Newton statics",
+        schemes_study.tangent_study,
+        "The frequencies of `modes`, which linearises eq. (19) with the exact tangent "
+        "d(K(p) p)/dp (`ddbsc.dynamics.analysis`), against the frequency the engine's own "
+        "simulation oscillates at when started on the mode with a tiny amplitude, on a thin and "
+        "a fat curve; and `static_solve`, Newton's method on the same tangent (issue 12).",
+        (
+            Claim(
+                "modes gives the frequency the simulation oscillates at, thin and fat",
+                "largest relative difference",
+                lambda t: t.max_error,
+                Bound(high=1e-4),
+            ),
+            Claim(
+                "With K held at the shape (the old modes) the fat curve's frequencies are off",
+                "largest relative difference, fat",
+                lambda t: t.held_error("fat") if "fat" in t.ratios else None,
+                Bound(5e-3),
+            ),
+            Claim(
+                "static_solve converges on the fat curve in at most 8 Newton iterations",
+                "largest number of iterations",
+                lambda t: max(it for k, (it, _) in t.newton.items() if k.startswith("fat")),
+                Bound(high=8),
+            ),
+            Claim(
+                "static_solve converges quadratically on the fat curve",
+                "smallest observed order",
+                lambda t: min(t.convergence_order(k) for k in t.newton if k.startswith("fat")),
+                SECOND_ORDER,
+            ),
+        ),
+        "The modes are the linearisation of the engine's own dynamics, and the static solver is "
+        "Newton's method, quadratic on the fat curve.",
+    ),
+    Section(
+        "schemes",
+        "12. The second-order implicit scheme (generalized-alpha) against a reference",
+        schemes_study.scheme_study,
+        '`Simulation(scheme="alpha")` (generalized-alpha, Newton on the exact tangent; '
+        "`ddbsc.dynamics.alpha`) beside the paper's implicit and explicit schemes, against a "
+        "reference solution of the engine's own ODE by scipy's DOP853 at rtol 1e-12: the fitted "
+        "order in dt on smooth releases, energy conservation without dissipation, the error on "
+        "a stiff transient and the cost per step on the benchmark strands (issue 12).",
+        (
+            Claim(
+                "alpha is second order in dt (T/160 to T/640; rho_inf = 1 and 0.8; every curve)",
+                "smallest fitted order",
+                lambda s: s.smallest_alpha_order(),
+                SECOND_ORDER,
+            ),
+            Claim(
+                "The paper's implicit scheme is first order",
+                "largest fitted order",
+                lambda s: (
+                    max(s.orders("implicit (paper)").values())
+                    if ("thin", "implicit (paper)") in s.errors
+                    else None
+                ),
+                Bound(0.7, 1.3),
+            ),
+            Claim(
+                "The reference is converged far below the errors measured",
+                "largest change from rtol 1e-10, / motion",
+                lambda s: s.reference_change,
+                Bound(high=1e-6),
+            ),
+            Claim(
+                "alpha with rho_inf = 1, no damping: the spread of T + U shrinks at second order",
+                "smallest fitted order",
+                lambda s: s.smallest_spread_order(),
+                SECOND_ORDER,
+            ),
+            Claim(
+                "Stiff transient at dt = T/160, alpha at rho_inf = 1: error at most 3 % of the "
+                "motion",
+                "error / motion (inf: the run failed)",
+                lambda s: s.transient_error(),
+                Bound(high=0.03),
+            ),
+            Claim(
+                "An alpha step costs at most 3 times the paper's implicit step (benchmark strands)",
+                "largest ratio of the medians",
+                lambda s: s.cost_ratio,
+                Bound(high=3.0),
+            ),
+        ),
+        "The generalized-alpha scheme is second order against an independent integration of "
+        "the same equations, conserves energy at second order without dissipation, handles the "
+        "stiff transient and costs at most three paper implicit steps.",
+    ),
+    Section(
+        "monitor",
+        "13. The run monitor",
+        schemes_study.monitor_study,
+        "The monitor of every scheme (`ddbsc.dynamics.monitor`, on by default) on the stiff "
+        "transient of section 12: explicit steps beyond the stability limit must be refused, "
+        "naming the step, and correct runs let through untouched; and its verdicts over every "
+        "run of this report (issue 12).",
+        (
+            Claim(
+                "Explicit steps at omega_max dt = 2.7 are refused at once, the last good state "
+                "kept",
+                "step refused",
+                lambda m: m.blowup_step(2.7),
+                Bound(high=2),
+            ),
+            Claim(
+                "Explicit steps at omega_max dt = 5 are refused at once, the last good state kept",
+                "step refused",
+                lambda m: m.blowup_step(5.0),
+                Bound(high=2),
+            ),
+            Claim(
+                "The fine explicit run of the stiff transient passes untouched",
+                "largest difference from the unmonitored run",
+                lambda m: m.untouched("explicit, dt = 1/(16 omega_max(0))"),
+                Bound(high=0.0),
+            ),
+            Claim(
+                "alpha (rho_inf = 1) at T/640 on the stiff transient passes untouched",
+                "largest difference from the unmonitored run",
+                lambda m: (
+                    m.untouched("alpha, rho_inf = 1, max_newton = 40, T/640")
+                    if len(m.correct) > 2
+                    else None
+                ),
+                Bound(high=0.0),
+            ),
+            Claim(
+                "Every other run of this report passes the monitor",
+                "steps refused outside the deliberate runs",
+                lambda m: m.other_refusals,
+                Bound(high=0),
+            ),
+        ),
+        "The monitor refuses the explicit blow-ups at their first step and lets the correct "
+        "runs, and every other run of the report, through untouched.",
+    ),
 )
 
 
@@ -542,7 +711,8 @@ def run_studies(quick: bool = False, only: tuple[str, ...] | None = None) -> dic
         if only is not None and section.key not in only:
             continue
         t0 = time.perf_counter()
-        result = section.run(**params[section.key])
+        with schemes_study.TALLY.section(section.key):  # the monitor's verdicts (section 13)
+            result = section.run(**params[section.key])
         out[section.key] = (result, time.perf_counter() - t0)
     return out
 
