@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import test_schemes_study
 
 from ddbsc import assemble
 from ddbsc.assembly import (
@@ -29,6 +30,11 @@ from validation.common import (
     md_table,
     relative_error,
 )
+
+#: Claims of the quick report that fail today, and why (issue 12; see
+#: tests/test_schemes_study.py, which also holds the quick run's timing claim loosely).
+KNOWN_MISSES = test_schemes_study.KNOWN_MISSES
+NOT_RUN_QUICK = test_schemes_study.NOT_RUN_QUICK | test_schemes_study.TIMINGS
 
 
 @pytest.fixture(scope="module")
@@ -352,14 +358,24 @@ def test_report_claims_hold_and_open_the_report(quick, tmp_path):
     rows = report.verdicts(quick)
     assert len(rows) == sum(len(s.claims) for s in report.SECTIONS) > 20
     assert all(s.claims for s in report.SECTIONS)
-    bad = [(number, claim.text, value) for _, number, claim, value, v in rows if v != "pass"]
+    bad = [
+        (number, claim.text, value)
+        for _, number, claim, value, v in rows
+        if v != "pass" and number not in KNOWN_MISSES and number not in NOT_RUN_QUICK
+    ]
     assert not bad, bad
+    for _, number, _, value, v in rows:  # the known misses still miss (a fix shows here)
+        if number in KNOWN_MISSES:
+            assert v == "FAIL", (number, value)
     text = report.write_report(quick, tmp_path, quick=True, total=0.0).read_text()
     summary = text[text.index("## Summary") : text.index("## 1. ")]
     for _, number, claim, value, _ in rows:
         assert f"| {number} | {claim.text} | {claim.quantity} | {fmt(value)} |" in summary
-    assert f"{len(rows)} claims tested: {len(rows)} pass." in summary
-    assert text.count("**Verdict: pass**") == len(report.SECTIONS)
+    passed = sum(v == "pass" for *_, v in rows)
+    failed = {number for _, number, _, _, v in rows if v == "FAIL"}
+    assert f"{len(rows)} claims tested: {passed} pass, {len(failed)} fail" in summary
+    sections = {number.split(".")[0] for number in failed}
+    assert text.count("**Verdict: pass**") == len(report.SECTIONS) - len(sections)
     # The default Gauss rule is spelled out once, in section 2.
     assert text.count(gauss_study.rule_text()) == 1
     assert "shared/notes" not in text

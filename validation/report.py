@@ -82,8 +82,8 @@ QUICK = {
         ),
         "every": 8,
         "strands": (1, 10),
-        "repeats": 3,
-        "block_s": 0.05,
+        "repeats": 5,
+        "block_s": 0.1,
     },
     "monitor": {"rtol": None, "alpha_t640": False, "every": 8},
 }
@@ -707,6 +707,7 @@ def run_studies(quick: bool = False, only: tuple[str, ...] | None = None) -> dic
     """Run the studies; returns ``{key: (result, seconds)}``."""
     params = QUICK if quick else FULL
     out = {}
+    schemes_study.TALLY.reset()
     for section in SECTIONS:
         if only is not None and section.key not in only:
             continue
@@ -753,7 +754,11 @@ def summary(results: dict) -> list[str]:
     skipped = [r for r in rows if r[4] == "not run"]
     head = f"{len(rows)} claims tested: {len(rows) - len(failed) - len(skipped)} pass"
     head += f", {len(failed)} fail" if failed else ""
-    head += f", {len(skipped)} not run (fem_reference missing)" if skipped else ""
+    head += (
+        f", {len(skipped)} not run (fem_reference missing, or not in a quick run)"
+        if skipped
+        else ""
+    )
     table = md_table(
         ["#", "claim", "measured", "value", "bound", "verdict"],
         [

@@ -220,6 +220,11 @@ def failure_step(message: str | None) -> str:
     return f"{head}: {rest.split(';')[0]}"
 
 
+def _or_dash(x: float):
+    """``x``, or "-" where it is not a number (too few values above round-off to fit)."""
+    return "-" if isinstance(x, float) and np.isnan(x) else x
+
+
 # -- 1. the tangent -----------------------------------------------------------------------------
 def simulated_frequency(curve, material, phi, omega, per_period: int, periods: int) -> float:
     """The angular frequency the engine's explicit scheme oscillates at, started at rest on
@@ -280,7 +285,7 @@ class TangentStudy:
     def to_markdown(self) -> str:
         ratio = ", ".join(f"{k} {fmt(v)}" for k, v in self.ratios.items())
         newton_rows = [
-            [label, it, " ".join(f"{e:.1e}" for e in h), self.convergence_order(label)]
+            [label, it, " ".join(f"{e:.1e}" for e in h), _or_dash(self.convergence_order(label))]
             for label, (it, h) in self.newton.items()
         ]
         return "\n".join(
@@ -568,8 +573,13 @@ class SchemeStudy:
             ),
             "",
             "Issue 12 asked for at most 3 % at the least dissipative setting (the paper's "
-            "implicit scheme was measured there at 51 %). The fine explicit run itself is "
-            f"{fmt(tr['fine_error'])} of the motion from the reference.",
+            "implicit scheme was measured there at 51 %)."
+            + (
+                f" The fine explicit run itself is {fmt(tr['fine_error'])} of the motion from "
+                "the reference."
+                if tr["rtol"] is not None
+                else ""
+            ),
             "",
             "**Cost per step** on the benchmark strands (`ddbsc.bench.strands_simulation`: "
             "8 cubic disks per strand, clamped at the root, gravity, dt = 0.008, one batch). "
@@ -841,11 +851,14 @@ class MonitorTally:
     """
 
     def __init__(self):
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every count (a new report run)."""
         self.counts: dict[str, list] = {}
         self.refusals: list[tuple[str, str]] = []
         self._key = None
         self._deliberate = False
-        self._active = False
 
     @contextmanager
     def section(self, key: str):
@@ -862,14 +875,14 @@ class MonitorTally:
                     tally.refusals.append((tally._key, out))
             return out
 
-        self._key, self._active = key, True
+        self._key = key
         self.counts.setdefault(key, [0, 0, 0])
         Watch.problem = problem
         try:
             yield
         finally:
             Watch.problem = original
-            self._key, self._active = None, False
+            self._key = None
 
     @contextmanager
     def deliberate(self, flag: bool = True):
@@ -915,6 +928,7 @@ class MonitorStudy:
     correct: list
     tally: dict
     refusals: list
+    rtol: float | None = 1e-12
 
     def blowup_step(self, factor: float) -> float:
         row = next(r for r in self.blowups if r[0] == factor)
@@ -934,6 +948,23 @@ class MonitorStudy:
         if not self.other_checks:
             return None
         return sum(v[1] for k, v in self.tally.items() if k != "monitor")
+
+    def t640_sentence(self) -> str:
+        """What the monitor does with the explicit run at T/640."""
+        row = next((r for r in self.correct if r[0] == "explicit, T/640"), None)
+        if row is None:
+            return ""
+        if not row[3]:
+            return "The explicit run at T/640 passes the monitor."
+        return (
+            f"The explicit run at T/640 is refused at {row[3].split(':')[0]}, in the whip of "
+            f"the end where omega_max peaks: without the monitor it ends "
+            f"{fmt(row[5])} of the motion from the reference with a balance error of "
+            f"{fmt(row[6])} E(0) (the fine run: {fmt(self.correct[0][6])}). That is the "
+            "monitor's documented per-step tolerance at work (5 % of the energy in play "
+            "created in one step; `ddbsc.dynamics.monitor`), not a blow-up: issue 12's "
+            "'correct run at T/640' is, on this measure, the fine run of the first row."
+        )
 
     def to_markdown(self) -> str:
         blow = [
@@ -965,9 +996,15 @@ class MonitorStudy:
             ),  # fmt: skip
             "",
             "**Correct runs**, with the monitor and without: refused?, the largest difference "
-            "between the two runs' positions (0: untouched, bit for bit), the error against "
-            "the DOP853 reference of section 12 and the balance max |E + dissipated - work - "
-            "E(0)| / E(0), over half a period:",
+            "between the two runs' positions (0: untouched, bit for bit), the unmonitored "
+            "run's error against "
+            + (
+                "the DOP853 reference of section 12"
+                if self.rtol is not None
+                else "the fine explicit run (a quick run: no DOP853 reference)"
+            )
+            + " and its balance max |E + dissipated - work - E(0)| / E(0), over half a "
+            "period:",
             "",
             md_table(
                 [
@@ -994,9 +1031,10 @@ class MonitorStudy:
                 "",
                 md_table(["study", "steps checked", "refused", "deliberate"], rows),
             ]
-            if self.refusals:
-                out += ["", "Refused outside the deliberate runs: " + "; ".join(
-                    f"{k}: {m}" for k, m in self.refusals[:5]) + "."]  # fmt: skip
+            others = [(k, m) for k, m in self.refusals if k != "monitor"]
+            if others:
+                out += ["", "Refused in the other studies: " + "; ".join(
+                    f"{k}: {m}" for k, m in others[:5]) + "."]  # fmt: skip
         else:
             out += ["(The tally of the other studies is made only when the report runs them.)"]
         return "\n".join(out)
@@ -1089,7 +1127,7 @@ def monitor_study(
             refused = ""
         correct.append([label, h, n, refused, diff, relative_error(qs, ref), free_worst])
     tally = {k: list(v) for k, v in TALLY.counts.items()}
-    return MonitorStudy(omega_max, blowups, correct, tally, list(TALLY.refusals))
+    return MonitorStudy(omega_max, blowups, correct, tally, list(TALLY.refusals), rtol)
 
 
 __all__ = [

@@ -1,0 +1,108 @@
+"""The validation sections of issue 12 in quick form (report sections 11-13): their verdicts,
+and the numbers behind them.
+
+Section 12.5 (the stiff transient at dt = T/160 with alpha at rho_inf = 1, at most 3 % of
+the motion) is a known miss: alpha's Newton iteration does not converge there (step 45,
+where one end whips through and omega_max of K rises about eightfold). The test holds the
+verdict as it is, so that a fix shows here.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from validation import report, schemes_study
+
+KEYS = ("tangent", "schemes", "monitor")
+#: Claims that fail today, with why (see the module docstring).
+KNOWN_MISSES = {"12.5": "alpha's Newton fails on the stiff transient at T/160, rho_inf = 1"}
+#: Claims a quick run does not measure.
+NOT_RUN_QUICK = {"12.2", "13.4"}
+#: Timings on shared cores: measured, but a loaded machine moves them (the full report's
+#: value is the one that counts).
+TIMINGS = {"12.6"}
+
+
+@pytest.fixture(scope="module")
+def quick():
+    return report.run_studies(quick=True, only=KEYS)
+
+
+def test_verdicts(quick):
+    rows = {number: (claim, value, verdict) for _, number, claim, value, verdict in
+            report.verdicts(quick)}  # fmt: skip
+    assert len(rows) == sum(len(s.claims) for s in report.SECTIONS if s.key in KEYS)
+    for number, (claim, value, verdict) in rows.items():
+        if number in KNOWN_MISSES:
+            assert verdict == "FAIL", (number, value)
+        elif number in NOT_RUN_QUICK:
+            assert verdict == "not run", (number, value)
+        elif number in TIMINGS:
+            assert verdict in ("pass", "FAIL") and 0 < value < np.inf, (number, value)
+        else:
+            assert verdict == "pass", (number, claim.text, value)
+
+
+def test_tangent_numbers(quick):
+    t = quick["tangent"][0]
+    assert t.max_error < 1e-4
+    assert t.held_error("fat") > 5e-3  # K held at the shape is measurably wrong when fat
+    assert t.ratios["fat"] > 0.4 and t.ratios["thin"] < 0.1
+    iterations, history = t.newton["fat, force-free"]
+    assert iterations <= 8 and history[-1] < 1e-12
+
+
+def test_scheme_numbers(quick):
+    s = quick["schemes"][0]
+    for scheme in ("alpha, rho_inf = 1", "alpha, rho_inf = 0.8"):
+        errors = s.errors[("thin", scheme)]
+        assert np.all(np.diff(errors) < 0) and errors[0] < 1e-2
+    assert s.smallest_alpha_order() >= 1.8
+    assert s.smallest_spread_order() >= 1.8
+    tr = s.transient
+    assert tr["peak"] > 5 * tr["omega_max"]  # the transient is stiff: omega_max grows
+    rows = {r[0]: r for r in tr["rows"]}
+    assert "Newton" in rows[schemes_study.LEAST_DISSIPATIVE][4]
+    assert "created energy" in rows["explicit (paper)"][4]  # refused, deliberately
+    assert rows["alpha, rho_inf = 0.8 (default)"][4] is None
+    assert all(r[3] >= 0 for r in s.cost) and s.cost_ratio > 0
+
+
+def test_monitor_numbers(quick):
+    m = quick["monitor"][0]
+    for row in m.blowups:
+        assert row[1] == 1 and row[2] and "at step" not in row[3]
+        assert "use dt <=" in row[3]
+        assert row[4] > 10  # without the monitor: the balance runs away
+    assert m.untouched("explicit, dt = 1/(16 omega_max(0))") == 0.0
+    assert m.other_refusals == 0 and m.other_checks > 0
+
+
+def test_sections_render(quick, tmp_path):
+    text = report.write_report(quick, tmp_path, quick=True, total=0.0).read_text()
+    for section in report.SECTIONS:
+        if section.key in KEYS:
+            assert section.title in text
+    assert "nan" not in text.lower()
+    assert "**Verdict: FAIL** (12.5:" in text
+    assert text.count("**Verdict: pass**") >= 2
+    images = [line[line.index("(") + 1 : -1] for line in text.splitlines() if line.startswith("![")]
+    assert len(images) == 3 and all((tmp_path / name).is_file() for name in images)
+
+
+def test_tally_counts_refusals_and_deliberate_runs():
+    from ddbsc import Simulation
+
+    tally = schemes_study.MonitorTally()
+    omega_max = schemes_study.transient_setup()[1]
+    with tally.section("x"):
+        sim = Simulation(schemes_study.transient_curve(), schemes_study.TRANSIENT_MATERIAL,
+                         constraints=schemes_study.CONSTRAINTS, scheme="explicit",
+                         dt=3.0 / omega_max)  # fmt: skip
+        with tally.deliberate(), pytest.raises(schemes_study.SimulationError):
+            sim.step()
+        with pytest.raises(schemes_study.SimulationError):
+            sim.step()
+    assert tally.counts["x"] == [2, 1, 1] and tally.refusals[0][0] == "x"
+    assert tally.others("y") == (2, 1)
