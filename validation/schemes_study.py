@@ -1019,6 +1019,8 @@ class MonitorStudy:
                 correct,
             ),  # fmt: skip
             "",
+            self.t640_sentence(),
+            "",
         ]
         if self.tally:
             rows = [[k, *v] for k, v in self.tally.items()]
