@@ -1,4 +1,4 @@
-"""The harness of the hostile-input corpus (``tests/test_cli_corpus.py``).
+"""The harness of the hostile-input corpus (``tests/cli/test_cli_corpus.py``).
 
 :class:`Server` runs ``ddbsc`` commands in forked children of a warmed process
 (``tests/cli_server.py``), each in a fresh folder, within a time and a memory bound, and

@@ -1,4 +1,4 @@
-"""Reference numbers of the engine, recorded once and compared by ``tests/test_golden.py``.
+"""Reference numbers of the engine, recorded once and compared by ``tests/scenes/test_golden.py``.
 
 A restructuring of the code must not change any number the engine computes. This module
 computes a fixed set of them through the public API only: M, D, K, forces, the inertia

@@ -22,7 +22,7 @@ Run from the repository root (a second or two)::
 
     .venv/bin/python tools/generate_rest_scenes.py
 
-and commit the result; ``tests/test_rest_scenes.py`` checks that the files are what this script
+and commit the result; ``tests/scenes/test_rest_scenes.py`` checks that the files are what this script
 writes.
 """
 

@@ -49,11 +49,11 @@ from .common import fit_order, fmt, lines, loglog, md_table, semilogy
 
 CONSTRAINTS = (FixEnds(), ConstantRadii())
 
-#: Material of the tangent study (as ``tests/test_tangent.py``).
+#: Material of the tangent study (as ``tests/assembly/test_tangent.py``).
 TANGENT_MATERIAL = Material(mu=1.0, alpha=1.0, beta=(0.3, 0.2, 0.1))
-#: Material of the order study: no damping (as ``tests/test_alpha.py``).
+#: Material of the order study: no damping (as ``tests/dynamics/test_alpha.py``).
 RELEASE_MATERIAL = Material(mu=1.0, gamma=0.0, alpha=1.0, beta=0.2)
-#: Material of the stiff transient (as ``tests/test_monitor.py``).
+#: Material of the stiff transient (as ``tests/dynamics/test_monitor.py``).
 TRANSIENT_MATERIAL = Material(mu=1.0, gamma=0.0, alpha=1.0, beta=0.01)
 
 #: The fat cubic of issue 12: fixed ends, constant radii.
@@ -75,7 +75,7 @@ def fat_curve(radius_scale: float = 1.0) -> DiskBSpline:
 
 
 def release_curves() -> dict[str, DiskBSpline]:
-    """The thin, fat and quartic curves of the order study (as ``tests/test_alpha.py``)."""
+    """The thin, fat and quartic curves of the order study (as ``tests/dynamics/test_alpha.py``)."""
     x6, x7 = np.linspace(0, 3, 6), np.linspace(0, 3, 7)
     return {
         "thin": DiskBSpline(np.c_[x6, 0.05 * np.sin(x6), np.full(6, 0.05)]),
@@ -145,7 +145,7 @@ def release_reference(name: str, rtol: float, finest: int = DIVISIONS[-1]) -> np
 @functools.cache
 def mode_release(name: str):
     """``(start, T)``: the force-free equilibrium displaced along its first mode by 0.15 at
-    its largest coordinate, at rest (as ``tests/test_alpha.py``); T its first period."""
+    its largest coordinate, at rest (as ``tests/dynamics/test_alpha.py``); T its first period."""
     curve = release_curves()[name]
     free = static_solve(curve, RELEASE_MATERIAL, constraints=CONSTRAINTS).curve
     m = modes(free, RELEASE_MATERIAL, constraints=CONSTRAINTS, count=1)

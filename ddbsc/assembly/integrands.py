@@ -5,7 +5,7 @@ registered with numba (:func:`numba.extending.register_jitable`): the compiled k
 (:mod:`ddbsc.assembly.backends.gauss_numba`) call it on scalars, point by point, and the
 numpy reference backend (:mod:`ddbsc.assembly.backends.gauss_numpy`) calls the very same
 code on arrays of all points at once. So the two backends cannot disagree about what is
-integrated; they differ only in how the sums are organised (``tests/test_kernels.py``
+integrated; they differ only in how the sums are organised (``tests/assembly/test_kernels.py``
 holds them together to 1e-12).
 
 The closed form of J is written in jet arithmetic (:mod:`ddbsc.geometry.jets`), which
@@ -13,7 +13,7 @@ carries exact (u, v)-derivatives along, so that ``J_u, J_v, J_uu, J_uv, J_vv`` c
 exactly: no finite differences, no symbolic algebra.
 
 The closed form is that of ``DiskBSpline.jacobian_coefficients`` (see ``docs/math.md``,
-"The Jacobian in closed form"); ``tests/test_gauss.py`` checks the value components
+"The Jacobian in closed form"); ``tests/assembly/test_gauss.py`` checks the value components
 against it and the derivatives against sympy and complex steps.
 """
 

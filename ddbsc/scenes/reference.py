@@ -2,7 +2,7 @@
 
 Everything here is read from the schema (:data:`ddbsc.scenes.schema.SCENE`) and the
 registry of scene types (:mod:`ddbsc.scenes.registry`), so that the reference cannot drift
-from what the loader accepts; ``tests/test_scene_reference.py`` holds ``docs/scenes.md``
+from what the loader accepts; ``tests/scenes/test_scene_reference.py`` holds ``docs/scenes.md``
 equal to :func:`markdown` (``ddbsc schema --format markdown -o docs/scenes.md`` rewrites it)
 and checks every example in it.
 """

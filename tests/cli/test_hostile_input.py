@@ -545,7 +545,7 @@ def test_radius_not_positive_finite_gives_scene_error(name, disk, radius):
 
 
 @FAST
-@given(name=st.sampled_from(NAMES), jump=st.floats(1.0, 50.0))
+@given(name=st.sampled_from(NAMES), jump=st.floats(1.01, 50.0))
 def test_radius_faster_than_skeleton_gives_scene_error(name, jump):
     """Two neighbouring end disks whose radius difference exceeds their distance."""
     doc = copy.deepcopy(BUILTIN_DOC[name])

@@ -13,7 +13,7 @@ or 143, at most one error line, no traceback, and nothing written beside its fol
   scene files. ``DDBSC_FUZZ_SCALE=N`` multiplies their number.
 
 The fault tests (concurrent runs, a full disk, signals, tampered checkpoints) are in
-``tests/test_faults.py``.
+``tests/output/test_faults.py``.
 """
 
 from __future__ import annotations

@@ -25,7 +25,7 @@ from ddbsc.geometry.fit import fit, greville_disks, lipschitz_radii
 from ddbsc.scenes import load_scene, run_scene
 from ddbsc.scenes.svg import SVGError, import_svg
 
-SVG = Path(__file__).parent / "data" / "svg"
+SVG = Path(__file__).parents[1] / "data" / "svg"
 FILES = ["lines", "arc", "bezier", "variable", "transforms"]
 RESOLUTION = 0.05
 

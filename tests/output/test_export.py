@@ -38,7 +38,7 @@ from ddbsc.output.meshes import FrameGeometry
 from ddbsc.output.vtk import VERTEX, Piece, VTUFormat
 from ddbsc.scenes import load_scene, run_scene
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture

@@ -172,7 +172,7 @@ def test_validate_without_the_suite_exits_2(capsys, monkeypatch, tmp_path):
 
 def test_validate_finds_the_suite_of_the_checkout(monkeypatch, tmp_path):
     """Beside the ddbsc package of a source checkout (editable install), else in the cwd."""
-    checkout = Path(__file__).resolve().parents[1]
+    checkout = Path(__file__).resolve().parents[2]
     assert validate_command.suite_roots() == [checkout, Path.cwd()]
     assert validate_command.find_suite(validate_command.suite_roots()) == checkout
     assert validate_command.find_suite([tmp_path]) is None

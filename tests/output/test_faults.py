@@ -29,7 +29,7 @@ from ddbsc import cli
 from ddbsc.output.folder import FolderLock
 from ddbsc.scenes.runner import CHECKPOINT
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SCALE = max(1, int(os.environ.get("DDBSC_FUZZ_SCALE", "1")))
 
 #: SCENE of test_resume (about 2 ms a step), a frame every 25 steps: 61 frames, about 3 s.

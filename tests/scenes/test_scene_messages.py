@@ -8,7 +8,7 @@ holds today's messages; a restructuring of the schema must reproduce them exactl
 
 Regenerate it only for a change meant to alter messages, and say so in the commit::
 
-    .venv/bin/python tests/test_scene_messages.py --write
+    .venv/bin/python tests/scenes/test_scene_messages.py --write
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import pytest
 
 from ddbsc.scenes.schema import SCENE, SchemaError, validate
 
-PATH = Path(__file__).parent / "data" / "scene_messages.json"
+PATH = Path(__file__).parents[1] / "data" / "scene_messages.json"
 
 DISKS = [[0, 0, 0.1], [1, 0, 0.1], [2, 0, 0.1], [3, 0, 0.1], [4, 0, 0.1]]
 
@@ -299,7 +299,7 @@ def test_reference_messages_unchanged(tmp_path, table, expected, where):
 
 if __name__ == "__main__":  # pragma: no cover
     if sys.argv[1:] != ["--write"]:
-        sys.exit("usage: python tests/test_scene_messages.py --write")
+        sys.exit("usage: python tests/scenes/test_scene_messages.py --write")
     data = compute()
     PATH.write_text("[\n" + ",\n".join(json.dumps(c) for c in data) + "\n]\n")
     print(f"wrote {PATH}: {len(data)} cases, {sum(c['message'] is not None for c in data)} errors")

@@ -32,7 +32,7 @@ from validation.common import (
 )
 
 #: Claims of the quick report that fail today, and why (issue 12; see
-#: tests/test_schemes_study.py, which also holds the quick run's timing claim loosely).
+#: tests/validation/test_schemes_study.py, which also holds the quick run's timing claim loosely).
 KNOWN_MISSES = test_schemes_study.KNOWN_MISSES
 NOT_RUN_QUICK = test_schemes_study.NOT_RUN_QUICK | test_schemes_study.TIMINGS
 

@@ -17,7 +17,7 @@ from ddbsc.errors import SceneError
 from ddbsc.scenes import builtin_scenes, load_scene, registry, run_scene, scene_path
 from ddbsc.scenes.reference import TEMPLATES, example_table, json_schema, markdown, new_scene
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 DOC = ROOT / "docs" / "scenes.md"
 README = ROOT / "README.md"
 
@@ -34,7 +34,7 @@ steps = 2
 
 [[curves]]
 disks = [[0, 0, 0.1], [1, 0.2, 0.1], [2, 0, 0.1], [3, 0.1, 0.1], [4, 0, 0.1]]
-"""  # the curve the registered examples are written for (tests/test_registry.py)
+"""  # the curve the registered examples are written for (tests/cli/test_registry.py)
 
 
 def blocks(text: str, language: str) -> list[str]:
@@ -86,9 +86,9 @@ def test_every_registered_type_has_its_example_in_the_reference():
 # -- README ----------------------------------------------------------------------------------
 #: ``ddbsc`` lines of the README that a test does not run, and why.
 SLOW = {
-    "validate": "the full report takes about a minute (tests/test_validation.py runs the studies)",
-    "bench": "a timing (tests/test_bench.py runs it small)",
-    "sweep": "starts a Dask cluster (tests/test_sweep.py runs sweeps)",
+    "validate": "the full report takes minutes (tests/validation/test_validation.py runs it quick)",
+    "bench": "a timing (tests/cli/test_bench.py runs it small)",
+    "sweep": "starts a Dask cluster (tests/scenes/test_sweep.py runs sweeps)",
 }
 
 
@@ -104,7 +104,7 @@ def readme_commands() -> list[str]:
 
 def test_the_readme_commands_run_in_order(tmp_path, monkeypatch, capsys):
     """The ``ddbsc`` lines of the README's shell blocks, in one folder, one after the other
-    (``run`` with ``--steps 2``); the README's Python blocks are tests/test_docs.py's."""
+    (``run`` with ``--steps 2``); the README's Python blocks are tests/cli/test_docs.py's."""
     monkeypatch.chdir(tmp_path)
     (tmp_path / "stroke.svg").write_text((ROOT / "tests/data/svg/variable.svg").read_text())
     ran = 0

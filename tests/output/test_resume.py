@@ -22,7 +22,7 @@ from ddbsc.output.export import SERIES, read_pvd
 from ddbsc.scenes import load_scene, run_scene
 from ddbsc.scenes.runner import CHECKPOINT
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 # Experiment 2's stroke on a coarse grid: about 20 ms per saved frame, so that a run of 61
 # frames lasts long enough to be killed in the middle.

@@ -21,7 +21,7 @@ from ddbsc.dynamics.constraints import RigidPath
 from ddbsc.scenes import builtin_scenes, load_scene
 from ddbsc.scenes.build import build_constraint, build_force
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 NAMES = ("curled-tail", "drooping-palm", "turning-head")
 #: Curves that are scenery: their centres are held (a trunk, a head).
 SCENERY = {"trunk", "head"}
