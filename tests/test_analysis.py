@@ -18,6 +18,7 @@ from ddbsc import (
     DiskBSpline,
     Distributed,
     Material,
+    PointForce,
     Simulation,
     SimulationError,
     modes,
@@ -134,3 +135,25 @@ def test_static_solve_with_free_radii_under_tension_fails_clearly():
         static_solve(curve, Material(alpha=1.0), constraints=[FixEnds()])
     print(f"static solve, free radii: {info.value}")
     assert "ConstantRadii" in str(info.value)
+
+
+@pytest.mark.parametrize("load", [1.0, 10.0])
+def test_static_solve_bends_the_elastica_from_the_straight_rod(load):
+    """A clamped, nearly inextensible rod (EA L^2 / EI = 1e6) under a dead tip load
+    P L^2 / EI = 10 (the tip turns 82 degrees), from the straight rod: Newton's first step
+    would stretch it fivefold, so the solve raises the load in steps of its own."""
+    from validation.rest_study import clamp, elastica_reference, straight_strand
+
+    strand = straight_strand(16, 1.0, 0.005)
+    material = Material.rod(strand, mass=1.0, stretching=1e6, bending=1.0)
+    eq = static_solve(
+        strand,
+        material,
+        constraints=clamp(),
+        forces=[PointForce(1.0, 0.0, [0.0, -load])],
+        rest="initial",
+    )
+    tip = elastica_reference(load).y[2:, -1]
+    assert np.hypot(*(eq.curve.skeleton(1.0) - tip)) < (1e-4 if load == 1.0 else 1e-2)
+    assert eq.iterations <= (8 if load == 1.0 else 30) and eq.residual < 1e-8
+    assert len(eq.history) == eq.iterations

@@ -58,6 +58,13 @@ CALLS = {
         ParameterError,
         "ValueError",
     ),
+    "static_solve(max_iter=0)": (
+        lambda: static_solve(
+            curve(), MATERIAL, constraints=[FixEnds()], forces=[Gravity([0, -1])], max_iter=0
+        ),
+        ParameterError,
+        "IndexError (was UnboundLocalError)",
+    ),
     "density of the wrong shape": (
         lambda: Simulation(curve(), Material(mu=lambda u, v: np.ones(3)), dt=0.01).step(),
         MaterialError,
@@ -163,15 +170,7 @@ def test_v_on_the_envelope_is_accepted():
 
 
 #: Open: (call, error it must raise, what it raises now), for the owner of that code.
-OPEN = {
-    "static_solve(max_iter=0)": (
-        lambda: static_solve(
-            curve(), MATERIAL, constraints=[FixEnds()], forces=[Gravity([0, -1])], max_iter=0
-        ),
-        ParameterError,
-        "IndexError (was UnboundLocalError); dynamics/analysis.py is being rewritten",
-    ),
-}
+OPEN: dict = {}
 
 
 @pytest.mark.parametrize("case", list(OPEN), ids=list(OPEN))

@@ -636,6 +636,12 @@ SECTIONS = (
                 lambda r: max(r.orders.values()),
                 Bound(high=-2.0),
             ),
+            Claim(
+                "static_solve bends the straight rod to every load in at most 30 Newton iterations",
+                "most Newton iterations over the loads and disk counts",
+                lambda r: max(r.iterations.values()),
+                Bound(high=30),
+            ),
         ),
         "The rest-shape energy, measured in a frame that turns with the curve, reproduces the "
         "large-deflection elastica.",

@@ -35,12 +35,8 @@ from ddbsc import (
     Simulation,
     SimulationError,
     modes,
-    reduce,
     static_solve,
 )
-from ddbsc.assembly import AssemblyPlan
-from ddbsc.dynamics.analysis import residual_tangent
-from ddbsc.dynamics.integrators import solve
 from ddbsc.geometry.bspline import clamped_uniform_knots
 
 from .common import _figure, _labels, _save, fit_order, fmt, loglog, md_table
@@ -307,70 +303,33 @@ def elastica_reference(
     return sol
 
 
-def _scaled(force, fraction: float):
-    """A copy of a PointForce or Gravity with its vector times ``fraction``."""
-    if isinstance(force, PointForce):
-        return PointForce(force.u, force.v, fraction * np.asarray(force.force))
-    if isinstance(force, Gravity):
-        return Gravity(fraction * np.asarray(force.g))
-    raise TypeError(f"cannot scale {force!r}")
+def engine_equilibrium(rest: DiskBSpline, material: Material, forces) -> tuple[DiskBSpline, int]:
+    """The clamped rod's equilibrium under ``forces`` by :func:`ddbsc.static_solve`, from
+    the straight rod itself (``rest="initial"``, default tolerance and iterations).
 
-
-def engine_equilibrium(
-    rest: DiskBSpline,
-    material: Material,
-    forces,
-    ramp: int = 10,
-    predictor_iterations: int = 40,
-) -> tuple[DiskBSpline, int]:
-    """The clamped rod's equilibrium under ``forces`` by :func:`ddbsc.static_solve`.
-
-    ``static_solve`` from the straight rod stalls under large loads (its line search asks
-    the residual to fall at every step, and the first Newton step from the straight rod
-    stretches it, raising the residual about a thousandfold: :func:`direct_attempt`), so it
-    starts from a predictor: the load raised in ``ramp`` equal steps, at each full Newton
-    steps on the same residual and exact tangent
-    (:func:`ddbsc.dynamics.analysis.residual_tangent`) until the update is below 1e-8 of the
-    length (in one step, Newton from the straight rod can land on another equilibrium).
-    ``static_solve`` (rest = the straight rod, tol 1e-10) then converges from there:
-    the equilibrium is the engine's, the predictor only decides where its Newton starts.
+    Newton from the straight rod would stretch it far out of shape under these loads;
+    ``static_solve`` then raises the load in steps of its own choosing (its docstring).
 
     Returns
     -------
     curve : DiskBSpline
         The equilibrium.
     iterations : int
-        Newton iterations of ``static_solve``.
+        Newton iterations of ``static_solve``, every one of its load steps included.
     """
-    cons = clamp()
-    red = reduce(cons, rest)
-    plan = AssemblyPlan(rest, material, None, rest=[rest])
-    p = rest.p.copy()
-    scale = float(np.ptp(rest.disks[:, 0]))
-    for fraction in np.linspace(0.0, 1.0, ramp + 1)[1:]:  # the load raised in ramp steps
-        scaled = [_scaled(f, fraction) for f in forces]
-        for _ in range(predictor_iterations):
-            lin = residual_tangent(plan, p, scaled, rest, 0.0)
-            dp = red.expand_velocity(
-                -solve(red.reduce_matrix(lin.tangent), red.reduce_vector(lin.residual))
-            )
-            p = p + dp
-            if np.abs(dp).max() <= 1e-8 * scale:
-                break
-    start = DiskBSpline(p.reshape(-1, 3), rest.degree, rest.knots)
-    eq = static_solve(start, material, constraints=cons, forces=forces, rest=rest)
+    eq = static_solve(rest, material, constraints=clamp(), forces=forces, rest="initial")
     return eq.curve, eq.iterations
 
 
 def direct_attempt(rest: DiskBSpline, material: Material, forces) -> str:
     """``static_solve`` from the straight rod itself (rest="initial", default iterations):
-    ``"converged in k iterations"`` or the engine's error."""
+    ``"converged in k iterations (t s)"`` or the engine's error."""
     t0 = time.perf_counter()
     try:
-        eq = static_solve(rest, material, constraints=clamp(), forces=forces, rest="initial")
+        _, iterations = engine_equilibrium(rest, material, forces)
     except SimulationError as err:
         return f"fails ({time.perf_counter() - t0:.1f} s): {str(err).split(';')[0]}"
-    return f"converged in {eq.iterations} iterations"
+    return f"converged in {iterations} iterations ({time.perf_counter() - t0:.1f} s)"
 
 
 @dataclass
@@ -391,7 +350,7 @@ class ElasticaStudy:
     orders : dict of float to float
         Fitted slope of ``log error`` against ``log disks`` per load.
     iterations : dict of (float, int) to int
-        static_solve's Newton iterations from the predictor.
+        static_solve's Newton iterations from the straight rod.
     direct : dict of float to str
         static_solve from the straight rod, at ``direct_disks`` disks (empty if not run).
     report_disks : int
@@ -451,14 +410,14 @@ class ElasticaStudy:
             f"(axial strain about P / EA, at most {fmt(max(self.loads) / self.ea)} here), "
             "which the inextensible elastica leaves out.",
             "",
-            "How the engine gets there: `static_solve` run from the straight rod with "
-            '`rest="initial"` stalls under these loads (its backtracking demands that the '
-            "residual fall at every step, and the first Newton step from the straight rod "
-            "stretches it, raising the residual about a thousandfold), so the study starts "
-            "`static_solve` from a predictor: the load raised in 10 steps, full Newton steps "
-            "on the engine's own residual and tangent at each (`engine_equilibrium`; in one "
-            "step Newton can land on another equilibrium); `static_solve` then converges in "
-            f"{min(self.iterations.values())} to {max(self.iterations.values())} iterations.",
+            "How the engine gets there: `static_solve` from the straight rod with "
+            '`rest="initial"` (`engine_equilibrium`). Its first Newton step would stretch the '
+            "rod far out of shape under these loads (at P L^2 / EI = 10 the linear step "
+            "makes an edge of the control polygon five times as long), so it raises the load in "
+            "steps of its own: each step's tangent predictor may stretch no edge by more than "
+            "a quarter, its corrector must contract; it converges in "
+            f"{min(self.iterations.values())} to {max(self.iterations.values())} Newton "
+            "iterations in all, over every disk count and load.",
         ]
         if self.direct:
             lines += [

@@ -4,9 +4,12 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass
+from numbers import Integral
 
 import numpy as np
 import scipy.linalg as sla
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
 from ..assembly import Assembly, AssemblyPlan
 from ..errors import ParameterError, SimulationError
@@ -71,6 +74,18 @@ class Linearisation:
     tangent: object
 
 
+#: Continuation: the largest relative change of a control-polygon edge's length a load
+#: step's first Newton step (its predictor) may make; beyond it the step is shortened.
+STRETCH_LIMIT = 0.25
+#: Continuation: Newton steps a load step's corrector may take, and the contraction
+#: ``|dq_k| / |dq_(k-1)|`` it must keep, before the load step is shortened.
+CORRECTOR_STEPS = 8
+CONTRACTION = 0.5
+#: Continuation: an intermediate load step's corrector stops at this update relative to
+#: the curve's size.
+MIDWAY_TOL = 3e-3
+
+
 def static_solve(
     curve: DiskBSpline,
     material: Material,
@@ -88,65 +103,137 @@ def static_solve(
     Each iteration solves ``G^T T G dq = -G^T R`` with the exact tangent
     ``T = d(K(p) p - f(p))/dp`` (:func:`residual_tangent`: the geometric stiffness of the
     elastic force and the stiffness of configuration-dependent loads included), so it
-    converges quadratically near the solution; a backtracking line search halves the step
-    while it would lose the region or a radius, or not reduce the residual. It stops when
-    the update is below ``tol`` relative to the size of the curve.
+    converges quadratically near the solution. It stops when the update is below ``tol``
+    relative to the size of the curve.
+
+    When Newton from the start does not converge (a large deflection from the rest shape,
+    where the first step would stretch a stiff rod far out of shape), the load is raised
+    in steps: the solve follows ``H(p, lam) = R(p) - (1 - lam) R(p0)`` from the start
+    ``p0`` (``lam = 0``) to the equilibrium (``lam = 1``; for dead loads from an unloaded
+    rest shape, ``lam`` is the load factor). A load step's first Newton step, from the
+    last equilibrium, is the tangent predictor; it may change no control-polygon edge's
+    length by more than :data:`STRETCH_LIMIT`; its corrector must contract (each update at
+    most :data:`CONTRACTION` of the last) and converge in :data:`CORRECTOR_STEPS` steps,
+    else the load step is shortened; it is lengthened after a quick convergence. The
+    first load step is the whole load: a problem Newton solves from the start is solved
+    as before. ``iterations`` counts every Newton step, those of shortened load steps too.
 
     ``rest`` (None, "initial" or a DiskBSpline) measures the elastic energy from a rest
     shape, as in :class:`~ddbsc.dynamics.simulation.Simulation`.
 
     Raises
     ------
+    ParameterError
+        If ``max_iter`` is not a positive integer.
     SimulationError
         If the iteration does not converge in ``max_iter`` iterations or cannot find a
         step that keeps the curve valid. Free radii under tension have no equilibrium with
         positive radius (``docs/math.md``, "Free radii contract"): fix them with
         ``ConstantRadii()``.
     """
+    if isinstance(max_iter, bool) or not (isinstance(max_iter, Integral) and max_iter >= 1):
+        raise ParameterError(f"max_iter must be a positive integer, got {max_iter!r:.40}")
     forces = tuple(forces)
     red = reduce(tuple(constraints), curve)
     plan = AssemblyPlan(curve, material, grid, rest=rest_curves(rest, (curve,)))
     validity = StateCheck(curve.knots, curve.degree)
     p = red.expand(red.project(curve.p))
     scale = max(np.ptp(curve.disks[:, :2], axis=0).max(), curve.disks[:, 2].max())
-    lin = residual_tangent(plan, p, forces, curve, t)
-    start = np.linalg.norm(red.reduce_vector(lin.residual))  # the scale of the residual
-    history = []
-    for iteration in range(1, int(max_iter) + 1):
-        rq = red.reduce_vector(lin.residual)
-        dp = red.expand_velocity(-solve(red.reduce_matrix(lin.tangent), rq))
-        norm, step = np.linalg.norm(rq), 1.0
-        for _ in range(30):  # backtracking: keep the curve valid, reduce the residual
-            trial = p + step * dp
+
+    def linearise(q):
+        lin = residual_tangent(plan, q, forces, curve, t)
+        return lin, red.reduce_vector(lin.residual), _Factor(red.reduce_matrix(lin.tangent))
+
+    def stretch(a, b):
+        """Largest relative change of a control-polygon edge's length from a to b."""
+        la = np.hypot(*np.diff(a.reshape(-1, 3)[:, :2], axis=0).T)
+        lb = np.hypot(*np.diff(b.reshape(-1, 3)[:, :2], axis=0).T)
+        return float(np.max(np.abs(lb - la) / np.maximum(la, 1e-12 * scale), initial=0.0))
+
+    base = linearise(p)  # the last equilibrium of H (lam = 0: the start)
+    r0 = base[1].copy()  # H(p, lam) = R(p) - (1 - lam) R(p0)
+    start = np.linalg.norm(r0)  # the scale of the residual
+    lam, dlam, history, iteration = 0.0, 1.0, [], 0
+    base_p = p
+    while True:
+        target = min(1.0, lam + dlam)
+        final = target >= 1.0
+        ctol = tol * scale if final else max(MIDWAY_TOL, tol) * scale
+        p, (lin, rq, factor), sizes, failed = base_p, base, [], None
+        for k in range(CORRECTOR_STEPS if lam > 0 or not final else int(max_iter)):
+            rhs = rq - (1.0 - target) * r0  # H(p, target)
+            dp = red.expand_velocity(-factor.solve(rhs))
+            trial, size = p + dp, np.abs(dp).max()
+            if k == 0:
+                pulled = stretch(p, trial)
             problem = validity.problem(trial)
-            if problem is None:
-                found = residual_tangent(plan, trial, forces, curve, t)
-                if np.linalg.norm(red.reduce_vector(found.residual)) <= (1 - 1e-4 * step) * norm:
-                    break
-                if np.abs(step * dp).max() <= tol * scale:  # at round-off: accept
-                    break
-            step *= 0.5
+            if problem is None:  # a step that lowers the residual is always taken
+                found = linearise(trial)
+                lower = np.linalg.norm(found[1] - (1.0 - target) * r0) <= (1 - 1e-4) * (
+                    np.linalg.norm(rhs)
+                )
+                if lower or size <= ctol:
+                    pass
+                elif k == 0 and pulled > STRETCH_LIMIT:
+                    problem = f"the step stretches an edge by {pulled:.3g}"
+                elif k > 0 and size > CONTRACTION * max(sizes[-2:]):
+                    problem = "no contraction"
+            if problem is not None:
+                failed = problem
+                break
+            if iteration >= max_iter:
+                raise SimulationError(
+                    f"static solve did not converge in {max_iter} Newton iterations (last "
+                    f"relative residual {history[-1]:.3g}); try a smaller load, more "
+                    "rigidity, or ConstantRadii()"
+                )
+            iteration += 1
+            p, (lin, rq, factor) = trial, found
+            sizes.append(size)
+            ref = max(np.linalg.norm(red.reduce_vector(lin.force)), start, np.finfo(float).tiny)
+            history.append(float(np.linalg.norm(rq) / ref))
+            if size <= ctol:
+                break
         else:
-            raise SimulationError(
-                f"static solve, iteration {iteration}: no step along Newton's direction keeps "
-                f"the curve valid and lowers the residual (last: {problem or 'no decrease'}); "
-                "try a smaller load, more rigidity, or ConstantRadii()"
-            )
-        p, lin = trial, found
-        ref = max(np.linalg.norm(red.reduce_vector(lin.force)), start, np.finfo(float).tiny)
-        relative = float(np.linalg.norm(red.reduce_vector(lin.residual)) / ref)
-        history.append(relative)
-        if np.abs(step * dp).max() <= tol * scale:
+            failed = "no convergence"
+        if failed is None and final:
             return Equilibrium(
                 DiskBSpline(p.reshape(-1, 3), curve.degree, curve.knots),
                 iteration,
-                relative,
+                history[-1],
                 tuple(history),
             )
-    raise SimulationError(
-        f"static solve did not converge in {max_iter} Newton iterations (last relative "
-        f"residual {history[-1]:.3g}); try a smaller load, more rigidity, or ConstantRadii()"
-    )
+        if failed is None:  # the next load step: as long as the predictor's stretch allows
+            lam, base_p, base = target, p, (lin, rq, factor)
+            grow = 0.8 * (STRETCH_LIMIT / max(pulled, 1e-300)) ** 0.5
+            dlam *= float(np.clip(grow, 0.5, 4.0)) * (0.5 if k >= 5 else 1.0)
+        elif k == 0 and failed.startswith("the step stretches"):
+            dlam *= float(np.clip(0.8 * (STRETCH_LIMIT / pulled) ** 0.5, 0.05, 0.5))
+        else:
+            dlam *= 0.5
+        if dlam < 1e-6:
+            raise SimulationError(
+                f"static solve, iteration {iteration}: no step along Newton's direction "
+                f"keeps the curve valid and lowers the residual (last: {failed}); try a "
+                "smaller load, more rigidity, or ConstantRadii()"
+            )
+
+
+class _Factor:
+    """A sparse LU of a reduced tangent, solved for several right-hand sides
+    (:func:`~ddbsc.dynamics.integrators.solve`'s errors)."""
+
+    def __init__(self, matrix):
+        self.matrix = matrix
+        self._lu = None
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        if self._lu is None:
+            try:
+                self._lu = spla.splu(sp.csc_matrix(self.matrix))
+            except RuntimeError:
+                return solve(self.matrix, b)  # raises its SimulationError
+        return self._lu.solve(b)
 
 
 @dataclass(frozen=True)
