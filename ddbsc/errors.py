@@ -56,6 +56,14 @@ class CheckpointError(DDBSCError, ValueError):
     """A run that cannot be resumed: no checkpoint, a damaged one, or one of another scene."""
 
 
+class AccuracyWarning(UserWarning):
+    """A result less accurate than asked for, computed anyway: for example a default grid
+    whose estimated error of K is above its tolerance at the cap on points
+    (:func:`ddbsc.assembly.default_grid`). The ``ddbsc`` command prints it as
+    ``ddbsc: warning: ...``.
+    """
+
+
 class Terminated(KeyboardInterrupt):
     """SIGTERM, raised by the ``ddbsc`` command's handler: a run ends as after Ctrl-C.
 

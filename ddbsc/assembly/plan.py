@@ -84,7 +84,7 @@ class AssemblyPlan:
 
         if kernel == "numba" and not AVAILABLE:
             raise ParameterError("kernel='numba' needs numba: pip install numba")
-        self.grid = grid = resolve_grid(curve, grid)
+        self.grid = grid = resolve_grid(curve, grid, material, kernel)
         self.degree = k = curve.degree
         self.knots = curve.knots
         self.n_disks = n = curve.n_disks
