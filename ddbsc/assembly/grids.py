@@ -288,17 +288,24 @@ def default_grid(
     for check in checks:  # each strand's own rule, then the largest of them for all
         found = check.refine(rule, float(tolerance), int(max_points))
         rule = (max(rule[0], found[0]), max(rule[1], found[1]))
-    error = max(check.error(rule) for check in checks)
+    errors = [check.error(rule) for check in checks]
+    error = max(errors)
+    split = (None, None)
+    if error > tolerance:  # which direction limits, on the least accurate strand
+        split = checks[int(np.argmax(errors))].directions(rule)
     accuracy = GridAccuracy(
         tolerance=float(tolerance),
         error=error,
         met=error <= tolerance,
         ratio=max(ratios),
+        rule=f"gauss:{rule[0]},{rule[1]}",
         heuristic=f"gauss:{per_span},{nv}",
         reference=f"gauss:{2 * rule[0]},{2 * rule[1]}",
         strands=tuple(chosen),
         max_points=int(max_points),
         seconds=time.perf_counter() - start,
+        error_u=split[0],
+        error_v=split[1],
     )
     if not accuracy.met:
         warnings.warn(accuracy.shortfall(), AccuracyWarning, stacklevel=2)
@@ -323,6 +330,8 @@ class GridAccuracy:
         ``error <= tolerance``.
     ratio : float
         The curves' largest ``|r'| / |c'|`` (:func:`envelope_ratio`).
+    rule : str
+        The rule chosen (``"gauss:Q,NV"``).
     heuristic : str
         The heuristic rule (``"gauss:Q,NV"``) before the check raised it.
     reference : str
@@ -333,27 +342,46 @@ class GridAccuracy:
         The cap on points per knot span and across v.
     seconds : float
         Wall time of the check.
+    error_u, error_v : float or None
+        Where the tolerance was not met: the error of the rule's points along u alone
+        (against twice as many, with twice the points across v) and across v alone.
     """
 
     tolerance: float
     error: float
     met: bool
     ratio: float
+    rule: str
     heuristic: str
     reference: str
     strands: tuple[int, ...]
     max_points: int
     seconds: float
+    error_u: float | None = None
+    error_v: float | None = None
 
     def shortfall(self) -> str:
         """The warning's text when the tolerance was not met."""
-        return (
+        text = (
             f"the default grid's estimated error of K is {self.error:.2g}, above the "
             f"tolerance {self.tolerance:g}, at the cap of {self.max_points} Gauss points per "
-            f"knot span and across v: the curve's max |r'|/|c'| is {self.ratio:.3f} (as it "
-            "approaches 1 convergence across the width slows without bound); give a larger "
-            "max_points (at most 32), a larger tolerance, or a grid"
+            f"knot span and across v (rule {self.rule}); "
+            f"the curve's max |r'|/|c'| is {self.ratio:.3f}"
         )
+        if self.error_u is not None and self.error_v is not None:
+            if self.error_v >= self.error_u:
+                text += (
+                    f"; across v limits (error {self.error_v:.2g}, along u {self.error_u:.2g}): "
+                    "as max |r'|/|c'| approaches 1 convergence across the width slows "
+                    "without bound"
+                )
+            else:
+                text += (
+                    f"; along u limits (error {self.error_u:.2g}, across v {self.error_v:.2g}): "
+                    "something not smooth within the knot spans, such as a density tabulated "
+                    "along u, makes the Gauss rule converge slowly"
+                )
+        return text + "; give a larger max_points (at most 32), a larger tolerance, or a grid"
 
     def record(self) -> dict:
         """For ``summary.json``: ``tolerance``, ``error``, ``met``, ``ratio``, ``heuristic``,
@@ -366,7 +394,7 @@ class GridAccuracy:
             "heuristic": self.heuristic,
             "reference": self.reference,
             "max_points": self.max_points,
-        }
+        } | ({} if self.error_u is None else {"error_u": self.error_u, "error_v": self.error_v})
 
 
 def grid_accuracy(curve: DiskBSpline, grid: GaussGrid, material=None, kernel="auto") -> float:
@@ -424,6 +452,13 @@ class _RuleCheck:
         """The estimated error of ``rule``: against twice its points in both directions."""
         q, nv = rule
         return self.difference(rule, (2 * q, 2 * nv))
+
+    def directions(self, rule) -> tuple[float, float]:
+        """The errors of ``rule`` along u alone and across v alone (the other direction at
+        twice its points)."""
+        q, nv = rule
+        reference = (2 * q, 2 * nv)
+        return self.difference((q, 2 * nv), reference), self.difference((2 * q, nv), reference)
 
     def refine(self, rule, tolerance: float, cap: int) -> tuple[int, int]:
         """The rule raised from ``rule`` until its :meth:`error` is within ``tolerance`` (or

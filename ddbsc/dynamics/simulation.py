@@ -12,7 +12,14 @@ from functools import cached_property
 import numpy as np
 import scipy.sparse as sp
 
-from ..assembly import Assembly, AssemblyPlan, default_grid
+from ..assembly import (
+    GRID_MAX_POINTS,
+    GRID_TOLERANCE,
+    Assembly,
+    AssemblyPlan,
+    default_grid,
+    grid_accuracy,
+)
 from ..batched import BatchedReduction, BlockDiagonal
 from ..errors import CheckpointError, ConstraintError, ParameterError, SimulationError
 from ..geometry.curve import DiskBSpline
@@ -193,7 +200,16 @@ class Simulation:
         Time step, > 0.
     grid : (int, int) or Grid, optional
         Assembly grid; default :func:`ddbsc.assembly.default_grid` (Gauss points, exact
-        derivatives of J); a pair ``(nu, nv)`` is the paper's finite-difference grid.
+        derivatives of J, the rule raised until K meets ``grid_tolerance`` on the initial
+        curves); a pair ``(nu, nv)`` is the paper's finite-difference grid.
+    grid_tolerance : float or None, default 1e-6
+        With the default grid: the relative error of K (in this material) that its rule
+        must reach (:data:`ddbsc.assembly.GRID_TOLERANCE`), estimated on the initial
+        curves' most demanding strands; an :class:`~ddbsc.errors.AccuracyWarning` says so
+        when the cap of ``grid_max_points`` stops it short. None: the heuristic rule,
+        unchecked. Ignored with a ``grid``.
+    grid_max_points : int, default 32
+        With the default grid: most Gauss points per knot span and across v it may use.
     inertia : {"consistent", "paper"}
         ``I p'`` in full (default) or the paper's literal ``int mu J^T s(t - dt)``.
     mass : {"current", "extrapolate"}
@@ -248,6 +264,11 @@ class Simulation:
 
     Attributes
     ----------
+    grid_accuracy : GridAccuracy or None
+        What the default grid's check found (:class:`ddbsc.assembly.GridAccuracy`: the
+        estimated error of K, the tolerance, whether it was met); None with a grid given
+        or ``grid_tolerance=None``. :meth:`grid_error` estimates it again at the current
+        shape.
     newton_iterations : int
         Newton iterations taken so far (``scheme="alpha"`` and the implicit scheme with a
         rest shape; 0 otherwise), beyond the first solve of each step: with
@@ -296,6 +317,8 @@ class Simulation:
         rest=None,
         monitor: bool | Monitor = True,
         tolerance: float | None = None,
+        grid_tolerance: float | None = GRID_TOLERANCE,
+        grid_max_points: int = GRID_MAX_POINTS,
     ):
         for name, value, allowed in (
             ("scheme", scheme, SCHEMES),
@@ -358,8 +381,12 @@ class Simulation:
         self.forces = _per_strand(forces, n, "forces")
         self._force_masks = _force_masks(self.forces)
         self.reduction = stack(reduce(c, k) for c, k in zip(self.constraints, curves, strict=True))
-        if grid is None:  # the rule of the most demanding strand
-            grid = default_grid(curves)
+        if grid is None:  # the rule of the most demanding strand, checked in this material
+            grid = default_grid(
+                curves, grid_tolerance, grid_max_points, material=material, kernel=kernel
+            )
+        #: What the default grid's check found (None with a grid given, or unchecked).
+        self.grid_accuracy = getattr(grid, "accuracy", None)
         #: The rest curve of every strand, or None (the paper's energy, measured from zero).
         self.rest = rest_curves(rest, curves)
         self.plan = AssemblyPlan(
@@ -917,6 +944,28 @@ class Simulation:
         self._p_prev2, self._p_prev, self._p, self._a = self._p_prev, p0, p, a
         self.state = self._make_state(step, t, p, v, dissipated, work, energies)
         return self.state
+
+    def grid_error(self) -> float:
+        """Estimated relative error of K on this simulation's Gauss grid at the current
+        shape: the largest over the strands checked by the default grid (the one with the
+        largest ``|r'|/|c'|`` and the one that turns most within a span, now), against
+        twice the points in both directions (:func:`ddbsc.assembly.grid_accuracy`).
+
+        The grid stays what it was chosen for on the initial curves; this says what it is
+        worth after the shape has changed (about 5 ms a strand).
+        """
+        from ..assembly import envelope_ratio, span_turning
+
+        grid = self.plan.grid
+        if not grid.exact:
+            raise ParameterError("grid_error estimates the error of a Gauss grid only")
+        curves = self.state.curves
+        chosen = {
+            int(np.argmax([envelope_ratio(c) for c in curves])),
+            int(np.argmax([span_turning(c) for c in curves])),
+        }
+        kernel = self.plan.kernel if self.plan.kernel in ("numba", "numpy") else "auto"
+        return max(grid_accuracy(curves[i], grid, self.material, kernel) for i in chosen)
 
     def checkpoint(self) -> dict[str, np.ndarray]:
         """Everything needed to continue this run exactly: a dict of numpy arrays.

@@ -78,7 +78,7 @@ def build_force(spec: dict, body):
     return lookup("force", spec["type"]).build(spec, body, constant if profile is None else profile)
 
 
-def build_grid(spec: GridSpec, curves):
+def build_grid(spec: GridSpec, curves, material=None, tolerance: float | None = 1e-6):
     """The :class:`ddbsc.assembly.Grid` of a grid spelling for a curve or a batch of them.
 
     Parameters
@@ -87,6 +87,10 @@ def build_grid(spec: GridSpec, curves):
         See :mod:`ddbsc.scenes.gridspec`.
     curves : DiskBSpline or sequence of DiskBSpline
         Curves on one knot vector (a batch of strands).
+    material : Material, optional
+        The batch's material, that the default grid's K is checked in.
+    tolerance : float or None, default 1e-6
+        The default grid's tolerance on K (``simulation.grid_tolerance``).
 
     Raises
     ------
@@ -101,7 +105,7 @@ def build_grid(spec: GridSpec, curves):
     first = batch[0]
     if spec.kind == "gauss":
         if spec.counts is None:
-            return default_grid(batch if len(batch) > 1 else first)
+            return default_grid(batch if len(batch) > 1 else first, tolerance, material=material)
         return Grid.gauss(first.knots, *spec.counts)
     if spec.kind == "uniform":
         return Grid.uniform(first.domain, *spec.counts)

@@ -143,7 +143,11 @@ def describe(grid) -> dict:
     -------
     dict
         ``kind`` (``"gauss"``, ``"uniform"`` or ``"knot-aligned"``), ``shape`` ``[nu, nv]``,
-        ``points`` and ``rule`` (the spelling that rebuilds it, e.g. ``"gauss:5,4"``).
+        ``points`` and ``rule`` (the spelling that rebuilds it, e.g. ``"gauss:5,4"``); for
+        the default grid ``"gauss"`` also ``accuracy``
+        (:meth:`ddbsc.assembly.GridAccuracy.record`: the ``tolerance`` on K, the estimated
+        ``error`` reached, ``met``, the curves' largest ``ratio`` ``|r'|/|c'|``, the
+        ``heuristic`` rule it started from).
     """
     nu, nv = (int(n) for n in grid.shape)
     if getattr(grid, "exact", False):
@@ -153,7 +157,11 @@ def describe(grid) -> dict:
         kind, rule = "knot-aligned", f"aligned:{stop - start - 1},{nv}"
     else:
         kind, rule = "uniform", f"{nu},{nv}"
-    return {"kind": kind, "shape": [nu, nv], "points": nu * nv, "rule": rule}
+    out = {"kind": kind, "shape": [nu, nv], "points": nu * nv, "rule": rule}
+    accuracy = getattr(grid, "accuracy", None)
+    if accuracy is not None:
+        out["accuracy"] = accuracy.record()
+    return out
 
 
 def grid_record(spec: GridSpec, batches) -> dict:
@@ -169,12 +177,16 @@ def grid_record(spec: GridSpec, batches) -> dict:
     Returns
     -------
     dict
-        ``requested`` (the spelling) and :func:`describe` of the first simulation's grid;
-        when the batches' grids differ (curves on other knots), also ``batches``, one
-        :func:`describe` per simulation with its ``curves``.
+        ``requested`` (the spelling) and :func:`describe` of the first simulation's grid
+        (its ``accuracy`` that of the least accurate batch); when the batches' grids
+        differ (curves on other knots), also ``batches``, one :func:`describe` per
+        simulation with its ``curves``.
     """
     described = [describe(sim.plan.grid) | {"curves": list(names)} for sim, names in batches]
     out = {"requested": spec.text} | {k: v for k, v in described[0].items() if k != "curves"}
+    checked = [d["accuracy"] for d in described if "accuracy" in d]
+    if checked:  # the least accurate batch's
+        out["accuracy"] = max(checked, key=lambda a: a["error"])
     if any(
         (d["rule"], d["shape"]) != (described[0]["rule"], described[0]["shape"]) for d in described
     ):

@@ -107,6 +107,7 @@ class Run:
     rest: str | None = None
     tolerance: float | None = None
     monitor: bool = True
+    grid_tolerance: float = 1e-6
 
     def simulations(self) -> list:
         """Fresh :class:`ddbsc.dynamics.simulation.Simulation` objects, one per body.
@@ -166,7 +167,7 @@ class Run:
                 monitor=self.monitor,
                 inertia=self.inertia,
                 mass=self.mass,
-                grid=build_grid(self.grid, curves),
+                grid=build_grid(self.grid, curves, bodies[0].material, self.grid_tolerance),
             )
         except SceneError:
             raise
@@ -361,6 +362,7 @@ def _build_run(doc: dict, values: dict, label: str, where: str) -> Run:
         tolerance=sim.get("tolerance"),
         monitor=sim["monitor"],
         grid=parse_grid(sim["grid"]),
+        grid_tolerance=float(sim["grid_tolerance"]),
         export_grid=tuple(out["grid"]) if "grid" in out else None,
         source=label,
     )

@@ -562,6 +562,14 @@ SCENE = {
                 doc="assembly grid: Gauss points (default) or the paper's finite differences, "
                 "on its uniform grid or knot-aligned (see Grids)",
             ),
+            "grid_tolerance": Field(
+                "number",
+                default=1e-6,
+                check=positive,
+                doc='default grid "gauss": the relative error of K its rule must reach on '
+                "the initial curves (a warning when 32 points per span and across v do not "
+                "reach it); the error reached is in summary.json",
+            ),
         },
         doc="time stepping and assembly",
     ),
