@@ -94,13 +94,18 @@ def test_trapezoid_weights():
 
 def test_default_grid_is_gauss_per_knot_span():
     curve = wave(12)  # 9 knot spans
-    g = default_grid(curve)
+    g = default_grid(curve, tolerance=None)  # the heuristic rule, unchecked
     assert isinstance(g, GaussGrid) and g.shape == (9 * 4, 4) and g.per_span == 4
+    assert g.accuracy is None
     knots = np.unique(curve.knots)
     for s, (a, b) in enumerate(zip(knots[:-1], knots[1:], strict=True)):
         u = g.u[4 * s : 4 * s + 4]
         assert np.all((a < u) & (u < b)) and np.all(curve.knots[g.spans[4 * s : 4 * s + 4]] == a)
     np.testing.assert_allclose(g.weights.sum(), (curve.domain[1] - curve.domain[0]) * 2.0)
+    # checked (the default): 4 points a span miss 1e-6 on K here, so the rule is raised
+    checked = default_grid(curve)
+    assert checked.accuracy.heuristic == "gauss:4,4" and checked.per_span > 4
+    assert checked.accuracy.met and checked.accuracy.error <= 1e-6
     with pytest.raises(ParameterError, match="Gauss grid needs 2 to 64"):
         Grid.gauss(curve.knots, 1, 4)
 

@@ -839,7 +839,8 @@ def test_batched_simulation_on_the_gauss_default_equals_single_runs():
     assert batch.plan.grid.exact and batch.plan.strands == 3
     states = list(batch.run(5))
     for i, c in enumerate(curves):
-        alone = list(Simulation(c, material, **kw).run(5))
+        # on the batch's grid: the default gives the batch its most demanding strand's rule
+        alone = list(Simulation(c, material, grid=batch.plan.grid, **kw).run(5))
         for state, one in zip(states, alone, strict=True):
             scale = np.abs(one.p).max()
             np.testing.assert_allclose(state.strands[i], one.p, rtol=0, atol=1e-12 * scale)
