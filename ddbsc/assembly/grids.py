@@ -226,20 +226,29 @@ def default_grid(
     reached and the curve's ``max |r'|/|c'|``: as it approaches 1, the branch points reach
     ``v = +-1`` and convergence across the width degrades without bound.
 
-    Measured (``tests/test_grid_accuracy.py``; the errors against ``Grid.gauss(knots, 48,
-    64)``, the material of ``validation.common.full_material``):
+    Measured (``tests/test_grid_accuracy.py``): relative errors of K against
+    ``Grid.gauss(knots, 48, 64)``, in ``validation.common.full_material``, on the curves of
+    ``validation.common`` (the first three) and the release curves of
+    ``validation.schemes_study`` (the issue-12 thin, fat and quartic):
 
-    ==================================  =====  ===========  ==========  ===========  ======
-    curve (``validation.common``)        r'/c'  heuristic    its error   default      error
-    ==================================  =====  ===========  ==========  ===========  ======
-    ``bent_curve(3)``, thin cubic        0.09   gauss:7,4    2.2e-5      gauss:12,6   1e-9
-    ``fat_curve()``, fat cubic           0.88   gauss:7,8    3.0e-3      gauss:17,20  4e-8
-    ``bent_curve(4)``, quartic           0.09   gauss:10,4   1.3e-6      gauss:13,5   3e-9
-    ==================================  =====  ===========  ==========  ===========  ======
+    ===========================  =======  ==========  =========  ===========  =========
+    curve                        r'/c'    heuristic   its error  default      its error
+    ===========================  =======  ==========  =========  ===========  =========
+    thin cubic, ``bent_curve``   0.09     gauss:7,4   2.2e-5     gauss:10,4   1.5e-7
+    fat cubic, ``fat_curve``     0.88     gauss:7,8   3.0e-3     gauss:16,17  2.1e-7
+    quartic, ``bent_curve(4)``   0.09     gauss:10,4  1.3e-6     gauss:12,4   7.6e-8
+    release thin (radii const.)  0        gauss:7,4   4.0e-9     gauss:7,4    4.0e-9
+    release fat                  0.31     gauss:10,4  2.9e-5     gauss:10,6   4.5e-8
+    release quartic              0.02     gauss:7,4   1.3e-7     gauss:7,4    1.3e-7
+    ===========================  =======  ==========  =========  ===========  =========
 
-    The estimate was within a factor 1.1 of the true error on each rule it checked. The
-    check costs about 5 ms where the heuristic rule meets the tolerance (two assemblies of
-    one strand) and 15-40 ms where it has to raise it (the compiled kernels, once loaded).
+    On each, the estimate equalled the true error to 1 % (the doubled rule's own error is
+    far smaller); tolerances 1e-4 and 1e-8 are met too. With ``max |r'|/|c'| = 0.99`` the
+    cap (32 across v) reaches only 5e-2, and warns. Densities tabulated along u (linear
+    between values, so kinks inside the spans) converge only as about ``q**-2``: the
+    rest-shape scenes reach 2e-6 to 1e-4 at 32 points per span, and warn. The check
+    costs 4-5 ms where the heuristic rule meets the tolerance (two assemblies of one
+    strand) and 12-18 ms where it raises it (about eight), the compiled kernels loaded.
 
     Parameters
     ----------
