@@ -197,7 +197,10 @@ simulation.grid=...`; `summary.json` records the grid each run used (`kind`, `sh
 `points`, `rule`, which spells it again):
 
 - `"gauss"`: the default, Gauss points with exact derivatives of J, the rule chosen
-  per curve (`ddbsc.assembly.default_grid`);
+  per curve (`ddbsc.assembly.default_grid`) and raised until K meets
+  `simulation.grid_tolerance` (default 1e-6, relative; a warning when 32 points per span
+  and across v do not reach it); `summary.json` records the tolerance and the error
+  reached under `accuracy` (see `docs/dynamics.md`, "The default grid's accuracy");
 - `"gauss:Q,NV"`: Q Gauss points in every knot span, NV across v (2 to 64 each);
 - `"NU,NV"`, `[NU, NV]` or `"uniform:NU,NV"`: the paper's finite differences on its
   uniform NU x NV grid (section 6.1);
