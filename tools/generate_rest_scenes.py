@@ -22,8 +22,8 @@ Run from the repository root (a second or two)::
 
     .venv/bin/python tools/generate_rest_scenes.py
 
-and commit the result; ``tests/scenes/test_rest_scenes.py`` checks that the files are what this script
-writes.
+and commit the result; ``tests/scenes/test_rest_scenes.py`` checks that the files are what
+this script writes.
 """
 
 from __future__ import annotations
@@ -199,6 +199,10 @@ description = "rest shape: a cat's curled tail, flicked by a gust, springs back 
 [simulation]
 rest = "initial"
 scheme = "implicit"
+# the densities are tabulated along u and interpolated linearly: their kinks inside the
+# knot spans hold Gauss quadrature of K near 1e-6 (the default tolerance) even at 32
+# points a span; 1e-3 is far below what the animation shows
+grid_tolerance = 1e-3
 dt = 0.01
 duration = 2.5
 
@@ -302,6 +306,10 @@ description = "rest shape: palm fronds droop under their weight, wave in the win
 [simulation]
 rest = "initial"
 scheme = "implicit"
+# the densities are tabulated along u and interpolated linearly: their kinks inside the
+# knot spans hold Gauss quadrature of K near 1e-6 (the default tolerance) even at 32
+# points a span; 1e-3 is far below what the animation shows
+grid_tolerance = 1e-3
 dt = 0.02
 duration = 5.0
 
@@ -417,6 +425,10 @@ mu = 1
 [simulation]
 rest = "initial"
 scheme = "implicit"
+# the densities are tabulated along u and interpolated linearly: their kinks inside the
+# knot spans hold Gauss quadrature of K near 1e-6 (the default tolerance) even at 32
+# points a span; 1e-3 is far below what the animation shows
+grid_tolerance = 1e-3
 dt = 0.0125
 duration = 3.6
 

@@ -106,9 +106,11 @@ def test_curled_tail_flicks_and_springs_back_to_its_curl():
     assert moved[-1] < 0.02 * arc_length(body.curve)
     constraints = [build_constraint(c, body) for c in body.constraints]
     forces = [build_force(f, body) for f in body.forces]
+    grid = run.simulations()[0].plan.grid  # the run's own (the scene's grid_tolerance)
     rest = static_solve(
-        body.curve, body.material, constraints=constraints, forces=forces, rest="initial", t=2.5
-    )
+        body.curve, body.material, constraints=constraints, forces=forces, rest="initial",
+        t=2.5, grid=grid,
+    )  # fmt: skip
     assert np.hypot(*(tip(final) - tip(rest.curve))) < 0.5
 
 
