@@ -16,12 +16,26 @@ damp the unresolved high frequencies, ``rho_inf = 0`` the most.
 
 Each step solves the nonlinear equation for ``p+`` by Newton's method with the Jacobian
 ``(1 - am)/(beta dt^2) M + gamma/(beta dt) D + T``, where ``T = d(K(p) p - f(p))/dp`` is the
-exact tangent (:func:`ddbsc.dynamics.analysis.residual_tangent`; the derivatives of M, D and
-of the inertia term are left out of the Jacobian, which only slows the convergence). The
-first iteration starts from the state's own assembly (the equations linearised about p);
-every iterate is assembled once, which gives its residual, its Jacobian and, for the one
-accepted, the energies and the next step's start. A step is accepted when Newton's next
-correction is below ``newton_tol`` times the step's motion.
+exact tangent (:func:`ddbsc.dynamics.analysis.residual_tangent`). The first iteration starts
+from the state's own assembly (the equations linearised about p); every iterate is
+assembled once, which gives its residual, its Jacobian and, for the one accepted, the
+energies and the next step's start. A step is accepted when Newton's next correction is
+below ``newton_tol`` times the step's motion.
+
+That Jacobian leaves out the derivatives of ``M(p) a``, ``D(p) v`` and ``I(p, v) v`` (in p,
+and through ``v+`` in the velocity). Mostly this costs nothing (Newton still contracts by
+1e-2 or better a correction), but as an end whips through (the stiff transient of the
+validation report, omega_max rising from 93 to about 2300) their share grows: at the
+solution of the failing steps, the fast Newton contracts by 0.36 (dt = T/320; mostly
+``d(I v)/dv`` and ``d(I v)/dp``) and 0.43 (T/640; mostly ``d(M a)/dp``), too slowly for
+``max_newton``. A step whose correction shrinks by less than ``EXACT_CONTRACTION`` (from
+the third iteration on) therefore takes its remaining corrections on the whole Jacobian:
+those terms as directional differences of the residual (one assembly each), by GMRES
+preconditioned with the fast Jacobian (``Simulation._exact_correction``); the fast path is
+unchanged where Newton converges. A step Newton cannot solve at all (at dt = T/160 the
+solution lies outside Newton's reach even with the whole Jacobian: 25 iterations without
+converging, 26 with a backtracking line search) or that the monitor refuses is taken again
+in halves (as with ``tolerance``, counted in ``substeps`` and ``rejected``).
 """
 
 from __future__ import annotations

@@ -11,6 +11,7 @@ from functools import cached_property
 
 import numpy as np
 import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
 from ..assembly import Assembly, AssemblyPlan, default_grid
 from ..batched import BatchedReduction, BlockDiagonal
@@ -38,6 +39,14 @@ _STEP_STATE = (
     "_p", "_p_prev", "_p_prev2", "_a", "_q", "_asm", "_f", "_tangent", "_prev_matrices",
     "_reaction", "state", "newton_iterations", "dt", "_history_dt",
 )  # fmt: skip
+
+#: alpha: a Newton correction larger than this fraction of the last one (from the third
+#: iteration on) switches the step's remaining corrections to the whole Jacobian.
+EXACT_CONTRACTION = 0.1
+#: The relative size of the directional differences of the whole Jacobian.
+EXACT_STEP = 1e-7
+#: GMRES of the whole Jacobian: relative residual and largest Krylov space.
+EXACT_RTOL, EXACT_KRYLOV = 1e-6, 40
 
 
 @dataclass(frozen=True)
@@ -215,7 +224,10 @@ class Simulation:
         is below this fraction of the step's motion.
     max_newton : int, default 12
         ``scheme="alpha"``, and the implicit scheme with a rest shape: Newton iterations
-        allowed per step before the step fails.
+        allowed per step before the step fails. An alpha step that fails (Newton, or the
+        monitor refuses it) is taken again in substeps of ``dt / 2**k`` (k <= 6) as with
+        ``tolerance`` (counted in ``substeps`` and ``rejected``); it fails only if those
+        fail too.
     rest : None, "initial", DiskBSpline or sequence of DiskBSpline
         The shape the elastic energy is measured from (:mod:`ddbsc.assembly.rest`):
         None (default) is the paper's energy, measured from zero, exactly as without this
@@ -598,7 +610,15 @@ class Simulation:
             system is singular or the arithmetic overflows; the state stays the last good one.
         """
         if self.tolerance is None and not self._auto:
-            return self._step_monitored()
+            if self._alpha is None:
+                return self._step_monitored()
+            saved = self._save()
+            try:
+                return self._step_monitored()
+            except SimulationError:  # Newton or the monitor refused it: taken in halves
+                self._load(saved)
+                self._substep = self.dt / 2
+                return self._step_refined()
         return self._step_refined()
 
     def _save(self) -> dict:
@@ -841,6 +861,61 @@ class Simulation:
                 tangent = self.plan.scatter.sparse_from_dense(blocks)
         return self._finish_step(step, t, iterate, now, lambda: (A @ iterate - b) / (4 * dt**2))
 
+    def _inertial_force(self, p, p0, v0, a0, t, red) -> np.ndarray:
+        """``M(p) ((1 - am) a+ + am a) + D(p) v+ + I(p, v+) v+`` of the alpha step at ``p``
+        (``a+, v+`` from p by Newmark): the part of the residual whose derivative the fast
+        Jacobian keeps only as ``(1 - am)/(beta dt^2) M + gamma/(beta dt) D``."""
+        par, dt = self._alpha, self.dt
+        a = par.acceleration(p, p0, v0, a0, dt)
+        v = par.velocity(a, v0, a0, dt)
+        _driven_rates(red.driven, t, v, a)
+        asm = Assembly(self.plan, p)
+        m, d = asm.blocks[:2] if self._batched is not None else (asm.M, asm.D)
+        am = par.alpha_m
+        return m @ ((1.0 - am) * a + am * a0) + d @ v + asm.inertia(v)
+
+    def _exact_correction(self, red, jacobian, tangent, p, p0, v0, a0, t, residual):
+        """Newton's correction on the whole derivative of the alpha residual (reduced).
+
+        ``J w = T w + (h(p + e w) - h(p)) / e``, ``h`` the inertial part
+        (:meth:`_inertial_force`): the derivatives of ``M(p) a``,
+        ``D(p) v`` and ``I(p, v) v`` in p and, through ``v+``, in the velocity, as
+        directional differences (one assembly each), solved by GMRES preconditioned with
+        the fast Jacobian (``jacobian``). Used only where Newton stalls.
+        """
+        reduced = red.reduce_matrix(jacobian)
+        if isinstance(reduced, BlockDiagonal):
+            precondition = reduced.solve
+        else:
+            precondition = spla.splu(sp.csc_matrix(reduced)).solve
+        size = reduced.shape[0]
+        p_size = max(float(np.abs(p).max()), 1.0)
+        inertial = self._inertial_force(p, p0, v0, a0, t, red)
+
+        def apply(x):
+            w = red.expand_velocity(np.asarray(x).ravel())
+            norm = float(np.abs(w).max())
+            if norm == 0.0:
+                return np.zeros(size)
+            e = EXACT_STEP * p_size / norm
+            dh = (self._inertial_force(p + e * w, p0, v0, a0, t, red) - inertial) / e
+            return red.reduce_vector(tangent @ w + dh)
+
+        op = spla.LinearOperator((size, size), matvec=apply, dtype=float)
+        pre = spla.LinearOperator((size, size), matvec=precondition, dtype=float)
+        b = -red.reduce_vector(residual)
+        dq, _ = spla.gmres(
+            op,
+            b,
+            x0=precondition(b),
+            M=pre,
+            rtol=EXACT_RTOL,
+            atol=0.0,
+            restart=EXACT_KRYLOV,
+            maxiter=1,
+        )
+        return dq
+
     def _step_alpha(self) -> State:
         """One generalized-alpha step (see :mod:`ddbsc.dynamics.alpha`).
 
@@ -863,7 +938,7 @@ class Simulation:
         for cols, values in red.driven:  # driven coordinates where the path has them
             p[cols] = values(t)
         scale = max(float(np.abs(p0).max()), 1e-300)
-        previous = np.inf
+        previous, exact = np.inf, False
         for iteration in range(self.max_newton + 1):
             a = par.acceleration(p, p0, v0, a0, dt)
             v = par.velocity(a, v0, a0, dt)
@@ -873,7 +948,10 @@ class Simulation:
             residual = par.residual(mats.M, mats.D, elastic, 0.0, inertia, a, a0, v)
             jacobian = par.jacobian(mats.M, mats.D, tangent, dt)
             try:
-                dq = solve(red.reduce_matrix(jacobian), -red.reduce_vector(residual))
+                if exact:  # Newton stalled: the inertial terms' derivatives too (GMRES)
+                    dq = self._exact_correction(red, jacobian, tangent, p, p0, v0, a0, t, residual)
+                else:
+                    dq = solve(red.reduce_matrix(jacobian), -red.reduce_vector(residual))
             except SimulationError as exc:
                 raise SimulationError(
                     f"simulation failed at step {step} (t = {t:.6g}): {exc}", step=step, time=t
@@ -884,6 +962,9 @@ class Simulation:
             size = float(np.abs(dp).max())
             # the error left after this correction, from the contraction seen so far
             left = size * min(1.0, size / previous) if previous > 0 else size
+            # a slow contraction: the left-out derivatives of M, D and I matter (a fast
+            # whip); from here on this step's corrections include them
+            exact = exact or (iteration >= 2 and size > EXACT_CONTRACTION * previous)
             previous = size
             if iteration > 0 and (left <= self.newton_tol * motion or size <= 1e-10 * scale):
                 break
