@@ -147,3 +147,83 @@ def test_alpha_resumes_from_a_checkpoint_exactly():
 def test_alpha_refuses_bad_options(kwargs):
     with pytest.raises(ParameterError):
         Simulation(curves()["thin"], MATERIAL, scheme="alpha", **kwargs)
+
+
+# -- the stiff transient: a whip Newton on the fast Jacobian cannot follow ----------------------
+TRANSIENT_MATERIAL = Material(mu=1.0, gamma=0.0, alpha=1.0, beta=0.01)
+
+
+def transient(**kw) -> Simulation:
+    """The stiff transient of issue 12 (validation report, the second-order scheme), at rest
+    from 10 cubic disks on [0, 3]; ``dt`` a fraction of the first period at the start."""
+    x = np.linspace(0.0, 3.0, 10)
+    curve = DiskBSpline(np.c_[x, 0.5 * np.sin(np.pi * x / 3.0), np.full(10, 0.05)])
+    period = 2 * np.pi / modes(curve, TRANSIENT_MATERIAL, constraints=CONSTRAINTS).frequencies[0]
+    kw.setdefault("dt", period / 160)
+    return Simulation(curve, TRANSIENT_MATERIAL, constraints=CONSTRAINTS, scheme="alpha", **kw)
+
+
+@pytest.mark.parametrize("rho_inf", [1.0, 0.5])
+def test_whole_jacobian_correction_is_newtons_on_central_differences(rho_inf):
+    """The correction of a stalled step (directional differences of ``M a + D v + I v``,
+    GMRES) against Newton's on the central-difference Jacobian of the whole residual,
+    during the whip (where the fast Jacobian's left-out terms matter most)."""
+    sim = transient(rho_inf=rho_inf)
+    for _ in sim.run(40):
+        pass
+    red, dt = sim._batched if sim._batched is not None else sim.reduction, sim.dt
+    p0, v0, a0, t = sim._p, sim.state.velocity, sim._a, sim.state.time + dt
+
+    def residual(p):
+        asm, f, _ = sim._assemble_tangent(p, t)
+        return sim._inertial_force(p, p0, v0, a0, t, red) + asm.elastic_force - f
+
+    p = p0 + dt * v0
+    asm, f, tangent = sim._assemble_tangent(p, t)
+    mats = sim._matrices(asm, f)
+    jacobian = sim._alpha.jacobian(mats.M, mats.D, tangent, dt)
+    r = residual(p)
+    dq = sim._exact_correction(red, jacobian, tangent, p, p0, v0, a0, t, r)
+    h, basis = 1e-6, np.eye(dq.size)
+    directions = [red.expand_velocity(e) for e in basis]
+    columns = [red.reduce_vector(residual(p + h * g) - residual(p - h * g)) / (2 * h)
+               for g in directions]  # fmt: skip
+    whole = np.array(columns).T
+    expected = np.linalg.solve(whole, -red.reduce_vector(r))
+    fast = np.linalg.solve(red.reduce_matrix(jacobian).toarray(), -red.reduce_vector(r))
+    error = np.abs(dq - expected).max() / np.abs(expected).max()
+    assert error < 1e-5, error  # measured 1.8e-7 (rho_inf 1), 2.0e-7 (0.5)
+    # the fast Jacobian's correction differs by 9e-3 and 4e-3 of it
+    assert np.abs(fast - expected).max() / np.abs(expected).max() > 100 * error
+
+
+def test_stiff_transient_at_t160_without_dissipation_completes():
+    """Before: Newton failed at step 45 of 80 (the whip). Now the steps of the whip take the
+    whole Jacobian or halves, and the run ends with its energy balance within 5 % of E(0)
+    (measured 4.3e-2; its error against a DOP853 reference, 15 % of the motion, is the
+    scheme's at this dt: 5.6 % already at step 10, 13 % before the whip)."""
+    sim = transient(rho_inf=1.0)
+    e0 = sim.state.energy
+    worst = 0.0
+    for s in sim.run(80):
+        worst = max(worst, abs(s.energy + s.dissipated - s.work - e0) / e0)
+    assert sim.state.step == 80
+    assert 0 < sim.substeps < 20 and sim.rejected >= 1
+    assert worst < 0.05
+
+
+def test_smooth_release_keeps_the_fast_path(monkeypatch):
+    """Where Newton contracts quickly, no step takes the whole Jacobian or substeps."""
+    calls = []
+    original = Simulation._exact_correction
+
+    def counted(self, *args):
+        calls.append(self.state.step)
+        return original(self, *args)
+
+    monkeypatch.setattr(Simulation, "_exact_correction", counted)
+    start, period = release("fat")
+    sim = Simulation(start, MATERIAL, constraints=CONSTRAINTS, scheme="alpha", dt=period / 160)
+    for _ in sim.run(80):
+        pass
+    assert calls == [] and sim.substeps == sim.rejected == 0
