@@ -21,6 +21,7 @@ from ddbsc import (
     Material,
     ParameterError,
     Simulation,
+    SimulationError,
     modes,
     static_solve,
 )
@@ -197,19 +198,31 @@ def test_whole_jacobian_correction_is_newtons_on_central_differences(rho_inf):
     assert np.abs(fast - expected).max() / np.abs(expected).max() > 100 * error
 
 
-def test_stiff_transient_at_t160_without_dissipation_completes():
-    """Before: Newton failed at step 45 of 80 (the whip). Now the steps of the whip take the
-    whole Jacobian or halves, and the run ends with its energy balance within 5 % of E(0)
-    (measured 4.3e-2; its error against a DOP853 reference, 15 % of the motion, is the
-    scheme's at this dt: 5.6 % already at step 10, 13 % before the whip)."""
+def test_stiff_transient_at_t160_without_dissipation_gets_past_the_whip_newton_failed():
+    """Before: Newton failed at step 45 of 80 (the whip), with or without the left-out terms
+    (the whole Jacobian failed too: the solution is beyond Newton's reach from the step's
+    start). Now the steps of the whip take the whole Jacobian, step 45 is taken in halves,
+    and what stops the run is the monitor at step 46 (the step creates 7 % of the energy in
+    play): the scheme's own error at this dt (5.6 % of the motion at step 10, 13 % before
+    the whip, against a DOP853 reference), not Newton."""
     sim = transient(rho_inf=1.0)
-    e0 = sim.state.energy
-    worst = 0.0
-    for s in sim.run(80):
-        worst = max(worst, abs(s.energy + s.dissipated - s.work - e0) / e0)
-    assert sim.state.step == 80
-    assert 0 < sim.substeps < 20 and sim.rejected >= 1
-    assert worst < 0.05
+    with pytest.raises(SimulationError, match="created energy") as info:
+        for _ in sim.run(80):
+            pass
+    assert info.value.step == 46 and "Newton" not in str(info.value)
+    assert sim.substeps > 0 and sim.rejected >= 1
+
+
+def test_stiff_transient_default_and_t640_complete():
+    """rho_inf = 0.8 at T/160 and rho_inf = 1 at T/640 (before: Newton failed at the whip)."""
+    for kw in ({"rho_inf": 0.8}, {"rho_inf": 1.0, "scale": 4}):
+        scale = kw.pop("scale", 1)
+        sim = transient(**kw)
+        if scale > 1:
+            sim = transient(dt=sim.dt / scale, **kw)
+        for _ in sim.run(80 * scale):
+            pass
+        assert sim.state.step == 80 * scale
 
 
 def test_smooth_release_keeps_the_fast_path(monkeypatch):

@@ -63,7 +63,8 @@ def test_scheme_numbers(quick):
     tr = s.transient
     assert tr["peak"] > 5 * tr["omega_max"]  # the transient is stiff: omega_max grows
     rows = {r[0]: r for r in tr["rows"]}
-    assert "Newton" in rows[schemes_study.LEAST_DISSIPATIVE][4]
+    # past the whip's Newton failure (step 45); the monitor refuses step 46
+    assert "created energy" in rows[schemes_study.LEAST_DISSIPATIVE][4]
     assert "created energy" in rows["explicit (paper)"][4]  # refused, deliberately
     assert rows["alpha, rho_inf = 0.8 (default)"][4] is None
     assert all(r[3] >= 0 for r in s.cost) and s.cost_ratio > 0

@@ -34,8 +34,8 @@ those terms as directional differences of the residual (one assembly each), by G
 preconditioned with the fast Jacobian (``Simulation._exact_correction``); the fast path is
 unchanged where Newton converges. A step Newton cannot solve at all (at dt = T/160 the
 solution lies outside Newton's reach even with the whole Jacobian: 25 iterations without
-converging, 26 with a backtracking line search) or that the monitor refuses is taken again
-in halves (as with ``tolerance``, counted in ``substeps`` and ``rejected``).
+converging, 26 with a backtracking line search) is taken again in halves (as with
+``tolerance``, counted in ``substeps`` and ``rejected``).
 """
 
 from __future__ import annotations

@@ -49,6 +49,10 @@ EXACT_STEP = 1e-7
 EXACT_RTOL, EXACT_KRYLOV = 1e-6, 40
 
 
+class _NewtonFailure(SimulationError):
+    """An alpha step Newton's method did not solve (a plain step is retried in halves)."""
+
+
 @dataclass(frozen=True)
 class State:
     """The curve at one instant of a simulation.
@@ -224,10 +228,10 @@ class Simulation:
         is below this fraction of the step's motion.
     max_newton : int, default 12
         ``scheme="alpha"``, and the implicit scheme with a rest shape: Newton iterations
-        allowed per step before the step fails. An alpha step that fails (Newton, or the
-        monitor refuses it) is taken again in substeps of ``dt / 2**k`` (k <= 6) as with
-        ``tolerance`` (counted in ``substeps`` and ``rejected``); it fails only if those
-        fail too.
+        allowed per step before the step fails. An alpha step Newton does not solve is
+        taken again in substeps of ``dt / 2**k`` (k <= 6) as with ``tolerance`` (counted
+        in ``substeps`` and ``rejected``); it fails only if those fail too. (A step the
+        monitor refuses still raises: a smaller dt or ``tolerance`` is the user's call.)
     rest : None, "initial", DiskBSpline or sequence of DiskBSpline
         The shape the elastic energy is measured from (:mod:`ddbsc.assembly.rest`):
         None (default) is the paper's energy, measured from zero, exactly as without this
@@ -615,7 +619,7 @@ class Simulation:
             saved = self._save()
             try:
                 return self._step_monitored()
-            except SimulationError:  # Newton or the monitor refused it: taken in halves
+            except _NewtonFailure:  # beyond Newton at this dt: the step in halves
                 self._load(saved)
                 self._substep = self.dt / 2
                 return self._step_refined()
@@ -969,12 +973,13 @@ class Simulation:
             if iteration > 0 and (left <= self.newton_tol * motion or size <= 1e-10 * scale):
                 break
             if iteration == self.max_newton:
-                raise self._fail(
+                error = self._fail(
                     step,
                     t,
                     f"Newton's method did not converge in {self.max_newton} iterations (last "
                     f"correction {size:.3g}, {size / motion:.2g} of the step's motion)",
                 )
+                raise _NewtonFailure(str(error), step=step, time=t)
             self._check(p, step, t)
             self.newton_iterations += 1
             q = p
