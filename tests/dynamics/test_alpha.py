@@ -21,6 +21,7 @@ from ddbsc import (
     Material,
     ParameterError,
     Simulation,
+    SimulationError,
     modes,
     static_solve,
 )
@@ -147,3 +148,95 @@ def test_alpha_resumes_from_a_checkpoint_exactly():
 def test_alpha_refuses_bad_options(kwargs):
     with pytest.raises(ParameterError):
         Simulation(curves()["thin"], MATERIAL, scheme="alpha", **kwargs)
+
+
+# -- the stiff transient: a whip Newton on the fast Jacobian cannot follow ----------------------
+TRANSIENT_MATERIAL = Material(mu=1.0, gamma=0.0, alpha=1.0, beta=0.01)
+
+
+def transient(**kw) -> Simulation:
+    """The stiff transient of issue 12 (validation report, the second-order scheme), at rest
+    from 10 cubic disks on [0, 3]; ``dt`` a fraction of the first period at the start."""
+    x = np.linspace(0.0, 3.0, 10)
+    curve = DiskBSpline(np.c_[x, 0.5 * np.sin(np.pi * x / 3.0), np.full(10, 0.05)])
+    period = 2 * np.pi / modes(curve, TRANSIENT_MATERIAL, constraints=CONSTRAINTS).frequencies[0]
+    kw.setdefault("dt", period / 160)
+    return Simulation(curve, TRANSIENT_MATERIAL, constraints=CONSTRAINTS, scheme="alpha", **kw)
+
+
+@pytest.mark.parametrize("rho_inf", [1.0, 0.5])
+def test_whole_jacobian_correction_is_newtons_on_central_differences(rho_inf):
+    """The correction of a stalled step (directional differences of ``M a + D v + I v``,
+    GMRES) against Newton's on the central-difference Jacobian of the whole residual,
+    during the whip (where the fast Jacobian's left-out terms matter most)."""
+    sim = transient(rho_inf=rho_inf)
+    for _ in sim.run(40):
+        pass
+    red, dt = sim._batched if sim._batched is not None else sim.reduction, sim.dt
+    p0, v0, a0, t = sim._p, sim.state.velocity, sim._a, sim.state.time + dt
+
+    def residual(p):
+        asm, f, _ = sim._assemble_tangent(p, t)
+        return sim._inertial_force(p, p0, v0, a0, t, red) + asm.elastic_force - f
+
+    p = p0 + dt * v0
+    asm, f, tangent = sim._assemble_tangent(p, t)
+    mats = sim._matrices(asm, f)
+    jacobian = sim._alpha.jacobian(mats.M, mats.D, tangent, dt)
+    r = residual(p)
+    dq = sim._exact_correction(red, jacobian, tangent, p, p0, v0, a0, t, r)
+    h, basis = 1e-6, np.eye(dq.size)
+    directions = [red.expand_velocity(e) for e in basis]
+    columns = [red.reduce_vector(residual(p + h * g) - residual(p - h * g)) / (2 * h)
+               for g in directions]  # fmt: skip
+    whole = np.array(columns).T
+    expected = np.linalg.solve(whole, -red.reduce_vector(r))
+    fast = np.linalg.solve(red.reduce_matrix(jacobian).toarray(), -red.reduce_vector(r))
+    error = np.abs(dq - expected).max() / np.abs(expected).max()
+    assert error < 1e-5, error  # measured 1.8e-7 (rho_inf 1), 2.0e-7 (0.5)
+    # the fast Jacobian's correction differs by 9e-3 and 4e-3 of it
+    assert np.abs(fast - expected).max() / np.abs(expected).max() > 100 * error
+
+
+def test_stiff_transient_at_t160_without_dissipation_gets_past_the_whip_newton_failed():
+    """Before: Newton failed at step 45 of 80 (the whip), with or without the left-out terms
+    (the whole Jacobian failed too: the solution is beyond Newton's reach from the step's
+    start). Now the steps of the whip take the whole Jacobian, step 45 is taken in halves,
+    and what stops the run is the monitor at step 46 (the step creates 7 % of the energy in
+    play): the scheme's own error at this dt (5.6 % of the motion at step 10, 13 % before
+    the whip, against a DOP853 reference), not Newton."""
+    sim = transient(rho_inf=1.0)
+    with pytest.raises(SimulationError, match="created energy") as info:
+        for _ in sim.run(80):
+            pass
+    assert info.value.step == 46 and "Newton" not in str(info.value)
+    assert sim.substeps > 0 and sim.rejected >= 1
+
+
+def test_stiff_transient_default_and_t640_complete():
+    """rho_inf = 0.8 at T/160 and rho_inf = 1 at T/640 (before: Newton failed at the whip)."""
+    for kw in ({"rho_inf": 0.8}, {"rho_inf": 1.0, "scale": 4}):
+        scale = kw.pop("scale", 1)
+        sim = transient(**kw)
+        if scale > 1:
+            sim = transient(dt=sim.dt / scale, **kw)
+        for _ in sim.run(80 * scale):
+            pass
+        assert sim.state.step == 80 * scale
+
+
+def test_smooth_release_keeps_the_fast_path(monkeypatch):
+    """Where Newton contracts quickly, no step takes the whole Jacobian or substeps."""
+    calls = []
+    original = Simulation._exact_correction
+
+    def counted(self, *args):
+        calls.append(self.state.step)
+        return original(self, *args)
+
+    monkeypatch.setattr(Simulation, "_exact_correction", counted)
+    start, period = release("fat")
+    sim = Simulation(start, MATERIAL, constraints=CONSTRAINTS, scheme="alpha", dt=period / 160)
+    for _ in sim.run(80):
+        pass
+    assert calls == [] and sim.substeps == sim.rejected == 0
