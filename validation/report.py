@@ -329,10 +329,11 @@ SECTIONS = (
                 Bound(50.0),
             ),
             Claim(
-                "Gauss default: at least 10 times fewer points than the FD default has nodes",
+                "Gauss default (K to its tolerance 1e-6): at least 2 times fewer points than "
+                "the FD default has nodes",
                 "smallest ratio",
                 lambda g: _smallest(r.fd["points"] / r.default["points"] for r in g.runs.values()),
-                Bound(10.0),
+                Bound(2.0),
             ),
             Claim(
                 "Gauss errors fall geometrically in the points per span q",

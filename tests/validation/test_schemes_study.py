@@ -61,10 +61,14 @@ def test_scheme_numbers(quick):
     assert s.smallest_alpha_order() >= 1.8
     assert s.smallest_spread_order() >= 1.8
     tr = s.transient
-    assert tr["peak"] > 5 * tr["omega_max"]  # the transient is stiff: omega_max grows
+    # the transient is stiff: omega_max grows (24x at its spike; sampled every 8 steps in
+    # quick mode, the samples catch at least 3x of it)
+    assert tr["peak"] > 3 * tr["omega_max"]
     rows = {r[0]: r for r in tr["rows"]}
-    # past the whip's Newton failure (step 45); the monitor refuses step 46
-    assert "created energy" in rows[schemes_study.LEAST_DISSIPATIVE][4]
+    # past the whip's old Newton failure (step 45): it completes, or the monitor stops it
+    # (which depends on the grid and round-off: the whip amplifies differences)
+    least = rows[schemes_study.LEAST_DISSIPATIVE][4]
+    assert least is None or ("created energy" in least and "Newton" not in least)
     assert "created energy" in rows["explicit (paper)"][4]  # refused, deliberately
     assert rows["alpha, rho_inf = 0.8 (default)"][4] is None
     assert all(r[3] >= 0 for r in s.cost) and s.cost_ratio > 0

@@ -148,12 +148,12 @@ def test_gauss_errors_fall_with_the_number_of_points(quick):
 #: ``default_grid`` of the study's curves, (points per knot span, nv): at least GAUSS_TOTAL = 20
 #: points along u, nv = 8 for the fat curve (max abs(r') / abs(c') = 0.876). The margins below
 #: are measured at these grids.
-DEFAULT_RULES = {
-    "bent cubic": (7, 4),
-    "bent quartic": (10, 4),
-    "fat cubic": (7, 8),
+DEFAULT_RULES = {  # the default grid's rule at its K tolerance 1e-6 (the heuristic's before)
+    "bent cubic": (10, 4),  # 7, 4
+    "bent quartic": (12, 4),  # 10, 4
+    "fat cubic": (16, 18),  # 7, 8
     "experiment-1 stroke": (4, 4),
-    "bench strand": (4, 4),
+    "bench strand": (6, 4),  # 4, 4
 }
 #: Smallest FD K error / Gauss default K error accepted (measured 126, 1932, 9.8, 1.1e5, 442).
 K_MARGINS = {
@@ -173,7 +173,7 @@ def test_gauss_default_against_the_fd_default(quick):
         nu, nv = grid.shape
         assert (r.default_q, r.default_nv) == (nu // r.spans, nv) == DEFAULT_RULES[name]
         assert r.default["label"] == f"{nu} x {nv} Gauss"
-        assert r.default["points"] == nu * nv < r.fd["points"] / 10
+        assert r.default["points"] == nu * nv < r.fd["points"] / 2
         assert r.default_on_ladder == (r.default_q == r.default_nv), name
         # Better than the FD default on every matrix and the force, by a measured margin.
         assert r.factor("K") > K_MARGINS[name], (name, r.factor("K"))
@@ -187,16 +187,16 @@ def test_gauss_default_against_the_fd_default(quick):
         e4 = r.errors["K"][r.qs.index(GAUSS_U)]
         if rule == (GAUSS_U, GAUSS_V):
             assert r.default["errors"]["K"] == pytest.approx(e4, rel=1e-12)
-        else:
+        elif name in ("bent cubic", "bent quartic", "fat cubic"):  # the heuristic added them
             assert r.factor_at(GAUSS_U) < 2, (name, r.factor_at(GAUSS_U))
             assert r.default["errors"]["K"] * 10 < e4, name
-    # The fat curve's default (7 x 8) is u-limited: twice nv changes little (measured 3.03e-3
-    # against 2.99e-3), twice the points per span cut K by 4 (7.66e-4).
+        else:  # 4 x 4 was far better than FD already: the K tolerance added the points
+            assert r.factor_at(GAUSS_U) > 100 and r.default["errors"]["K"] < e4, name
+    # The fat curve's default meets the K tolerance against the converged reference (the
+    # heuristic's 7 x 8 was u-limited at 3.0e-3); doubling either direction changes little.
     fat = g.runs["fat cubic"]
     e = fat.default["errors"]["K"]
-    assert fat.default_doubled["u"] < e / 3 and fat.default_doubled["v"] == pytest.approx(
-        e, rel=0.1
-    )
+    assert e < 1e-6 and fat.default_doubled["u"] < e and fat.default_doubled["v"] < 1.1 * e
     # The straight, constant-speed stroke: orders of magnitude better than the FD default.
     stroke = g.runs["experiment-1 stroke"]
     for key in ("M", "D", "K", "f"):
@@ -204,7 +204,7 @@ def test_gauss_default_against_the_fd_default(quick):
     # The texts follow the rule: no "4 x 4 default", the defaults named per curve.
     text = g.to_markdown()
     assert "4 x 4 default" not in text and gauss_study.rule_text() in text
-    assert "**default 7 per span x nv 4**" in text and "**4 (default)**" in text
+    assert "**default 10 per span x nv 4**" in text and "**4 (default)**" in text
 
 
 def test_gauss_study_curves_and_reference():
@@ -225,9 +225,9 @@ def test_gauss_study_curves_and_reference():
     # At 4 x 4 its error is the u-direction's: more points in v alone change nothing.
     e44, e48, e84 = (k_error(Grid.gauss(curve.knots, *qv)) for qv in ((4, 4), (4, 8), (8, 4)))
     assert e48 == pytest.approx(e44, rel=1e-3) and e84 < e44 / 100
-    # The default (3 spans: ceil(20 / 3) = 7 per span, nv 4) is the u-refined rule, and v is
-    # converged there too (measured 2.17e-5, 100 times below 4 x 4).
-    grid = default_grid(curve)
+    # The heuristic default (3 spans: ceil(20 / 3) = 7 per span, nv 4) is the u-refined rule,
+    # and v is converged there too (measured 2.17e-5, 100 times below 4 x 4).
+    grid = default_grid(curve, tolerance=None)  # the heuristic rule, before any check
     assert grid.shape == (21, 4)
     e_default = k_error(grid)
     assert e_default == pytest.approx(k_error(Grid.gauss(curve.knots, 7, 4)), rel=1e-12)
@@ -238,7 +238,7 @@ def test_gauss_study_curves_and_reference():
     fat = fat_curve()
     assert gauss_study.envelope_ratio(fat) == pytest.approx(fem.envelope_ratio(fat), rel=1e-6)
     assert envelope_ratio(fat) == pytest.approx(fem.envelope_ratio(fat), rel=1e-3)
-    assert default_grid(fat).shape == (21, 8)
+    assert default_grid(fat, tolerance=None).shape == (21, 8)  # the heuristic rule
 
 
 def test_geometric_rate_and_local_orders():
