@@ -34,6 +34,13 @@ GB = 1e9
 #: recorded step (the energy history in memory, JSON and the checkpoint), and a fixed part
 #: (the interpreter with numpy, scipy, numba and meshio).
 MEMORY_PER_DISK = 30_000
+#: The dense path's bytes per entry of a strand's (3N, 3N) matrix (M, D, K at two instants,
+#: the step's system and its temporaries) and per disk, measured on 10,000 and 100,000 hair
+#: strands of 8 disks (``benchmarks/bench_scale.py``).
+MEMORY_PER_DENSE_ENTRY = 56
+MEMORY_PER_DENSE_DISK = 2_000
+#: Most coordinates of a strand on the dense path (``ddbsc.assembly.plan.DENSE_MAX``).
+DENSE_MAX = 96
 MEMORY_PER_GRID_POINT = 1_500
 MEMORY_PER_EXPORT_POINT = 400
 MEMORY_PER_STEP = 300
@@ -144,7 +151,7 @@ def frame_count(steps: int, every: int) -> int:
     return steps // every + 1 + (1 if steps % every else 0)
 
 
-def _assembly_points(grid, curve: dict) -> int:
+def _assembly_points(grid, disks: int, degree: int) -> int:
     """Nodes of a curve's finite-difference grid (a Gauss grid's few points count as 0)."""
     from .scenes.gridspec import parse_grid
 
@@ -157,52 +164,86 @@ def _assembly_points(grid, curve: dict) -> int:
     first, second = spec.counts
     if spec.kind == "uniform":
         return first * second
-    spans = max(1, len(curve["disks"]) - int(curve.get("degree", 3)))  # aligned: per span
+    spans = max(1, disks - degree)  # aligned: per span
     return spans * (first + 1) * second
 
 
-def run_estimate(doc: dict, steps: int) -> Estimate:
+def curve_groups(doc: dict) -> list[tuple[int, int, int]]:
+    """``(count, disks, degree)`` of every ``[[curves]]`` entry and ``[[strands]]`` table of a
+    validated scene document (a curve is a count of 1), without building any curve."""
+    out = [(1, len(c["disks"]), int(c.get("degree", 3))) for c in doc.get("curves", [])]
+    out += [
+        (int(s["count"]), int(s.get("disks", 8)), int(s.get("degree", 3)))
+        for s in doc.get("strands", [])
+    ]
+    return out
+
+
+def strand_memory(disks: int, dense: bool = True) -> float:
+    """Bytes one strand of ``disks`` control disks holds while a run steps it.
+
+    On the dense path (a Gauss grid, at most ``DENSE_MAX`` coordinates: hair, grass) the
+    per-strand matrices, ``MEMORY_PER_DENSE_ENTRY`` bytes per entry of a (3N, 3N) matrix,
+    and ``MEMORY_PER_DENSE_DISK`` per disk (coordinates, states, point tables); otherwise
+    ``MEMORY_PER_DISK`` (banded sparse matrices and their LU).
+    """
+    if dense:
+        return MEMORY_PER_DENSE_ENTRY * (3 * disks) ** 2 + MEMORY_PER_DENSE_DISK * disks
+    return MEMORY_PER_DISK * disks
+
+
+def run_estimate(doc: dict, steps: int, strands: int | None = None) -> Estimate:
     """The cost of the run of a validated scene document.
 
     Parameters
     ----------
     doc : dict
-        Validated by :func:`ddbsc.scenes.schema.validate` (``curves``, ``simulation``,
-        ``output`` present).
+        Validated by :func:`ddbsc.scenes.schema.validate` (``simulation`` and ``output``
+        present, ``curves`` or ``strands``).
     steps : int
         Steps of the run (``simulation.steps`` or the duration's).
+    strands : int, optional
+        The memory of one process stepping at most this many curves at a time (a chunk
+        of a run on a Dask cluster, see :mod:`ddbsc.distributed`); default all of them.
     """
-    curves = doc["curves"]
-    disks = sum(len(c["disks"]) for c in curves)
+    groups = curve_groups(doc)
+    curves = sum(count for count, _, _ in groups)
+    disks = sum(count * n for count, n, _ in groups)
     nu, nv = doc["output"].get("grid") or DEFAULT_EXPORT_GRID
-    export_points = len(curves) * (nu * nv + 64)
-    grid_points = sum(_assembly_points(doc["simulation"].get("grid"), c) for c in curves)
+    export_points = curves * (nu * nv + 64)
+    grid = doc["simulation"].get("grid")
+    grid_points = sum(count * _assembly_points(grid, n, k) for count, n, k in groups)
     frames = frame_count(steps, doc["output"]["every"])
     per_frame = (
         OUTPUT_PER_REGION_POINT * export_points
-        + OUTPUT_PER_LINE_POINT * LINE_POINTS * len(curves)
+        + OUTPUT_PER_LINE_POINT * LINE_POINTS * curves
         + OUTPUT_PER_DISK * disks
     )
     output = frames * per_frame + OUTPUT_PER_STEP * (steps + 1)
+    gauss = _assembly_points(grid, 8, 3) == 0
+    engine = sum(count * strand_memory(n, gauss and 3 * n <= DENSE_MAX) for count, n, _ in groups)
+    share = 1.0 if strands is None or curves <= strands else strands / curves
     memory = (
         MEMORY_BASE
-        + MEMORY_PER_DISK * disks
-        + MEMORY_PER_GRID_POINT * grid_points
-        + MEMORY_PER_EXPORT_POINT * export_points
+        + share
+        * (engine + MEMORY_PER_GRID_POINT * grid_points + MEMORY_PER_EXPORT_POINT * export_points)
         + MEMORY_PER_STEP * (steps + 1)
     )
     return Estimate(frames, output, memory)
 
 
-def check_run(doc: dict, steps: int) -> Estimate:
+def check_run(doc: dict, steps: int, strands: int | None = None) -> Estimate:
     """Refuse a run past the frame, output or memory limit; return its estimate.
+
+    ``strands``: the memory is that of a process stepping at most this many curves (a
+    chunk of a run on a Dask cluster); default all of them.
 
     Raises
     ------
     LimitError
         Naming the estimate, the limit and its variable.
     """
-    estimate = run_estimate(doc, steps)
+    estimate = run_estimate(doc, steps, strands)
     check(
         FRAMES,
         estimate.frames,
@@ -219,7 +260,8 @@ def check_run(doc: dict, steps: int) -> Estimate:
         MEMORY,
         estimate.memory,
         "the run would need about {value} of memory",
-        "use fewer disks or curves, a coarser grid, or fewer steps",
+        "run it on a Dask cluster in chunks of strands (ddbsc run SCENE --scheduler ADDRESS "
+        "--chunk S), use fewer disks or curves, a coarser grid or output.grid, or fewer steps",
     )
     return estimate
 
@@ -235,6 +277,8 @@ __all__ = [
     "LimitError",
     "check",
     "check_run",
+    "curve_groups",
     "frame_count",
     "run_estimate",
+    "strand_memory",
 ]

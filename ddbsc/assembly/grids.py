@@ -200,12 +200,36 @@ def default_grid(curve) -> GaussGrid:
     """
     curves = (curve,) if isinstance(curve, DiskBSpline) else tuple(curve)
     n_spans = np.unique(curves[0].knots).size - 1
-    turn = max(span_turning(c) for c in curves)
+    if len(curves) > 1:
+        turn, ratio = _batch_measures(curves)
+    else:
+        turn, ratio = span_turning(curves[0]), envelope_ratio(curves[0])
     turning = min(GAUSS_MAX_U, math.ceil(GAUSS_PER_RADIAN * turn))
     per_span = max(GAUSS_U, -(-GAUSS_TOTAL // n_spans), turning)
-    ratio = max(envelope_ratio(c) for c in curves)
     nv = next(n for bound, n in GAUSS_V_STEPS if ratio < bound)
     return Grid.gauss(curves[0].knots, per_span, nv)
+
+
+def _batch_measures(curves, chunk: int = 4096) -> tuple[float, float]:
+    """The largest :func:`span_turning` and :func:`envelope_ratio` of curves on one knot
+    vector, on arrays of ``chunk`` curves at a time (a batch of 100,000 strands in seconds,
+    not minutes)."""
+    first = curves[0]
+    grid = finite_difference_grid(first)
+    start, ders = first.basis(grid.u, 2)  # (nu,), (nu, 3, k + 1)
+    active = start[:, None] + np.arange(first.degree + 1)
+    lengths = np.array([grid.u[b - 1] - grid.u[a] for a, b in grid.runs])
+    turn = ratio = 0.0
+    for lo in range(0, len(curves), chunk):
+        disks = np.stack([c.p.reshape(-1, 3) for c in curves[lo : lo + chunk]])
+        d = np.einsum("udj,sujk->sudk", ders, disks[:, active])  # (S, nu, 3, 3)
+        d1, d2 = d[:, :, 1, :2], d[:, :, 2, :2]
+        rate = np.abs(d1[..., 0] * d2[..., 1] - d1[..., 1] * d2[..., 0]) / np.sum(d1 * d1, -1)
+        runs = np.array([rate[:, a:b].max(axis=1) for a, b in grid.runs]).T  # (S, runs)
+        turn = max(turn, float((runs * lengths).max()))
+        speed = np.hypot(d1[..., 0], d1[..., 1])
+        ratio = max(ratio, float(np.max(np.abs(d[:, :, 1, 2]) / speed)))
+    return turn, ratio
 
 
 def span_turning(curve: DiskBSpline) -> float:

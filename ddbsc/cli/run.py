@@ -45,6 +45,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="DIR",
         help="continue the interrupted run in DIR from its last checkpoint (same SCENE, options)",
     )
+    parser.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run the curves in chunks as Dask tasks: a scheduler's address, or local[:N] "
+        "for a local cluster of N workers (2)",
+    )
+    parser.add_argument(
+        "--chunk",
+        type=int,
+        metavar="S",
+        help="curves per chunk (default 2048); without --scheduler the chunks run one after "
+        "another in this process",
+    )
 
 
 def run_scene(
@@ -81,7 +94,16 @@ def run(args: argparse.Namespace) -> int:
     from ..output.folder import safe_component
     from ..scenes import load_scene
 
-    scene = load_scene(args.scene, overrides(args))
+    chunked = args.scheduler is not None or args.chunk is not None
+    chunk = None
+    if chunked:  # the memory limit applies to one chunk
+        from ..distributed import DEFAULT_CHUNK
+
+        chunk = DEFAULT_CHUNK if args.chunk is None else args.chunk
+        if not 1 <= chunk <= 10**7:
+            error(f"--chunk must be a whole number from 1 to 10000000, got {chunk}")
+            return EXIT_USAGE
+    scene = load_scene(args.scene, overrides(args), chunk=chunk)
     if args.resume is not None:
         if args.output is not None and Path(args.output).resolve() != Path(args.resume).resolve():
             error(f"--resume {args.resume} and -o {args.output}: give one output folder")
@@ -96,6 +118,14 @@ def run(args: argparse.Namespace) -> int:
     except OSError as err:
         error(f"cannot create the output folder {outdir}: {err.strerror or err}")
         return EXIT_USAGE
+    if args.resume is not None and not chunked and (Path(args.resume) / "chunks.json").is_file():
+        error(
+            f"--resume {args.resume}: a run in chunks; resume it with its --chunk (and a "
+            "--scheduler, or none to run the chunks here)"
+        )
+        return EXIT_USAGE
+    if chunked:
+        return _run_chunked(args, scene, outdir, chunk)
     frames = []
     try:
         resume = {"resume": True} if args.resume is not None else {}
@@ -118,4 +148,50 @@ def run(args: argparse.Namespace) -> int:
     wall = sum(s["timings"]["wall_s"] for s in summaries)
     more = " more" if args.resume is not None else ""
     print(f"wrote {len(frames)}{more} frames of {scene.name} to {outdir} in {wall:.2f} s")
+    return EXIT_OK
+
+
+def _run_chunked(args: argparse.Namespace, scene, outdir: Path, chunk: int) -> int:
+    """``--scheduler`` / ``--chunk``: the scene in chunks of curves (:mod:`ddbsc.distributed`);
+    0 when every chunk completed, 1 when one failed (the others are kept)."""
+    import os
+
+    from ..distributed import parse_scheduler, partition, run_chunks
+
+    os.environ.setdefault("DASK_LOGGING__DISTRIBUTED", "error")
+    address, workers = parse_scheduler(args.scheduler)
+    n = len(partition(scene.runs[0], chunk)) if not scene.is_sweep else 0
+    where = address or (f"a local cluster of {workers} workers" if workers else "this process")
+    print(f"{scene.name}: {n} chunks of at most {chunk} curves on {where}", file=sys.stderr)
+
+    def report(r):
+        if r["status"] != "completed":
+            names = ", ".join(r["curves"][:4]) + (" ..." if len(r["curves"]) > 4 else "")
+            print(f"  FAILED  chunk {r['index']} ({names}): {r['error']}", file=sys.stderr)
+
+    try:
+        summary = run_chunks(
+            scene,
+            outdir,
+            source=args.scene,
+            overrides=overrides(args),
+            chunk=chunk,
+            scheduler=address,
+            n_workers=workers,
+            resume=args.resume is not None,
+            report=report,
+        )
+    except KeyboardInterrupt:
+        print(f"interrupted: the chunks' frames and checkpoints kept in {outdir}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except OSError as err:
+        error(f"cannot write to {outdir}: {err.strerror or err}")
+        return EXIT_USAGE
+    if summary["status"] != "completed":
+        error(f"{summary['message']} (the other chunks' output kept in {outdir})")
+        return EXIT_FAILED
+    print(
+        f"wrote {len(summary['frames'])} frames of {scene.name} in {n} chunks to {outdir} in "
+        f"{summary['timings']['wall_s']:.2f} s"
+    )
     return EXIT_OK

@@ -33,6 +33,10 @@ from .schema import SCENE, SchemaError, join, quote, validate
 BUILTIN_DIR = Path(__file__).resolve().parent
 DEFAULT_STEPS = 100
 MAX_STEPS = 10**7
+#: Most strands one simulation of a run steps (:meth:`Run.batches`): bigger batches gain
+#: nothing per strand (measured: the cost per strand of 4,000 equals that of 1,000 within
+#: the noise), their temporaries only take more memory.
+CHUNK = 2048
 
 
 # -- finding scenes -------------------------------------------------------------------------
@@ -105,6 +109,9 @@ class Run:
     source: str = ""
     rho_inf: float = 0.8
     rest: str | None = None
+    #: Grids given for batch groups (by :meth:`Body.batch_key`): a chunk of a distributed
+    #: run is assembled on the grid of its whole group (:meth:`subset`).
+    fixed_grids: dict = field(default_factory=dict)
 
     def simulations(self) -> list:
         """Fresh :class:`ddbsc.dynamics.simulation.Simulation` objects, one per body.
@@ -116,8 +123,16 @@ class Run:
         """
         return [self._simulation([i]) for i in range(len(self.bodies))]
 
-    def batches(self) -> list[tuple[object, list[int]]]:
+    def batches(self, chunk: int | None = None) -> list[tuple[object, list[int]]]:
         """Fresh simulations that step bodies sharing knots, degree and material together.
+
+        Parameters
+        ----------
+        chunk : int, optional
+            Most bodies one simulation steps (default :data:`CHUNK`): a larger group is
+            split into simulations of consecutive bodies, all on the grid of the whole
+            group, so that the temporaries of a step are bounded while the numbers stay
+            those of one batch (every strand's arithmetic is its own).
 
         Returns
         -------
@@ -125,16 +140,60 @@ class Run:
             Each simulation and the indices of the bodies it holds, in strand order; every
             body is in exactly one.
         """
+        from .build import build_grid
+
+        chunk = CHUNK if chunk is None else max(1, int(chunk))
+        out = []
+        for members in self.groups():
+            grid = self.fixed_grids.get(self.bodies[members[0]].batch_key())
+            if grid is None and len(members) > chunk:  # the most demanding strand's rule
+                try:
+                    grid = build_grid(self.grid, [self.bodies[i].curve for i in members])
+                except (DDBSCError, ValueError) as err:
+                    raise SceneError(f"{self.source}: curves: {err}") from None
+            for lo in range(0, len(members), chunk):
+                part = members[lo : lo + chunk]
+                out.append((self._simulation(part, grid), part))
+        return out
+
+    def groups(self) -> list[list[int]]:
+        """Indices of the bodies that can be stepped as one batch (:meth:`Body.batch_key`),
+        in order of their first body."""
         groups: dict[tuple, list[int]] = {}
         for i, body in enumerate(self.bodies):
             groups.setdefault(body.batch_key(), []).append(i)
-        return [(self._simulation(members), members) for members in groups.values()]
+        return list(groups.values())
 
-    def _simulation(self, members: list[int]):
+    def subset(self, members: list[int], grids: dict | None = None) -> Run:
+        """This run restricted to the bodies ``members`` (a chunk of a distributed run).
+
+        ``grids`` maps the index of a group's first body to that group's grid, so that a
+        chunk is assembled exactly as in the whole run (:meth:`grids`).
+        """
+        return dataclasses.replace(
+            self, bodies=[self.bodies[i] for i in members], fixed_grids=dict(grids or {})
+        )
+
+    def grids(self) -> dict:
+        """The grid of every batch group of more than one body, keyed by the group's
+        :meth:`Body.batch_key` (what :meth:`subset` needs to assemble a chunk like the whole
+        run)."""
+        from .build import build_grid
+
+        out = {}
+        for members in self.groups():
+            if len(members) > 1:
+                curves = [self.bodies[i].curve for i in members]
+                out[self.bodies[members[0]].batch_key()] = build_grid(self.grid, curves)
+        return out
+
+    def _simulation(self, members: list[int], grid=None):
         from ..dynamics.simulation import Simulation
         from .build import build_constraint, build_force, build_grid
 
         bodies = [self.bodies[i] for i in members]
+        if grid is None:
+            grid = self.fixed_grids.get(bodies[0].batch_key())
         try:
             per_body = []
             for body in bodies:
@@ -162,7 +221,7 @@ class Run:
                 dt=self.dt,
                 inertia=self.inertia,
                 mass=self.mass,
-                grid=build_grid(self.grid, curves),
+                grid=build_grid(self.grid, curves) if grid is None else grid,
             )
         except SceneError:
             raise
@@ -188,7 +247,9 @@ class Scene:
 
 
 # -- loading --------------------------------------------------------------------------------
-def load_scene(source: str | Path, overrides: dict | None = None) -> Scene:
+def load_scene(
+    source: str | Path, overrides: dict | None = None, chunk: int | None = None
+) -> Scene:
     """Load, validate and build a scene.
 
     Parameters
@@ -199,6 +260,9 @@ def load_scene(source: str | Path, overrides: dict | None = None) -> Scene:
         Key paths and values applied before validation, e.g. ``{"simulation.dt": 0.01,
         "simulation.steps": 5, "output.every": 1}``. Setting ``simulation.steps`` drops
         ``simulation.duration``.
+    chunk : int, optional
+        The run steps at most this many curves in one process (a run on a Dask cluster in
+        chunks, :mod:`ddbsc.distributed`): the memory limit applies to one chunk.
 
     Returns
     -------
@@ -244,7 +308,7 @@ def load_scene(source: str | Path, overrides: dict | None = None) -> Scene:
         for key, value in values.items():
             _set_path(doc, key, value, label)
         where = f" (sweep value {i}: {values})" if sweep else ""
-        runs.append(_build_run(doc, values, label, where))
+        runs.append(_build_run(doc, values, label, where, chunk))
     _distinct_labels(runs)
     meta = raw.get("scene", {})
     return Scene(
@@ -311,7 +375,7 @@ def _check_sweep(sweep, label: str) -> dict:
     return sweep
 
 
-def _build_run(doc: dict, values: dict, label: str, where: str) -> Run:
+def _build_run(doc: dict, values: dict, label: str, where: str, chunk: int | None = None) -> Run:
     try:
         doc = validate(doc, SCENE)
     except SchemaError as err:
@@ -326,16 +390,25 @@ def _build_run(doc: dict, values: dict, label: str, where: str) -> Run:
     if steps > MAX_STEPS:
         raise SceneError(f"{label}: simulation: {steps:.3g} steps, more than {MAX_STEPS}{where}")
     try:
-        limits.check_run(doc, steps)
+        limits.check_run(doc, steps, chunk)
     except limits.LimitError as err:
         raise SceneError(f"{label}: {err}{where}") from None
+    if "curves" not in doc and "strands" not in doc:
+        raise SceneError(
+            f"{label}: curves: missing required key (an array of tables; or grow strands with "
+            f"[[strands]]){where}"
+        )
+    tables = doc.get("curves", []) + doc.get("strands", [])
     if _all_zero(doc.get("material", {}).get("mu", 1.0)) and not any(
-        "mu" in c.get("material", {}) for c in doc["curves"]
+        "mu" in c.get("material", {}) for c in tables
     ):
         raise SceneError(f"{label}: material.mu: the mass density is zero everywhere{where}")
     bodies = [
-        _build_body(doc, c, f"curves[{i}]", label, where) for i, c in enumerate(doc["curves"])
+        _build_body(doc, c, f"curves[{i}]", label, where)
+        for i, c in enumerate(doc.get("curves", []))
     ]
+    for i, spec in enumerate(doc.get("strands", [])):
+        bodies += _grow_bodies(doc, spec, f"strands[{i}]", label, where)
     return Run(
         label=_run_label(values),
         values=values,
@@ -408,6 +481,77 @@ def _build_body(doc: dict, spec: dict, path: str, label: str, where: str) -> Bod
     except SchemaError as err:
         raise SceneError(f"{label}: {path}: {err}{where}") from None
     return body
+
+
+#: Keys of a ``[[strands]]`` table that are :func:`~ddbsc.scenes.hair.grow_strands`'s
+#: arguments of the same name.
+GROW_KEYS = (
+    "length",
+    "radius",
+    "disks",
+    "degree",
+    "direction",
+    "fan",
+    "direction_spread",
+    "length_spread",
+    "radius_spread",
+    "taper",
+    "bend",
+    "bend_spread",
+    "curl",
+    "curl_spread",
+    "waves",
+    "seed",
+)
+
+
+def _grow_bodies(doc: dict, spec: dict, path: str, label: str, where: str) -> list[Body]:
+    """The bodies of a ``[[strands]]`` table: one per strand, sharing one material and the
+    table's constraints and forces (checked once: every strand has the same disks)."""
+    from ..geometry.bspline import clamped_uniform_knots
+    from ..geometry.validity import StateCheck
+    from .build import check_references
+    from .hair import grow_strands
+
+    roots = {k: v for k, v in spec["roots"].items() if k != "jitter"}
+    try:
+        disks = grow_strands(
+            spec["count"],
+            roots=roots,
+            jitter=spec["roots"]["jitter"],
+            **{k: spec[k] for k in GROW_KEYS},
+        )
+        knots = clamped_uniform_knots(spec["disks"], spec["degree"])
+        # one vectorised check of every strand: exactly what DiskBSpline accepts
+        StateCheck(knots, spec["degree"], spec["count"]).check(disks.ravel())
+    except DDBSCError as err:
+        raise SceneError(f"{label}: {path}: {err}{where}") from None
+    material_spec = dict(doc.get("material", {})) | spec.get("material", {})
+    try:
+        material = build_material(material_spec, (float(knots[0]), float(knots[-1])))
+    except DDBSCError as err:
+        raise SceneError(f"{label}: {path}.material: {err}{where}") from None
+    constraints = list(doc.get("constraints", [])) + list(spec.get("constraints", []))
+    forces = list(doc.get("forces", [])) + list(spec.get("forces", []))
+    name = spec.get("name", path)
+    degree = spec["degree"]
+    bodies = [
+        Body(
+            f"{name}-{i}",
+            DiskBSpline.construct_fast(np.ascontiguousarray(d), degree, knots),
+            material,
+            constraints,
+            forces,
+            f"{path}[{i}]",
+            material_spec,
+        )
+        for i, d in enumerate(disks)
+    ]
+    try:
+        check_references(bodies[0])
+    except SchemaError as err:
+        raise SceneError(f"{label}: {path}: {err}{where}") from None
+    return bodies
 
 
 def density_function(spec, domain: tuple[float, float]):

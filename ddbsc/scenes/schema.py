@@ -470,6 +470,126 @@ CURVE = {
     "forces": Field("tables", table=FORCE, doc="forces on this curve, after the scene's"),
 }
 
+
+def _direction(x) -> str | None:
+    if x == "normal" or (_is_number(x) and _finite(x)):
+        return None
+    return f'must be an angle in degrees or "normal", got {_show(x)}'
+
+
+def _spread(x) -> str | None:
+    return None if _finite(x) and 0 <= x < 1 else f"must lie in [0, 1), got {_show(x)}"
+
+
+def _whole(minimum: int) -> Check:
+    return described(
+        lambda x: None if x >= minimum else f"must be >= {minimum}, got {x}",
+        f">= {minimum}",
+        minimum=minimum,
+    )
+
+
+described(_direction, 'degrees, or `"normal"`', oneOf=[{"type": "number"}, {"enum": ["normal"]}])
+described(_spread, "in [0, 1)", minimum=0, exclusiveMaximum=1)
+
+#: Where the roots of a ``[[strands]]`` table are (one of line, arc, box).
+ROOTS = {
+    "line": Field(
+        "list",
+        check=matrix(2),
+        doc="a polyline [[x, y], ...]: roots evenly spaced along it by arc length",
+    ),
+    "arc": Field(
+        "list",
+        check=numbers(5),
+        doc="[cx, cy, radius, from, to]: roots evenly spaced on the arc (angles in degrees)",
+    ),
+    "box": Field(
+        "list",
+        check=matrix(2),
+        doc="[[x0, y0], [x1, y1]]: roots uniformly at random in the rectangle, in order of x",
+    ),
+    "jitter": Field(
+        "number",
+        default=0.0,
+        check=nonnegative,
+        doc="random move of each root along a line or an arc, in +-jitter of the spacing",
+    ),
+}
+
+#: A ``[[strands]]`` table: strands grown procedurally (:func:`~ddbsc.scenes.hair.grow_strands`).
+STRANDS = {
+    "name": Field("str", doc="names of the strands: NAME-0, NAME-1, ... (default strands[k])"),
+    "count": Field("int", required=True, check=_whole(1), doc="number of strands"),
+    "disks": Field("int", default=8, check=_whole(2), doc="control disks per strand"),
+    "degree": Field("int", default=3, doc="degree of the B-spline basis"),
+    "roots": Field(
+        "table",
+        required=True,
+        table=ROOTS,
+        hint="a table with one of line, arc, box",
+        doc="where the strands grow from: one of line, arc, box",
+    ),
+    "length": Field("number", required=True, check=positive, doc="mean length of a strand"),
+    "radius": Field("number", required=True, check=positive, doc="radius at the root"),
+    "taper": Field(
+        "number",
+        default=1.0,
+        check=described(
+            lambda x: None if 0 < x <= 1 else f"must lie in (0, 1], got {_show(x)}",
+            "in (0, 1]",
+            exclusiveMinimum=0,
+            maximum=1,
+        ),
+        doc="tip radius over root radius",
+    ),
+    "direction": Field(
+        "any",
+        default=90.0,
+        check=_direction,
+        doc='growth direction at the root in degrees (90: up), or "normal" to the root line',
+        unit="deg",
+    ),
+    "fan": Field("number", default=0.0, doc="directions spread over the strands", unit="deg"),
+    "direction_spread": Field(
+        "number",
+        default=0.0,
+        check=nonnegative,
+        doc="random +- change of the direction",
+        unit="deg",
+    ),
+    "length_spread": Field(
+        "number", default=0.0, check=_spread, doc="random relative +- change of the length"
+    ),
+    "radius_spread": Field(
+        "number", default=0.0, check=_spread, doc="random relative +- change of the radius"
+    ),
+    "bend": Field(
+        "number", default=0.0, doc="turn of the tangent from root to tip (+: left)", unit="deg"
+    ),
+    "bend_spread": Field(
+        "number", default=0.0, check=nonnegative, doc="random +- change of the bend", unit="deg"
+    ),
+    "curl": Field(
+        "number",
+        default=0.0,
+        check=nonnegative,
+        doc="amplitude of a sideways wave growing from the root, relative to the length",
+    ),
+    "curl_spread": Field(
+        "number", default=0.0, check=_spread, doc="random relative +- change of the curl"
+    ),
+    "waves": Field("number", default=1.0, check=positive, doc="wave periods along a strand"),
+    "seed": Field(
+        "int", default=0, doc="seed of the random spreads: the same seed, the same strands"
+    ),
+    "material": Field("table", table=MATERIAL, doc="overrides of the scene material"),
+    "constraints": Field(
+        "tables", table=CONSTRAINT, doc="constraints of every strand, after the scene's"
+    ),
+    "forces": Field("tables", table=FORCE, doc="forces on every strand, after the scene's"),
+}
+
 SCENE = {
     "scene": Field(
         "table",
@@ -566,10 +686,15 @@ SCENE = {
     ),
     "curves": Field(
         "tables",
-        required=True,
         table=CURVE,
         check=described(lambda x: None if x else "empty", "at least one", minItems=1),
-        doc="the curves, each simulated on its own",
+        doc="the curves, each simulated on its own (a scene has curves, strands or both)",
+    ),
+    "strands": Field(
+        "tables",
+        table=STRANDS,
+        check=described(lambda x: None if x else "empty", "at least one", minItems=1),
+        doc="strands grown procedurally, many from a few lines (hair, fur, grass)",
     ),
     "constraints": Field("tables", table=CONSTRAINT, doc="applied to every curve"),
     "forces": Field("tables", table=FORCE, doc="applied to every curve"),

@@ -1,0 +1,511 @@
+"""One scene in chunks of strands, each chunk a task: on a Dask cluster, or in this process.
+
+``ddbsc run SCENE --scheduler ADDRESS | local[:WORKERS] [--chunk S]`` (and ``--chunk S``
+alone: the chunks one after another in this process) splits the scene's curves into
+chunks of at most ``S`` consecutive curves (:func:`partition`; curves coupled by a
+constraint would stay in one chunk: no constraint couples two curves today). Each chunk is
+run by the ordinary runner (:func:`ddbsc.scenes.runner.run_one`) as one
+``dask.distributed`` task into its own folder, with its own frames, checkpoint and
+summary; it is assembled on the grid of its whole batch group (:meth:`Run.grids`), so its
+numbers are those of the single-process run (the arithmetic of a strand is its own). A
+chunk that fails is reported with its curves; the others run on and are kept.
+
+Output (``DIR``)::
+
+    pieces/chunk-0000/ ...          one run folder per chunk (frames, summary, checkpoint)
+    frame_0000_region.vtm ...       each frame of each series: a multiblock over the pieces
+    region.pvd ... disks.pvd        ParaView collections of the .vtm frames
+    chunks.json                     the chunks: their curves, folders and status
+    summary.json                    energies summed over the chunks, status, failed chunks
+
+``--resume DIR`` resumes every chunk from its own checkpoint (completed chunks are kept).
+Needs the ``sweep`` extra for a cluster (``pip install "ddbsc[sweep]"``).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import time
+from collections.abc import Callable
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+from .errors import CheckpointError, DDBSCError, SceneError
+
+log = logging.getLogger(__name__)
+
+PIECES = "pieces"
+INDEX = "chunks.json"
+INDEX_FORMAT = 1
+#: Default chunk: strands of one task (about 0.1 s a step for 8-disk strands here).
+DEFAULT_CHUNK = 2048
+
+
+# -- chunks ---------------------------------------------------------------------------------
+def coupled(run) -> list[list[int]]:
+    """The bodies of ``run`` in units that must be stepped together, in body order.
+
+    A constraint or force table naming other curves (a ``curves`` key: none of today's
+    types has one) couples its body with those; every other body is a unit of its own.
+    """
+    names = {b.name: i for i, b in enumerate(run.bodies)}
+    parent = list(range(len(run.bodies)))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for i, body in enumerate(run.bodies):
+        for spec in (*body.constraints, *body.forces):
+            for other in spec.get("curves", []) if isinstance(spec, dict) else []:
+                if other in names:
+                    parent[root(names[other])] = root(i)
+    units: dict[int, list[int]] = {}
+    for i in range(len(run.bodies)):
+        units.setdefault(root(i), []).append(i)
+    return sorted(units.values(), key=lambda u: u[0])
+
+
+def partition(run, chunk: int) -> list[list[int]]:
+    """Chunks of at most ``chunk`` bodies (a larger coupled unit is one chunk), in order.
+
+    Raises
+    ------
+    SceneError
+        If ``chunk`` is not a whole number >= 1.
+    """
+    if not (isinstance(chunk, int) and not isinstance(chunk, bool) and chunk >= 1):
+        raise SceneError(f"--chunk must be a whole number >= 1, got {chunk!r}")
+    out: list[list[int]] = []
+    for unit in coupled(run):
+        if out and len(out[-1]) + len(unit) <= chunk:
+            out[-1].extend(unit)
+        else:
+            out.append(list(unit))
+    return out
+
+
+def chunk_dir(index: int) -> str:
+    """The folder of chunk ``index`` inside the output folder."""
+    return f"{PIECES}/chunk-{index:04d}"
+
+
+# -- one task -------------------------------------------------------------------------------
+def run_chunk(
+    source: str,
+    overrides: dict,
+    members: list[int],
+    grids: dict,
+    outdir: str,
+    resume: bool = False,
+    threads: int | None = None,
+) -> dict:
+    """Run the bodies ``members`` of a scene into ``outdir`` (a Dask task); never raises.
+
+    Returns
+    -------
+    dict
+        ``status`` (``completed``, ``failed`` or ``interrupted``), ``error``, ``wall_s`` and
+        ``steps_done``.
+    """
+    from .scenes import load_scene
+    from .scenes.runner import run_one
+
+    start = time.perf_counter()
+    record = {"status": "failed", "error": "", "steps_done": 0}
+    if threads is not None:
+        try:
+            import numba
+
+            numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+        except ImportError:  # pragma: no cover - numba is a core dependency
+            pass
+    try:
+        scene = load_scene(source, overrides, chunk=len(members))
+        run = scene.runs[0].subset(members, grids)
+        summary = run_one(scene, run, Path(outdir), progress=False, resume=resume)
+        record["status"] = summary["status"]
+    except KeyboardInterrupt:
+        record["status"] = "interrupted"
+        record["error"] = "interrupted"
+    except Exception as err:  # reported with the chunk's curves, never lost
+        record["error"] = (
+            str(err) if isinstance(err, DDBSCError) else f"{type(err).__name__}: {err}"
+        )
+    summary = _read_summary(Path(outdir))
+    if summary:
+        record["steps_done"] = len(summary.get("energies", {}).get("step", [])) - 1
+    record["wall_s"] = time.perf_counter() - start
+    return record
+
+
+def _read_summary(folder: Path) -> dict | None:
+    try:
+        return json.loads((folder / "summary.json").read_text())
+    except (OSError, ValueError):
+        return None
+
+
+# -- the run --------------------------------------------------------------------------------
+def parse_scheduler(text: str | None) -> tuple[str | None, int]:
+    """``"local"`` / ``"local:N"`` -> (None, N) (a new LocalCluster), an address -> (it, 0).
+
+    Raises
+    ------
+    SceneError
+        For ``local:`` without a whole number of workers from 1 to 64.
+    """
+    if text is None:
+        return None, 0
+    if text == "local" or text.startswith("local:"):
+        count = text.partition(":")[2] or "2"
+        if not (count.isdigit() and 1 <= int(count) <= 64):
+            raise SceneError(f"--scheduler {text}: local:N needs N workers from 1 to 64")
+        return None, int(count)
+    return text, 0
+
+
+def run_chunks(
+    scene,
+    outdir: str | Path,
+    *,
+    source: str,
+    overrides: dict | None = None,
+    chunk: int = DEFAULT_CHUNK,
+    scheduler: str | None = None,
+    n_workers: int = 0,
+    resume: bool = False,
+    client=None,
+    report: Callable[[dict], None] | None = None,
+) -> dict:
+    """Run ``scene`` in chunks of ``chunk`` curves and write the collections over them.
+
+    Parameters
+    ----------
+    scene : Scene
+        Loaded from ``source`` with ``overrides`` (every task loads it again).
+    outdir : path-like
+    source : str
+        The scene file or built-in name (the workers read it: a cluster needs a shared
+        file system, for the scene and the output folder).
+    overrides : dict, optional
+        The scene overrides (``--set``, ``--steps``, ...).
+    chunk : int
+        Most curves of a chunk.
+    scheduler : str, optional
+        Address of a running Dask scheduler.
+    n_workers : int
+        Without ``scheduler``: 0 runs the chunks one after another in this process, N > 0
+        on a new LocalCluster of N single-threaded workers.
+    resume : bool
+        Continue an interrupted run in ``outdir`` (same scene, options and chunk).
+    client : dask.distributed.Client, optional
+        Use this client (and leave it open).
+    report : callable, optional
+        Called with each chunk's record as it finishes.
+
+    Returns
+    -------
+    dict
+        The summary written to ``summary.json``.
+
+    Raises
+    ------
+    SceneError
+        For a sweep scene or a bad chunk.
+    CheckpointError
+        With ``resume``: no ``chunks.json``, or one of another scene or chunk.
+    FolderInUseError
+        If another process holds ``outdir``.
+    """
+    from .output.folder import FolderLock
+
+    if scene.is_sweep:
+        raise SceneError(f"{source}: a scene with a [sweep] table runs with ddbsc sweep")
+    run = scene.runs[0]
+    outdir = Path(outdir).resolve()
+    if resume and not outdir.is_dir():
+        raise CheckpointError(f"{outdir}: no such folder to resume")
+    outdir.mkdir(parents=True, exist_ok=True)
+    with FolderLock(outdir):
+        return _run_chunks(
+            scene, run, outdir, source, dict(overrides or {}), chunk, scheduler, n_workers,
+            resume, client, report,
+        )  # fmt: skip
+
+
+def _scene_digest(run, chunk: int) -> str:
+    from .scenes.runner import scene_hash
+
+    return f"{scene_hash(run)}:{chunk}"
+
+
+def _run_chunks(
+    scene, run, outdir, source, overrides, chunk, scheduler, n_workers, resume, client, report
+):
+    from .scenes.runner import CHECKPOINT, _clean
+
+    start = time.perf_counter()
+    chunks = partition(run, chunk)
+    digest = _scene_digest(run, chunk)
+    if resume:
+        try:
+            index = json.loads((outdir / INDEX).read_text())
+        except (OSError, ValueError):
+            raise CheckpointError(
+                f"{outdir}: no readable {INDEX}: not the output folder of a run in chunks "
+                "(resume it without --chunk and --scheduler)"
+            ) from None
+        if index.get("digest") != digest or [c.get("members") for c in index["chunks"]] != chunks:
+            raise CheckpointError(
+                f"{outdir / INDEX}: written for another scene, other options or another "
+                "--chunk; resume with the same scene, options and --chunk"
+            )
+    else:
+        _clean(outdir)
+        for name in _owned_collections(outdir):
+            name.unlink(missing_ok=True)
+    names = [b.name for b in run.bodies]
+    records = [
+        {
+            "index": k,
+            "dir": chunk_dir(k),
+            "curves": [names[i] for i in members],
+            "members": members,
+            "status": "pending",
+            "error": "",
+        }
+        for k, members in enumerate(chunks)
+    ]
+    todo = []
+    for rec in records:
+        folder = outdir / rec["dir"]
+        done = _read_summary(folder) if resume else None
+        if done and done.get("status") == "completed":
+            rec["status"] = "completed"
+            continue
+        todo.append((rec, resume and (folder / CHECKPOINT).is_file()))
+    write_index(outdir, scene, digest, chunk, records)
+    grids = run.grids()
+    threads = 1 if scheduler is None and n_workers > 0 else None
+    log.info(
+        "%s: %d curves in %d chunks of at most %d, %d to run, on %s",
+        scene.name,
+        len(names),
+        len(records),
+        chunk,
+        len(todo),
+        scheduler or (f"a local cluster of {n_workers} workers" if n_workers else "this process"),
+    )
+    last = [-math.inf]
+
+    def finished(rec: dict, result: dict) -> None:
+        rec.update(status=result["status"], error=result.get("error", ""))
+        rec["wall_s"] = result.get("wall_s")
+        if report is not None:
+            report(rec)
+        if time.perf_counter() - last[0] > 1.0:
+            write_collections(outdir, records)
+            write_index(outdir, scene, digest, chunk, records)
+            last[0] = time.perf_counter()
+
+    args = [(source, overrides, rec["members"], grids, str(outdir / rec["dir"])) for rec, _ in todo]
+    try:
+        if scheduler is None and n_workers == 0 and client is None:
+            for (rec, again), task in zip(todo, args, strict=True):
+                finished(rec, run_chunk(*task, resume=again))
+        else:
+            _on_dask(todo, args, scheduler, n_workers, client, threads, finished)
+    except KeyboardInterrupt:
+        for rec, _ in todo:
+            if rec["status"] == "pending":
+                rec["status"] = "interrupted"
+        _finish(outdir, scene, run, digest, chunk, records, start)
+        raise
+    return _finish(outdir, scene, run, digest, chunk, records, start)
+
+
+def _on_dask(todo, args, scheduler, n_workers, client, threads, finished) -> None:
+    from .sweep import _client
+
+    own = client is None
+    cluster = None
+    if own:
+        client, cluster = _client(scheduler, max(1, n_workers), True)
+    try:
+        from dask.distributed import as_completed
+
+        futures = {}
+        for (rec, again), task in zip(todo, args, strict=True):
+            future = client.submit(
+                run_chunk,
+                *task,
+                resume=again,
+                threads=threads,
+                key=f"ddbsc-chunk-{rec['index']}-{time.time_ns()}",
+                pure=False,
+            )
+            futures[future] = rec
+        for future in as_completed(futures):
+            rec = futures[future]
+            try:
+                result = future.result()
+            except Exception as err:  # the task itself was lost (worker died, cancelled)
+                result = {"status": "failed", "error": f"{type(err).__name__}: {err}"}
+            finished(rec, result)
+    finally:
+        if own:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+
+
+def _owned_collections(outdir: Path):
+    from .output.export import SERIES
+
+    for path in outdir.glob("frame_*_*.vtm"):
+        if path.stem.rsplit("_", 1)[-1] in SERIES:
+            yield path
+    for series in SERIES:
+        yield outdir / f"{series}.pvd"
+
+
+def write_index(outdir: Path, scene, digest: str, chunk: int, records: list[dict]) -> None:
+    """Write ``chunks.json``: the chunks, their curves, folders and status."""
+    from .output.export import write_json
+
+    write_json(
+        outdir / INDEX,
+        {
+            "format": INDEX_FORMAT,
+            "scene": scene.name,
+            "source": str(scene.source),
+            "digest": digest,
+            "chunk": chunk,
+            "chunks": records,
+        },
+    )
+
+
+def _pieces(outdir: Path, records: list[dict]) -> list[tuple[dict, list[dict]]]:
+    """Each chunk's record and its frames (from its summary; none if it wrote none)."""
+    out = []
+    for rec in records:
+        summary = _read_summary(outdir / rec["dir"]) or {}
+        out.append((rec, summary.get("frames", [])))
+    return out
+
+
+def write_collections(outdir: Path, records: list[dict]) -> list[dict]:
+    """Write every frame of every series as a ``.vtm`` over the chunks' pieces, and the
+    ``.pvd`` collections of them; return the frame records.
+
+    Frame k lists the chunks that wrote frame k (a failed chunk stops early); a frame no
+    chunk wrote is not listed.
+    """
+    from .output.export import SERIES, write_pvd, write_text
+
+    pieces = _pieces(outdir, records)
+    count = max((len(frames) for _, frames in pieces), default=0)
+    frames = []
+    for k in range(count):
+        having = [(rec, fr[k]) for rec, fr in pieces if len(fr) > k]
+        if not having:
+            continue
+        first = having[0][1]
+        files = {}
+        for series in SERIES:
+            name = f"frame_{k:04d}_{series}.vtm"
+            blocks = "\n".join(
+                f"    <DataSet index={quoteattr(str(i))} name={quoteattr(Path(rec['dir']).name)} "
+                f"file={quoteattr(rec['dir'] + '/' + frame['files'][series])}/>"
+                for i, (rec, frame) in enumerate(having)
+            )
+            write_text(
+                outdir / name,
+                '<?xml version="1.0"?>\n'
+                '<VTKFile type="vtkMultiBlockDataSet" version="1.0" byte_order="LittleEndian">\n'
+                f"  <vtkMultiBlockDataSet>\n{blocks}\n  </vtkMultiBlockDataSet>\n</VTKFile>\n",
+            )
+            files[series] = name
+        frames.append({"index": k, "step": first["step"], "time": first["time"], "files": files})
+    for series in SERIES:
+        write_pvd(outdir / f"{series}.pvd", [(f["time"], f["files"][series]) for f in frames])
+    return frames
+
+
+def _finish(outdir, scene, run, digest, chunk, records, start) -> dict:
+    """Write the collections, the index and the summary over the chunks."""
+    from .output.export import write_json
+
+    frames = write_collections(outdir, records)
+    write_index(outdir, scene, digest, chunk, records)
+    summaries = [_read_summary(outdir / rec["dir"]) or {} for rec in records]
+    histories = [s.get("energies", {}) for s in summaries]
+    keys = ("kinetic", "potential", "dissipated", "work", "total")
+    # the steps every chunk has recorded, summed over the chunks
+    common = min((len(h.get("step", [])) for h in histories), default=0)
+    energies = {"step": [], "time": []} | {k: [] for k in keys}
+    if common:
+        energies["step"] = histories[0]["step"][:common]
+        energies["time"] = histories[0]["time"][:common]
+        for key in keys:
+            energies[key] = [math.fsum(h[key][i] for h in histories) for i in range(common)]
+    failed = [r for r in records if r["status"] not in ("completed", "pending")]
+    status = "completed"
+    if any(r["status"] == "interrupted" for r in records):
+        status = "interrupted"
+    elif failed:
+        status = "failed"
+    message = "; ".join(
+        f"chunk {r['index']} ({_curve_list(r['curves'])}) {r['status']}: {r['error']}"
+        for r in failed
+    )
+    steps = [s.get("timings", {}).get("steps_s") or 0.0 for s in summaries]
+    summary = {
+        "scene": scene.name,
+        "description": scene.description,
+        "source": str(scene.source),
+        "status": status,
+        "message": message,
+        "chunk": chunk,
+        "chunks": [
+            {k: r.get(k) for k in ("index", "dir", "status", "error", "wall_s")}
+            | {"curves": len(r["curves"])}
+            for r in records
+        ],
+        "parameters": {"dt": run.dt, "steps": run.steps, "every": run.every},
+        "curves": [b.name for b in run.bodies],
+        "energy_note": "sums over all chunks (the steps every chunk has); total = kinetic + "
+        "potential",
+        "energies": energies,
+        "frames": frames,
+        "timings": {
+            "wall_s": time.perf_counter() - start,
+            "chunk_steps_s": steps,
+        },
+    }
+    write_json(outdir / "summary.json", summary)
+    return summary
+
+
+def _curve_list(names: list[str], most: int = 4) -> str:
+    """``"a, b, c and 97 more"``: the curves of a chunk, for one line."""
+    shown = ", ".join(names[:most])
+    return shown + (f" and {len(names) - most} more" if len(names) > most else "")
+
+
+__all__ = [
+    "DEFAULT_CHUNK",
+    "chunk_dir",
+    "coupled",
+    "parse_scheduler",
+    "partition",
+    "run_chunk",
+    "run_chunks",
+    "write_collections",
+]
