@@ -160,13 +160,16 @@ def simulation_numbers(out: dict) -> None:
 
 
 SCENES = {"experiment-1": 10, "experiment-2": 10, "bow": 8, "hair": 10, "helical-band": 5}
+#: Scenes recorded from a file of the tests: ``hair`` became a [[strands]] scene with a rest
+#: shape (issue 17); the paper's seven hand-drawn strands are recorded as they were.
+SOURCES = {"hair": Path(__file__).parent / "data" / "hair-fig8.toml"}
 
 
 def scene_numbers(out: dict) -> None:
     from ddbsc.scenes import load_scene
 
     for name, steps in SCENES.items():
-        run = load_scene(name).runs[0]
+        run = load_scene(SOURCES.get(name, name)).runs[0]
         for i, (sim, members) in enumerate(run.batches()):
             out[f"scene/{name}/{i}"] = np.concatenate([_final(sim, steps), members])
 

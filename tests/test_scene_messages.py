@@ -125,6 +125,33 @@ FULL = {
             "forces": copy.deepcopy(FORCES),
         }
     ],
+    "strands": [
+        {
+            "name": "s",
+            "count": 3,
+            "disks": 5,
+            "degree": 3,
+            "roots": {"line": [[0, 0], [1, 0]], "arc": [0, 0, 1, 0, 90], "box": [[0, 0], [1, 1]]}
+            | {"jitter": 0.1},
+            "length": 1.0,
+            "radius": 0.01,
+            "taper": 0.5,
+            "direction": 90,
+            "fan": 10,
+            "direction_spread": 5,
+            "length_spread": 0.1,
+            "radius_spread": 0.1,
+            "bend": 10,
+            "bend_spread": 5,
+            "curl": 0.1,
+            "curl_spread": 0.2,
+            "waves": 1.5,
+            "seed": 1,
+            "material": {"mu": 2},
+            "constraints": [{"type": "constant_radii"}],
+            "forces": [{"type": "gravity", "g": [0, -1]}],
+        }
+    ],
     "constraints": copy.deepcopy(CONSTRAINTS),
     "forces": copy.deepcopy(FORCES),
     "sweep": {"material.alpha": [1, 2]},
