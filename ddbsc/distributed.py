@@ -129,9 +129,8 @@ def run_chunk(
         run = scene.runs[0].subset(members, grids)
         summary = run_one(scene, run, Path(outdir), progress=False, resume=resume)
         record["status"] = summary["status"]
-    except KeyboardInterrupt:
-        record["status"] = "interrupted"
-        record["error"] = "interrupted"
+    except KeyboardInterrupt:  # Ctrl-C in this process: its summary says so; stop all
+        raise
     except Exception as err:  # reported with the chunk's curves, never lost
         record["error"] = (
             str(err) if isinstance(err, DDBSCError) else f"{type(err).__name__}: {err}"

@@ -481,7 +481,8 @@ class Simulation:
         if not (math.isfinite(energies[0]) and math.isfinite(energies[1])):
             raise self._fail(step, t, "non-finite energy")
         f_old = self._f
-        self._prev_matrices = self._matrices(self._asm, f_old)
+        if self.mass == "extrapolate":  # only it reads them (and they hold (3N)^2 a strand)
+            self._prev_matrices = self._matrices(self._asm, f_old)
         self._asm, self._f = asm, f_new
         dp = p_new - p
         dissipated = s.dissipated + float(dp @ (now.D @ dp)) / dt
@@ -676,8 +677,9 @@ class Simulation:
             if problem is not None:
                 raise CheckpointError(f"checkpoint holds an impossible curve: {problem}")
             self._a = a
-        self._asm, f_prev = self._assemble(p_prev, t - self.dt)
-        self._prev_matrices = self._matrices(self._asm, f_prev)
+        if self.mass == "extrapolate":
+            self._asm, f_prev = self._assemble(p_prev, t - self.dt)
+            self._prev_matrices = self._matrices(self._asm, f_prev)
         self._asm, self._f = self._assemble(q, t)
         self._q, self._p, self._p_prev, self._p_prev2 = q, p, p_prev, p_prev2
         self.state = self._make_state(int(step), float(t), p, v, float(dissipated), float(work))
