@@ -53,27 +53,18 @@ def peak_rss_mb() -> float:
     return peak / 2**20 if sys.platform == "darwin" else peak / 1024
 
 
-def strands_simulation(n: int, scheme: str = "implicit", **options):
+def strands_simulation(n: int, scheme: str = "implicit", curves=None, **options):
     """The benchmark scene: ``n`` clamped strands under gravity as one batched Simulation.
 
-    ``scheme`` and ``options`` (``rho_inf``, ...) go to :class:`Simulation`.
+    ``scheme`` and ``options`` (``rho_inf``, ``grid``, ...) go to :class:`Simulation`;
+    ``curves`` replaces the scene's strands (a chunk of them).
     """
     from .dynamics.constraints import ConstantRadii, FixDisks
     from .dynamics.forces import Gravity
     from .dynamics.simulation import Simulation
     from .material import Material
-    from .scenes.hair import hair_strands
 
-    curves = hair_strands(
-        n,
-        length=LENGTH,
-        disks=DISKS,
-        spread=0.5 if n > 1 else 0.0,
-        radius=RADIUS,
-        direction=0.0,
-        fan=30.0 if n > 1 else 0.0,
-        taper=1.0,
-    )
+    curves = _strand_curves(n) if curves is None else curves
     material = Material(**MATERIAL)
     return Simulation(
         curves,
@@ -83,6 +74,37 @@ def strands_simulation(n: int, scheme: str = "implicit", **options):
         scheme=scheme,
         dt=DT,
         **options,
+    )
+
+
+def strands_simulations(n: int, chunk: int | None = None, **options) -> list:
+    """The benchmark scene as simulations of at most ``chunk`` strands each (default: one
+    simulation), all on the grid of the whole batch, stepped one after another: what a run
+    does with a large batch (:meth:`ddbsc.scenes.loader.Run.batches`)."""
+    if chunk is None or n <= chunk:
+        return [strands_simulation(n, **options)]
+    from .assembly import default_grid
+
+    whole = _strand_curves(n)
+    grid = default_grid(whole)
+    return [
+        strands_simulation(n, curves=whole[lo : lo + chunk], grid=grid, **options)
+        for lo in range(0, n, chunk)
+    ]
+
+
+def _strand_curves(n: int):
+    from .scenes.hair import hair_strands
+
+    return hair_strands(
+        n,
+        length=LENGTH,
+        disks=DISKS,
+        spread=0.5 if n > 1 else 0.0,
+        radius=RADIUS,
+        direction=0.0,
+        fan=30.0 if n > 1 else 0.0,
+        taper=1.0,
     )
 
 
@@ -105,13 +127,25 @@ def _timed(step, repeats: int, steps: int | None, warmup: int, target_s: float) 
 
 
 def bench_strands(
-    n: int, repeats: int = 5, steps: int | None = None, warmup: int = 2, target_s: float = 0.3
+    n: int,
+    repeats: int = 5,
+    steps: int | None = None,
+    warmup: int = 2,
+    target_s: float = 0.3,
+    chunk: int | None = None,
 ) -> dict:
-    """Time the ddbsc scene; see the module docstring."""
+    """Time the ddbsc scene; see the module docstring. ``chunk``: step the strands as
+    simulations of at most that many (:func:`strands_simulations`)."""
     t0 = time.perf_counter()
-    sim = strands_simulation(n)
+    sims = strands_simulations(n, chunk)
+    sim = sims[0]
     setup = time.perf_counter() - t0
-    timing = _timed(sim.step, repeats, steps, warmup, target_s)
+
+    def step():
+        for s in sims:
+            s.step()
+
+    timing = _timed(step, repeats, steps, warmup, target_s)
     rate = timing["steps_per_second"]
     return {
         "strands": n,
@@ -127,6 +161,7 @@ def bench_strands(
         "steps_per_repeat": timing["steps"],
         "steps_taken": warmup + (steps is None) + timing["repeats"] * timing["steps"],
         "scene": f"{n} {'strand' if n == 1 else 'strands'} {SCENE}",
+        "chunks": len(sims),
     }
 
 
@@ -205,4 +240,10 @@ def pyelastica_strands(n: int, seconds: float = 3.0, elements: int = PYELASTICA_
     }
 
 
-__all__ = ["bench_strands", "peak_rss_mb", "pyelastica_strands", "strands_simulation"]
+__all__ = [
+    "bench_strands",
+    "peak_rss_mb",
+    "pyelastica_strands",
+    "strands_simulation",
+    "strands_simulations",
+]

@@ -31,6 +31,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--repeats", type=int, default=5, metavar="R", help="timed blocks (5)")
     parser.add_argument("--steps", type=int, metavar="K", help="steps per block (auto: ~0.3 s)")
     parser.add_argument("--warmup", type=int, default=2, metavar="W", help="untimed steps (2)")
+    parser.add_argument(
+        "--chunk", type=int, metavar="S", help="step the strands as simulations of S (one)"
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument(
         "--pyelastica",
@@ -68,13 +71,15 @@ def run(args: argparse.Namespace) -> int:
             f"bench: --pyelastica-seconds must be a number > 0 and <= {MAX_PYELASTICA_S}, "
             f"got {seconds}"
         )
+    if args.chunk is not None and not 1 <= args.chunk <= MAX_STRANDS:
+        raise DDBSCError(f"bench: --chunk must be 1 to {MAX_STRANDS}")
     limits.check(
         limits.MEMORY,
-        limits.MEMORY_BASE + limits.MEMORY_PER_DISK * DISKS * args.strands,
+        limits.MEMORY_BASE + limits.strand_memory(DISKS) * args.strands,
         f"bench: {args.strands} strands would need about {{value}} of memory",
         "time fewer strands",
     )
-    result = bench_strands(args.strands, args.repeats, args.steps, args.warmup)
+    result = bench_strands(args.strands, args.repeats, args.steps, args.warmup, chunk=args.chunk)
     pe = None
     if args.pyelastica == "auto":
         pe = pyelastica_strands(args.strands, seconds=args.pyelastica_seconds)
