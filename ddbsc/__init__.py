@@ -25,6 +25,7 @@ if TYPE_CHECKING:
         LinearConstraint,
         PinPoint,
         Reduction,
+        RigidPath,
         reduce,
     )
     from .dynamics.forces import (
@@ -54,6 +55,7 @@ if TYPE_CHECKING:
     from .geometry.curve import DiskBSpline
     from .geometry.region import outline, region_mesh
     from .material import Material
+    from .output.notebook import RunFolder
 
 #: Where each public name lives. They are imported when first asked for, so that
 #: ``import ddbsc.cli`` costs no numpy, scipy or numba: the command sets its signal
@@ -73,6 +75,7 @@ _WHERE = {
     "LinearConstraint": "dynamics.constraints",
     "PinPoint": "dynamics.constraints",
     "Reduction": "dynamics.constraints",
+    "RigidPath": "dynamics.constraints",
     "reduce": "dynamics.constraints",
     "DiskForce": "dynamics.forces",
     "Distributed": "dynamics.forces",
@@ -99,6 +102,7 @@ _WHERE = {
     "outline": "geometry.region",
     "region_mesh": "geometry.region",
     "Material": "material",
+    "RunFolder": "output.notebook",
 }
 
 
@@ -150,6 +154,8 @@ __all__ = [
     "PinPoint",
     "PointForce",
     "Reduction",
+    "RigidPath",
+    "RunFolder",
     "SceneError",
     "Simulation",
     "SimulationError",

@@ -46,12 +46,14 @@ MEMORY_PER_EXPORT_POINT = 400
 MEMORY_PER_STEP = 300
 MEMORY_BASE = 500e6
 
-#: Bytes written per frame: per exported region point, per outline and skeleton sample,
-#: per disk (a 48-point circle), and per recorded step of summary.json and the checkpoint.
-OUTPUT_PER_REGION_POINT = 80
-OUTPUT_PER_LINE_POINT = 30
-OUTPUT_PER_DISK = 750
+#: Bytes written per frame: per exported region point (raw float64 fields and the cells),
+#: per outline and skeleton sample, per disk (a vertex with its fields); and per step, the
+#: row of energies.csv: a fixed part and a part per curve (measured on the hair scene).
+OUTPUT_PER_REGION_POINT = 170
+OUTPUT_PER_LINE_POINT = 85
+OUTPUT_PER_DISK = 220
 OUTPUT_PER_STEP = 250
+OUTPUT_PER_CURVE_STEP = 90
 
 DEFAULT_EXPORT_GRID = (81, 21)
 LINE_POINTS = 200 + 200 + 64  # skeleton, outline, end caps
@@ -219,7 +221,7 @@ def run_estimate(doc: dict, steps: int, strands: int | None = None) -> Estimate:
         + OUTPUT_PER_LINE_POINT * LINE_POINTS * curves
         + OUTPUT_PER_DISK * disks
     )
-    output = frames * per_frame + OUTPUT_PER_STEP * (steps + 1)
+    output = frames * per_frame + (OUTPUT_PER_STEP + OUTPUT_PER_CURVE_STEP * curves) * (steps + 1)
     gauss = _assembly_points(grid, 8, 3) == 0
     engine = sum(count * strand_memory(n, gauss and 3 * n <= DENSE_MAX) for count, n, _ in groups)
     share = 1.0 if strands is None or curves <= strands else strands / curves

@@ -32,9 +32,10 @@ from ddbsc.scenes.runner import CHECKPOINT
 ROOT = Path(__file__).resolve().parents[1]
 SCALE = max(1, int(os.environ.get("DDBSC_FUZZ_SCALE", "1")))
 
-#: SCENE of test_resume (about 20 ms a frame), every step saved: 61 frames, about 3 s.
-STEPS = 60
-TEXT = SCENE.replace("steps = 300", f"steps = {STEPS}").replace("every = 5", "every = 1")
+#: SCENE of test_resume (about 2 ms a step), a frame every 25 steps: 61 frames, about 3 s.
+STEPS, EVERY = 1500, 25
+FRAMES = STEPS // EVERY + 1
+TEXT = SCENE.replace("steps = 300", f"steps = {STEPS}").replace("every = 5", f"every = {EVERY}")
 
 
 def default_sigint() -> None:
@@ -82,11 +83,13 @@ def assert_identical(reference: Path, out: Path) -> None:
     """The same final checkpoint entries and frames, to the last bit."""
     a, b = final_state(reference), final_state(out)
     for key in a:
-        if key.startswith(("batch", "energies", "frame")):
+        if key.startswith(("batch", "frame")):
             assert a[key].tobytes() == b[key].tobytes(), key
     ref = json.loads((reference / "summary.json").read_text())
     res = json.loads((out / "summary.json").read_text())
-    assert res["status"] == "completed" and res["energies"] == ref["energies"]
+    assert res["status"] == "completed" and res["final"] == ref["final"]
+    energies = [(d / "energies.csv").read_bytes() for d in (reference, out)]
+    assert energies[0] == energies[1]
     assert (reference / "frame_0060_region.vtu").read_bytes() == (
         out / "frame_0060_region.vtu"
     ).read_bytes()
@@ -105,7 +108,7 @@ def test_a_second_run_into_a_held_folder_is_refused_naming_the_holder(scene, tmp
     assert f"in use by process {first.pid}" in err and "scene.toml" in err
     _, err = first.communicate(timeout=120)
     assert first.returncode == 0, err
-    assert assert_complete(out) == STEPS + 1
+    assert assert_complete(out) == FRAMES
     summary = json.loads((out / "summary.json").read_text())
     assert summary["scene"] == "resume-test" and summary["status"] == "completed"
     assert not (out / ".ddbsc.holder.json").exists()
@@ -176,7 +179,7 @@ def test_a_full_disk_keeps_the_finished_frames(small_disk, tmp_path, reference):
     assert proc.returncode == 2, err
     assert err.count("\n") == 1 and "No space left on device" in err and "Traceback" not in err
     frames = assert_complete(out)  # every listed frame is whole
-    assert 1 <= frames < STEPS + 1
+    assert 1 <= frames < FRAMES
     assert not [p for p in out.iterdir() if p.name.endswith(".tmp")]
     # with room again, the run is resumed from its checkpoint, or refused if it had none
     moved = tmp_path / "moved"
@@ -217,7 +220,7 @@ def test_signals_at_random_moments(scene, tmp_path, reference):
             summary = json.loads((out / "summary.json").read_text())
             assert summary["status"] == "interrupted", what
             listed = frames_listed(out)
-            assert len(summary["frames"]) == listed, what
+            assert summary["frames"]["count"] == listed, what
         resumed = start("run", "scene.toml", "--resume", "out", "-q", cwd=cwd)
         _, err = resumed.communicate(timeout=120)
         assert resumed.returncode in (0, 2), (what, err)
@@ -239,11 +242,12 @@ def test_double_ctrl_c_still_leaves_a_true_summary(scene, tmp_path):
     assert proc.returncode == 130 and "Traceback" not in err, err
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "interrupted"
-    assert len(summary["frames"]) == frames_listed(out) == assert_complete(out)
+    count = summary["frames"]["count"]
+    assert count == frames_listed(out) == assert_complete(out)
     # the checkpoint is that of the last frame saved before the signal (or of one before:
     # a resume recomputes the frames after it)
     with np.load(out / CHECKPOINT) as data:
-        assert len(summary["frames"]) - 1 <= len(data["frame_steps"]) <= len(summary["frames"])
+        assert count - 1 <= len(data["frame_steps"]) <= count
 
 
 @pytest.mark.parametrize("delay", [0.3, 0.6, 1.2])
@@ -252,7 +256,7 @@ def test_ctrl_c_during_start_up(delay, tmp_path):
 
     (In the first tenth of a second or so the interpreter itself is still starting: its
     site imports are out of ddbsc's reach.)"""
-    proc = start("run", "experiment-1", "-o", tmp_path / "out", "-q")
+    proc = start("run", "experiment-1", "-o", tmp_path / "out", "-q", "--steps", "5000")
     time.sleep(delay)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
@@ -445,15 +449,19 @@ def test_resume_is_bit_identical_for_every_scheme(scheme, tmp_path):
     if scheme == "explicit":
         text = text.replace("dt = 0.008", "dt = 0.0005")
     path = tmp_path / "scene.toml"
-    path.write_text(text.replace(f"steps = {STEPS}", "steps = 12"))
+    path.write_text(
+        text.replace(f"steps = {STEPS}", "steps = 12").replace(f"every = {EVERY}", "every = 1")
+    )
     run_scene(load_scene(path), tmp_path / "reference", progress=False)
 
     def stop(frame):
         if frame["index"] == 5:
             raise KeyboardInterrupt
 
-    with pytest.raises(KeyboardInterrupt):
-        run_scene(load_scene(path), tmp_path / "out", progress=False, on_frame=stop)
+    with pytest.raises(KeyboardInterrupt):  # inline: on_frame comes with each frame
+        run_scene(
+            load_scene(path), tmp_path / "out", progress=False, on_frame=stop, writer="inline"
+        )
     run_scene(load_scene(path), tmp_path / "out", progress=False, resume=True)
     a, b = final_state(tmp_path / "reference"), final_state(tmp_path / "out")
     assert a.keys() == b.keys()

@@ -95,7 +95,7 @@ def test_frame_count_is_the_runners(steps, every, frames, tmp_path):
     assert limits.frame_count(steps, every) == frames
     scene = load_scene("experiment-1", {"simulation.steps": steps, "output.every": every})
     summary = run_scene(scene, tmp_path, progress=False)[0]
-    assert len(summary["frames"]) == frames
+    assert summary["frames"]["count"] == frames
 
 
 def test_the_estimates_bound_a_real_run(tmp_path):

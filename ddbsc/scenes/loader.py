@@ -109,6 +109,8 @@ class Run:
     source: str = ""
     rho_inf: float = 0.8
     rest: str | None = None
+    tolerance: float | None = None
+    monitor: bool = True
     #: Grids given for batch groups (by :meth:`Body.batch_key`): a chunk of a distributed
     #: run is assembled on the grid of its whole group (:meth:`subset`).
     fixed_grids: dict = field(default_factory=dict)
@@ -219,6 +221,8 @@ class Run:
                 rho_inf=self.rho_inf,
                 rest=self.rest,
                 dt=self.dt,
+                tolerance=self.tolerance,
+                monitor=self.monitor,
                 inertia=self.inertia,
                 mass=self.mass,
                 grid=build_grid(self.grid, curves) if grid is None else grid,
@@ -382,6 +386,11 @@ def _build_run(doc: dict, values: dict, label: str, where: str, chunk: int | Non
         raise SceneError(f"{label}: {err}{where}") from None
     sim, out = doc["simulation"], doc["output"]
     dt = sim["dt"]
+    if "tolerance" in sim and sim["scheme"] == "explicit":
+        raise SceneError(
+            f"{label}: simulation.tolerance: adaptive substeps are for the schemes implicit "
+            f"and alpha (the explicit step is bounded by stability){where}"
+        )
     if "steps" in sim and "duration" in sim:
         raise SceneError(f"{label}: simulation: give steps or duration, not both{where}")
     steps = sim.get("steps") or (
@@ -422,6 +431,8 @@ def _build_run(doc: dict, values: dict, label: str, where: str, chunk: int | Non
         mass=sim["mass"],
         rho_inf=float(sim["rho_inf"]),
         rest=sim.get("rest"),
+        tolerance=sim.get("tolerance"),
+        monitor=sim["monitor"],
         grid=parse_grid(sim["grid"]),
         export_grid=tuple(out["grid"]) if "grid" in out else None,
         source=label,

@@ -3,18 +3,28 @@
 Output of one run (``outdir``)::
 
     frame_0000_region.vtu ... frame_0000_disks.vtu   one file per series and saved frame
-    region.pvd outline.pvd skeleton.pvd disks.pvd    ParaView collections (completed frames)
-    summary.json                                     energies, parameters, timings, versions
+    run.pvd                                          ParaView collection of every series
+    region.pvd outline.pvd skeleton.pvd disks.pvd    ParaView collections, one per series
+    energies.csv                                     energies, one row per step
+    summary.json                                     parameters, final energies, timings
     checkpoint.npz                                   state at the last saved frame (resume)
+
+(:mod:`ddbsc.output.meshes` describes the meshes and their fields,
+:mod:`ddbsc.output.energies` the columns of ``energies.csv``.) The files are written by
+:mod:`ddbsc.output.writer`, in a process of its own where it can: the stepping loop hands
+each frame over and goes on.
 
 A sweep writes one such folder per value, named by the value (``alpha=40``), and a
 ``sweep.json`` listing them.
 
-``checkpoint.npz`` is rewritten (atomically) after every saved frame. It holds
-:meth:`~ddbsc.Simulation.checkpoint` of every simulation (batch), the step, the frame list,
-the energies so far and a hash of the run's validated scene document, so that
-``run_scene(..., resume=True)`` (``ddbsc run SCENE --resume DIR``) continues an interrupted
-run and ends with the same files and the same final state as an uninterrupted one.
+``checkpoint.npz`` is rewritten (atomically) with a saved frame at most every
+:data:`CHECKPOINT_EVERY_S`, and when the run ends however it ends (completed, failed,
+interrupted), after the frames and energy rows before it. It holds
+:meth:`~ddbsc.Simulation.checkpoint` of every simulation (batch), the step, the frame
+list and a hash of the run's validated scene document, so that ``run_scene(...,
+resume=True)`` (``ddbsc run SCENE --resume DIR``) continues an interrupted run (from the
+checkpoint's frames and the rows of ``energies.csv`` up to its step) and ends with the
+same files and the same final state as an uninterrupted one.
 """
 
 from __future__ import annotations
@@ -40,7 +50,7 @@ import numpy as np
 
 from ..errors import CheckpointError, Terminated
 from ..limits import frame_count
-from ..output.export import SERIES, FrameWriter, atomic_write, json_default, write_json
+from ..output.export import COLLECTION, SERIES, json_default, write_collections, write_json
 from ..output.folder import HOLDER, FolderLock, is_temporary, safe_component
 from .gridspec import grid_record
 from .loader import Run, Scene
@@ -49,18 +59,19 @@ ENERGIES = ("kinetic", "potential", "dissipated", "work")
 
 log = logging.getLogger(__name__)
 
-#: Seconds between rewrites of ``summary.json`` while a run goes on (it is always written
-#: when the run completes, fails or is interrupted).
-SUMMARY_EVERY_S = 2.0
+#: Seconds between rewrites of ``summary.json`` with a checkpoint while a run goes on (it is
+#: always written when the run completes, fails or is interrupted).
+SUMMARY_EVERY_S = 1.0
+#: Seconds between checkpoints while a run goes on: the state of every saved frame is kept,
+#: and written at most this often (replacing a file is the slowest part of writing a frame)
+#: and when the run ends, however it ends. A killed run resumes from at most this far back.
+CHECKPOINT_EVERY_S = 0.5
 
 CHECKPOINT = "checkpoint.npz"
-CHECKPOINT_FORMAT = 2
-
-#: ``summary.json`` and ``checkpoint.npz`` grow with the run; each is rewritten only when
-#: this many times its last write's duration has passed since, so that writing them costs
-#: at most about 1/RATIO of the run however long it gets (short runs write the checkpoint
-#: with every frame).
-REWRITE_RATIO = 20
+#: 3: the energies moved to ``energies.csv`` (2 held them, every step, with a digest).
+CHECKPOINT_FORMAT = 3
+#: Version of the layout of ``summary.json``.
+SUMMARY_FORMAT = 2
 
 
 class Progress:
@@ -152,7 +163,13 @@ def versions() -> dict:
 RUN_FILES = ("summary.json", CHECKPOINT, "energies.csv", HOLDER)
 FRAME_FILE = re.compile(rf"frame_(\d{{4,}})_({'|'.join(SERIES)})\.vtu")
 OWNED = re.compile(
-    "|".join([FRAME_FILE.pattern, *(rf"{s}\.pvd" for s in SERIES), *map(re.escape, RUN_FILES)])
+    "|".join(
+        [
+            FRAME_FILE.pattern,
+            *(rf"{s}\.pvd" for s in SERIES),
+            *map(re.escape, (COLLECTION, *RUN_FILES)),
+        ]
+    )
 )
 
 
@@ -173,6 +190,7 @@ def _clean(outdir: Path, keep: int = 0) -> None:
     if not keep:
         for series in SERIES:
             (outdir / f"{series}.pvd").unlink(missing_ok=True)
+        (outdir / COLLECTION).unlink(missing_ok=True)
         (outdir / CHECKPOINT).unlink(missing_ok=True)
 
 
@@ -194,41 +212,24 @@ def _digest(arrays: dict[str, np.ndarray]) -> str:
     return h.hexdigest()
 
 
-def checkpoint_arrays(run: Run, saved: list[dict], step: int, frames, energies) -> dict:
-    """The entries of a checkpoint at ``step`` (``saved``: ``Simulation.checkpoint()`` each),
-    with their digest (see the module docstring)."""
+def checkpoint_arrays(digest: str, saved: list[dict], step: int, frames) -> dict:
+    """The entries of a checkpoint at ``step``, with their digest (see the module
+    docstring): ``digest`` is :func:`scene_hash` of the run, ``saved`` the
+    :meth:`~ddbsc.Simulation.checkpoint` of each simulation, ``frames`` (step, time) pairs.
+    The writer (:meth:`ddbsc.output.writer.RunWriter.checkpoint`) writes them."""
     arrays = {
         "format": np.array(CHECKPOINT_FORMAT),
-        "scene_hash": np.array(scene_hash(run)),
+        "scene_hash": np.array(digest),
         "step": np.array(int(step)),
         "batches": np.array(len(saved)),
         # binary arrays, not JSON: cheap to write, and exact
-        "frame_steps": np.array([f["step"] for f in frames], dtype=np.int64),
-        "frame_times": np.array([f["time"] for f in frames], dtype=float),
-    }
-    arrays |= {
-        f"energies.{key}": np.array(values, dtype=np.int64 if key == "step" else float)
-        for key, values in energies.items()
+        "frame_steps": np.array([f[0] for f in frames], dtype=np.int64),
+        "frame_times": np.array([f[1] for f in frames], dtype=float),
     }
     for i, checkpoint in enumerate(saved):
         arrays |= {f"batch{i}.{key}": value for key, value in checkpoint.items()}
     arrays["digest"] = np.array(_digest(arrays))
     return arrays
-
-
-def write_checkpoint(path: Path, run: Run, sims, step: int, frames, energies) -> Path:
-    """Atomically write the checkpoint of a run at ``step`` (see the module docstring)."""
-    return _write_arrays(
-        path, checkpoint_arrays(run, [sim.checkpoint() for sim in sims], step, frames, energies)
-    )
-
-
-def _write_arrays(path: Path, arrays: dict) -> Path:
-    def write(tmp):
-        with open(tmp, "wb") as fh:
-            np.savez(fh, **arrays)
-
-    return atomic_write(path, write)
 
 
 #: Room for an ``.npy`` header (numpy writes 128 bytes for these arrays).
@@ -246,7 +247,6 @@ def _entry_bounds(run: Run, batches: list[dict[str, int]]) -> dict[str, int]:
     frames = frame_count(run.steps, run.every)
     bounds = {"format": 1, "scene_hash": 1, "digest": 1, "step": 1, "batches": 1}
     bounds |= {"frame_steps": frames, "frame_times": frames}
-    bounds |= {f"energies.{key}": run.steps + 1 for key in ("step", "time", "total", *ENERGIES)}
     for i, layout in enumerate(batches):
         bounds |= {f"batch{i}.{key}": size for key, size in layout.items()}
     return bounds
@@ -306,8 +306,8 @@ def read_checkpoint(path: Path, run: Run, batches: list[dict[str, int]] | None =
     Returns
     -------
     dict
-        ``step`` (int), ``frames`` (list of frame records), ``energies`` (dict of lists) and
-        ``batches`` (one dict of arrays per simulation, for :meth:`Simulation.restore`).
+        ``step`` (int), ``frames`` (list of frame records) and ``batches`` (one dict of
+        arrays per simulation, for :meth:`Simulation.restore`).
 
     Raises
     ------
@@ -347,15 +347,7 @@ def read_checkpoint(path: Path, run: Run, batches: list[dict[str, int]] | None =
             }
             for i, (step, t) in enumerate(zip(steps, times, strict=True))
         ]
-        energies = {}
-        for key in ("step", "time", "total", *ENERGIES):
-            values = contents[f"energies.{key}"]
-            if values.ndim != 1:
-                raise ValueError(f"energies.{key} has shape {values.shape}, expected (steps,)")
-            energies[key] = values.tolist()
-        if len({len(v) for v in energies.values()}) != 1:
-            raise ValueError("energy lists of different lengths")
-        out = {"step": int(contents["step"]), "frames": frames, "energies": energies}
+        out = {"step": int(contents["step"]), "frames": frames}
         n = int(contents["batches"])
         if n != len(batches):
             raise ValueError(f"{n} simulations saved, the scene has {len(batches)}")
@@ -385,12 +377,10 @@ def read_checkpoint(path: Path, run: Run, batches: list[dict[str, int]] | None =
 
 def _inconsistency(checkpoint: dict, folder: Path) -> str | None:
     """What makes a checkpoint disagree with itself or with its folder, or None."""
-    step, frames, energies = checkpoint["step"], checkpoint["frames"], checkpoint["energies"]
+    step, frames = checkpoint["step"], checkpoint["frames"]
     if step < 0:
         return f"negative step {step}"
-    if len(energies["step"]) != step + 1:
-        return f"{len(energies['step'])} energy records for {step + 1} states"
-    times = [f["time"] for f in frames] + energies["time"]
+    times = [f["time"] for f in frames]
     if not all(np.isfinite(times)):
         return "non-finite times"
     frame_steps = [f["step"] for f in frames]
@@ -411,6 +401,7 @@ def run_scene(
     progress: bool | None = False,
     on_frame: Callable[[dict], None] | None = None,
     resume: bool = False,
+    writer: str = "auto",
 ) -> list[dict]:
     """Run every run of a scene and write its output.
 
@@ -429,6 +420,9 @@ def run_scene(
         Continue an interrupted run in ``outdir`` from its ``checkpoint.npz`` (the frames
         written so far are kept). Runs of a sweep that had not started yet start from the
         beginning, completed ones are kept as they are.
+    writer : {"auto", "background", "inline"}
+        Where the files are written (:func:`ddbsc.output.writer.open_output`): ``"auto"``
+        in a writer process where one can be started, otherwise in this one.
 
     Returns
     -------
@@ -451,7 +445,13 @@ def run_scene(
     if not scene.is_sweep:
         return [
             run_one(
-                scene, scene.runs[0], outdir, progress=progress, on_frame=on_frame, resume=resume
+                scene,
+                scene.runs[0],
+                outdir,
+                progress=progress,
+                on_frame=on_frame,
+                resume=resume,
+                writer=writer,
             )
         ]
     with FolderLock(outdir):
@@ -478,9 +478,42 @@ def run_scene(
                 progress=progress,
                 on_frame=on_frame,
                 resume=resume and (outdir / d / CHECKPOINT).is_file(),
+                writer=writer,
             )
             for run, d in zip(scene.runs, dirs, strict=True)
         ]
+
+
+def _spare_a_core(writer_process: bool) -> int | None:
+    """With a writer process, one numba thread fewer for the stepping (returns the number to
+    restore, or None): its kernels' threads wait for each other, and with the writer on one
+    of their cores every step is slowed (measured: 15 times on two cores), while a core of
+    its own costs the stepping little. The numbers stay the same: each strand's sums are a
+    single thread's at any thread count."""
+    if not writer_process:
+        return None
+    try:
+        import numba
+
+        n = numba.get_num_threads()
+        if n <= 1:
+            return None
+        numba.set_num_threads(n - 1)
+        return n
+    except Exception:  # pragma: no cover - no numba threading layer
+        return None
+
+
+def _restore_threads(n: int | None) -> None:
+    if n is not None:
+        import numba
+
+        numba.set_num_threads(n)
+
+
+def _colors(run: Run) -> list[str | None]:
+    """The ``color`` of each curve of the scene document (None where not given)."""
+    return [c.get("color") for c in run.document.get("curves", [])]
 
 
 def run_one(
@@ -491,6 +524,7 @@ def run_one(
     progress: bool | None = False,
     on_frame: Callable[[dict], None] | None = None,
     resume: bool = False,
+    writer: str = "auto",
 ) -> dict:
     """Run one simulation of a scene into ``outdir``; see :func:`run_scene`.
 
@@ -505,15 +539,33 @@ def run_one(
     start = time.perf_counter()
     outdir.mkdir(parents=True, exist_ok=True)
     with FolderLock(outdir):
-        return _run_one(scene, run, outdir, start, progress, on_frame, resume)
+        return _run_one(scene, run, outdir, start, progress, on_frame, resume, writer)
 
 
-def _run_one(scene, run, outdir, start, progress, on_frame, resume) -> dict:
+def _run_one(scene, run, outdir, start, progress, on_frame, resume, writer) -> dict:
     from ..dynamics.simulation import HINT
     from ..errors import CurveError, SimulationError
+    from ..output.energies import FILE as ENERGIES_FILE
+    from ..output.energies import CurveEnergies, truncate_energies
+    from ..output.meshes import REGION_GRID, FrameGeometry
+    from ..output.writer import ROWS_EVERY, WriterConfig, open_output, pack_rows
 
     batches = run.batches()
     sims = [sim for sim, _ in batches]
+    order = [i for _, members in batches for i in members]
+    inverse = np.argsort(order)  # body order -> strand position
+
+    def per_curve(arrays):
+        """(S 3N,) arrays of the batches -> one (N, 3) array per body, in body order."""
+        strands = [
+            q.reshape(-1, 3)
+            for a, sim in zip(arrays, sims, strict=True)
+            for q in a.reshape(sim.n_strands, -1)
+        ]
+        return [strands[j] for j in inverse]
+
+    # The reference of displacement and stretch: the initial state (before a restore).
+    initial = per_curve([sim.state.p for sim in sims])
     checkpoint = None
     if resume:
         checkpoint = read_checkpoint(outdir / CHECKPOINT, run, layouts(sims))
@@ -525,15 +577,35 @@ def _run_one(scene, run, outdir, start, progress, on_frame, resume) -> dict:
                 f"{outdir / CHECKPOINT}: damaged checkpoint, cannot resume ({err}); run the "
                 "scene again without --resume"
             ) from None
+        try:  # the rows written after the checkpoint go, as its later frames do
+            truncate_energies(outdir / ENERGIES_FILE, checkpoint["step"])
+        except (OSError, ValueError) as err:
+            raise CheckpointError(
+                f"{outdir / ENERGIES_FILE}: cannot resume ({err}); run the scene again "
+                "without --resume"
+            ) from None
     _clean(outdir, keep=len(checkpoint["frames"]) if checkpoint else 0)
-    order = [i for _, members in batches for i in members]
-    inverse = np.argsort(order)  # strand position -> body order
-    writer = FrameWriter(outdir, run.export_grid or (81, 21))
     if checkpoint is not None:
-        writer.frames.extend(checkpoint["frames"])
-        writer.write_collections()  # drop frames written after the checkpoint
-    materials = [b.material for b in run.bodies]
+        write_collections(outdir, checkpoint["frames"])  # drop frames written after it
+    geometry = FrameGeometry(
+        [b.curve for b in run.bodies],
+        [b.material for b in run.bodies],
+        run.export_grid or REGION_GRID,
+    )
+    geometry.set_reference(initial)
+    names = [b.name for b in run.bodies]
+    config = WriterConfig(
+        str(outdir),
+        geometry,
+        CurveEnergies(sims, order),
+        names,
+        frames=checkpoint["frames"] if checkpoint else [],
+        append=checkpoint is not None,
+    )
+    digest = scene_hash(run)
+    sent = [(f["step"], f["time"]) for f in checkpoint["frames"]] if checkpoint else []
     summary = {
+        "format": SUMMARY_FORMAT,
         "scene": scene.name,
         "description": scene.description,
         "source": str(scene.source),
@@ -553,89 +625,117 @@ def _run_one(scene, run, outdir, start, progress, on_frame, resume) -> dict:
             ),
             "scene": run.document,
         },
-        "curves": [b.name for b in run.bodies],
-        "energy_note": "sums over all curves; total = kinetic + potential",
-        "energies": checkpoint["energies"]
-        if checkpoint
-        else {"step": [], "time": [], "total": []} | {k: [] for k in ENERGIES},
-        "frames": writer.frames,
+        "curves": names,
+        "colors": _colors(run),
+        "files": {
+            "energies": ENERGIES_FILE,
+            "collection": COLLECTION,
+            "series": {s: f"{s}.pvd" for s in SERIES},
+        },
+        "energy_note": "sums over all curves; total = kinetic + potential; every step in "
+        "energies.csv",
+        "final": {},
+        "frames": {},
         "timings": {},
         "versions": versions(),
     }
-    timing = {"steps": 0.0, "writing": 0.0}
-    # when each growing file was last written and how long that took (see REWRITE_RATIO)
-    rewrites = {"summary": [-math.inf, 0.0], "checkpoint": [-math.inf, 0.0]}
-    # the checkpoint of the last saved frame, written now or later (see REWRITE_RATIO)
-    pending: dict = {}
+    timing = {"steps": 0.0, "writing": 0.0, "summary": -math.inf, "frames": []}
+    timing["checkpoint"] = -math.inf
+    latest = [None]  # (step, simulations' checkpoints, frames) of the last saved frame
+    rows = []
+    output = open_output(config, on_frame, mode=writer)
+    threads = _spare_a_core(output.mode == "background")
 
-    def due(name):
-        at, cost = rewrites[name]
-        return time.perf_counter() - at >= REWRITE_RATIO * cost
+    def write_latest():
+        if latest[0] is not None:
+            step, saved, n = latest[0]
+            output.checkpoint(outdir / CHECKPOINT, checkpoint_arrays(digest, saved, step, sent[:n]))
+            latest[0] = None
+            timing["checkpoint"] = time.perf_counter()
 
-    def write_pending():
-        if not pending:
-            return
-        t0 = time.perf_counter()
-        arrays = checkpoint_arrays(
-            run,
-            pending["saved"],
-            pending["step"],
-            writer.frames[: pending["frames"]],
-            {k: v[: pending["records"]] for k, v in summary["energies"].items()},
+    def record(states, frame):
+        s0 = states[0]
+        totals = tuple(float(sum(getattr(s, key) for s in states)) for key in ENERGIES)
+        rows.append(
+            (
+                int(s0.step),
+                float(s0.time),
+                frame,
+                totals,
+                tuple(s.p for s in states),
+                tuple(s.velocity for s in states),
+            )
         )
-        _write_arrays(outdir / CHECKPOINT, arrays)
-        pending.clear()
-        rewrites["checkpoint"] = [time.perf_counter(), time.perf_counter() - t0]
-
-    def record(states):
-        e = summary["energies"]
-        e["step"].append(int(states[0].step))
-        e["time"].append(float(states[0].time))
-        for key in ENERGIES:
-            e[key].append(float(sum(getattr(s, key) for s in states)))
-        e["total"].append(e["kinetic"][-1] + e["potential"][-1])
+        summary["final"] = (
+            {"step": int(s0.step), "time": float(s0.time)}
+            | dict(zip(ENERGIES, totals, strict=True))
+            | {"total": totals[0] + totals[1]}
+        )
 
     def save(states):
         t0 = time.perf_counter()
-        curves = [c for s in states for c in s.curves]
-        velocities = [v for s in states for v in s.velocity.reshape(len(s.curves), -1)]
-        frame = writer.write(
-            states[0].time,
-            [curves[j] for j in inverse],
-            [velocities[j] for j in inverse],
-            materials,
-            step=states[0].step,
+        s0 = states[0]
+        output.frame(
+            pack_rows(rows),
+            s0.step,
+            s0.time,
+            per_curve([s.p for s in states]),
+            per_curve([s.velocity for s in states]),
         )
-        pending.update(
-            saved=[sim.checkpoint() for sim in sims],
-            step=states[0].step,
-            frames=len(writer.frames),
-            records=len(summary["energies"]["step"]),
-        )
-        if due("checkpoint"):
-            write_pending()
-        if due("summary") and time.perf_counter() - rewrites["summary"][0] > SUMMARY_EVERY_S:
-            finish("running")
-        timing["writing"] += time.perf_counter() - t0
-        if on_frame is not None:
-            on_frame(frame)
+        rows.clear()
+        sent.append((int(s0.step), float(s0.time)))
+        latest[0] = (s0.step, [sim.checkpoint() for sim in sims], len(sent))
+        if time.perf_counter() - timing["checkpoint"] > CHECKPOINT_EVERY_S:
+            write_latest()
+            if time.perf_counter() - timing["summary"] > SUMMARY_EVERY_S:
+                finish("running")  # with a checkpoint, at most once a SUMMARY_EVERY_S
+        output.poll()
+        took = time.perf_counter() - t0
+        timing["writing"] += took
+        timing["frames"].append(took)
 
     def finish(status, message=""):
-        t0 = time.perf_counter()
-        if status != "running":
-            write_pending()
         wall = time.perf_counter() - start
         summary["status"], summary["message"] = status, message
-        n = len(summary["energies"]["step"]) - 1
+        done = summary["final"].get("step", 0)
+        n = done - (checkpoint["step"] if checkpoint else 0)  # steps taken by this process
+        summary["frames"] = {
+            "count": len(sent),
+            "every": run.every,
+            "last_step": sent[-1][0] if sent else None,
+            "last_time": sent[-1][1] if sent else None,
+        }
         summary["timings"] = {
             "wall_s": wall,
             "steps_s": timing["steps"],
             "writing_s": timing["writing"],
-            "steps_done": n,
+            "frame_writing_median_s": float(np.median(timing["frames"]))
+            if timing["frames"]
+            else None,
+            "writer": output.mode,
+            "steps_done": done,
             "steps_per_s": n / timing["steps"] if timing["steps"] > 0 else None,
         }
-        write_json(outdir / "summary.json", summary)
-        rewrites["summary"] = [time.perf_counter(), time.perf_counter() - t0]
+        if status != "running":
+            write_latest()
+            if rows:
+                output.rows(pack_rows(rows))
+                rows.clear()
+        output.summary(summary)
+        timing["summary"] = time.perf_counter()
+
+    def close():
+        busy = output.close()
+        summary["timings"]["writer_busy_s"] = busy
+        summary["timings"]["writer_wait_s"] = output.waited
+        frames = output.frames  # as written (what summary.json says too)
+        summary["frames"] |= {
+            "count": len(frames),
+            "last_step": frames[-1]["step"] if frames else None,
+            "last_time": frames[-1]["time"] if frames else None,
+        }
+        if summary["status"] == "interrupted":
+            summary["message"] = _with_frames(summary["message"], len(frames))
 
     label = " ".join(filter(None, [scene.name, run.label])) + ": "
     states = [sim.state for sim in sims]
@@ -653,59 +753,80 @@ def _run_one(scene, run, outdir, start, progress, on_frame, resume) -> dict:
     )
     bar = Progress(run.steps, label, enabled=progress)
     k = first - 1
-    if checkpoint is None:
-        record(states)
     try:
-        if checkpoint is None:
-            save(states)
-        for k in range(first, run.steps + 1):
-            t0 = time.perf_counter()
-            states = [sim.step() for sim in sims]
-            timing["steps"] += time.perf_counter() - t0
-            record(states)
-            if k % run.every == 0 or k == run.steps:
+        try:
+            if checkpoint is None:
+                record(states, 0)
                 save(states)
-            bar.update(k, states[0].time)
-    except KeyboardInterrupt as err:
+            for k in range(first, run.steps + 1):
+                t0 = time.perf_counter()
+                states = [sim.step() for sim in sims]
+                timing["steps"] += time.perf_counter() - t0
+                saving = k % run.every == 0 or k == run.steps
+                record(states, len(sent) if saving else None)
+                if saving:
+                    save(states)
+                elif len(rows) >= ROWS_EVERY:
+                    t0 = time.perf_counter()
+                    output.rows(pack_rows(rows))
+                    rows.clear()
+                    output.poll()
+                    timing["writing"] += time.perf_counter() - t0
+                bar.update(k, states[0].time)
+        except KeyboardInterrupt as err:
+            bar.close()
+            with deferred_signals():  # a second Ctrl-C must not cut the summary short
+                how = "terminated (SIGTERM)" if isinstance(err, Terminated) else "interrupted"
+                finish("interrupted", f"{how} after {len(sent)} frames")
+                close()
+            raise
+        except SimulationError as err:
+            bar.close()
+            with deferred_signals():
+                finish("failed", str(err))
+                close()
+            raise
+        except CurveError as err:
+            # A curve the step accepted and DiskBSpline did not (they check the same since
+            # the step's StateCheck; kept for curves from elsewhere): the region was lost.
+            message = (
+                f"simulation failed at step {k} (t = {k * run.dt:.6g}): region lost: {err}; {HINT}"
+            )
+            bar.close()
+            with deferred_signals():
+                finish("failed", message)
+                close()
+            raise SimulationError(message, step=k, time=k * run.dt) from None
+        except (RuntimeError, ArithmeticError, np.linalg.LinAlgError, MemoryError) as err:
+            # e.g. a singular matrix: the engine could not take the step
+            bar.close()
+            message = f"simulation failed at step {k} ({type(err).__name__}: {err})"
+            with deferred_signals():
+                finish("failed", message)
+                close()
+            raise SimulationError(message, step=k, time=k * run.dt) from err
         bar.close()
-        with deferred_signals():  # a second Ctrl-C must not cut the summary short
-            writer.write_collections()
-            how = "terminated (SIGTERM)" if isinstance(err, Terminated) else "interrupted"
-            finish("interrupted", f"{how} after {len(writer.frames)} frames")
+        with deferred_signals():
+            finish("completed")
+            close()
+    except BaseException:
+        output.abort()  # a failure of the output itself (or a second Ctrl-C): stop it
         raise
-    except SimulationError as err:
-        bar.close()
-        with deferred_signals():
-            finish("failed", str(err))
-        raise
-    except CurveError as err:
-        # The frame's curve check is stricter than the step's (it covers whole knot spans,
-        # not only the grid nodes): the region was lost between nodes.
-        message = (
-            f"simulation failed at step {k} (t = {k * run.dt:.6g}): region lost: {err}; {HINT}"
-        )
-        bar.close()
-        with deferred_signals():
-            finish("failed", message)
-        raise SimulationError(message, step=k, time=k * run.dt) from None
-    except (RuntimeError, ArithmeticError, np.linalg.LinAlgError, MemoryError) as err:
-        # e.g. a singular matrix: the engine could not take the step
-        bar.close()
-        message = f"simulation failed at step {k} ({type(err).__name__}: {err})"
-        with deferred_signals():
-            finish("failed", message)
-        raise SimulationError(message, step=k, time=k * run.dt) from err
-    bar.close()
-    with deferred_signals():
-        finish("completed")
+    finally:
+        _restore_threads(threads)
     log.info(
         "%scompleted %d steps in %.2f s, %d frames",
         label,
-        len(summary["energies"]["step"]) - 1,
+        summary["final"].get("step", 0),
         summary["timings"]["wall_s"],
-        len(writer.frames),
+        summary["frames"]["count"],
     )
     return summary
+
+
+def _with_frames(message: str, n: int) -> str:
+    """An interruption's message with the number of frames as written."""
+    return re.sub(r"after \d+ frames", f"after {n} frames", message)
 
 
 @contextmanager

@@ -448,8 +448,20 @@ MATERIAL = {
     ),
 }
 
+
+def _color(value: str) -> str | None:
+    if re.fullmatch(r"#(?:[0-9a-fA-F]{3}){1,2}", value):
+        return None
+    return f"must be a colour #rrggbb (or #rgb), got {json.dumps(value)}"
+
+
 CURVE = {
     "name": Field("str", doc="name of the curve in the output (default: its key path)"),
+    "color": Field(
+        "str",
+        check=_color,
+        doc="fill colour of the curve in `ddbsc render`'s pictures, videos and SVGs, #rrggbb",
+    ),
     "disks": Field(
         "list",
         required=True,
@@ -640,6 +652,19 @@ SCENE = {
                 "strokes, tails and leaves keep their form) instead of from zero (the paper)",
             ),
             "dt": Field("number", default=0.008, check=positive, doc="time step", unit="s"),
+            "tolerance": Field(
+                "number",
+                check=positive,
+                doc="schemes implicit and alpha: adaptive substeps keeping each substep's "
+                "local error estimate below this fraction of the curves' extent (dt stays "
+                "the step of the frames)",
+            ),
+            "monitor": Field(
+                "bool",
+                default=True,
+                doc="check every step's energy balance and growth; a step that creates "
+                "energy stops the run with a message naming the step and a smaller dt",
+            ),
             "duration": Field(
                 "number", check=positive, doc="simulated time (default: 100 steps)", unit="s"
             ),
