@@ -12,11 +12,20 @@ chunk that fails is reported with its curves; the others run on and are kept.
 
 Output (``DIR``)::
 
-    pieces/chunk-0000/ ...          one run folder per chunk (frames, summary, checkpoint)
+    pieces/chunk-0000/ ...          one run folder per chunk (frames, collections,
+                                    energies.csv, summary, checkpoint)
     frame_0000_region.vtm ...       each frame of each series: a multiblock over the pieces
-    region.pvd ... disks.pvd        ParaView collections of the .vtm frames
+    run.pvd                         ParaView collection of every series (.vtm frames)
+    region.pvd ... disks.pvd        ParaView collections of the .vtm frames, one per series
+    energies.csv                    the summed columns (kinetic ... rigidity) added up over
+                                    the chunks, for the steps every chunk has
     chunks.json                     the chunks: their curves, folders and status
-    summary.json                    energies summed over the chunks, status, failed chunks
+    summary.json                    status, failed chunks, final energies, frames (as a
+                                    single run's)
+
+A chunk's frames are read from its ``.pvd`` collections and their steps from its
+``energies.csv``; ``ddbsc render DIR`` draws the whole scene (it reads the ``.vtm`` frames
+over the pieces, :func:`ddbsc.output.render.read_frame`).
 
 ``--resume DIR`` resumes every chunk from its own checkpoint (completed chunks are kept).
 Needs the ``sweep`` extra for a cluster (``pip install "ddbsc[sweep]"``).
@@ -31,6 +40,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
+
+import numpy as np
 
 from .errors import CheckpointError, DDBSCError, SceneError
 
@@ -135,18 +146,37 @@ def run_chunk(
         record["error"] = (
             str(err) if isinstance(err, DDBSCError) else f"{type(err).__name__}: {err}"
         )
-    summary = _read_summary(Path(outdir))
-    if summary:
-        record["steps_done"] = len(summary.get("energies", {}).get("step", [])) - 1
+    record["steps_done"] = steps_done(Path(outdir))
     record["wall_s"] = time.perf_counter() - start
     return record
 
 
 def _read_summary(folder: Path) -> dict | None:
     try:
-        return json.loads((folder / "summary.json").read_text())
+        summary = json.loads((folder / "summary.json").read_text())
     except (OSError, ValueError):
         return None
+    return summary if isinstance(summary, dict) else None
+
+
+def _read_totals(folder: Path) -> dict | None:
+    """The summed columns of a chunk's ``energies.csv`` (None if it has none)."""
+    from .output.energies import FILE, read_totals
+
+    try:
+        return read_totals(folder / FILE)
+    except (OSError, ValueError):
+        return None
+
+
+def steps_done(folder: Path) -> int:
+    """The last step a chunk's folder has recorded: its summary's ``final`` step, or the
+    last row of its ``energies.csv`` (0 for neither)."""
+    final = (_read_summary(folder) or {}).get("final")
+    if isinstance(final, dict) and isinstance(final.get("step"), int):
+        return final["step"]
+    totals = _read_totals(folder)
+    return int(totals["step"][-1]) if totals is not None and len(totals["step"]) else 0
 
 
 # -- the run --------------------------------------------------------------------------------
@@ -364,13 +394,16 @@ def _on_dask(todo, args, scheduler, n_workers, client, threads, finished) -> Non
 
 
 def _owned_collections(outdir: Path):
-    from .output.export import SERIES
+    from .output.energies import FILE as ENERGIES_FILE
+    from .output.export import COLLECTION, SERIES
 
     for path in outdir.glob("frame_*_*.vtm"):
         if path.stem.rsplit("_", 1)[-1] in SERIES:
             yield path
     for series in SERIES:
         yield outdir / f"{series}.pvd"
+    yield outdir / COLLECTION
+    yield outdir / ENERGIES_FILE
 
 
 def write_index(outdir: Path, scene, digest: str, chunk: int, records: list[dict]) -> None:
@@ -390,25 +423,46 @@ def write_index(outdir: Path, scene, digest: str, chunk: int, records: list[dict
     )
 
 
-def _pieces(outdir: Path, records: list[dict]) -> list[tuple[dict, list[dict]]]:
-    """Each chunk's record and its frames (from its summary; none if it wrote none)."""
-    out = []
-    for rec in records:
-        summary = _read_summary(outdir / rec["dir"]) or {}
-        out.append((rec, summary.get("frames", [])))
-    return out
+def chunk_frames(folder: Path) -> list[dict]:
+    """The completed frames of a chunk's folder, as its ``.pvd`` collections list them
+    (frame ``k`` is complete once every series lists it), with their steps from its
+    ``energies.csv``."""
+    from .output.export import SERIES, read_pvd
+
+    lists = {}
+    for series in SERIES:
+        try:
+            lists[series] = read_pvd(folder / f"{series}.pvd")
+        except (OSError, ValueError, SyntaxError):  # none yet (ParseError is a SyntaxError)
+            return []
+    count = min(len(v) for v in lists.values())
+    totals = _read_totals(folder)
+    steps = {}
+    if totals is not None:
+        pairs = zip(totals["frame"], totals["step"], strict=True)
+        steps = {int(f): int(k) for f, k in pairs if f >= 0}
+    return [
+        {
+            "index": k,
+            "step": steps.get(k),
+            "time": lists["region"][k][0],
+            "files": {series: lists[series][k][1] for series in SERIES},
+        }
+        for k in range(count)
+    ]
 
 
 def write_collections(outdir: Path, records: list[dict]) -> list[dict]:
     """Write every frame of every series as a ``.vtm`` over the chunks' pieces, and the
-    ``.pvd`` collections of them; return the frame records.
+    collections of them (``{series}.pvd`` and ``run.pvd``); return the frame records.
 
     Frame k lists the chunks that wrote frame k (a failed chunk stops early); a frame no
     chunk wrote is not listed.
     """
-    from .output.export import SERIES, write_pvd, write_text
+    from .output.export import SERIES, write_text
+    from .output.export import write_collections as write_pvds
 
-    pieces = _pieces(outdir, records)
+    pieces = [(rec, chunk_frames(outdir / rec["dir"])) for rec in records]
     count = max((len(frames) for _, frames in pieces), default=0)
     frames = []
     for k in range(count):
@@ -432,28 +486,62 @@ def write_collections(outdir: Path, records: list[dict]) -> list[dict]:
             )
             files[series] = name
         frames.append({"index": k, "step": first["step"], "time": first["time"], "files": files})
-    for series in SERIES:
-        write_pvd(outdir / f"{series}.pvd", [(f["time"], f["files"][series]) for f in frames])
+    write_pvds(outdir, frames)
     return frames
 
 
+def sum_energies(outdir: Path, records: list[dict], frames: list[dict]) -> dict:
+    """Write ``energies.csv`` of the whole scene: the summed columns (:data:`TOTALS`) of the
+    chunks' tables added up, for the steps every chunk has; return its columns.
+
+    The per-curve columns stay in each chunk's own ``energies.csv``. ``frame`` marks the
+    steps of the frames listed in the collections.
+    """
+    from .output.energies import FILE, TOTALS, format_row
+    from .output.export import atomic_write
+
+    tables = [_read_totals(outdir / rec["dir"]) for rec in records]
+    common = min((0 if t is None else len(t["step"]) for t in tables), default=0)
+    out = {"step": np.zeros(0, np.int64), "time": np.zeros(0), "frame": np.zeros(0, np.int64)}
+    out |= {key: np.zeros(0) for key in TOTALS}
+    if common:
+        out["step"] = tables[0]["step"][:common]
+        out["time"] = tables[0]["time"][:common]
+        for key in TOTALS:
+            stacked = np.stack([t[key][:common] for t in tables])
+            out[key] = np.array([math.fsum(col) for col in stacked.T])
+    saved = {f["step"]: f["index"] for f in frames}
+    out["frame"] = np.array([saved.get(int(s), -1) for s in out["step"]], dtype=np.int64)
+
+    def write(tmp):
+        with open(tmp, "w", encoding="utf-8") as fh:
+            fh.write(",".join(["step", "time", "frame", *TOTALS]) + "\n")
+            for i in range(len(out["step"])):
+                frame = int(out["frame"][i])
+                fh.write(
+                    format_row(
+                        out["step"][i],
+                        out["time"][i],
+                        None if frame < 0 else frame,
+                        [out[key][i] for key in TOTALS],
+                        (),
+                    )
+                )
+
+    atomic_write(outdir / FILE, write)
+    return out
+
+
 def _finish(outdir, scene, run, digest, chunk, records, start) -> dict:
-    """Write the collections, the index and the summary over the chunks."""
-    from .output.export import write_json
+    """Write the collections, the index, ``energies.csv`` and the summary over the chunks."""
+    from .output.energies import FILE as ENERGIES_FILE
+    from .output.export import COLLECTION, SERIES, write_json
+    from .scenes.runner import SUMMARY_FORMAT, _colors
 
     frames = write_collections(outdir, records)
     write_index(outdir, scene, digest, chunk, records)
+    energies = sum_energies(outdir, records, frames)
     summaries = [_read_summary(outdir / rec["dir"]) or {} for rec in records]
-    histories = [s.get("energies", {}) for s in summaries]
-    keys = ("kinetic", "potential", "dissipated", "work", "total")
-    # the steps every chunk has recorded, summed over the chunks
-    common = min((len(h.get("step", [])) for h in histories), default=0)
-    energies = {"step": [], "time": []} | {k: [] for k in keys}
-    if common:
-        energies["step"] = histories[0]["step"][:common]
-        energies["time"] = histories[0]["time"][:common]
-        for key in keys:
-            energies[key] = [math.fsum(h[key][i] for h in histories) for i in range(common)]
     failed = [r for r in records if r["status"] not in ("completed", "pending")]
     status = "completed"
     if any(r["status"] == "interrupted" for r in records):
@@ -464,8 +552,14 @@ def _finish(outdir, scene, run, digest, chunk, records, start) -> dict:
         f"chunk {r['index']} ({_curve_list(r['curves'])}) {r['status']}: {r['error']}"
         for r in failed
     )
+    final = {}
+    if len(energies["step"]):
+        keys = ("kinetic", "potential", "dissipated", "work", "total")
+        final = {"step": int(energies["step"][-1]), "time": float(energies["time"][-1])}
+        final |= {key: float(energies[key][-1]) for key in keys}
     steps = [s.get("timings", {}).get("steps_s") or 0.0 for s in summaries]
     summary = {
+        "format": SUMMARY_FORMAT,
         "scene": scene.name,
         "description": scene.description,
         "source": str(scene.source),
@@ -474,15 +568,34 @@ def _finish(outdir, scene, run, digest, chunk, records, start) -> dict:
         "chunk": chunk,
         "chunks": [
             {k: r.get(k) for k in ("index", "dir", "status", "error", "wall_s")}
-            | {"curves": len(r["curves"])}
+            | {"curves": len(r["curves"]), "steps_done": steps_done(outdir / r["dir"])}
             for r in records
         ],
-        "parameters": {"dt": run.dt, "steps": run.steps, "every": run.every},
+        "parameters": {
+            "dt": run.dt,
+            "steps": run.steps,
+            "every": run.every,
+            "scheme": run.scheme,
+            "inertia": run.inertia,
+            "mass": run.mass,
+        },
         "curves": [b.name for b in run.bodies],
+        "colors": _colors(run),
+        "files": {
+            "energies": ENERGIES_FILE,
+            "collection": COLLECTION,
+            "series": {s: f"{s}.pvd" for s in SERIES},
+            "chunks": INDEX,
+        },
         "energy_note": "sums over all chunks (the steps every chunk has); total = kinetic + "
-        "potential",
-        "energies": energies,
-        "frames": frames,
+        "potential; every step in energies.csv (per curve: each chunk's energies.csv)",
+        "final": final,
+        "frames": {
+            "count": len(frames),
+            "every": run.every,
+            "last_step": frames[-1]["step"] if frames else None,
+            "last_time": frames[-1]["time"] if frames else None,
+        },
         "timings": {
             "wall_s": time.perf_counter() - start,
             "chunk_steps_s": steps,
@@ -506,5 +619,8 @@ __all__ = [
     "partition",
     "run_chunk",
     "run_chunks",
+    "chunk_frames",
+    "steps_done",
+    "sum_energies",
     "write_collections",
 ]

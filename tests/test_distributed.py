@@ -12,6 +12,9 @@ import pytest
 
 from ddbsc.distributed import partition, run_chunks
 from ddbsc.errors import SceneError
+from ddbsc.output.energies import read_energies
+from ddbsc.output.export import read_pvd
+from ddbsc.output.render import read_frame, render
 from ddbsc.scenes import load_scene, run_scene
 from ddbsc.scenes.hair import grow_strands
 
@@ -54,28 +57,51 @@ def test_partition_keeps_order_and_size():
         partition(run, 0)
 
 
+def _energies(folder):
+    return read_energies(folder / "energies.csv")
+
+
 def test_chunks_in_this_process_equal_the_single_run(single, tmp_path):
     scene = load_scene("hair", FAST)
     summary = run_chunks(scene, tmp_path, source="hair", overrides=FAST, chunk=5)
     assert summary["status"] == "completed" and len(summary["chunks"]) == 5
     _close(_states(tmp_path, True), _states(single, False))
-    ref = json.loads((single / "summary.json").read_text())["energies"]
+    ref, got = _energies(single), _energies(tmp_path)
+    assert np.array_equal(got["step"], ref["step"]) and np.array_equal(got["frame"], ref["frame"])
+    for key in ("kinetic", "potential", "total", "tension", "rigidity", "dissipated", "work"):
+        _close(got[key], ref[key])
+    final = json.loads((single / "summary.json").read_text())["final"]
+    assert summary["final"]["step"] == final["step"] == 6
     for key in ("kinetic", "potential", "total"):
-        _close(summary["energies"][key], ref[key])
-    # every frame is one .vtm over the pieces, listed by the .pvd collections
-    vtm = (tmp_path / summary["frames"][-1]["files"]["disks"]).read_text()
+        _close(summary["final"][key], final[key])
+    assert summary["frames"] == {"count": 4, "every": 2, "last_step": 6, "last_time": final["time"]}
+    assert [c["steps_done"] for c in summary["chunks"]] == [6] * 5
+    # every frame is one .vtm over the pieces, listed by the .pvd collections and run.pvd
+    last = read_pvd(tmp_path / "disks.pvd")[-1][1]
+    vtm = (tmp_path / last).read_text()
     assert vtm.count("<DataSet ") == 5 and "pieces/chunk-0004/frame_0003_disks.vtu" in vtm
-    pvd = (tmp_path / "region.pvd").read_text()
-    assert pvd.count(".vtm") == len(summary["frames"]) == 4
+    assert [f for _, f in read_pvd(tmp_path / "region.pvd")] == [
+        f"frame_{k:04d}_region.vtm" for k in range(4)
+    ]
+    assert len(read_pvd(tmp_path / "run.pvd")) == 4 * 4
     import pyvista as pv
 
     whole = pv.read(single / ref_frame(single))
-    blocks = pv.read(tmp_path / summary["frames"][-1]["files"]["disks"])
+    blocks = pv.read(tmp_path / last)
     assert sum(b.n_points for b in blocks) == whole.n_points
+    # read as one mesh (what ddbsc render draws), a frame is the single run's
+    for series in ("region", "outline", "skeleton", "disks"):
+        a = read_frame(single / read_pvd(single / f"{series}.pvd")[-1][1])
+        b = read_frame(tmp_path / read_pvd(tmp_path / f"{series}.pvd")[-1][1])
+        assert np.array_equal(a.points, b.points)
+        assert np.array_equal(a.point_data["curve"], b.point_data["curve"])
+        assert all(np.array_equal(x.data, y.data) for x, y in zip(a.cells, b.cells, strict=True))
+    written = render(tmp_path, backend="matplotlib")
+    assert len(written["png"]) == 4 and written["energy"]
 
 
 def ref_frame(folder) -> str:
-    return json.loads((folder / "summary.json").read_text())["frames"][-1]["files"]["disks"]
+    return read_pvd(folder / "disks.pvd")[-1][1]
 
 
 def test_a_local_cluster_of_two_workers_equals_the_single_run(single, tmp_path):
@@ -90,6 +116,9 @@ def test_a_local_cluster_of_two_workers_equals_the_single_run(single, tmp_path):
             )
     assert summary["status"] == "completed" and len(summary["chunks"]) == 3
     _close(_states(tmp_path, True), _states(single, False))
+    ref, got = _energies(single), _energies(tmp_path)
+    for key in ("kinetic", "potential", "total"):
+        _close(got[key], ref[key])
 
 
 FAILING = """
@@ -134,32 +163,41 @@ def test_a_failed_chunk_is_reported_with_its_curves_and_the_others_kept(tmp_path
     assert summary["status"] == "failed"
     assert [c["status"] for c in summary["chunks"]] == ["completed", "failed"]
     calm = json.loads((out / "pieces/chunk-0000/summary.json").read_text())
-    assert calm["status"] == "completed" and len(calm["frames"]) == 5
+    assert calm["status"] == "completed" and calm["frames"]["count"] == 5
     assert (out / "frame_0004_region.vtm").read_text().count("<DataSet ") == 1
+    # the sums stop where the failed chunk stopped: the steps every chunk has
+    crushed = read_energies(out / "pieces/chunk-0001/energies.csv")
+    assert len(read_energies(out / "energies.csv")["step"]) == len(crushed["step"]) < 9
 
 
 def test_an_interrupted_chunk_resumes_from_its_checkpoint(single, tmp_path, monkeypatch):
-    from ddbsc.output import export
+    from ddbsc.dynamics.simulation import Simulation
 
     scene = load_scene("hair", FAST)
-    write = export.FrameWriter.write
+    step = Simulation.step
 
     def interrupted(self, *args, **kwargs):
-        if self.outdir.name == "chunk-0002" and len(self.frames) == 2:
+        if self.n_strands == 4 and self.state.step == 3:  # chunk 2 (24 = 10 + 10 + 4)
             raise KeyboardInterrupt
-        return write(self, *args, **kwargs)
+        return step(self, *args, **kwargs)
 
-    monkeypatch.setattr(export.FrameWriter, "write", interrupted)
+    monkeypatch.setattr(Simulation, "step", interrupted)
     with pytest.raises(KeyboardInterrupt):
         run_chunks(scene, tmp_path, source="hair", overrides=FAST, chunk=10)
     index = json.loads((tmp_path / "chunks.json").read_text())
     assert [c["status"] for c in index["chunks"]] == ["completed", "completed", "interrupted"]
-    monkeypatch.setattr(export.FrameWriter, "write", write)
+    stopped = json.loads((tmp_path / "summary.json").read_text())
+    assert stopped["status"] == "interrupted" and stopped["final"]["step"] == 3
+    assert len(_energies(tmp_path)["step"]) == 4
+    monkeypatch.setattr(Simulation, "step", step)
     done = (tmp_path / "pieces/chunk-0000/frame_0000_region.vtu").stat().st_mtime_ns
     summary = run_chunks(scene, tmp_path, source="hair", overrides=FAST, chunk=10, resume=True)
-    assert summary["status"] == "completed"
+    assert summary["status"] == "completed" and summary["frames"]["count"] == 4
     assert (tmp_path / "pieces/chunk-0000/frame_0000_region.vtu").stat().st_mtime_ns == done
     _close(_states(tmp_path, True), _states(single, False))
+    ref, got = _energies(single), _energies(tmp_path)
+    for key in ("kinetic", "potential", "total"):
+        _close(got[key], ref[key])
     with pytest.raises(Exception, match="another --chunk"):
         run_chunks(scene, tmp_path, source="hair", overrides=FAST, chunk=9, resume=True)
 
@@ -195,6 +233,7 @@ def test_a_scene_that_would_not_fit_is_refused_naming_the_scheduler(monkeypatch)
     from ddbsc import limits
 
     monkeypatch.setenv("DDBSC_MAX_MEMORY_GB", "8")
+    monkeypatch.setenv("DDBSC_MAX_OUTPUT_GB", "1000")  # two frames of 100,000 are 12 GB
     big = {"strands.0.count": 100_000, "strands.0.disks": 32, "simulation.steps": 2}
     with pytest.raises(SceneError, match=r"--scheduler ADDRESS --chunk S"):
         load_scene("grass-field", big)

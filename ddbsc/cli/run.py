@@ -196,7 +196,7 @@ def _run_chunked(args: argparse.Namespace, scene, outdir: Path, chunk: int) -> i
         error(f"{summary['message']} (the other chunks' output kept in {outdir})")
         return EXIT_FAILED
     print(
-        f"wrote {len(summary['frames'])} frames of {scene.name} in {n} chunks to {outdir} in "
+        f"wrote {summary['frames']['count']} frames of {scene.name} in {n} chunks to {outdir} in "
         f"{summary['timings']['wall_s']:.2f} s"
     )
     return EXIT_OK

@@ -161,6 +161,42 @@ def read_energies(path: str | os.PathLike) -> dict[str, np.ndarray]:
     return out
 
 
+def read_totals(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """The columns ``step``, ``time``, ``frame`` and :data:`TOTALS` of an ``energies.csv``
+    only (cheap for a run of many curves: the per-curve columns are not parsed); a
+    half-written last line (a run still going) is left out.
+
+    Raises
+    ------
+    ValueError
+        If the file is not an energies table.
+    """
+    head = ["step", "time", "frame", *TOTALS]
+    steps, times, frames, totals = [], [], [], []
+    with open(path, encoding="utf-8") as fh:
+        header = fh.readline().rstrip("\n").split(",", len(head))[: len(head)]
+        if header != head:
+            raise ValueError(f"not an energies table (the header starts with {', '.join(head)})")
+        for line in fh:
+            if not line.endswith("\n"):
+                break
+            values = line.split(",", len(head))[: len(head)]
+            if len(values) < len(head):
+                raise ValueError(f"a row of {len(values)} columns, fewer than {len(head)}")
+            steps.append(int(values[0]))
+            times.append(float(values[1]))
+            frames.append(int(values[2]) if values[2] else -1)
+            totals.append([float(x) for x in values[3:]])
+    out = {
+        "step": np.array(steps, dtype=np.int64),
+        "time": np.array(times, dtype=float),
+        "frame": np.array(frames, dtype=np.int64),
+    }
+    table = np.array(totals, dtype=float).reshape(len(steps), len(TOTALS))
+    out |= {name: table[:, k] for k, name in enumerate(TOTALS)}
+    return out
+
+
 def truncate_energies(path: str | os.PathLike, step: int) -> int:
     """Cut ``energies.csv`` after the row of ``step`` (rows 0..step must all be there).
 

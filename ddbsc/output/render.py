@@ -266,7 +266,9 @@ def _energy_problem(energies) -> str | None:
 
 
 def read_frame(path: Path) -> meshio.Mesh:
-    """One frame file (VTU) of a run folder as a ``meshio.Mesh``.
+    """One frame file of a run folder as a ``meshio.Mesh``: a VTU file, or a ``.vtm``
+    multiblock over the pieces of a run in chunks (:mod:`ddbsc.distributed`), read as one
+    mesh (:func:`read_multiblock`).
 
     Raises
     ------
@@ -277,6 +279,8 @@ def read_frame(path: Path) -> meshio.Mesh:
 
     if not path.is_file():
         raise RenderError(f"{path}: frame file listed in the collection is missing")
+    if path.suffix == ".vtm":
+        return read_multiblock(path)
     try:
         # meshio prints its own complaint and calls sys.exit on some broken files: keep
         # its output and exit out of ours, and say it in one line instead.
@@ -287,6 +291,98 @@ def read_frame(path: Path) -> meshio.Mesh:
     if not len(mesh.points) or not mesh.cells:
         raise RenderError(f"{path}: empty mesh")
     return mesh
+
+
+def _chunk_members(folder: Path) -> dict[str, list[int]]:
+    """Chunk folder name -> the scene's curve index of each of its curves, from the
+    ``chunks.json`` of a run in chunks (empty where there is none, or it is unreadable)."""
+    try:
+        index = json.loads((folder / "chunks.json").read_text())
+        out = {}
+        for chunk in index["chunks"]:
+            members = [int(i) for i in chunk["members"]]
+            out[Path(str(chunk["dir"])).name] = members
+        return out
+    except (OSError, ValueError, KeyError, TypeError, UnicodeDecodeError):
+        return {}
+
+
+def read_multiblock(path: Path) -> meshio.Mesh:
+    """A ``.vtm`` frame of a run in chunks as one mesh: its pieces' points, cells (of each
+    type, in one block) and data put together, the ``curve`` numbers made the scene's
+    (through ``chunks.json`` beside it; else each piece's curves after the previous
+    piece's). Every piece must be a VTU file inside the run folder.
+
+    Raises
+    ------
+    RenderError
+        If the file or a piece is unreadable, outside the folder, or the pieces differ in
+        their data.
+    """
+    import meshio
+
+    folder = path.parent.resolve()
+    try:
+        blocks = [
+            (d.get("name") or "", d.get("file")) for d in ET.parse(path).getroot().iter("DataSet")
+        ]
+    except ET.ParseError as err:
+        raise RenderError(f"{path}: not a readable .vtm file ({err})") from None
+    if not blocks or any(not f for _, f in blocks):
+        raise RenderError(f"{path}: a .vtm without pieces")
+    members = _chunk_members(folder)
+    pieces = []
+    offset = 0
+    for name, file in blocks:
+        piece = (folder / file).resolve()
+        if not piece.is_relative_to(folder) or piece.suffix != ".vtu":
+            raise RenderError(f"{path}: piece {file[:60]!r} is not a VTU file in the run folder")
+        mesh = read_frame(piece)
+        local = np.asarray(mesh.point_data.get("curve", np.zeros(1)), dtype=np.int64).ravel()
+        n_local = int(local.max()) + 1 if local.size else 0
+        order = members.get(name)
+        if order is None or len(order) < n_local:
+            order = list(range(offset, offset + n_local))
+        pieces.append((mesh, np.asarray(order, dtype=np.int64)))
+        offset += n_local
+    first = pieces[0][0]
+    try:
+        points = np.concatenate([m.points for m, _ in pieces])
+        point_data = {}
+        for key in first.point_data:
+            parts = [np.asarray(m.point_data[key]) for m, _ in pieces]
+            if key == "curve":
+                parts = [
+                    order[p.astype(np.int64)].astype(p.dtype)
+                    for p, (_, order) in zip(parts, pieces, strict=True)
+                ]
+            point_data[key] = np.concatenate(parts)
+        types = list(dict.fromkeys(c.type for m, _ in pieces for c in m.cells))
+        cells, cell_data = [], {key: [] for key in first.cell_data}
+        for kind in types:
+            data, base = [], 0
+            per_key = {key: [] for key in cell_data}
+            for mesh, order in pieces:
+                for j, block in enumerate(mesh.cells):
+                    if block.type != kind:
+                        continue
+                    data.append(block.data + base)
+                    for key in per_key:
+                        values = np.asarray(mesh.cell_data[key][j])
+                        if key == "curve":
+                            values = order[values.astype(np.int64)].astype(values.dtype)
+                        per_key[key].append(values)
+                base += len(mesh.points)
+            cells.append((kind, np.concatenate(data)))
+            for key in per_key:
+                cell_data[key].append(np.concatenate(per_key[key]))
+    except (KeyError, IndexError, ValueError) as err:
+        raise RenderError(
+            f"{path}: pieces that do not fit together ({type(err).__name__}: {err})"
+        ) from None
+    return meshio.Mesh(
+        points, cells, point_data=point_data, cell_data=cell_data, field_data=first.field_data
+    )
 
 
 def load_output(folder: str | os.PathLike) -> list[Series]:
