@@ -27,6 +27,7 @@ import importlib.resources
 import json
 import math
 import os
+import re
 import tempfile
 import time
 import tomllib
@@ -100,9 +101,20 @@ def _builtin_texts() -> dict[str, str]:
     }
 
 
-BUILTIN_TEXT = _builtin_texts()
+def _few_strands(text: str) -> str:
+    """A [[strands]] table of at most 40 strands: the examples are bounded by 5 s, and
+    building 10,000 blades' constraints takes longer than that by itself (the full
+    grass-field is loaded in tests/test_distributed.py)."""
+    return re.sub(r"(?m)^count = (\d+)$", lambda m: f"count = {min(int(m[1]), 40)}", text)
+
+
+BUILTIN_TEXT = {name: _few_strands(text) for name, text in _builtin_texts().items()}
 BUILTIN_DOC = {name: tomllib.loads(text) for name, text in BUILTIN_TEXT.items()}
 NAMES = sorted(BUILTIN_TEXT)
+#: The scenes with [[curves]] (mutations of a curve's keys need one).
+CURVE_NAMES = [name for name in NAMES if BUILTIN_DOC[name].get("curves")]
+#: The scenes loaded by name, as they are: all but the 10,000 blades of grass-field.
+LOADABLE_NAMES = [name for name in NAMES if name != "grass-field"]
 
 
 # -- a tiny TOML writer -----------------------------------------------------------------------
@@ -223,7 +235,7 @@ def check_loader(text: str) -> str:
             scene = load_scene(path)
             for run in scene.runs:
                 assume(_grids_ok(run.document))
-                run.simulations()
+                run.batches()  # as a run builds them (grass-field: 5, not 10,000)
         except SceneError as err:
             assert str(err)
             event("SceneError")
@@ -422,7 +434,7 @@ def _allowed_keys(section: str) -> set[str]:
 
 @FAST
 @given(
-    name=st.sampled_from(NAMES),
+    name=st.sampled_from(CURVE_NAMES),
     section=st.sampled_from(["scene", "material", "simulation", "output", "curves.0", "root"]),
     key=keys.filter(bool),
     value=hostile_values,
@@ -443,7 +455,7 @@ def test_unknown_keys_are_named(name, section, key, value):
 
 @FAST
 @given(
-    name=st.sampled_from(NAMES),
+    name=st.sampled_from(CURVE_NAMES),
     path=st.sampled_from(
         [
             ("curves",),
@@ -470,7 +482,7 @@ def load_scene_text(text: str):
     with tempfile.TemporaryDirectory() as tmp:
         scene = load_scene(write_scene(text, Path(tmp)))
         for run in scene.runs:
-            run.simulations()
+            run.batches()
         return scene
 
 
@@ -485,7 +497,7 @@ WRONG_FOR_NUMBER = st.one_of(
 
 @FAST
 @given(
-    name=st.sampled_from(NAMES),
+    name=st.sampled_from(CURVE_NAMES),
     where=st.sampled_from(
         [
             ("simulation", "dt"),
@@ -528,7 +540,7 @@ def test_dt_not_positive_finite_gives_scene_error(name, value):
 
 @FAST
 @given(
-    name=st.sampled_from(NAMES),
+    name=st.sampled_from(CURVE_NAMES),
     disk=st.integers(0, 7),
     radius=st.one_of(
         st.floats(max_value=0.0),
@@ -545,7 +557,7 @@ def test_radius_not_positive_finite_gives_scene_error(name, disk, radius):
 
 
 @FAST
-@given(name=st.sampled_from(NAMES), jump=st.floats(1.0, 50.0))
+@given(name=st.sampled_from(CURVE_NAMES), jump=st.floats(1.0, 50.0))
 def test_radius_faster_than_skeleton_gives_scene_error(name, jump):
     """Two neighbouring end disks whose radius difference exceeds their distance."""
     doc = copy.deepcopy(BUILTIN_DOC[name])
@@ -558,7 +570,7 @@ def test_radius_faster_than_skeleton_gives_scene_error(name, jump):
 
 
 @FAST
-@given(name=st.sampled_from(NAMES), keep=st.integers(0, 12), degree=st.integers(1, 12))
+@given(name=st.sampled_from(CURVE_NAMES), keep=st.integers(0, 12), degree=st.integers(1, 12))
 def test_too_few_disks_for_the_degree_gives_scene_error(name, keep, degree):
     doc = copy.deepcopy(BUILTIN_DOC[name])
     curve = doc["curves"][0]
@@ -571,7 +583,7 @@ def test_too_few_disks_for_the_degree_gives_scene_error(name, keep, degree):
 
 @FAST
 @given(
-    name=st.sampled_from(NAMES),
+    name=st.sampled_from(CURVE_NAMES),
     knots=st.one_of(
         st.lists(st.floats(), max_size=14),
         st.lists(st.integers(-3, 3), min_size=8, max_size=14),
@@ -589,7 +601,7 @@ def test_bad_knot_vectors_give_scene_error_or_a_valid_curve(name, knots):
     assert np.all(np.diff(curve.knots) >= 0) and curve.knots[-1] > curve.knots[0]
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", CURVE_NAMES)
 @pytest.mark.parametrize(
     "curves", [[], [{}], [{"disks": []}], [{"disks": [[]]}], {"disks": [[0, 0, 1]]}]
 )
@@ -624,7 +636,7 @@ def test_contradictory_scene_constraints_give_scene_error(name, constraints):
 
 
 @FAST
-@given(name=st.sampled_from(NAMES), data=st.data())
+@given(name=st.sampled_from(CURVE_NAMES), data=st.data())
 def test_constraints_that_fix_everything_give_scene_error(name, data):
     doc = copy.deepcopy(BUILTIN_DOC[name])
     for curve in doc["curves"]:
@@ -646,7 +658,7 @@ def test_constraints_that_fix_everything_give_scene_error(name, data):
 
 @FAST
 @given(
-    name=st.sampled_from(NAMES),
+    name=st.sampled_from(CURVE_NAMES),
     rows=st.integers(1, 4),
     data=st.data(),
 )
@@ -711,7 +723,7 @@ def test_hostile_sweeps_give_scene_error(name, sweep):
 
 @FAST
 @given(
-    name=st.sampled_from(NAMES),
+    name=st.sampled_from(LOADABLE_NAMES),
     overrides=st.dictionaries(
         st.one_of(
             st.sampled_from(
@@ -745,7 +757,7 @@ def test_hostile_overrides_give_scene_error(name, overrides):
         scene = load_scene(name, overrides)
         for run in scene.runs:
             assume(_grids_ok(run.document))
-            run.simulations()
+            run.batches()
     except SceneError as err:
         assert str(err)
         event("SceneError")
@@ -1084,7 +1096,7 @@ def _run_states(name: str, steps: int):
     return out
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", LOADABLE_NAMES)
 def test_the_same_scene_gives_bitwise_identical_numbers(name):
     first, second = _run_states(name, 4), _run_states(name, 4)
     for a_states, b_states in zip(first, second, strict=True):
@@ -1247,7 +1259,7 @@ def test_scene_regressions(text):
         assert all(_grids_ok(run.document) for run in scene.runs)
         try:
             for run in scene.runs:
-                run.simulations()
+                run.batches()
         except SceneError as err:
             assert str(err)
 
