@@ -110,7 +110,7 @@ def test_the_readme_commands_run_in_order(tmp_path, monkeypatch, capsys):
     ran = 0
     for line in readme_commands():
         argv = shlex.split(line)[1:]
-        if argv[0] in SLOW:
+        if argv[0] in SLOW or "--scheduler" in argv:  # a cluster: tests/test_distributed.py
             continue
         if argv[0] == "run" and "--steps" not in argv:
             argv += ["--steps", "2"]
