@@ -104,34 +104,24 @@ def rest_strands(n: int):
     return out
 
 
-def strands_simulation(n: int, scheme: str = "implicit", rest=None, **options):
+def strands_simulation(n: int, scheme: str = "implicit", rest=None, curves=None, **options):
     """The benchmark scene: ``n`` clamped strands under gravity as one batched Simulation.
 
     ``rest=None`` is the paper's energy on hair strands (:data:`MATERIAL`); ``rest="initial"``
     the rest-shape rods of :func:`rest_strands` with :func:`rod_properties` (the rods
-    PyElastica times beside them). ``scheme`` and ``options`` (``rho_inf``, ...) go to
-    :class:`Simulation`.
+    PyElastica times beside them). ``scheme`` and ``options`` (``rho_inf``, ``grid``, ...) go
+    to :class:`Simulation`; ``curves`` replaces the scene's strands (a chunk of them).
     """
     from .dynamics.constraints import ConstantRadii, FixDisks
     from .dynamics.forces import Gravity
     from .dynamics.simulation import Simulation
     from .material import Material
-    from .scenes.hair import hair_strands
 
+    if curves is None:
+        curves = _strand_curves(n) if rest is None else rest_strands(n)
     if rest is None:
-        curves = hair_strands(
-            n,
-            length=LENGTH,
-            disks=DISKS,
-            spread=0.5 if n > 1 else 0.0,
-            radius=RADIUS,
-            direction=0.0,
-            fan=30.0 if n > 1 else 0.0,
-            taper=1.0,
-        )
         material = Material(**MATERIAL)
     else:
-        curves = rest_strands(n)
         material = Material.rod(curves[0], **rod_properties())
     return Simulation(
         curves,
@@ -142,6 +132,37 @@ def strands_simulation(n: int, scheme: str = "implicit", rest=None, **options):
         dt=DT,
         rest=rest,
         **options,
+    )
+
+
+def strands_simulations(n: int, chunk: int | None = None, **options) -> list:
+    """The benchmark scene as simulations of at most ``chunk`` strands each (default: one
+    simulation), all on the grid of the whole batch, stepped one after another: what a run
+    does with a large batch (:meth:`ddbsc.scenes.loader.Run.batches`)."""
+    if chunk is None or n <= chunk:
+        return [strands_simulation(n, **options)]
+    from .assembly import default_grid
+
+    whole = _strand_curves(n) if options.get("rest") is None else rest_strands(n)
+    grid = default_grid(whole)
+    return [
+        strands_simulation(n, curves=whole[lo : lo + chunk], grid=grid, **options)
+        for lo in range(0, n, chunk)
+    ]
+
+
+def _strand_curves(n: int):
+    from .scenes.hair import hair_strands
+
+    return hair_strands(
+        n,
+        length=LENGTH,
+        disks=DISKS,
+        spread=0.5 if n > 1 else 0.0,
+        radius=RADIUS,
+        direction=0.0,
+        fan=30.0 if n > 1 else 0.0,
+        taper=1.0,
     )
 
 
@@ -170,13 +191,21 @@ def bench_strands(
     warmup: int = 2,
     target_s: float = 0.3,
     rest: str | None = None,
+    chunk: int | None = None,
 ) -> dict:
     """Time the ddbsc scene (``rest``: see :func:`strands_simulation`); see the module
-    docstring."""
+    docstring. ``chunk``: step the strands as simulations of at most that many
+    (:func:`strands_simulations`)."""
     t0 = time.perf_counter()
-    sim = strands_simulation(n, rest=rest)
+    sims = strands_simulations(n, chunk, rest=rest)
+    sim = sims[0]
     setup = time.perf_counter() - t0
-    timing = _timed(sim.step, repeats, steps, warmup, target_s)
+
+    def step():
+        for s in sims:
+            s.step()
+
+    timing = _timed(step, repeats, steps, warmup, target_s)
     rate = timing["steps_per_second"]
     return {
         "strands": n,
@@ -194,6 +223,7 @@ def bench_strands(
         "scene": f"{n} {'strand' if n == 1 else 'strands'} {SCENE if rest is None else REST_SCENE}",
         "rest": rest,
         "newton_iterations_per_step": sim.newton_iterations / max(sim.state.step, 1),
+        "chunks": len(sims),
     }
 
 
@@ -347,4 +377,5 @@ __all__ = [
     "rest_strands",
     "rod_properties",
     "strands_simulation",
+    "strands_simulations",
 ]

@@ -282,11 +282,13 @@ def default_grid(
             f"max_points must be an integer from 2 to {GRID_MAX_POINTS}, got {max_points!r}"
         )
     n_spans = np.unique(curves[0].knots).size - 1
-    turns = [span_turning(c) for c in curves]
-    ratios = [envelope_ratio(c) for c in curves]
+    if len(curves) > 1:
+        turns, ratios = _batch_measures(curves)
+    else:
+        turns, ratios = [span_turning(curves[0])], [envelope_ratio(curves[0])]
     turning = min(GAUSS_MAX_U, math.ceil(GAUSS_PER_RADIAN * max(turns)))
     per_span = max(GAUSS_U, -(-GAUSS_TOTAL // n_spans), turning)
-    nv = next(n for bound, n in GAUSS_V_STEPS if max(ratios) < bound)
+    nv = next(n for bound, n in GAUSS_V_STEPS if np.max(ratios) < bound)
     grid = Grid.gauss(curves[0].knots, per_span, nv)
     if tolerance is None:
         return grid
@@ -306,7 +308,7 @@ def default_grid(
         tolerance=float(tolerance),
         error=error,
         met=error <= tolerance,
-        ratio=max(ratios),
+        ratio=float(np.max(ratios)),
         rule=f"gauss:{rule[0]},{rule[1]}",
         heuristic=f"gauss:{per_span},{nv}",
         reference=f"gauss:{2 * rule[0]},{2 * rule[1]}",
@@ -500,6 +502,28 @@ class _RuleCheck:
         else:
             wanted = 2 * n
         return int(min(cap, max(n + 1, min(wanted, 4 * n))))
+
+
+def _batch_measures(curves, chunk: int = 4096) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`span_turning` and :func:`envelope_ratio` of every curve on one knot vector,
+    each (S,), on arrays of ``chunk`` curves at a time (a batch of 100,000 strands in
+    seconds, not minutes)."""
+    first = curves[0]
+    grid = finite_difference_grid(first)
+    start, ders = first.basis(grid.u, 2)  # (nu,), (nu, 3, k + 1)
+    active = start[:, None] + np.arange(first.degree + 1)
+    lengths = np.array([grid.u[b - 1] - grid.u[a] for a, b in grid.runs])
+    turn, ratio = [], []
+    for lo in range(0, len(curves), chunk):
+        disks = np.stack([c.p.reshape(-1, 3) for c in curves[lo : lo + chunk]])
+        d = np.einsum("udj,sujk->sudk", ders, disks[:, active])  # (S, nu, 3, 3)
+        d1, d2 = d[:, :, 1, :2], d[:, :, 2, :2]
+        rate = np.abs(d1[..., 0] * d2[..., 1] - d1[..., 1] * d2[..., 0]) / np.sum(d1 * d1, -1)
+        runs = np.array([rate[:, a:b].max(axis=1) for a, b in grid.runs]).T  # (S, runs)
+        turn.append((runs * lengths).max(axis=1))
+        speed = np.hypot(d1[..., 0], d1[..., 1])
+        ratio.append((np.abs(d[:, :, 1, 2]) / speed).max(axis=1))
+    return np.concatenate(turn), np.concatenate(ratio)
 
 
 def span_turning(curve: DiskBSpline) -> float:
