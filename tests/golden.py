@@ -30,7 +30,7 @@ from ddbsc import (
     static_solve,
 )
 from ddbsc.assembly import Assembly as _Assembly
-from ddbsc.assembly import AssemblyPlan, Grid
+from ddbsc.assembly import AssemblyPlan, Grid, default_grid
 
 PATH = Path(__file__).parent / "data" / "golden.npz"
 
@@ -91,6 +91,8 @@ def assembly_numbers(out: dict) -> None:
                 for kernel in ("numba", "numpy"):
                     if kernel == "numpy" and gname in ("uniform", "aligned"):
                         continue  # one kernel on finite-difference grids
+                    if grid is None:  # the checked default, in this material
+                        grid = default_grid(curve, material=material, kernel=kernel)
                     plan = AssemblyPlan(curve, material, grid, kernel=kernel)
                     asm = _Assembly(plan, curve.p)
                     key = f"asm/{cname}/{mname}/{gname}/{kernel}"

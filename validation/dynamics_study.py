@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ddbsc import ConstantRadii, FixEnds, Gravity, Material, Simulation, SimulationError
-from ddbsc.assembly import Assembly, AssemblyPlan
+from ddbsc.assembly import Assembly, AssemblyPlan, default_grid
 from ddbsc.dynamics.constraints import reduce
 from ddbsc.dynamics.integrators import solve
 from ddbsc.geometry.validity import StateCheck
@@ -52,7 +52,7 @@ def paper_eq23_run(curve, material: Material, constraints, dt: float, n_steps: i
         Why the run stopped early (a radius <= 0, the envelope lost, non-finite values).
     """
     red = reduce(tuple(constraints), curve)
-    plan = AssemblyPlan(curve, material)
+    plan = AssemblyPlan(curve, material, default_grid(curve, material=material))
     validity = StateCheck(curve.knots, curve.degree)
     G, q0 = red.G, red.q0
     p = red.expand(red.project(curve.p))

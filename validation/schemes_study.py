@@ -40,7 +40,7 @@ from ddbsc import (
     modes,
     static_solve,
 )
-from ddbsc.assembly import Assembly, AssemblyPlan
+from ddbsc.assembly import Assembly, AssemblyPlan, default_grid
 from ddbsc.bench import strands_simulation
 from ddbsc.dynamics.constraints import reduce
 from ddbsc.dynamics.monitor import Watch
@@ -103,7 +103,10 @@ def reference_solution(curve, material, times, rtol: float = 1e-12, constraints=
     ``solve_ivp`` (DOP853, ``atol = rtol / 10``) on ``G^T M G q'' = G^T (f - K p - D p' - I p')``
     with ``p = G q + q0`` (no load): an integrator that shares only the right-hand side (the
     assembly's M, D, K and inertia term) with the schemes."""
-    red, plan = reduce(tuple(constraints), curve), AssemblyPlan(curve, material)
+    red, plan = (
+        reduce(tuple(constraints), curve),
+        AssemblyPlan(curve, material, default_grid(curve, material=material)),
+    )
 
     def rhs(t, y):
         q, qdot = np.split(y, 2)
@@ -235,7 +238,9 @@ def simulated_frequency(curve, material, phi, omega, per_period: int, periods: i
     sim = Simulation(
         start, material, constraints=CONSTRAINTS, scheme="explicit", dt=dt, monitor=True
     )
-    mass = Assembly(AssemblyPlan(curve, material), curve.p).M
+    mass = Assembly(
+        AssemblyPlan(curve, material, default_grid(curve, material=material)), curve.p
+    ).M
     states = list(sim.run(per_period * periods))
     q = np.array([phi @ (mass @ (s.p - curve.p)) for s in states])
     t = np.array([s.time for s in states])

@@ -43,7 +43,8 @@ three take what is integrated from :mod:`~ddbsc.assembly.terms` and the pointwis
 :mod:`~ddbsc.assembly.integrands`.
 """
 
-from .assembled import Assembly, assemble
+from .assembled import Assembly
+from .defaults import GridAccuracy, assemble, default_grid, grid_accuracy
 from .grids import (
     DEFAULT_NV,
     GAUSS_MAX_U,
@@ -60,13 +61,11 @@ from .grids import (
     DifferenceGrid,
     GaussGrid,
     Grid,
-    GridAccuracy,
-    default_grid,
     difference_matrix,
     difference_stencil,
     envelope_ratio,
     finite_difference_grid,
-    grid_accuracy,
+    heuristic_grid,
     span_turning,
     trapezoid_weights,
 )
@@ -104,6 +103,7 @@ __all__ = [
     "envelope_ratio",
     "finite_difference_grid",
     "grid_accuracy",
+    "heuristic_grid",
     "span_turning",
     "trapezoid_weights",
 ]

@@ -8,8 +8,7 @@ import scipy.sparse as sp
 from ..batched import BlockDiagonal
 from ..errors import ParameterError
 from ..geometry.bspline import basis_derivatives
-from ..geometry.curve import DiskBSpline, jacobian_coefficients, local_jacobian
-from ..material import Material
+from ..geometry.curve import jacobian_coefficients, local_jacobian
 from .plan import AssemblyPlan
 
 
@@ -191,32 +190,3 @@ class Assembly:
         if self._rest is not None:
             return float(self._rest[0].sum())
         return 0.5 * float(self.p @ (self._matrix(2) @ self.p))
-
-
-def assemble(curve: DiskBSpline, material: Material, grid=None) -> Assembly:
-    """Assemble mass, damping and stiffness matrices of ``curve``.
-
-    Parameters
-    ----------
-    curve : DiskBSpline
-    material : Material
-    grid : Grid or (int, int), optional
-        Default :func:`~ddbsc.assembly.default_grid` (Gauss points, exact derivatives of
-        J); a pair ``(nu, nv)`` is the paper's uniform finite-difference grid.
-
-    Returns
-    -------
-    Assembly
-        With ``.M``, ``.D``, ``.K`` (sparse, 3N x 3N), ``.inertia(pdot)`` and
-        ``.distributed_force(f, t)``.
-
-    Examples
-    --------
-    >>> from ddbsc import DiskBSpline, Material, assemble
-    >>> curve = DiskBSpline([[0, 0, 0.1], [1, 0.5, 0.1], [2, 0, 0.1], [3, 0.5, 0.1]])
-    >>> asm = assemble(curve, Material(mu=1, alpha=1, beta=0.1))
-    >>> asm.K.shape
-    (12, 12)
-    """
-    plan = AssemblyPlan(curve, material, grid)
-    return Assembly(plan, curve.p)

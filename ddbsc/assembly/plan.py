@@ -33,8 +33,10 @@ class AssemblyPlan:
         the envelope check's points) are chosen for.
     material : Material
     grid : (int, int) or Grid, optional
-        Default :func:`~ddbsc.assembly.grids.default_grid`; a pair is the paper's uniform
-        finite-difference grid.
+        Default the heuristic rule (:func:`~ddbsc.assembly.grids.heuristic_grid`, unchecked:
+        pass :func:`~ddbsc.assembly.default_grid` for the rule checked to its tolerance on
+        K, as ``Simulation``, ``static_solve``, ``modes`` and ``assemble`` do); a pair is
+        the paper's uniform finite-difference grid.
     strands : int, default 1
         Number of curves assembled together.
     kernel : {"auto", "numba", "numpy"}, default "auto"
@@ -84,7 +86,7 @@ class AssemblyPlan:
 
         if kernel == "numba" and not AVAILABLE:
             raise ParameterError("kernel='numba' needs numba: pip install numba")
-        self.grid = grid = resolve_grid(curve, grid, material, kernel)
+        self.grid = grid = resolve_grid(curve, grid)  # None: the heuristic rule
         self.degree = k = curve.degree
         self.knots = curve.knots
         self.n_disks = n = curve.n_disks

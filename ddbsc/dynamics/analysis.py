@@ -12,6 +12,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from ..assembly import Assembly, AssemblyPlan
+from ..assembly.defaults import resolve_grid
 from ..errors import ParameterError, SimulationError
 from ..geometry.curve import DiskBSpline
 from ..geometry.validity import StateCheck
@@ -135,6 +136,7 @@ def static_solve(
         raise ParameterError(f"max_iter must be a positive integer, got {max_iter!r:.40}")
     forces = tuple(forces)
     red = reduce(tuple(constraints), curve)
+    grid = resolve_grid(curve, grid, material)
     plan = AssemblyPlan(curve, material, grid, rest=rest_curves(rest, (curve,)))
     validity = StateCheck(curve.knots, curve.degree)
     p = red.expand(red.project(curve.p))
@@ -298,6 +300,7 @@ def modes(
         about the rest shape itself (``rest="initial"``) the modes are the rod's.
     """
     red = reduce(tuple(constraints), curve)
+    grid = resolve_grid(curve, grid, material)
     plan = AssemblyPlan(curve, material, grid, rest=rest_curves(rest, (curve,)))
     forces = tuple(forces)
     if count is not None and not (isinstance(count, int | np.integer) and count >= 1):

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from reference import rel
 
+from ddbsc.assembly import default_grid
 from ddbsc.assembly import integrands as I
 
 #: (u-order, v-order) of the lambda pairs, in the order of ``lambda_hessian``'s ``lam``.
@@ -168,7 +169,7 @@ def test_static_solve_is_newton_and_converges_quadratically():
     loaded = static_solve(curve, material, constraints=cons, forces=[Gravity([0.0, -0.5])])
     assert loaded.iterations <= 8 and loaded.residual < 1e-12
     # the equilibrium: K(p) p = f(p) on the free coordinates
-    plan = AssemblyPlan(curve, material)
+    plan = AssemblyPlan(curve, material, default_grid(curve, material=material))  # the solver's
     lin = residual_tangent(plan, loaded.curve.p, [Gravity([0.0, -0.5])], curve, 0.0)
     free = reduce(cons, curve).reduce_vector(lin.residual)
     assert np.abs(free).max() < 1e-10 * np.abs(lin.force).max()
@@ -182,7 +183,9 @@ def measured_frequency(curve, material, constraints, per_period=400, periods=5):
     dt = 2 * np.pi / omega / per_period
     start = curve.with_p(curve.p + 1e-6 * phi / np.abs(phi).max())
     sim = Simulation(start, material, constraints=constraints, scheme="explicit", dt=dt)
-    mass = Assembly(AssemblyPlan(curve, material), curve.p).M
+    mass = Assembly(
+        AssemblyPlan(curve, material, default_grid(curve, material=material)), curve.p
+    ).M
     states = list(sim.run(per_period * periods))
     q = np.array([phi @ (mass @ (s.p - curve.p)) for s in states])
     t = np.array([s.time for s in states])

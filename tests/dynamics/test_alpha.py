@@ -25,7 +25,7 @@ from ddbsc import (
     modes,
     static_solve,
 )
-from ddbsc.assembly import Assembly, AssemblyPlan
+from ddbsc.assembly import Assembly, AssemblyPlan, default_grid
 from ddbsc.dynamics.constraints import reduce
 
 MATERIAL = Material(mu=1.0, gamma=0.0, alpha=1.0, beta=0.2)
@@ -56,7 +56,8 @@ def release(name: str):
 
 def reference(curve, times) -> np.ndarray:
     """Positions (len(times), 3N) by solve_ivp on M q'' = G^T (f - K p - D p' - I p')."""
-    red, plan = reduce(CONSTRAINTS, curve), AssemblyPlan(curve, MATERIAL)
+    grid = default_grid(curve, material=MATERIAL)  # the simulation's
+    red, plan = reduce(CONSTRAINTS, curve), AssemblyPlan(curve, MATERIAL, grid)
 
     def rhs(t, y):
         q, qdot = np.split(y, 2)
