@@ -2,8 +2,8 @@
 
 :data:`CALLS` holds the calls of issue 16 that raised another exception (or, for
 ``evaluate(0.5, v=7)``, returned a point outside the region), each with the error it must
-raise now and what it did before, and a few more of the same classes. Open ones are strict
-xfail reproducers in :data:`OPEN`, for the owner of that code.
+raise now and what it did before, and a few more of the same classes (the last open one,
+``static_solve(max_iter=0)``, now raises ParameterError).
 """
 
 from __future__ import annotations
@@ -167,18 +167,6 @@ def test_an_overflowing_step_is_a_simulation_error_and_keeps_the_state():
 def test_v_on_the_envelope_is_accepted():
     c = curve()
     assert c.evaluate(0.5, 1.0).shape == (2,) and c.evaluate(0.5, -1.0 - 1e-13).shape == (2,)
-
-
-#: Open: (call, error it must raise, what it raises now), for the owner of that code.
-OPEN: dict = {}
-
-
-@pytest.mark.parametrize("case", list(OPEN), ids=list(OPEN))
-@pytest.mark.xfail(strict=True, reason="open: see OPEN")
-def test_open_hostile_calls(case):
-    call, expected, _now = OPEN[case]
-    with pytest.raises(expected):
-        call()
 
 
 def test_every_public_name_is_found_lazily():
