@@ -129,7 +129,7 @@ def default_grid(
     if tolerance is None:
         return grid
     start = time.perf_counter()
-    chosen = sorted({int(np.argmax(ratios)), int(np.argmax(turns))})
+    chosen = _demanding(turns, ratios)
     checks = [_RuleCheck(curves[i], _check_material(material), kernel) for i in chosen]
     rule = (per_span, nv)
     for check in checks:  # each strand's own rule, then the largest of them for all
@@ -337,6 +337,18 @@ class _RuleCheck:
         return int(min(cap, max(n + 1, min(wanted, 4 * n))))
 
 
+def _demanding(turns, ratios) -> list[int]:
+    """The strands the check assembles: the widest and the one that turns most in a span."""
+    return sorted({int(np.argmax(ratios)), int(np.argmax(turns))})
+
+
+def demanding_strands(curves) -> list[int]:
+    """Indices of the strands of a batch that :func:`default_grid` checks (the largest
+    ``|r'|/|c'|`` and the fastest turning within a span), from the vectorised measures."""
+    _, turns, ratios = heuristic_grid(curves)
+    return _demanding(turns, ratios)
+
+
 def resolve_grid(curve: DiskBSpline, grid, material=None, kernel: str = "auto") -> Grid:
     """``grid`` as a :class:`Grid` for ``curve``: None is :func:`default_grid` (checked in
     ``material``), a pair ``(nu, nv)`` the paper's uniform grid; a Grid built for other
@@ -375,4 +387,11 @@ def assemble(curve: DiskBSpline, material: Material, grid=None) -> Assembly:
     return Assembly(AssemblyPlan(curve, material, grid), curve.p)
 
 
-__all__ = ["GridAccuracy", "assemble", "default_grid", "grid_accuracy", "resolve_grid"]
+__all__ = [
+    "GridAccuracy",
+    "assemble",
+    "default_grid",
+    "demanding_strands",
+    "grid_accuracy",
+    "resolve_grid",
+]

@@ -672,7 +672,9 @@ class Simulation:
             s = self.state
             raise self._fail(s.step + 1, s.time + self.dt, f"arithmetic overflow ({exc})") from None
 
-    def _step_monitored(self) -> State:
+    def _step_monitored(self, advise: bool = True) -> State:
+        """One step checked by the monitor. ``advise``: name a stable dt in the error (an
+        eigenvalue problem; not for a substep that will be retried anyway)."""
         if self._watch is None:
             return self._step_once()
         saved = self._save()
@@ -680,7 +682,7 @@ class Simulation:
         problem = self._watch.problem(state)
         if problem is not None:
             self._load(saved)
-            raise self._fail(state.step, state.time, problem, self._advice())
+            raise self._fail(state.step, state.time, problem, self._advice() if advise else HINT)
         return state
 
     def _step_refined(self) -> State:
@@ -697,7 +699,7 @@ class Simulation:
                 self._resize(piece)
                 saved = self._save()
                 try:
-                    self._step_monitored()
+                    self._step_monitored(advise=piece <= finest * (1 + 1e-9))  # the last try
                     failed, error = False, self._local_error(saved)
                 except SimulationError:
                     if piece <= finest * (1 + 1e-9):
@@ -1041,16 +1043,13 @@ class Simulation:
         The grid stays what it was chosen for on the initial curves; this says what it is
         worth after the shape has changed (about 5 ms a strand).
         """
-        from ..assembly import envelope_ratio, span_turning
+        from ..assembly.defaults import demanding_strands
 
         grid = self.plan.grid
         if not grid.exact:
             raise ParameterError("grid_error estimates the error of a Gauss grid only")
         curves = self.state.curves
-        chosen = {
-            int(np.argmax([envelope_ratio(c) for c in curves])),
-            int(np.argmax([span_turning(c) for c in curves])),
-        }
+        chosen = demanding_strands(curves)
         kernel = self.plan.kernel if self.plan.kernel in ("numba", "numpy") else "auto"
         return max(grid_accuracy(curves[i], grid, self.material, kernel) for i in chosen)
 
