@@ -89,6 +89,17 @@ class BlockDiagonal:
         )
 
 
+def inner(a: np.ndarray, b: np.ndarray) -> float:
+    """``a . b`` of two vectors of shape (n,), without BLAS.
+
+    OpenBLAS runs a dot product of more than about 10,000 entries (a batch of 500 strands
+    or more) on its threads, which then spin for a while after the call, on the cores
+    where the compiled kernels' threads run next: measured 1.8x on the step of 1000
+    strands. einsum's own loop is as fast at these sizes and starts no thread.
+    """
+    return float(np.einsum("i,i->", np.asarray(a).ravel(), np.asarray(b).ravel()))
+
+
 def _first_singular(blocks: np.ndarray) -> int:
     """The first block whose LU fails (blocks are finite here)."""
     for i, block in enumerate(blocks):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from ..batched import BlockDiagonal
+from ..batched import BlockDiagonal, inner
 from ..errors import ParameterError
 from ..geometry.bspline import basis_derivatives
 from ..geometry.curve import jacobian_coefficients, local_jacobian
@@ -182,11 +182,11 @@ class Assembly:
 
     def kinetic_energy(self, pdot: np.ndarray) -> float:
         """``1/2 p'^T M p'``."""
-        return 0.5 * float(pdot @ (self._matrix(0) @ pdot))
+        return 0.5 * inner(pdot, self._matrix(0) @ pdot)
 
     def potential_energy(self) -> float:
         """``U = 1/2 p^T K p`` (exact for the discrete functional, see ``docs/math.md``), or
         the rest-shape energy."""
         if self._rest is not None:
             return float(self._rest[0].sum())
-        return 0.5 * float(self.p @ (self._matrix(2) @ self.p))
+        return 0.5 * inner(self.p, self._matrix(2) @ self.p)

@@ -21,7 +21,7 @@ from ..assembly import (
     default_grid,
     grid_accuracy,
 )
-from ..batched import BatchedReduction, BlockDiagonal
+from ..batched import BatchedReduction, BlockDiagonal, inner
 from ..errors import CheckpointError, ConstraintError, ParameterError, SimulationError
 from ..geometry.curve import DiskBSpline
 from ..geometry.validity import StateCheck
@@ -820,8 +820,8 @@ class Simulation:
             self._prev_matrices = self._matrices(self._asm, f_old)
         self._asm, self._f = asm, f_new
         dp = p_new - p
-        dissipated = s.dissipated + float(dp @ (now.D @ dp)) / dt
-        work = s.work + 0.5 * float((f_old + self._f) @ dp) + self._driving_work(reaction, dp)
+        dissipated = s.dissipated + inner(dp, now.D @ dp) / dt
+        work = s.work + 0.5 * inner(f_old + self._f, dp) + self._driving_work(reaction, dp)
         self._p_prev2, self._p_prev, self._p = p_prev, p, p_new
         self.state = self._make_state(step, t, p_new, v_new, dissipated, work, energies)
         return self.state
@@ -845,7 +845,7 @@ class Simulation:
             force, self._reaction = 0.5 * (force + self._reaction), force
         elif self.scheme == "explicit":
             dp = 0.5 * (dp + self._p - self._p_prev)  # (p+ - p-) / 2
-        return float(sum(force[cols] @ dp[cols] for cols, _ in driven))
+        return sum(inner(force[cols], dp[cols]) for cols, _ in driven)
 
     def _step_implicit_rest(self) -> State:
         """The paper's implicit scheme (eq. 22) with a rest shape: ``K p+`` becomes the
@@ -1021,14 +1021,14 @@ class Simulation:
         _driven_rates(red.driven, t, v, a)
         d = p - q  # the last correction: energies from the quadratic model about q
         force_q = asm.elastic_force
-        potential = asm.potential_energy() + float(force_q @ d) + 0.5 * float(d @ (tangent @ d))
+        potential = asm.potential_energy() + inner(force_q, d) + 0.5 * inner(d, tangent @ d)
         energies = asm.kinetic_energy(v), potential
         if not (math.isfinite(energies[0]) and math.isfinite(energies[1])):
             raise self._fail(step, t, "non-finite energy")
         f_old = self._f
         dp = p - p0
-        dissipated = s.dissipated + float(dp @ (mats.D @ dp)) / dt
-        work = s.work + 0.5 * float((f_old + f) @ dp) + self._driving_work(lambda: residual, dp)
+        dissipated = s.dissipated + inner(dp, mats.D @ dp) / dt
+        work = s.work + 0.5 * inner(f_old + f, dp) + self._driving_work(lambda: residual, dp)
         self._asm, self._f, self._tangent, self._q = asm, f, tangent, q
         self._p_prev2, self._p_prev, self._p, self._a = self._p_prev, p0, p, a
         self.state = self._make_state(step, t, p, v, dissipated, work, energies)

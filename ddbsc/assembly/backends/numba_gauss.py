@@ -310,91 +310,125 @@ def _spread(out, g0, g1, basis, first, m1):
             out[first + j, c] += basis[0, j] * g0[c] + basis[1, j] * g1[c]
 
 
-def _integrate_jt(coef, fw, ders, first, out):
-    """Kernel body of :func:`integrate_jt`."""
-    n_strands, nu, nv = fw.shape[:3]
+@_jit()
+def _integrate_jt_strand(s, coef, fw, ders, first, out):
+    """Strand s of :func:`integrate_jt`."""
+    nu, nv = fw.shape[1:3]
     m1 = ders.shape[2]
-    for s in range(n_strands):
-        g0 = np.empty(3)
-        g1 = np.empty(3)
-        for point in range(nu):
-            g0[:] = 0.0
-            g1[:] = 0.0
-            for iv in range(nv):
+    g0 = np.empty(3)
+    g1 = np.empty(3)
+    for point in range(nu):
+        g0[:] = 0.0
+        g1[:] = 0.0
+        for iv in range(nv):
+            for c in range(3):
+                for i in range(2):
+                    g0[c] += coef[0, s, point, iv, i, c] * fw[s, point, iv, i]
+                    g1[c] += coef[1, s, point, iv, i, c] * fw[s, point, iv, i]
+        _spread(out[s], g0, g1, ders[point], first[point], m1)
+
+
+def _integrate_jt(coef, fw, ders, first, out):
+    """Kernel body of :func:`integrate_jt`: a loop over the strands."""
+    for s in range(fw.shape[0]):
+        _integrate_jt_strand(s, coef, fw, ders, first, out)
+
+
+def _integrate_jt_threads(coef, fw, ders, first, out):
+    """:func:`_integrate_jt` over numba's threads."""
+    for s in numba.prange(fw.shape[0]):
+        _integrate_jt_strand(s, coef, fw, ders, first, out)
+
+
+@_jit()
+def _inertia_strand(s, disks, rates, coef, ders, first, v, w_mu, out):
+    """Strand s of :func:`inertia`."""
+    nu, _, m1 = ders.shape
+    d = np.zeros((2, 3))
+    e = np.zeros((2, 3))
+    g0 = np.empty(3)
+    g1 = np.empty(3)
+    for point in range(nu):
+        basis = ders[point]
+        d[:] = 0.0
+        e[:] = 0.0
+        for o in range(2):
+            for j in range(m1):
                 for c in range(3):
-                    for i in range(2):
-                        g0[c] += coef[0, s, point, iv, i, c] * fw[s, point, iv, i]
-                        g1[c] += coef[1, s, point, iv, i, c] * fw[s, point, iv, i]
-            _spread(out[s], g0, g1, ders[point], first[point], m1)
+                    d[o, c] += basis[o, j] * disks[s, first[point] + j, c]
+                    e[o, c] += basis[o, j] * rates[s, first[point] + j, c]
+        factors = variation_factors(d, e)
+        g0[:] = 0.0
+        g1[:] = 0.0
+        for iv in range(v.size):
+            sx, sy = second_variation(factors, v[iv])
+            fx, fy = w_mu[point, iv] * sx, w_mu[point, iv] * sy
+            for c in range(3):
+                g0[c] += coef[0, s, point, iv, 0, c] * fx + coef[0, s, point, iv, 1, c] * fy
+                g1[c] += coef[1, s, point, iv, 0, c] * fx + coef[1, s, point, iv, 1, c] * fy
+        _spread(out[s], g0, g1, basis, first[point], m1)
 
 
 def _inertia(disks, rates, coef, ders, first, v, w_mu, out):
-    """Kernel body of :func:`inertia`."""
-    n_strands = disks.shape[0]
-    nu, _, m1 = ders.shape
-    for s in range(n_strands):
-        d = np.zeros((2, 3))
-        e = np.zeros((2, 3))
-        g0 = np.empty(3)
-        g1 = np.empty(3)
-        for point in range(nu):
-            basis = ders[point]
-            d[:] = 0.0
-            e[:] = 0.0
-            for o in range(2):
-                for j in range(m1):
-                    for c in range(3):
-                        d[o, c] += basis[o, j] * disks[s, first[point] + j, c]
-                        e[o, c] += basis[o, j] * rates[s, first[point] + j, c]
-            factors = variation_factors(d, e)
-            g0[:] = 0.0
-            g1[:] = 0.0
-            for iv in range(v.size):
-                sx, sy = second_variation(factors, v[iv])
-                fx, fy = w_mu[point, iv] * sx, w_mu[point, iv] * sy
-                for c in range(3):
-                    g0[c] += coef[0, s, point, iv, 0, c] * fx + coef[0, s, point, iv, 1, c] * fy
-                    g1[c] += coef[1, s, point, iv, 0, c] * fx + coef[1, s, point, iv, 1, c] * fy
-            _spread(out[s], g0, g1, basis, first[point], m1)
+    """Kernel body of :func:`inertia`: a loop over the strands."""
+    for s in range(disks.shape[0]):
+        _inertia_strand(s, disks, rates, coef, ders, first, v, w_mu, out)
 
 
-def _rest(disks, first, ders, rest, weights, energy, force, full):
-    """Kernel body of :func:`rest_kernel`."""
-    n_strands = disks.shape[0]
+def _inertia_threads(disks, rates, coef, ders, first, v, w_mu, out):
+    """:func:`_inertia` over numba's threads."""
+    for s in numba.prange(disks.shape[0]):
+        _inertia_strand(s, disks, rates, coef, ders, first, v, w_mu, out)
+
+
+@_jit()
+def _rest_strand(s, disks, first, ders, rest, weights, energy, force, full):
+    """Strand s of :func:`rest_kernel`."""
     nu, _, m1 = ders.shape
     d = np.zeros((3, 3))
     grad, hess = np.empty(12), np.empty((12, 12))
     z = np.empty((12, 3 * m1))
-    for s in range(n_strands):
-        total = 0.0
-        for point in range(nu):
-            basis = ders[point]
-            d[:] = 0.0
-            for o in range(3):
-                for j in range(m1):
-                    for c in range(3):
-                        d[o, c] += basis[o, j] * disks[s, first[point] + j, c]
-            total += rest_terms(
-                d,
-                rest[s, point, 0],
-                rest[s, point, 1],
-                rest[s, point, 2],
-                rest[s, point, 3],
-                weights[0, point],
-                weights[1, point],
-                weights[2, point],
-                weights[3, point],
-                grad,
-                hess,
-            )
+    total = 0.0
+    for point in range(nu):
+        basis = ders[point]
+        d[:] = 0.0
+        for o in range(3):
             for j in range(m1):
                 for c in range(3):
-                    acc = 0.0
-                    for i in range(3):
-                        acc += basis[i, j] * grad[3 * i + c]
-                    force[s, first[point] + j, c] += acc
-            _congruence(full[s], 3 * first[point], True, hess, basis, 3, m1, z)
-        energy[s] = total
+                    d[o, c] += basis[o, j] * disks[s, first[point] + j, c]
+        total += rest_terms(
+            d,
+            rest[s, point, 0],
+            rest[s, point, 1],
+            rest[s, point, 2],
+            rest[s, point, 3],
+            weights[0, point],
+            weights[1, point],
+            weights[2, point],
+            weights[3, point],
+            grad,
+            hess,
+        )
+        for j in range(m1):
+            for c in range(3):
+                acc = 0.0
+                for i in range(3):
+                    acc += basis[i, j] * grad[3 * i + c]
+                force[s, first[point] + j, c] += acc
+        _congruence(full[s], 3 * first[point], True, hess, basis, 3, m1, z)
+    energy[s] = total
+
+
+def _rest(disks, first, ders, rest, weights, energy, force, full):
+    """Kernel body of :func:`rest_kernel`: a loop over the strands."""
+    for s in range(disks.shape[0]):
+        _rest_strand(s, disks, first, ders, rest, weights, energy, force, full)
+
+
+def _rest_threads(disks, first, ders, rest, weights, energy, force, full):
+    """:func:`_rest` over numba's threads."""
+    for s in numba.prange(disks.shape[0]):
+        _rest_strand(s, disks, first, ders, rest, weights, energy, force, full)
 
 
 def _dense(blocks, lo, out):
@@ -417,8 +451,22 @@ if numba is not None:
     # A function of its own, so that its compiled code has its own cache entry.
     _blocks_parallel = numba.njit(parallel=True, **OPTIONS)(_blocks_threads)
     _integrate_jt_serial = numba.njit(**OPTIONS)(_integrate_jt)
+    _integrate_jt_parallel = numba.njit(parallel=True, **OPTIONS)(_integrate_jt_threads)
     _inertia_serial = numba.njit(**OPTIONS)(_inertia)
+    _inertia_parallel = numba.njit(parallel=True, **OPTIONS)(_inertia_threads)
     _rest_serial = numba.njit(**OPTIONS)(_rest)
+    _rest_parallel = numba.njit(parallel=True, **OPTIONS)(_rest_threads)
+
+
+def _run(serial, parallel, jobs: int, *args) -> None:
+    """Run a kernel on numba's threads from :data:`PARALLEL_JOBS` jobs, else serially."""
+    if jobs < PARALLEL_JOBS or numba.get_num_threads() == 1:
+        serial(*args)
+        return
+    # numba's fallback threading layer (workqueue) aborts on concurrent parallel calls
+    # from several Python threads (a threaded Dask worker, say): one at a time.
+    with _PARALLEL_LOCK:
+        parallel(*args)
 
 
 def gauss_blocks(
@@ -482,19 +530,8 @@ def gauss_blocks(
     extra = (bool(tangent), np.ascontiguousarray(loads, dtype=float))
     coef = np.empty((2, n_strands, nu, v.size, 2, 3))
     jobs = n_strands if dense else n_strands * n_cells
-    kernel = (
-        _blocks_parallel
-        if jobs >= PARALLEL_JOBS and numba.get_num_threads() > 1
-        else _blocks_serial
-    )
     args = (disks, first, ders, v, w_mu, w_gamma, terms, w_terms, per_cell, out, coef, dense)
-    if kernel is _blocks_serial:
-        kernel(*args, extra)
-    else:
-        # numba's fallback threading layer (workqueue) aborts on concurrent parallel calls
-        # from several Python threads (a threaded Dask worker, say): one at a time.
-        with _PARALLEL_LOCK:
-            kernel(*args, extra)
+    _run(_blocks_serial, _blocks_parallel, jobs, *args, extra)
     if not dense:
         out = out.reshape(count, n_strands, n_cells, 3 * m1, 3 * m1)
     return out, coef
@@ -518,7 +555,8 @@ def integrate_jt(coef, fw, ders, first, n_disks):
     ndarray, shape (S, N, 3)
     """
     out = np.zeros((fw.shape[0], n_disks, 3))
-    _integrate_jt_serial(coef, fw, ders, first, out)
+    args = (coef, fw, ders, first, out)
+    _run(_integrate_jt_serial, _integrate_jt_parallel, fw.shape[0], *args)
     return out
 
 
@@ -538,7 +576,8 @@ def inertia(disks, rates, coef, ders, first, v, w_mu):
     w_mu : ndarray, shape (nu, nv)
     """
     out = np.zeros_like(disks)
-    _inertia_serial(disks, rates, coef, ders, first, v, w_mu, out)
+    args = (disks, rates, coef, ders, first, v, w_mu, out)
+    _run(_inertia_serial, _inertia_parallel, disks.shape[0], *args)
     return out
 
 
@@ -567,7 +606,8 @@ def rest_kernel(disks, first, ders, rest, weights):
     energy, force = np.zeros(n_strands), np.zeros_like(disks)
     full = np.zeros((n_strands, 3 * n_disks, 3 * n_disks))
     ders3 = np.ascontiguousarray(ders[:, :3])
-    _rest_serial(np.ascontiguousarray(disks), first, ders3, rest, weights, energy, force, full)
+    args = (np.ascontiguousarray(disks), first, ders3, rest, weights, energy, force, full)
+    _run(_rest_serial, _rest_parallel, n_strands, *args)
     return energy, force, full
 
 
@@ -591,10 +631,11 @@ def dense_blocks(blocks, lo, n_disks):
     return out
 
 
-#: Jobs from which :func:`gauss_blocks` runs on numba's threads (a job is a (strand, span)
-#: pair, or a strand when it writes full matrices). On a quiet
-#: two-core machine 2 threads gave 1.95x on 100 strands (500 jobs) and 1.4x on one strand
-#: of 5 spans; nothing when the other core is busy.
+#: Jobs from which a kernel runs on numba's threads (a job is a (strand, span) pair of
+#: :func:`gauss_blocks`, or a strand when it writes full matrices, and a strand of the
+#: other kernels). On a quiet two-core machine 2 threads gave 1.95x on 100 strands (500
+#: jobs) and 1.4x on one strand of 5 spans; on :func:`inertia` 1.2x at 4 strands and 1.5x
+#: at 32; nothing when the other core is busy.
 PARALLEL_JOBS = 4
 
 
