@@ -108,12 +108,8 @@ class AssemblyPlan:
         # With a rest shape the paper's stiffness terms give way to the rest-shape terms.
         paper = rest is None
         self.terms = tuple(t for t in STIFFNESS if paper and not material.is_zero(t.density))
-        # Uniform damping proportional to uniform mass: D = (gamma / mu) M, one product less.
-        mu, gamma = material.mu, material.gamma
-        scalars = isinstance(mu, float) and isinstance(gamma, float)
-        self.damping_ratio = gamma / mu if scalars and mu > 0 else None
-        if material.is_zero("gamma"):
-            self.damping_ratio = 0.0
+        # Damping proportional to mass: D = (gamma / mu) M, one product less.
+        self.damping_ratio = _damping_ratio(material, self.densities)
         self.dense = bool(gauss and 3 * n <= DENSE_MAX)
         self.chunk = 1  # set below, from the backend's cell width
         self.backend: Backend = make_backend(self, kernel)
@@ -189,3 +185,24 @@ class AssemblyPlan:
         weights : ndarray, shape (nu, nv)
         """
         return self.backend.integrate(np.asarray(coefficients), values, weights)
+
+
+def _damping_ratio(material, densities: dict) -> float | None:
+    """``gamma / mu`` where the damping density is that multiple of the mass density, else
+    None; 0.0 without damping.
+
+    Scalars, or densities that vary (a rod's, per unit length of a rest curve whose speed
+    varies) in a ratio constant on the grid to 1e-14: then D and ``(gamma / mu) M`` differ
+    by round-off only.
+    """
+    if material.is_zero("gamma"):
+        return 0.0
+    mu, gamma = material.mu, material.gamma
+    if isinstance(mu, float) and isinstance(gamma, float):
+        return gamma / mu if mu > 0 else None
+    mu_w, gamma_w = densities["mu"], densities["gamma"]
+    if not np.all(mu_w > 0):
+        return None
+    ratio = gamma_w / mu_w
+    first = float(ratio.flat[0])
+    return first if np.all(np.abs(ratio - first) <= 1e-14 * abs(first)) else None

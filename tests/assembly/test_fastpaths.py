@@ -134,3 +134,19 @@ def test_batched_and_sparse_paths_agree_with_extrapolated_mass_and_paper_inertia
     assert batched and not unbatched
     np.testing.assert_allclose(fast_x, sparse_x, rtol=0, atol=1e-12 * np.abs(sparse_x).max())
     np.testing.assert_allclose(fast_p, sparse_p, rtol=0, atol=1e-12 * np.abs(sparse_p).max())
+
+
+def test_damping_proportional_to_varying_mass_is_found_and_gives_the_same_d(monkeypatch):
+    """Densities that vary along u in a constant ratio (a rod's on a rest curve of varying
+    speed) take the product D = (gamma / mu) M; it equals D integrated from gamma."""
+    curve = _strands(1, 3, 8, None)[0]
+    mass = lambda u, v: 1.0 + 0.5 * np.sin(3.0 * u)  # noqa: E731
+    proportional = Material(mu=mass, gamma=lambda u, v: 0.3 * mass(u, v), alpha=1.0)
+    other = Material(mu=mass, gamma=lambda u, v: 0.3 * mass(u, v) * (1.0 + 0.01 * u), alpha=1.0)
+    assert AssemblyPlan(curve, other).damping_ratio is None
+    plan = AssemblyPlan(curve, proportional)
+    assert plan.damping_ratio == pytest.approx(0.3, rel=1e-14)
+    fast = Assembly(plan, curve.p).D
+    monkeypatch.setattr(assembly.plan, "_damping_ratio", lambda material, densities: None)
+    direct = Assembly(AssemblyPlan(curve, proportional), curve.p).D
+    assert _rel(fast, direct) < 1e-14
