@@ -85,7 +85,10 @@ class _Printer(PythonCodePrinter):
         return f"{float(expr)}"
 
 
-def derive():
+def derive(load_only: bool = False):
+    """The entries of ``d^2 Lambda / dX^2`` (upper triangle) and their expressions; with
+    ``load_only`` for ``lambda_1`` alone (a distributed load, no stiffness terms: the other
+    lambdas zero), which involves only c', r and r'."""
     u, v = sp.symbols("u v", real=True)
     x1 = sp.Symbol("x1", positive=True)
     y1, x2, y2, x3, y3, r0, r1, r2, r3 = sp.symbols("y1 x2 y2 x3 y3 r0 r1 r2 r3", real=True)
@@ -101,7 +104,7 @@ def derive():
     sx = cx - v**2 * r * dr / a * tx + v * r * root * (-ty)
     sy = cy - v**2 * r * dr / a * ty + v * r * root * tx
     big_lambda = 0
-    for k, (p, q) in enumerate(DERIVATIVES):
+    for k, (p, q) in enumerate(DERIVATIVES[:1] if load_only else DERIVATIVES):
         dsx, dsy = sx, sy
         if p:
             dsx, dsy = sp.diff(dsx, u, p), sp.diff(dsy, u, p)
@@ -116,6 +119,8 @@ def derive():
     for i, a_name in enumerate(names):
         for b_name in names[i:]:
             e = sp.diff(big_lambda, symbols[a_name], symbols[b_name]).subs(y1, 0)
+            if load_only and e == 0:
+                continue
             entries.append((VARIABLES[a_name], VARIABLES[b_name]))
             exprs.append(e)
     return entries, exprs
@@ -163,13 +168,18 @@ def _body(exprs, emit) -> list[str]:
     return lines
 
 
-def write(entries, exprs) -> str:
+def _hessian_body(entries, exprs) -> str:
     def hessian_line(k, text):
         i, j = entries[k]
         out = [f"    h = {text}", f"    out[{i}, {j}] += h"]
         return out + ([f"    out[{j}, {i}] += h"] if i != j else [])
 
-    body = "\n".join(_body(exprs, hessian_line))
+    return "\n".join(_body(exprs, hessian_line))
+
+
+def write(entries, exprs, load_entries, load_exprs) -> str:
+    body = _hessian_body(entries, exprs)
+    load_body = _hessian_body(load_entries, load_exprs)
     energy, gradient, hessian = derive_rest()
     rest_exprs = [energy] + [e for _, e in gradient] + [e for _, e in hessian]
 
@@ -190,6 +200,7 @@ def write(entries, exprs) -> str:
 generator) to ``out`` (12, 12), indexed 3 i + c by basis order i and coordinate c
 (x, y, r), in the frame where ``c' = (x1, 0)``. ``lam`` (12,) holds the lambda pairs of D_J s for
 J = {", ".join(f"({p}, {q})" for p, q in DERIVATIVES)} (u-order, v-order).
+:func:`rotated_load_hessian`: the same for a load ``(l0, l1)`` alone (the other lambdas zero).
 Excluded from ruff (generated).
 """
 
@@ -207,6 +218,12 @@ def rotated_lambda_hessian(x1, r0, r1, x2, y2, r2, x3, y3, r3, v, lam, out):
         lam[6], lam[7], lam[8], lam[9], lam[10], lam[11],
     )
 '''
+    load = """
+
+
+@register_jitable
+def rotated_load_hessian(x1, r0, r1, v, l0, l1, out):
+"""
     rest = '''
 
 
@@ -216,12 +233,12 @@ def rotated_rest_terms(x1, x2, y2, r0, r1, a0, k0, rb0, rb1, ws, wr, wb, wg, gra
     (12,) and Hessian into ``hess`` (12, 12) (set, not added), in the frame where
     ``c' = (x1, 0)``; see ``derive_rest`` in the generator."""
 '''
-    return header + body + rest + rest_body + "\n    return energy\n"
+    return header + body + load + load_body + rest + rest_body + "\n    return energy\n"
 
 
 def main() -> int:
     entries, exprs = derive()
-    text = write(entries, exprs)
+    text = write(entries, exprs, *derive(load_only=True))
     OUT.write_text(text)
     print(f"wrote {OUT} ({text.count(chr(10))} lines)")
     return 0

@@ -32,7 +32,7 @@ from ..geometry.jets import (  # noqa: F401 - COMPONENTS is part of this module'
     one_minus,
 )
 from ..jit import register_jitable
-from .tangent_code import rotated_lambda_hessian, rotated_rest_terms
+from .tangent_code import rotated_lambda_hessian, rotated_load_hessian, rotated_rest_terms
 
 #: ``INDEX[a, b]``: component of the derivative of order (a, b) in (u, v), -1 if none.
 INDEX = np.array([[0, 2, 5], [1, 4, -1], [3, -1, -1]], dtype=np.int64)
@@ -250,6 +250,26 @@ def lambda_hessian(d, v, lam, rotated, work):
     work[:, :] = 0.0
     rotated_lambda_hessian(a, d[0, 2], d[1, 2], x2, y2, d[2, 2], x3, y3, d[3, 2], v, rotated, work)
     rotate_pairs(work, c, s)
+
+
+@register_jitable
+def load_hessian(d, v, f0, f1, work):
+    """:func:`lambda_hessian` for ``lambda_1 = (f0, f1)`` alone (the other lambdas zero):
+    the stiffness of a distributed load where no stiffness term is integrated (a rest
+    shape's). It involves only c', r and r': rows and columns 2..5 of ``work``, the only
+    ones written."""
+    a = np.sqrt(d[1, 0] * d[1, 0] + d[1, 1] * d[1, 1])
+    c, s = d[1, 0] / a, d[1, 1] / a
+    for p in range(2, 6):
+        for q in range(2, 6):
+            work[p, q] = 0.0
+    rotated_load_hessian(a, d[0, 2], d[1, 2], v, c * f0 + s * f1, -s * f0 + c * f1, work)
+    for p in range(2, 6):  # rotate_pairs on the block: only the pair (3, 4) of c' is in it
+        mx, my = work[p, 3], work[p, 4]
+        work[p, 3], work[p, 4] = c * mx - s * my, s * mx + c * my
+    for q in range(2, 6):
+        mx, my = work[3, q], work[4, q]
+        work[3, q], work[4, q] = c * mx - s * my, s * mx + c * my
 
 
 @register_jitable

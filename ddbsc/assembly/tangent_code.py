@@ -5,6 +5,7 @@
 generator) to ``out`` (12, 12), indexed 3 i + c by basis order i and coordinate c
 (x, y, r), in the frame where ``c' = (x1, 0)``. ``lam`` (12,) holds the lambda pairs of D_J s for
 J = (0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2) (u-order, v-order).
+:func:`rotated_load_hessian`: the same for a load ``(l0, l1)`` alone (the other lambdas zero).
 Excluded from ruff (generated).
 """
 
@@ -634,6 +635,54 @@ def rotated_lambda_hessian(x1, r0, r1, x2, y2, r2, x3, y3, r3, v, lam, out):
     out[11, 10] += h
     h = 0.0
     out[11, 11] += h
+
+
+@register_jitable
+def rotated_load_hessian(x1, r0, r1, v, l0, l1, out):
+    t0 = (v * v)
+    t1 = 2.0*l0
+    t2 = (1.0 / (x1 * x1))
+    t3 = t0*t2
+    t4 = (r1 * r1)*t3
+    t5 = t4 - 1.0
+    t6 = -t5
+    t7 = t4/t6
+    t8 = np.sqrt(t6)
+    t9 = (1.0 / (t8))
+    t10 = (1.0 / (x1))
+    t11 = t10*v
+    t12 = r1*t11
+    t13 = l1*t12
+    t14 = t13*t9
+    t15 = t4*t9 - t8
+    t16 = r0*t2
+    t17 = t16*v
+    t18 = l0 + t14
+    t19 = r0*t3
+    h = -r0*r1*t0*(t1 + t14*(t7 + 3.0))/(x1 * x1 * x1)
+    out[3, 3] += h
+    h = -t17*(l0*t15 - 2.0*t13)
+    out[3, 4] += h
+    out[4, 3] += h
+    h = r1*t18*t3
+    out[3, 2] += h
+    out[2, 3] += h
+    h = t19*(l0 + t14*(t7 + 2.0))
+    out[3, 5] += h
+    out[5, 3] += h
+    h = t17*(l1*t15 + t1*t12)
+    out[4, 4] += h
+    h = -t11*(l0*t8 + t13)
+    out[4, 2] += h
+    out[2, 4] += h
+    h = t19*(l0*t12*t9 - l1)
+    out[4, 5] += h
+    out[5, 4] += h
+    h = -t0*t10*t18
+    out[2, 5] += h
+    out[5, 2] += h
+    h = l1*t16*t9*(v * v * v)*(t4/t5 - 1.0)
+    out[5, 5] += h
 
 
 @register_jitable

@@ -33,6 +33,10 @@ TANGENT_FLOOR = 1e-12
 #: A Bernstein coefficient below this fraction of the span's largest ``|g|`` sends the
 #: strand to the full check.
 MARGIN = 1e-10
+#: Halvings of a span whose coefficients are not all clearly positive before the strand
+#: goes to the full check: a strand that bends fast within a span has Bernstein
+#: coefficients of ``|c'|^2`` far below its values, and the full check costs about 0.3 ms.
+MAX_DEPTH = 6
 
 
 def _margins(disks, first, dbasis, binv, flagged):
@@ -46,6 +50,8 @@ def _margins(disks, first, dbasis, binv, flagged):
     n_strands, n_disks, _ = disks.shape
     spans, nodes, m1 = dbasis.shape
     g = np.empty(nodes)
+    stack = np.empty((MAX_DEPTH + 2, nodes))
+    depths = np.empty(MAX_DEPTH + 2, dtype=np.int64)
     count = 0
     for s in range(n_strands):
         lo_x = hi_x = disks[s, 0, 0]
@@ -75,14 +81,49 @@ def _margins(disks, first, dbasis, binv, flagged):
                 c = 0.0
                 for q in range(nodes):
                     c += binv[k, q] * g[q]
-                if not c > bound:  # also catches nan
-                    flagged[s] = True
-            if flagged[s]:
+                stack[0, k] = c
+            if not _above(stack, depths, bound):
+                flagged[s] = True
                 count += 1
                 break
     return count
 
 
+def _above(stack, depths, bound) -> bool:
+    """Whether the polynomial with Bernstein coefficients ``stack[0]`` stays above
+    ``bound`` on its interval, proved by its coefficients, or by those of its halves (de
+    Casteljau) where not, down to :data:`MAX_DEPTH` halvings. False where a piece end is
+    not above (the value itself is not) or the pieces do not tell."""
+    nodes = stack.shape[1]
+    top = 0
+    depths[0] = 0
+    while top >= 0:
+        piece, depth = top, depths[top]
+        top -= 1
+        low = stack[piece, 0]
+        for k in range(nodes):
+            low = min(low, stack[piece, k])
+        if low > bound:  # also False for nan
+            continue
+        if not (stack[piece, 0] > bound and stack[piece, nodes - 1] > bound):
+            return False
+        if depth == MAX_DEPTH:
+            return False
+        # halve in place: the left half goes to piece, the right one to piece + 1
+        right = piece + 1
+        for k in range(nodes):
+            stack[right, k] = stack[piece, k]
+        for k in range(1, nodes):  # level k of de Casteljau at 1/2, in place
+            for i in range(nodes - k):
+                stack[right, i] = 0.5 * (stack[right, i] + stack[right, i + 1])
+            stack[piece, k] = stack[right, 0]
+        depths[piece] = depths[right] = depth + 1
+        top = right
+    return True
+
+
+if numba:
+    _above = numba.njit(cache=NUMBA_CACHE, error_model="numpy")(_above)
 _margins_compiled = (
     numba.njit(cache=NUMBA_CACHE, error_model="numpy")(_margins) if numba else _margins
 )

@@ -63,6 +63,26 @@ def test_generated_hessian_equals_complex_steps_through_the_jets(seed, fat):
     assert not got[:2].any() and not got[:, :2].any()
 
 
+@pytest.mark.parametrize("fat", [False, True])
+@pytest.mark.parametrize("seed", range(4))
+def test_load_hessian_is_the_lambda_hessian_of_a_load_alone(seed, fat):
+    """The shorter generated code of a load alone (no stiffness terms) against the full
+    Hessian with the other lambdas zero, on the block it writes (rows and columns 2..5)."""
+    rng = np.random.default_rng(100 + seed)
+    d, v, load = random_jet(rng, fat), rng.uniform(-1, 1), rng.standard_normal(2)
+    lam = np.zeros(12)
+    lam[:2] = load
+    want = np.zeros((12, 12))
+    I.lambda_hessian(d, v, lam, np.empty(12), want)
+    got = np.full((12, 12), np.nan)
+    I.load_hessian(d, v, load[0], load[1], got)
+    block = slice(2, 6)
+    assert np.abs(got[block, block] - want[block, block]).max() <= 1e-14 * np.abs(want).max()
+    outside = np.ones((12, 12), dtype=bool)
+    outside[block, block] = False
+    assert not want[outside].any()
+
+
 # -- the assembled tangent --------------------------------------------------------------------
 from conftest import valid_curves  # noqa: E402
 from hypothesis import HealthCheck, given, settings  # noqa: E402
@@ -148,10 +168,14 @@ def test_compiled_tangent_equals_the_numpy_reference(degree, scale):
     ids=["gravity", "distributed", "point", "follower"],
 )
 @pytest.mark.parametrize("kernel", ["numba", "numpy"])
-def test_residual_tangent_includes_the_load_stiffness(force, kernel):
-    """d(K(p) p - f(p))/dp for loads that depend on the shape (through J, or a turning N)."""
+@pytest.mark.parametrize("stiff", [True, False], ids=["stiffness", "load-alone"])
+def test_residual_tangent_includes_the_load_stiffness(force, kernel, stiff):
+    """d(K(p) p - f(p))/dp for loads that depend on the shape (through J, or a turning N);
+    also without stiffness terms (as with a rest shape), where the kernel takes the load's
+    own Hessian."""
     curve = fat_curve(0.5)
-    plan = AssemblyPlan(curve, MATERIAL, kernel=kernel)
+    material = MATERIAL if stiff else Material(mu=1.0, gamma=0.3)
+    plan = AssemblyPlan(curve, material, kernel=kernel)
     lin = residual_tangent(plan, curve.p, [force], curve, 0.0)
     want = central_jacobian(
         lambda p: residual_tangent(plan, p, [force], curve, 0.0).residual, curve.p

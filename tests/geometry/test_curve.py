@@ -459,3 +459,24 @@ def test_derivatives_are_the_symbolic_derivatives_of_eq_4(data):
     scale = np.abs(got).max()
     for k, name in enumerate(("s", "su", "sv", "suu", "suv", "svv")):
         np.testing.assert_allclose(got[:, k], want[name], rtol=0, atol=1e-12 * scale, err_msg=name)
+
+
+def test_state_check_proves_a_u_turn_within_one_span_without_the_full_check(monkeypatch):
+    """A span whose tangent turns 180 degrees has a zero Bernstein coefficient of |c'|^2
+    (positive everywhere nonetheless): the compiled check halves the span until its
+    coefficients prove it, instead of sending the strand to the full check; a region lost
+    in the same span is still found, with the curve's own message."""
+    from ddbsc.errors import CurveError
+    from ddbsc.geometry.validity import StateCheck
+
+    u_turn = DiskBSpline([[0, 0, 0.05], [1, 0, 0.05], [1, 1, 0.05], [0, 1, 0.05]])
+    check = StateCheck(u_turn.knots, u_turn.degree)
+    full = DiskBSpline.check_region
+    calls = []
+    monkeypatch.setattr(DiskBSpline, "check_region", lambda self: calls.append(1) or full(self))
+    assert check.problem(u_turn.p) is None and not calls
+    lost = u_turn.p.copy()
+    lost[5] = 2.5  # r' = 3 (r1 - r0) > |c'| near u = 0
+    with pytest.raises(CurveError) as direct:
+        DiskBSpline(lost.reshape(-1, 3))
+    assert str(direct.value) in check.problem(lost) and calls

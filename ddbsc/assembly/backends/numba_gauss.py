@@ -29,6 +29,7 @@ from ..integrands import (
     INDEX,
     derivative_row,
     lambda_hessian,
+    load_hessian,
     point_coefficients,
     rest_terms,
     second_variation,
@@ -156,6 +157,13 @@ def _geometric(g_h, a0, a1, d, v, terms, w_t, load, lam, rotated, work):
     ``Lambda = sum_t w_t F_t . D_t s - load . s`` with ``F_t = D_t s`` held fixed (``w_t``
     (T,) the weighted densities here; ``load`` (2,) a weighted distributed load, or empty).
     """
+    if terms.shape[0] == 0:  # a load alone: its own, shorter Hessian (measured 2x on alpha)
+        if load.size:
+            load_hessian(d, v, -load[0], -load[1], work)
+            for p in range(2, 6):
+                for q in range(p, 6):
+                    g_h[p, q] += work[p, q]
+        return
     lam[:] = 0.0
     for t in range(terms.shape[0]):
         a, b = terms[t, 0], terms[t, 1]
@@ -265,7 +273,10 @@ def _job(
             for p in range(12):
                 for q in range(p, 12):
                     g_h[p, q] += g_k[p, q]
-            _congruence(out[3, target], base, disk_major, g_h, basis, 4, m1, z)
+            if terms.shape[0] > 0:
+                _congruence(out[3, target], base, disk_major, g_h, basis, 4, m1, z)
+            else:  # a load's alone: c', r and r' only (basis orders 0 and 1)
+                _congruence(out[3, target], base, disk_major, g_h, basis, 2, m1, z)
         if orders == 4:  # a literal, like the term orders above: measured 1.2x
             _congruence(out[2, target], base, disk_major, g_k, basis, 4, m1, z)
         elif terms.shape[0] > 0:
