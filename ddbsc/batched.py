@@ -92,12 +92,14 @@ class BlockDiagonal:
 def inner(a: np.ndarray, b: np.ndarray) -> float:
     """``a . b`` of two vectors of shape (n,), without BLAS.
 
-    OpenBLAS runs a dot product of more than about 10,000 entries (a batch of 500 strands
-    or more) on its threads, which then spin for a while after the call, on the cores
-    where the compiled kernels' threads run next: measured 1.8x on the step of 1000
-    strands. einsum's own loop is as fast at these sizes and starts no thread.
+    OpenBLAS runs a dot product of more than 10,000 entries (a batch of more than 416
+    strands of 8 disks) on its threads, which then spin for a while after the call, on the
+    cores where the compiled kernels' threads run next: measured 1.8x on the step of 1000
+    strands. There einsum's own loop, which starts no thread, takes it (below, ``@`` is
+    faster by a microsecond a call).
     """
-    return float(np.einsum("i,i->", np.asarray(a).ravel(), np.asarray(b).ravel()))
+    a, b = np.asarray(a).ravel(), np.asarray(b).ravel()
+    return float(a @ b) if a.size <= 10_000 else float(np.einsum("i,i->", a, b))
 
 
 def _first_singular(blocks: np.ndarray) -> int:
