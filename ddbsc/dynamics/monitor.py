@@ -27,13 +27,16 @@ transient whose fastest frequency grows eightfold as it moves, one step creates 
 energy in play at a dt of 1/32 of the initial stability limit and 7 % at 1/16, where the
 run is off by 2 % of the curve's size and is stopped), and the paper's literal inertia
 term, which is not energy consistent, adds its own drift (4 % in 15 steps of the golden
-runs). Beyond the stability limit the energy multiplies every step (by 6 at
+runs). So with ``inertia="paper"`` the default monitor is :data:`LITERAL_INERTIA`, which
+does not judge the balance of the run and refuses a step only where it creates half the
+energy in play. Beyond the stability limit the energy multiplies every step (by 6 at
 ``omega_max dt = 2.2``, by 26 at 2.7), so the first or second unstable step trips the
 check. With ``dt="auto"`` a step that trips is taken again in halves instead.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,7 +51,8 @@ class Monitor:
     Parameters
     ----------
     balance : float, default 0.2
-        Largest rise of ``E + dissipated - work - E(0)``, relative to the energy in play.
+        Largest rise of ``E + dissipated - work - E(0)``, relative to the energy in play
+        (``math.inf``: not checked; likewise the others).
     per_step : float, default 0.05
         Largest rise of the balance in one step, relative to the energy in play.
     growth : float, default 1e4
@@ -62,20 +66,29 @@ class Monitor:
     def __post_init__(self):
         for name in ("balance", "per_step", "growth"):
             value = getattr(self, name)
-            if not (isinstance(value, int | float) and value > 0 and np.isfinite(value)):
+            if not (isinstance(value, int | float) and value > 0 and not math.isnan(value)):
                 raise ParameterError(f"Monitor: {name} must be a number > 0, got {value!r}")
 
     @classmethod
-    def from_option(cls, option) -> Monitor | None:
-        """A monitor from ``Simulation(monitor=...)``: True (the defaults), False/None (no
-        checks) or a :class:`Monitor`."""
+    def from_option(cls, option, inertia: str = "consistent") -> Monitor | None:
+        """A monitor from ``Simulation(monitor=...)``: True (the defaults, or
+        :data:`LITERAL_INERTIA` for ``inertia="paper"``), False/None (no checks) or a
+        :class:`Monitor`."""
         if option is True:
-            return cls()
+            return LITERAL_INERTIA if inertia == "paper" else cls()
         if option is False or option is None:
             return None
         if isinstance(option, Monitor):
             return option
         raise ParameterError(f"monitor must be True, False or a Monitor, got {option!r}")
+
+
+#: The default monitor of a run with ``inertia="paper"``. Eq. (23)'s literal term is not
+#: energy consistent: a correct run of that equation creates energy (5.1 % of the energy in
+#: play in one step of a run of the validation report's section 5, whose spread of T + U
+#: does not fall with dt). The run's balance is not judged, a step only where it creates
+#: half the energy in play (an unstable step multiplies the energy several times).
+LITERAL_INERTIA = Monitor(balance=math.inf, per_step=0.5)
 
 
 class Watch:
@@ -133,4 +146,4 @@ class Watch:
         self.e0, self.in_play, self.last = (float(x) for x in values)
 
 
-__all__ = ["Monitor", "Watch"]
+__all__ = ["LITERAL_INERTIA", "Monitor", "Watch"]

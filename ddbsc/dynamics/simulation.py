@@ -257,7 +257,9 @@ class Simulation:
         Check every step's energy balance and the growth of the state
         (:mod:`ddbsc.dynamics.monitor`); a step that fails the check raises a
         :class:`SimulationError` that names it and a smaller dt, and leaves the last good
-        state. False: no checks.
+        state. False: no checks. With ``inertia="paper"``, which is not energy consistent,
+        the default checks only growth and steps that create half the energy in play
+        (:data:`~ddbsc.dynamics.monitor.LITERAL_INERTIA`).
     tolerance : float, optional
         ``scheme="implicit"`` or ``"alpha"``: adaptive substeps. Each step of ``dt`` is
         taken in substeps ``dt / 2**k`` (k <= 6) chosen so that the local error estimate
@@ -359,7 +361,7 @@ class Simulation:
             if not (_is_real(tolerance) and math.isfinite(tolerance) and tolerance > 0):
                 raise ParameterError(f"tolerance must be a number > 0, got {tolerance!r}")
         self.tolerance = None if tolerance is None else float(tolerance)
-        self._monitor = Monitor.from_option(monitor)
+        self._monitor = Monitor.from_option(monitor, inertia)
         if not isinstance(material, Material):
             raise ParameterError(f"material must be a Material, got {type(material).__name__}")
         if isinstance(constraints, Constraint):  # one constraint for the usual list of one

@@ -174,10 +174,37 @@ def test_parameter_errors(kw, words):
 
 
 @pytest.mark.parametrize("field", ["balance", "per_step", "growth"])
-@pytest.mark.parametrize("value", [0.0, -1.0, float("nan"), float("inf"), "x"])
+@pytest.mark.parametrize("value", [0.0, -1.0, float("nan"), "x"])
 def test_monitor_tolerances_are_checked(field, value):
     with pytest.raises(ParameterError, match=f"Monitor: {field} must be a number > 0"):
         Monitor(**{field: value})
+
+
+def test_an_infinite_tolerance_is_not_checked():
+    sim = simulation(scheme="explicit", dt=2.7 / omega_max(), monitor=Monitor(per_step=np.inf,
+                     balance=np.inf))  # fmt: skip
+    for _ in sim.run(2):  # energy created, coordinates not yet far
+        pass
+    assert sim.state.step == 2
+
+
+def test_literal_inertia_gets_its_own_default_monitor():
+    """Eq. (23)'s literal inertia term creates energy in a correct run (the validation
+    report's section 5: one step of 5.1 %); its default monitor lets that run through and
+    still refuses an unstable explicit step at once."""
+    from ddbsc.dynamics.monitor import LITERAL_INERTIA
+
+    assert simulation(inertia="paper")._monitor == LITERAL_INERTIA
+    assert simulation(inertia="paper", monitor=Monitor())._monitor == Monitor()
+    from validation.dynamics_study import energy_history
+
+    run = energy_history("explicit", "paper", "free", 2e-3, 0.15)
+    assert run["failure"] is None
+    e = run["T"] + run["U"]
+    assert np.diff(e).max() > 0.04 * e.max()  # 0.051 of the energy in play: Monitor() refuses
+    sim = simulation(scheme="explicit", inertia="paper", dt=2.7 / omega_max())
+    with pytest.raises(SimulationError, match="at step 1 .*created energy"):
+        sim.step()
 
 
 def test_auto_without_stiffness_is_refused():
