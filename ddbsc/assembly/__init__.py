@@ -44,7 +44,7 @@ three take what is integrated from :mod:`~ddbsc.assembly.terms` and the pointwis
 """
 
 from .assembled import Assembly
-from .defaults import GridAccuracy, assemble, default_grid, grid_accuracy
+from .defaults import GridAccuracy, assemble, default_grid, grid_accuracy, held_radius_grid
 from .grids import (
     DEFAULT_NV,
     GAUSS_MAX_U,
@@ -103,6 +103,7 @@ __all__ = [
     "envelope_ratio",
     "finite_difference_grid",
     "grid_accuracy",
+    "held_radius_grid",
     "heuristic_grid",
     "span_turning",
     "trapezoid_weights",

@@ -20,9 +20,10 @@ import numpy as np
 
 from ..errors import AccuracyWarning, ParameterError
 from ..geometry.curve import DiskBSpline
-from ..material import Material
+from ..material import DENSITIES, Material
 from .assembled import Assembly
 from .grids import (
+    GAUSS_V,
     GRID_MAX_POINTS,
     GRID_TOLERANCE,
     MAX_GAUSS,
@@ -242,6 +243,40 @@ class GridAccuracy:
             "reference": self.reference,
             "max_points": self.max_points,
         } | ({} if self.error_u is None else {"error_u": self.error_u, "error_v": self.error_v})
+
+
+#: Largest ``max |r'| / |c'|`` that counts as a constant radius (round-off of ``r'`` where
+#: all control radii are equal) for :func:`held_radius_grid`.
+FLAT_RADIUS = 1e-12
+#: Points across v of :func:`held_radius_grid`.
+HELD_RADIUS_V = 3
+
+
+def held_radius_grid(grid, knots: np.ndarray, material: Material) -> GaussGrid:
+    """The checked default ``grid`` with :data:`HELD_RADIUS_V` points across v, for strands
+    whose radius is constant along each and held so (every control radius fixed).
+
+    With ``r' = 0`` the region is ``s = c + v r N``, the square root of eq. (4) is 1, and
+    J is a polynomial of degree 2 in v: the integrands of M, D, K, the tangent, the inertia
+    term and a uniform load are polynomials of degree at most 5 in v, which 3 Gauss points
+    integrate exactly, as 4 do. So this grid gives the numbers of ``grid`` (to round-off)
+    at three quarters of the cost, as long as the radii stay fixed and the densities do
+    not vary across v. ``grid`` itself is returned where that does not hold: not a checked
+    default grid of 4 points across v, a curve with ``r' != 0`` (:attr:`GridAccuracy.ratio`
+    above :data:`FLAT_RADIUS`), or densities that vary across v. The caller knows whether
+    the radii are held and the loads uniform (:class:`ddbsc.Simulation` applies it then).
+    """
+    accuracy = getattr(grid, "accuracy", None)
+    if not isinstance(grid, GaussGrid) or accuracy is None or grid.v.size != GAUSS_V:
+        return grid
+    if accuracy.ratio > FLAT_RADIUS:
+        return grid
+    uu, vv = np.meshgrid(grid.u, grid.v, indexing="ij")
+    for name in DENSITIES:
+        values = np.broadcast_to(material.density(name, uu, vv), uu.shape)
+        if np.any(values != values[:, :1]):
+            return grid
+    return replace(Grid.gauss(knots, grid.per_span, HELD_RADIUS_V), accuracy=accuracy)
 
 
 def grid_accuracy(curve: DiskBSpline, grid: GaussGrid, material=None, kernel="auto") -> float:

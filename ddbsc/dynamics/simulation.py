@@ -20,6 +20,7 @@ from ..assembly import (
     AssemblyPlan,
     default_grid,
     grid_accuracy,
+    held_radius_grid,
 )
 from ..batched import BatchedReduction, BlockDiagonal, inner
 from ..errors import CheckpointError, ConstraintError, ParameterError, SimulationError
@@ -156,6 +157,25 @@ def _check_strands(curves: tuple) -> None:
             )
 
 
+def _radii_held(reduction) -> bool:
+    """Whether every control radius is fixed (not free, not driven): ``r'`` stays what it
+    is."""
+    G = sp.csr_array(reduction.G)
+    radii = np.zeros(G.shape[0], dtype=bool)
+    radii[2::3] = True
+    if np.diff(G.indptr)[radii].any():
+        return False
+    return not any(np.any(np.asarray(cols) % 3 == 2) for cols, _ in reduction.driven)
+
+
+def _uniform_loads(forces) -> bool:
+    """Whether every force is uniform gravity (integrated exactly by the held-radius grid;
+    a distributed load may vary across v in any way)."""
+    from .forces import Gravity
+
+    return all(type(f) is Gravity for per in forces for f in per)
+
+
 def _per_strand(items, n: int, what: str) -> tuple[tuple, ...]:
     """A flat list (applies to every strand) or one list per strand -> one tuple per strand."""
     items = tuple(items)
@@ -214,7 +234,10 @@ class Simulation:
     grid : (int, int) or Grid, optional
         Assembly grid; default :func:`ddbsc.assembly.default_grid` (Gauss points, exact
         derivatives of J, the rule raised until K meets ``grid_tolerance`` on the initial
-        curves); a pair ``(nu, nv)`` is the paper's finite-difference grid.
+        curves), with 3 points across v instead of 4 where that is exact (every radius
+        held and equal along each strand, gravity the only load:
+        :func:`ddbsc.assembly.held_radius_grid`); a pair ``(nu, nv)`` is the paper's
+        finite-difference grid.
     grid_tolerance : float or None, default 1e-6
         With the default grid: the relative error of K (in this material) that its rule
         must reach (:data:`ddbsc.assembly.GRID_TOLERANCE`), estimated on the initial
@@ -403,6 +426,8 @@ class Simulation:
             grid = default_grid(
                 curves, grid_tolerance, grid_max_points, material=material, kernel=kernel
             )
+        if _radii_held(self.reduction) and _uniform_loads(self.forces):
+            grid = held_radius_grid(grid, curves[0].knots, material)
         #: What the default grid's check found (None with a grid given, or unchecked).
         self.grid_accuracy = getattr(grid, "accuracy", None)
         #: The rest curve of every strand, or None (the paper's energy, measured from zero).

@@ -210,3 +210,86 @@ def test_a_material_on_a_grid_or_without_stiffness_is_handled():
     assert default_grid(curve, material=Material(mu=1.0)).accuracy.error == 0.0  # K = 0
     on_grid = Material(alpha=np.ones((28, 4)), beta=1.0)  # values on a grid: unit material
     assert default_grid(curve, material=on_grid).rule == default_grid(curve).rule
+
+
+# -- three points across v where the radii are held -------------------------------------------
+def _hair(n: int = 5, taper: float = 1.0):
+    from ddbsc.scenes.hair import hair_strands
+
+    return hair_strands(n, length=1.0, disks=8, spread=0.5, radius=0.02, direction=0.0,
+                        fan=30.0, taper=taper)  # fmt: skip
+
+
+HAIR_MATERIAL = Material(mu=1.0, gamma=0.5, alpha=(5.0, 2.0), beta=(20.0, 1.0, 0.5))
+
+
+def _hair_sim(curves, grid=None, constraints=None, forces=None, **kw):
+    from ddbsc import ConstantRadii, FixDisks, Gravity
+
+    held = [FixDisks([0, 1], "xy"), ConstantRadii()]
+    kw = {"dt": 0.004} | kw
+    return Simulation(
+        curves,
+        HAIR_MATERIAL,
+        constraints=held if constraints is None else constraints,
+        forces=[Gravity([0.0, -9.81])] if forces is None else forces,
+        grid=grid,
+        **kw,
+    )
+
+
+SCHEMES = {
+    "implicit": {},
+    "explicit": {"scheme": "explicit", "dt": 1e-4},
+    "alpha, rest": {"scheme": "alpha", "rest": "initial"},
+    "implicit, rest": {"rest": "initial"},
+}
+
+
+@pytest.mark.parametrize("options", list(SCHEMES))
+def test_held_radii_take_three_points_across_v_and_the_same_numbers(options):
+    """With every radius held and r' = 0, M, D, K, the tangent, the inertia term and
+    gravity are polynomials of degree <= 5 in v: 3 Gauss points give the numbers of 4."""
+    from ddbsc.assembly import Assembly
+
+    curves = _hair()
+    sim = _hair_sim(curves, **SCHEMES[options])
+    grid = sim.plan.grid
+    assert grid.v.size == 3 and sim.grid_accuracy is not None
+    four = Grid.gauss(curves[0].knots, grid.per_span, 4)
+    ref = _hair_sim(curves, grid=four, **SCHEMES[options])
+    assert ref.plan.grid.v.size == 4
+    p = ref.state.p + 1e-3 * np.random.default_rng(0).standard_normal(ref.state.p.size)
+    p[2::3] = ref.state.p[2::3]  # radii held
+    pdot = np.random.default_rng(1).standard_normal(p.size)
+    pdot[2::3] = 0.0
+    a = Assembly(sim.plan, p, tangent=True)
+    b = Assembly(ref.plan, p, tangent=True)
+    for name in ("M", "D", "K", "H"):
+        x, y = getattr(a, name), getattr(b, name)
+        x = x.toarray() if hasattr(x, "toarray") else x
+        y = y.toarray() if hasattr(y, "toarray") else y
+        assert np.abs(x - y).max() <= 1e-13 * np.abs(y).max(), name
+    assert np.abs(a.inertia(pdot) - b.inertia(pdot)).max() <= 1e-13 * np.abs(b.inertia(pdot)).max()
+    for _ in range(20):
+        sim.step()
+        ref.step()
+    assert np.abs(sim.state.p - ref.state.p).max() <= 1e-12 * np.abs(ref.state.p).max()
+
+
+def test_three_points_across_v_only_where_they_are_exact():
+    from ddbsc import Distributed, FixDisks
+
+    curves = _hair()
+    assert _hair_sim(curves, constraints=[FixDisks([0, 1], "xy")]).plan.grid.v.size == 4
+    assert _hair_sim(_hair(taper=0.5)).plan.grid.v.size == 4  # r' != 0
+    wind = Distributed(lambda u, v, t: np.stack([np.cos(v) + 0 * u, 0 * u], -1))
+    assert _hair_sim(curves, forces=[wind]).plan.grid.v.size == 4
+    given = Grid.gauss(curves[0].knots, 6, 4)  # a grid given is used as given
+    assert _hair_sim(curves, grid=given).plan.grid.v.size == 4
+    layered = Material(mu=lambda u, v: 1.0 + 0.1 * v, gamma=0.5, alpha=5.0, beta=20.0)
+    from ddbsc import ConstantRadii, Gravity
+
+    sim = Simulation(curves, layered, constraints=[FixDisks([0, 1], "xy"), ConstantRadii()],
+                     forces=[Gravity([0.0, -9.81])], dt=0.004)  # fmt: skip
+    assert sim.plan.grid.v.size == 4
