@@ -433,6 +433,10 @@ class SchemeStudy:
         step, failure), ``reference_change``, ``trace`` (t, omega_max) of the fine run.
     cost, cost_failures : list, dict
         See :func:`step_costs`.
+    extended : dict
+        ``curve -> (divisions, errors, omega_max / omega_1)``: alpha at rho_inf = 1 on
+        finer steps, for the curves where its fitted order over ``divisions`` falls short
+        of 1.8 (:func:`extended_orders`).
     """
 
     divisions: tuple
@@ -446,6 +450,7 @@ class SchemeStudy:
     cost_failures: dict = field(default_factory=dict)
     energy_divisions: tuple = (80, 160, 320)
     curves: tuple = field(default=())
+    extended: dict = field(default_factory=dict)
 
     def orders(self, scheme: str) -> dict:
         return {c: fit_order(1.0 / np.array(self.divisions), self.errors[(c, scheme)])
@@ -535,6 +540,22 @@ class SchemeStudy:
         ]
         if failed:
             out += ["Runs that failed: " + "; ".join(failed) + ".", ""]
+        for c, (ks, errs, ratio) in self.extended.items():
+            h = 1.0 / np.array(ks)
+            local = ", ".join(fmt(fit_order(h[i : i + 2], errs[i : i + 2]))
+                              for i in range(len(ks) - 1))  # fmt: skip
+            out += [
+                f"**The {c} release on finer steps.** Its omega_max / omega_1 is {fmt(ratio)}: "
+                f"at T/{n[0]} omega_max dt = {fmt(2 * np.pi * ratio / n[0])}: the fastest "
+                "mode is not resolved there and the errors are not yet asymptotic on these "
+                "steps, for either second-order scheme (see the explicit scheme's fitted "
+                "order above). alpha at rho_inf = 1 on "
+                + ", ".join(f"T/{k}" for k in ks)
+                + f" (reference at T/{ks[-1]}): errors "
+                + ", ".join(fmt(e) for e in errs)
+                + f"; order between successive steps {local}, fitted {fmt(fit_order(h, errs))}.",
+                "",
+            ]
         out += [
             "'Newton per step' counts the iterations beyond the first solve of each step "
             "(`Simulation.newton_iterations` / steps). The paper's implicit scheme is first "
@@ -633,6 +654,25 @@ class SchemeStudy:
             )
         )
         return out
+
+
+def extended_orders(curves, rtol: float, divisions=(640, 1280, 2560)) -> dict:
+    """alpha at rho_inf = 1 on finer steps: ``curve -> (divisions, errors, omega_max /
+    omega_1)``, errors as :func:`order_runs` measures them (reference at the finest)."""
+    out = {}
+    options = SCHEMES["alpha, rho_inf = 1"]
+    for c in curves:
+        start, period = release(c)
+        ref = release_reference(c, rtol, divisions[-1])
+        errs = []
+        for k in divisions:
+            sim = Simulation(start, RELEASE_MATERIAL, constraints=CONSTRAINTS, dt=period / k,
+                             **options)  # fmt: skip
+            ps = [sim.state.p] + [state.p for state in sim.run(k // 2)]
+            errs.append(relative_error(np.array(ps), ref[:: divisions[-1] // k]))
+        freqs = modes(start, RELEASE_MATERIAL, constraints=CONSTRAINTS).frequencies
+        out[c] = (tuple(divisions), errs, float(freqs[-1] / freqs[0]))
+    return out
 
 
 def order_runs(curves, schemes, divisions, rtol):
@@ -831,7 +871,14 @@ def scheme_study(
             )  # fmt: skip
             for c in curves
         )
+    alpha = "alpha, rho_inf = 1"
+    short = [
+        c
+        for c in curves
+        if (c, alpha) in errors and fit_order(1.0 / np.array(divisions), errors[(c, alpha)]) < 1.8
+    ]
     return SchemeStudy(
+        extended=extended_orders(short, rtol) if short else {},
         divisions=divisions,
         errors=errors,
         newton=newton,

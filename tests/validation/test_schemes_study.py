@@ -111,3 +111,14 @@ def test_tally_counts_refusals_and_deliberate_runs():
             sim.step()
     assert tally.counts["x"] == [2, 1, 1] and tally.refusals[0][0] == "x"
     assert tally.others("y") == (2, 1)
+
+
+def test_alpha_is_second_order_on_the_quartic_release_on_finer_steps():
+    """The quartic release's fitted order over T/160..T/640 falls short (omega_max / omega_1
+    = 33: omega_max dt = 1.3 at T/160); on T/640..T/2560 alpha is second order against the
+    DOP853 reference."""
+    ((ks, errors, ratio),) = schemes_study.extended_orders(["quartic"], 1e-12).values()
+    assert ratio > 20
+    h = 1.0 / np.array(ks)
+    assert schemes_study.fit_order(h, errors) >= 1.9
+    assert schemes_study.fit_order(h[1:], errors[1:]) >= 1.95
