@@ -38,7 +38,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from ..batched import BlockDiagonal
+from ..batched import BlockDiagonal, combination
 from ..errors import SimulationError
 
 SCHEMES = ("implicit", "explicit", "alpha")
@@ -93,14 +93,14 @@ def linear_system(
     M, D, K, f = now.M, now.D, now.K, now.f
     if scheme == "explicit":
         if paper_term is None:
-            A = M + (0.5 * dt) * D
+            A = combination(((1.0, M), (0.5 * dt, D)))
             b = dt**2 * (f - K @ p - inertia_force) + 2.0 * (M @ p) - (M @ p_prev)
             b += (0.5 * dt) * (D @ p_prev)
         else:  # eq. (24) as printed
             A = M
             b = dt**2 * (f - K @ p) + 2.0 * (M @ p) - dt * (D @ (p - p_prev)) - paper_term
         return A, b
-    A = 4.0 * M + (2.0 * dt) * D + (4.0 * dt**2) * K
+    A = combination(((4.0, M), (2.0 * dt, D), (4.0 * dt**2, K)))
     if paper_term is None:
         b = 4.0 * dt**2 * (f - inertia_force) + 8.0 * (M @ p) - 4.0 * (M @ p_prev)
         b += (2.0 * dt) * (D @ p_prev)

@@ -11,7 +11,7 @@ from ddbsc import DiskBSpline, Gravity, Material, Simulation, assembly
 from ddbsc.assembly import Assembly, AssemblyPlan, Grid
 from ddbsc.assembly.backends import numba_gauss as kernels
 from ddbsc.batched import BatchedReduction, BlockDiagonal
-from ddbsc.dynamics.constraints import ConstantRadii, FixDisks, FixEnds
+from ddbsc.dynamics.constraints import ConstantRadii, FixDisks, FixEnds, reduce
 from ddbsc.errors import CurveError, ParameterError, SimulationError
 from ddbsc.geometry.validity import StateCheck
 from ddbsc.scenes.hair import hair_strands
@@ -261,3 +261,43 @@ def _hair_simulation() -> Simulation:
         constraints=[FixDisks([0, 1], "xy"), ConstantRadii()],
         forces=[Gravity([0.0, -9.81])],
     )
+
+
+@pytest.mark.parametrize("strands", [1, 50])
+def test_combination_is_the_sum_it_replaces_to_the_last_bit(strands):
+    from ddbsc.batched import combination
+
+    rng = np.random.default_rng(5)
+    M, D, K = (BlockDiagonal(rng.standard_normal((strands, 24, 24))) for _ in range(3))
+    dt = 0.0123
+    three = combination(((4.0, M), (2.0 * dt, D), (4.0 * dt**2, K)))
+    summed = 4.0 * M + (2.0 * dt) * D + (4.0 * dt**2) * K
+    np.testing.assert_array_equal(three.blocks, summed.blocks)
+    two = combination(((1.0, M), (0.5 * dt, D)))
+    np.testing.assert_array_equal(two.blocks, (M + (0.5 * dt) * D).blocks)
+    sparse = combination(((4.0, M.tocsr()), (2.0 * dt, D.tocsr())))
+    np.testing.assert_array_equal(sparse.toarray(), (4.0 * M + (2.0 * dt) * D).toarray())
+
+
+def test_a_selecting_reduction_gathers_what_the_products_give():
+    """Coordinate fixes alone: G only selects, and the reduction's gathers and scatters
+    give the matrix products' numbers exactly; any other G takes the products."""
+    from ddbsc import PinPoint
+
+    rng = np.random.default_rng(6)
+    cs = curves(4, 3, 7)
+    fixes = [FixDisks([0, 1], "xy"), ConstantRadii()]
+    parts = [reduce(fixes, c) for c in cs]
+    red = BatchedReduction.from_parts(parts)
+    assert red._free is not None
+    plain = BatchedReduction.from_parts(parts)
+    plain._free = None
+    n = red.G.shape[1]
+    A = BlockDiagonal(rng.standard_normal((4, n, n)))
+    x = rng.standard_normal(4 * n)
+    q = rng.standard_normal(4 * red.G.shape[2])
+    np.testing.assert_array_equal(red.reduce_matrix(A).blocks, plain.reduce_matrix(A).blocks)
+    np.testing.assert_array_equal(red.reduce_vector(x), plain.reduce_vector(x))
+    np.testing.assert_array_equal(red.expand(q), plain.expand(q))
+    pinned = BatchedReduction.from_parts([reduce([FixEnds(), PinPoint(0.5)], c) for c in cs])
+    assert pinned._free is None
