@@ -17,7 +17,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .errors import SimulationError
-from .jit import NUMBA_CACHE
+from .jit import NUMBA_CACHE, run_parallel
 
 try:
     import numba
@@ -38,11 +38,12 @@ def _combine(out, a, x, b, y, c, z):
 
 
 if numba is not None:
-    _combine = numba.njit(parallel=True, cache=NUMBA_CACHE, error_model="numpy")(_combine)
+    _combine_serial = numba.njit(cache=NUMBA_CACHE, error_model="numpy")(_combine)
+    _combine_parallel = numba.njit(parallel=True, cache=NUMBA_CACHE, error_model="numpy")(_combine)
 
 
-#: Rows (strands times coordinates) from which :func:`combination` takes its one pass
-#: (below it the numpy expressions cost less than starting the threads).
+#: Rows (strands times coordinates) from which :func:`combination` runs on numba's threads
+#: (below it one thread: starting them costs more).
 FUSED_FROM = 96
 
 
@@ -55,14 +56,15 @@ def combination(terms):
     """
     (a, x), *rest = terms
     blocks = [m for _, m in terms]
-    fused = numba is not None and 2 <= len(terms) <= 3 and x.shape[0] >= FUSED_FROM
+    fused = numba is not None and 2 <= len(terms) <= 3
     if fused and all(isinstance(m, BlockDiagonal) for m in blocks):
         (b, y), *last = rest
         c, z = last[0] if last else (0.0, None)
         out = np.empty_like(x.blocks)
         empty = np.empty((0, 0, 0))
         zb = empty if z is None else z.blocks
-        _combine(out, float(a), x.blocks, float(b), y.blocks, float(c), zb)
+        args = (out, float(a), x.blocks, float(b), y.blocks, float(c), zb)
+        run_parallel(_combine_serial, _combine_parallel, x.shape[0], FUSED_FROM, *args)
         return BlockDiagonal(out)
     total = a * x
     for c, m in rest:

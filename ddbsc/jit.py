@@ -14,6 +14,7 @@ from __future__ import annotations
 import os
 import stat
 import tempfile
+import threading
 
 try:
     import numba
@@ -72,4 +73,24 @@ def configure_cache() -> bool:
 #: The ``cache`` option of the package's kernels (see the module docstring).
 NUMBA_CACHE = configure_cache()
 
-__all__ = ["NUMBA_CACHE", "configure_cache", "register_jitable"]
+_PARALLEL_LOCK = threading.Lock()
+
+
+def run_parallel(serial, parallel, jobs: int, least: int, *args) -> None:
+    """Run a kernel compiled twice, ``parallel`` on numba's threads from ``least`` jobs and
+    where numba has more than one thread, else ``serial``.
+
+    With one thread (``NUMBA_NUM_THREADS=1``) no parallel kernel runs at all, so numba's
+    threading layer is never started: a process that forks afterwards (the fork server of
+    the tests, a writer process) cannot inherit a started OpenMP, which aborts the child.
+    """
+    if jobs < least or numba.get_num_threads() == 1:
+        serial(*args)
+        return
+    # numba's fallback threading layer (workqueue) aborts on concurrent parallel calls
+    # from several Python threads (a threaded Dask worker, say): one at a time.
+    with _PARALLEL_LOCK:
+        parallel(*args)
+
+
+__all__ = ["NUMBA_CACHE", "configure_cache", "register_jitable", "run_parallel"]

@@ -18,13 +18,12 @@ from __future__ import annotations
 
 import hashlib
 import os
-import threading
 from pathlib import Path
 
 import numpy as np
 
 from ...batched import BlockDiagonal
-from ...jit import NUMBA_CACHE
+from ...jit import NUMBA_CACHE, run_parallel
 from ..integrands import (
     INDEX,
     derivative_row,
@@ -44,8 +43,6 @@ try:
     import numba
 except ImportError:  # pragma: no cover - exercised where numba is absent
     numba = None
-
-_PARALLEL_LOCK = threading.Lock()
 
 
 def _drop_stale_cache() -> None:
@@ -470,14 +467,9 @@ if numba is not None:
 
 
 def _run(serial, parallel, jobs: int, *args) -> None:
-    """Run a kernel on numba's threads from :data:`PARALLEL_JOBS` jobs, else serially."""
-    if jobs < PARALLEL_JOBS or numba.get_num_threads() == 1:
-        serial(*args)
-        return
-    # numba's fallback threading layer (workqueue) aborts on concurrent parallel calls
-    # from several Python threads (a threaded Dask worker, say): one at a time.
-    with _PARALLEL_LOCK:
-        parallel(*args)
+    """Run a kernel on numba's threads from :data:`PARALLEL_JOBS` jobs (see
+    :func:`ddbsc.jit.run_parallel`)."""
+    run_parallel(serial, parallel, jobs, PARALLEL_JOBS, *args)
 
 
 def gauss_blocks(
