@@ -49,8 +49,11 @@ _STEP_STATE = (
 )  # fmt: skip
 
 #: alpha: a Newton correction larger than this fraction of the last one (from the third
-#: iteration on) switches the step's remaining corrections to the whole Jacobian.
-EXACT_CONTRACTION = 0.1
+#: iteration on) switches the step's remaining corrections to the whole Jacobian. At 0.1
+#: the swinging benchmark strands (100, rest shape, steps 100-200) switched often and took
+#: 35 ms a step; at 0.5, 18 ms, with the same 4.2 iterations a step: there the fast
+#: Jacobian still converges, and the stiff transient's whip still gets through.
+EXACT_CONTRACTION = 0.5
 #: The relative size of the directional differences of the whole Jacobian.
 EXACT_STEP = 1e-7
 #: GMRES of the whole Jacobian: relative residual and largest Krylov space.
