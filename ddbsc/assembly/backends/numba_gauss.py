@@ -226,13 +226,17 @@ def _job(
                     d[o, c] += basis[o, j] * disks[s, first[point] + j, c]
         factors = u_factors(d)
         g_m[:] = 0.0
-        g_d[:] = 0.0
         g_k[:] = 0.0
-        g_h[:] = 0.0
+        if damping:
+            g_d[:] = 0.0
+        if tangent:
+            g_h[:] = 0.0
         for iv in range(v.size):
             point_coefficients(factors, v[iv], a0, a1)
-            coef[0, s, point, iv] = a0[0]
-            coef[1, s, point, iv] = a1[0]
+            for r in range(2):  # element by element: a slice assignment costs more here
+                for c in range(3):
+                    coef[0, s, point, iv, r, c] = a0[0, r, c]
+                    coef[1, s, point, iv, r, c] = a1[0, r, c]
             _accumulate(g_m, row, a0, a1, 0, 0, w_mu[point, iv])
             if damping:
                 _accumulate(g_d, row, a0, a1, 0, 0, w_gamma[point, iv])
