@@ -354,10 +354,11 @@ def _svg_head(width, height, background) -> list[str]:
 
 def _svg_path(pts, bounds, scale, digits: int = 2) -> str:
     x0, _, _, y1 = bounds
-    sx = (pts[:, 0] - x0) * scale
-    sy = (y1 - pts[:, 1]) * scale
-    f = f"{{:.{digits}f}} {{:.{digits}f}}"
-    return "M " + " L ".join(f.format(a, b) for a, b in zip(sx, sy, strict=True)) + " Z"
+    xy = np.empty(2 * len(pts))
+    xy[0::2] = (pts[:, 0] - x0) * scale
+    xy[1::2] = (y1 - pts[:, 1]) * scale
+    pair = f"%.{digits}f %.{digits}f"  # one %-format of all points: 3x a format per point
+    return "M " + (" L ".join([pair] * len(pts)) % tuple(xy.tolist())) + " Z"
 
 
 def _per_outline(value, n: int) -> list[str]:

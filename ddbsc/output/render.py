@@ -281,6 +281,9 @@ def read_frame(path: Path) -> meshio.Mesh:
         raise RenderError(f"{path}: frame file listed in the collection is missing")
     if path.suffix == ".vtm":
         return read_multiblock(path)
+    mesh = _read_with_vtk(path)
+    if mesh is not None:
+        return mesh
     try:
         # meshio prints its own complaint and calls sys.exit on some broken files: keep
         # its output and exit out of ours, and say it in one line instead.
@@ -291,6 +294,49 @@ def read_frame(path: Path) -> meshio.Mesh:
     if not len(mesh.points) or not mesh.cells:
         raise RenderError(f"{path}: empty mesh")
     return mesh
+
+
+def _read_with_vtk(path: Path):
+    """A VTU file read by VTK's reader (through pyvista) as a ``meshio.Mesh``, or None where
+    pyvista is missing or the file is not a plain one (then meshio reads it and names what
+    is wrong). VTK's reader is 60-200 times faster than meshio's on large frames (a frame of
+    10,000 blades: 0.1 s against 6 s for its outline)."""
+    try:
+        import meshio
+        import pyvista as pv
+        from meshio._vtk_common import vtk_to_meshio_type
+    except ImportError:  # pragma: no cover - pyvista is in the render extra
+        return None
+    try:
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+            _quiet_vtk()
+            grid = pv.read(path)
+    except Exception:  # noqa: BLE001 - any failure: meshio reads it and says what is wrong
+        return None
+    if not isinstance(grid, pv.UnstructuredGrid) or grid.n_points == 0 or grid.n_cells == 0:
+        return None
+    types = np.asarray(grid.celltypes)
+    offset = np.asarray(grid.cell_offsets if hasattr(grid, "cell_offsets") else grid.offset)
+    connectivity = np.asarray(grid.cell_connectivity)
+    # the blocks of meshio: runs of one cell type, in the file's order
+    starts = np.flatnonzero(np.r_[True, types[1:] != types[:-1]])
+    ends = np.r_[starts[1:], types.size]
+    cells, blocks = [], []
+    for a, b in zip(starts.tolist(), ends.tolist(), strict=True):
+        name = vtk_to_meshio_type.get(int(types[a]))
+        sizes = np.diff(offset[a : b + 1])
+        if name is None or np.any(sizes != sizes[0]):
+            return None
+        cells.append((name, connectivity[offset[a] : offset[b]].reshape(b - a, sizes[0])))
+        blocks.append((a, b))
+    cell_data = {k: [np.asarray(grid.cell_data[k])[a:b] for a, b in blocks] for k in grid.cell_data}
+    return meshio.Mesh(
+        np.asarray(grid.points),
+        cells,
+        point_data={k: np.asarray(grid.point_data[k]) for k in grid.point_data},
+        cell_data=cell_data,
+        field_data={k: np.asarray(grid.field_data[k]) for k in grid.field_data},
+    )
 
 
 def _chunk_members(folder: Path) -> dict[str, list[int]]:
@@ -467,10 +513,20 @@ def _frame(run: Series, k: int) -> dict:
     return run.frames[min(k, len(run.frames) - 1)]
 
 
+def _by_curve(points: np.ndarray, curve: np.ndarray) -> list[tuple[int, np.ndarray]]:
+    """``points`` grouped by their ``curve`` index, in the order of the indices, each
+    group in its points' order: (curve, points). One sort, not a pass per curve (a frame of
+    10,000 blades took minutes that way)."""
+    curve = np.asarray(curve).ravel()
+    order = np.argsort(curve, kind="stable")
+    ids, starts = np.unique(curve[order], return_index=True)
+    groups = np.split(points[order], starts[1:])
+    return [(int(c), g) for c, g in zip(ids, groups, strict=True)]
+
+
 def _outlines(mesh) -> list[tuple[int, np.ndarray]]:
     """The closed outline polygons of a frame's outline mesh: (curve, points (n, 2))."""
-    curve = np.asarray(mesh.point_data["curve"]).ravel()
-    return [(int(c), mesh.points[curve == c, :2]) for c in np.unique(curve)]
+    return _by_curve(mesh.points[:, :2], mesh.point_data["curve"])
 
 
 def _window(box) -> tuple[int, int]:
@@ -573,8 +629,8 @@ def _draw_pyvista(runs: list[Series], box, n: int, size, style: Style) -> list[n
                 )
                 if style.debug:
                     skeleton = frame["skeleton"]
-                    curve = np.asarray(skeleton.point_data["curve"]).ravel()
-                    lines = [skeleton.points[curve == c] for c in np.unique(curve)]
+                    by_curve = _by_curve(skeleton.points, skeleton.point_data["curve"])
+                    lines = [pts for _, pts in by_curve]
                     plotter.add_mesh(
                         _polylines(pv, lines, closed=False, z=2 * lift),
                         name="skeleton",

@@ -246,3 +246,53 @@ disks = [[0, 1, 0.2], [1, 1, 0.2], [2, 1, 0.2], [3, 1, 0.2]]
     for colour in ([0x20, 0x60, 0xE0], [0xE0, 0xA0, 0x10]):
         assert np.all(np.abs(image - colour) < 30, axis=-1).sum() > 500
     assert np.all(image[0, 0] == 255)  # clean: white background
+
+
+def test_frames_read_by_vtk_are_what_meshio_reads(tmp_path):
+    """The fast reader (VTK's, through pyvista) gives meshio's mesh: points, cell blocks
+    (the region mixes quads and the caps' triangles), point, cell and field data."""
+    import meshio
+
+    pytest.importorskip("pyvista")
+    fake_run(tmp_path, n_frames=1)
+    files = sorted(tmp_path.glob("frame_0000_*.vtu"))
+    assert len(files) == 4
+    for path in files:
+        fast, plain = render._read_with_vtk(path), meshio.read(path)
+        assert fast is not None, path.name
+        np.testing.assert_array_equal(fast.points, plain.points)
+        assert [c.type for c in fast.cells] == [c.type for c in plain.cells], path.name
+        for a, b in zip(fast.cells, plain.cells, strict=True):
+            np.testing.assert_array_equal(a.data, b.data)
+        for data in ("point_data", "cell_data", "field_data"):
+            x, y = getattr(fast, data), getattr(plain, data)
+            assert set(x) == set(y), (path.name, data)
+            for key in y:
+                np.testing.assert_array_equal(np.concatenate([np.ravel(v) for v in x[key]])
+                                              if data == "cell_data" else x[key],
+                                              np.concatenate([np.ravel(v) for v in y[key]])
+                                              if data == "cell_data" else y[key])  # fmt: skip
+    (tmp_path / "broken.vtu").write_text("<VTKFile")
+    assert render._read_with_vtk(tmp_path / "broken.vtu") is None  # meshio names the fault
+
+
+def test_points_grouped_by_curve_as_one_mask_per_curve_would():
+    rng = np.random.default_rng(3)
+    curve = rng.integers(0, 7, 500)
+    points = rng.random((500, 2))
+    grouped = render._by_curve(points, curve)
+    assert [c for c, _ in grouped] == sorted(set(curve.tolist()))
+    for c, pts in grouped:
+        np.testing.assert_array_equal(pts, points[curve == c])
+
+
+def test_svg_path_is_the_point_by_point_format():
+    from ddbsc.output.export import _svg_path
+
+    pts = np.random.default_rng(4).random((37, 2)) * 3 - 1
+    bounds, scale = (-1.0, 2.0, -1.0, 2.0), 123.4
+    for digits in (1, 2):
+        f = f"{{:.{digits}f}} {{:.{digits}f}}"
+        sx, sy = (pts[:, 0] - bounds[0]) * scale, (bounds[3] - pts[:, 1]) * scale
+        want = "M " + " L ".join(f.format(a, b) for a, b in zip(sx, sy, strict=True)) + " Z"
+        assert _svg_path(pts, bounds, scale, digits) == want
