@@ -28,6 +28,7 @@ reference frame: the first frame of the run.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -45,6 +46,26 @@ SERIES = ("region", "outline", "skeleton", "disks")
 REGION_GRID = (81, 21)
 OUTLINE_SAMPLES, CAP_ARC = 200, 32
 SKELETON_SAMPLES = 200
+
+
+def sampling(grid) -> dict[str, int]:
+    """Outline and skeleton sampling in proportion to a region grid ``(nu, nv)``: the
+    defaults at :data:`REGION_GRID`, fewer for a coarser grid (a scene of 10,000 grass
+    blades on a 9 x 3 grid wrote 464 outline and 200 skeleton points a blade, most of its
+    400 MB a frame), never fewer points along than the grid has nodes.
+
+    Returns
+    -------
+    dict
+        ``outline_samples``, ``cap_arc``, ``skeleton_samples`` for :class:`FrameGeometry`.
+    """
+    nu, nv = (int(g) for g in grid)
+    along = max(nu, math.ceil(OUTLINE_SAMPLES * nu / REGION_GRID[0]))
+    return {
+        "outline_samples": min(OUTLINE_SAMPLES, along),
+        "cap_arc": min(CAP_ARC, max(4, math.ceil(CAP_ARC * nv / REGION_GRID[1]))),
+        "skeleton_samples": min(SKELETON_SAMPLES, along),
+    }
 
 
 _SIDES = np.array([-1.0, 1.0])

@@ -314,7 +314,10 @@ def _serve(conn, other, config: WriterConfig, parent: int) -> None:  # runs in t
             pass
     finally:
         if writer is not None and not writer._csv.closed:
-            writer._csv.close()
+            # closing flushes the last rows: on a full disk that fails again, and the
+            # error is already on its way to the parent
+            with contextlib.suppress(OSError):
+                writer._csv.close()
         conn.close()
 
 

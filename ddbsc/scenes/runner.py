@@ -547,7 +547,7 @@ def _run_one(scene, run, outdir, start, progress, on_frame, resume, writer) -> d
     from ..errors import CurveError, SimulationError
     from ..output.energies import FILE as ENERGIES_FILE
     from ..output.energies import CurveEnergies, truncate_energies
-    from ..output.meshes import REGION_GRID, FrameGeometry
+    from ..output.meshes import REGION_GRID, FrameGeometry, sampling
     from ..output.writer import ROWS_EVERY, WriterConfig, open_output, pack_rows
 
     batches = run.batches()
@@ -587,10 +587,9 @@ def _run_one(scene, run, outdir, start, progress, on_frame, resume, writer) -> d
     _clean(outdir, keep=len(checkpoint["frames"]) if checkpoint else 0)
     if checkpoint is not None:
         write_collections(outdir, checkpoint["frames"])  # drop frames written after it
+    grid = run.export_grid or REGION_GRID
     geometry = FrameGeometry(
-        [b.curve for b in run.bodies],
-        [b.material for b in run.bodies],
-        run.export_grid or REGION_GRID,
+        [b.curve for b in run.bodies], [b.material for b in run.bodies], grid, **sampling(grid)
     )
     geometry.set_reference(initial)
     names = [b.name for b in run.bodies]

@@ -712,7 +712,8 @@ SCENE = {
                     minItems=2,
                     maxItems=2,
                 ),
-                doc="nodes [nu, nv] of the exported region mesh (default [81, 21])",
+                doc="nodes [nu, nv] of the exported region mesh (default [81, 21]); the "
+                "outline and skeleton are sampled in proportion (200 points a side at 81)",
             ),
         },
         doc="what is written",

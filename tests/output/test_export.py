@@ -469,3 +469,20 @@ def test_a_killed_run_takes_its_writer_along(tmp_path):
     before = sorted(os.listdir(tmp_path))
     time.sleep(0.5)
     assert sorted(os.listdir(tmp_path)) == before  # nobody writes on
+
+
+def test_outline_and_skeleton_sampling_follow_the_region_grid():
+    from ddbsc.output.meshes import (
+        CAP_ARC,
+        OUTLINE_SAMPLES,
+        REGION_GRID,
+        SKELETON_SAMPLES,
+        sampling,
+    )
+
+    assert sampling(REGION_GRID) == {"outline_samples": OUTLINE_SAMPLES, "cap_arc": CAP_ARC,
+                                     "skeleton_samples": SKELETON_SAMPLES}  # fmt: skip
+    coarse = sampling((9, 3))
+    assert coarse == {"outline_samples": 23, "cap_arc": 5, "skeleton_samples": 23}
+    assert sampling((400, 41)) == sampling(REGION_GRID)  # never above the defaults
+    assert sampling((3, 3))["outline_samples"] >= 3  # never below the grid's nodes

@@ -177,7 +177,7 @@ def test_a_full_disk_keeps_the_finished_frames(small_disk, tmp_path, reference):
     proc = start("run", path, "-o", out, "-q")
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 2, err
-    assert err.count("\n") == 1 and "No space left on device" in err and "Traceback" not in err
+    assert err.count("\n") == 1 and "No space left on device" in err and "Traceback" not in err, err
     frames = assert_complete(out)  # every listed frame is whole
     assert 1 <= frames < FRAMES
     assert not [p for p in out.iterdir() if p.name.endswith(".tmp")]
