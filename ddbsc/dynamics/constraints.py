@@ -966,6 +966,40 @@ every coordinate it fixes is already fixed by #0 FixEnds(coords='xy')
     return out
 
 
+def reduce_like(first: Reduction, curve) -> Reduction | None:
+    """:func:`reduce` of ``curve`` under ``first``'s constraints, by their values alone,
+    where that gives the same: every constraint a coordinate fix (none driven, none
+    overlapping another) fixing the same coordinates as for ``first``'s curve. Then ``G``,
+    ``A`` and the index sets are ``first``'s (shared) and only ``q0`` and ``b`` are this
+    curve's; a batch of 100,000 strands reduces in seconds instead of minutes. None where
+    it does not apply (:func:`reduce` then says what is wrong, if anything).
+    """
+    if first.driven or first.pivot_indices.size:
+        return None
+    rows, values = [], []
+    for c in first.constraints:
+        if hasattr(c, "driven") and c.driven(curve) is not None:
+            return None
+        fix = c.fixed(curve)
+        if fix is None:
+            return None
+        idx, val = np.asarray(fix[0]), np.asarray(fix[1], dtype=float)
+        if idx.ndim != 1 or idx.dtype.kind not in "iu" or val.shape != idx.shape:
+            return None
+        rows.append(idx)
+        values.append(val)
+    idx = np.concatenate(rows) if rows else np.zeros(0, dtype=int)
+    val = np.concatenate(values) if values else np.zeros(0)
+    if idx.size != first.fixed_indices.size or not np.all(np.isfinite(val)):
+        return None  # overlapping fixes (merged by reduce), other coordinates, bad values
+    if 3 * curve.n_disks != first.n or not np.array_equal(np.sort(idx), first.fixed_indices):
+        return None
+    q0 = np.zeros(first.n)
+    q0[idx] = val
+    return Reduction(first.G, q0, first.A, -val, first.free_indices, first.fixed_indices,
+                     first.pivot_indices, first.constraints)  # fmt: skip
+
+
 def _eliminate(general, constraints, is_fixed, q0, fixed_by, scale):
     """Gauss-Jordan elimination of the general equations after substituting fixed values.
 

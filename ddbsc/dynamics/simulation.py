@@ -28,7 +28,7 @@ from ..geometry.curve import DiskBSpline
 from ..geometry.validity import StateCheck
 from ..material import Material
 from .alpha import AlphaParameters
-from .constraints import Constraint, reduce, stack
+from .constraints import Constraint, reduce, reduce_like, stack
 from .forces import load_tangent, total_force
 from .integrators import INERTIA, MASS, SCHEMES, Matrices, linear_system, solve, velocity_estimate
 from .monitor import Monitor, Watch
@@ -158,6 +158,18 @@ def _check_strands(curves: tuple) -> None:
                 f"{c.degree} and {c.n_disks} disks, strand 0 degree {first.degree} and "
                 f"{first.n_disks} disks"
             )
+
+
+def _reductions(constraints, curves) -> list:
+    """Each strand's :func:`reduce`; strands after the first with the same coordinate
+    fixes take its reduction with their own values (:func:`reduce_like`)."""
+    out = []
+    for c, k in zip(constraints, curves, strict=True):
+        like = None
+        if out and c is constraints[0]:
+            like = reduce_like(out[0], k)
+        out.append(reduce(c, k) if like is None else like)
+    return out
 
 
 def _radii_held(reduction) -> bool:
@@ -424,7 +436,7 @@ class Simulation:
         self.constraints = _per_strand(constraints, n, "constraints")
         self.forces = _per_strand(forces, n, "forces")
         self._force_masks = _force_masks(self.forces)
-        self.reduction = stack(reduce(c, k) for c, k in zip(self.constraints, curves, strict=True))
+        self.reduction = stack(_reductions(self.constraints, curves))
         if grid is None:  # the rule of the most demanding strand, checked in this material
             grid = default_grid(
                 curves, grid_tolerance, grid_max_points, material=material, kernel=kernel

@@ -308,7 +308,12 @@ def _read_with_vtk(path: Path):
     except ImportError:  # pragma: no cover - pyvista is in the render extra
         return None
     try:
-        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        quiet = (
+            contextlib.redirect_stdout(io.StringIO()),
+            contextlib.redirect_stderr(io.StringIO()),
+        )
+        with quiet[0], quiet[1], warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # VTK's remarks on a plain file, as warnings
             _quiet_vtk()
             grid = pv.read(path)
     except Exception:  # noqa: BLE001 - any failure: meshio reads it and says what is wrong

@@ -435,3 +435,37 @@ def test_a_custom_coordinate_fix_out_of_range_is_rejected():
 
     with pytest.raises(ConstraintError, match=r"#0 Outside\(\) fixes coordinate indices outside"):
         reduce([Outside()], wavy(5))
+
+
+def _strand(seed: int, n: int = 7) -> DiskBSpline:
+    rng = np.random.default_rng(seed)
+    x = np.linspace(0.0, 3.0, n)
+    return DiskBSpline(np.c_[x, 0.3 * rng.standard_normal(n), 0.1 + 0.05 * rng.random(n)])
+
+
+def test_reduce_like_is_reduce_for_the_same_coordinate_fixes():
+    from ddbsc.dynamics.constraints import ConstantRadii, FixDisks, reduce_like
+
+    fixes = (FixDisks([0, 1], "xy"), ConstantRadii(), FixDisks([6], "y"))
+    first = reduce(fixes, _strand(0))
+    for seed in (1, 2):
+        curve = _strand(seed)
+        fast, plain = reduce_like(first, curve), reduce(fixes, curve)
+        assert fast is not None
+        for name in ("q0", "b", "free_indices", "fixed_indices", "pivot_indices"):
+            np.testing.assert_array_equal(getattr(fast, name), getattr(plain, name), err_msg=name)
+        assert (fast.G != plain.G).nnz == 0 and (fast.A != plain.A).nnz == 0
+        p = curve.p + 0.01
+        np.testing.assert_array_equal(fast.residual(p), plain.residual(p))
+
+
+def test_reduce_like_declines_what_it_cannot_copy():
+    from ddbsc.dynamics.constraints import FixDisks, FixEnds, PinPoint, RigidPath, reduce_like
+
+    curve, other = _strand(0), _strand(1)
+    assert reduce_like(reduce([FixEnds(), PinPoint(0.5)], curve), other) is None  # general
+    overlapping = [FixEnds(), FixDisks([0, 1], "x")]  # reduce merges the shared fix
+    assert reduce_like(reduce(overlapping, curve), other) is None
+    driven = [FixDisks([0], "xy", path=RigidPath([0.0, 1.0], x=[0.0, 1.0]))]
+    assert reduce_like(reduce(driven, curve), other) is None
+    assert reduce_like(reduce([FixEnds()], curve), _strand(1, n=9)) is None  # other size
