@@ -55,15 +55,12 @@ def combination(terms):
     strands of 8 disks); the same numbers to the last bit. Sparse matrices as written.
     """
     (a, x), *rest = terms
-    blocks = [m for _, m in terms]
-    fused = numba is not None and 2 <= len(terms) <= 3
-    if fused and all(isinstance(m, BlockDiagonal) for m in blocks):
+    blocks = all(isinstance(m, BlockDiagonal) for _, m in terms)
+    if numba is not None and blocks and 2 <= len(terms) <= 3:
         (b, y), *last = rest
-        c, z = last[0] if last else (0.0, None)
+        c, z = (last[0][0], last[0][1].blocks) if last else (0.0, np.empty((0, 0, 0)))
         out = np.empty_like(x.blocks)
-        empty = np.empty((0, 0, 0))
-        zb = empty if z is None else z.blocks
-        args = (out, float(a), x.blocks, float(b), y.blocks, float(c), zb)
+        args = (out, float(a), x.blocks, float(b), y.blocks, float(c), z)
         run_parallel(_combine_serial, _combine_parallel, x.shape[0], FUSED_FROM, *args)
         return BlockDiagonal(out)
     total = a * x

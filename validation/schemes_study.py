@@ -660,19 +660,29 @@ def extended_orders(curves, rtol: float, divisions=(640, 1280, 2560)) -> dict:
     """alpha at rho_inf = 1 on finer steps: ``curve -> (divisions, errors, omega_max /
     omega_1)``, errors as :func:`order_runs` measures them (reference at the finest)."""
     out = {}
-    options = SCHEMES["alpha, rho_inf = 1"]
     for c in curves:
-        start, period = release(c)
+        start, _ = release(c)
         ref = release_reference(c, rtol, divisions[-1])
-        errs = []
-        for k in divisions:
-            sim = Simulation(start, RELEASE_MATERIAL, constraints=CONSTRAINTS, dt=period / k,
-                             **options)  # fmt: skip
-            ps = [sim.state.p] + [state.p for state in sim.run(k // 2)]
-            errs.append(relative_error(np.array(ps), ref[:: divisions[-1] // k]))
+        errs = [release_run(c, "alpha, rho_inf = 1", k, ref, divisions[-1])[0] for k in divisions]
         freqs = modes(start, RELEASE_MATERIAL, constraints=CONSTRAINTS).frequencies
         out[c] = (tuple(divisions), errs, float(freqs[-1] / freqs[0]))
     return out
+
+
+def release_run(curve: str, scheme: str, k: int, ref: np.ndarray, finest: int):
+    """The release of ``curve`` by ``scheme`` at dt = T / k over half a period: ``(error,
+    simulation, failure message or None)``, the error against ``ref`` (sampled at T /
+    finest) as :func:`relative_error` measures it."""
+    start, period = release(curve)
+    sim = Simulation(start, RELEASE_MATERIAL, constraints=CONSTRAINTS, dt=period / k,
+                     **SCHEMES[scheme])  # fmt: skip
+    ps, failure = [sim.state.p], None
+    try:
+        for state in sim.run(k // 2):
+            ps.append(state.p)
+    except SimulationError as exc:
+        failure = str(exc)
+    return relative_error(np.array(ps), ref[:: finest // k]), sim, failure
 
 
 def order_runs(curves, schemes, divisions, rtol):
@@ -680,22 +690,14 @@ def order_runs(curves, schemes, divisions, rtol):
     errors, newton, failures = {}, {}, {}
     finest = divisions[-1]
     for c in curves:
-        start, period = release(c)
         ref = release_reference(c, rtol, finest)
         for s in schemes:
             errs = []
             for k in divisions:
-                sim = Simulation(
-                    start, RELEASE_MATERIAL, constraints=CONSTRAINTS, dt=period / k, **SCHEMES[s]
-                )
-                ps, failure = [sim.state.p], None
-                try:
-                    for state in sim.run(k // 2):
-                        ps.append(state.p)
-                except SimulationError as exc:
-                    failure = str(exc)
+                error, sim, failure = release_run(c, s, k, ref, finest)
+                if failure is not None:
                     failures[(c, s, k)] = failure
-                errs.append(relative_error(np.array(ps), ref[:: finest // k]))
+                errs.append(error)
                 if k == finest and s.startswith("alpha"):
                     newton[(c, s)] = sim.newton_iterations / max(sim.state.step, 1)
             errors[(c, s)] = errs
