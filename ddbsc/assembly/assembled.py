@@ -26,6 +26,11 @@ class Assembly:
         A distributed load on the grid times the weights (``f w``, or ``g mu w`` for
         gravity); with ``tangent``, :attr:`H` is then the tangent of the residual
         ``K(p) p - int J^T f``, the load's own stiffness included.
+    matrices : bool, default True
+        False: no matrices, only the point coefficients (and a rest shape's terms), for
+        what is computed from them: forces, :meth:`inertial_force`, and with a rest shape
+        :attr:`elastic_force` and :meth:`potential_energy`. Asking for a matrix is then
+        an error.
 
     Attributes
     ----------
@@ -42,7 +47,14 @@ class Assembly:
     p : ndarray, shape (3N,) or (S 3N,)
     """
 
-    def __init__(self, plan: AssemblyPlan, p: np.ndarray, tangent: bool = False, loads=None):
+    def __init__(
+        self,
+        plan: AssemblyPlan,
+        p: np.ndarray,
+        tangent: bool = False,
+        loads=None,
+        matrices: bool = True,
+    ):
         self.plan = plan
         self.grid = plan.grid
         self.p = np.array(p, dtype=float)
@@ -52,13 +64,18 @@ class Assembly:
         if loads is not None:
             loads = np.asarray(loads, dtype=float)
             loads = loads[None] if loads.ndim == 3 else loads
-        found = plan.backend.matrices(self.p, tangent=self.tangent, loads=loads)
-        self.coefficients = found.coefficients
         self._rest = None
         if plan.rest is not None:
             compiled = plan.kernel != "numpy"  # the numpy backend: the numpy reference
             self._rest = plan.rest.evaluate(self.p, compiled=compiled)
         self.blocks: tuple[BlockDiagonal, ...] | None = None
+        self.has_matrices = bool(matrices)
+        if not self.has_matrices:
+            self.coefficients = plan.backend.coefficients(self.p)
+            self._cells = self._sparse = None
+            return
+        found = plan.backend.matrices(self.p, tangent=self.tangent, loads=loads)
+        self.coefficients = found.coefficients
         self._cells, self._sparse = found.cells, None
         if found.full is not None:
             self.blocks = tuple(BlockDiagonal(x) for x in found.full)
@@ -79,6 +96,8 @@ class Assembly:
                 self._sparse = [*self._sparse[:3], self._sparse[3] + h if self.tangent else h]
 
     def _matrices(self) -> list[sp.csr_array]:
+        if not self.has_matrices:
+            raise ParameterError("this Assembly was made with matrices=False: it has none")
         if self._sparse is None:  # built when first asked for
             scatter = self.plan.scatter
             if self.blocks is not None:
@@ -115,6 +134,14 @@ class Assembly:
         return self._matrices()[3]
 
     @property
+    def rest_tangent(self) -> np.ndarray:
+        """The rest-shape energy's Hessian per strand, shape (S, 3N, 3N) (with a rest
+        shape only; :attr:`H` holds it with the loads' stiffness)."""
+        if self._rest is None:
+            raise ParameterError("rest_tangent: this plan has no rest shape")
+        return self._rest[2]
+
+    @property
     def elastic_force(self) -> np.ndarray:
         """``dU/dp``: ``K p`` (the paper's energy), or the rest-shape force; shape of p."""
         if self._rest is not None:
@@ -133,6 +160,11 @@ class Assembly:
     def inertia(self, pdot: np.ndarray) -> np.ndarray:
         """The inertia term ``I p'`` of eq. (19), ``I = int mu J^T J'``; same shape as p."""
         return self.plan.backend.inertia(self.p, np.asarray(pdot), self.coefficients)
+
+    def inertial_force(self, acc: np.ndarray, pdot: np.ndarray) -> np.ndarray:
+        """``M acc + D p' + I(p, p') p'`` from the point coefficients, no matrix assembled
+        (:meth:`AssemblyPlan.inertial_force`); same shape as p."""
+        return self.plan.inertial_force(self.p, acc, pdot, self.coefficients)
 
     def mass_projection(self, s: np.ndarray) -> np.ndarray:
         """``int mu J^T s`` for values ``s`` on the grid, shape ((S,) nu, nv, 2), or (2,).

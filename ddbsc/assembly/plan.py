@@ -175,6 +175,29 @@ class AssemblyPlan:
             raise ParameterError("exact coefficients exist on a Gauss grid only")
         return NumpyGauss(self).jets(p)
 
+    def inertial_force(self, p, acc, pdot, coefficients=None) -> np.ndarray:
+        """``M acc + D p' + I(p, p') p'`` at p without assembling M or D: the same sums as
+        the matrices' products in another order (equal to round-off), a fraction of the
+        cost.
+
+        Parameters
+        ----------
+        p, acc, pdot : ndarray, shape (S 3N,)
+            Coordinates, an acceleration and a velocity.
+        coefficients : ndarray, shape (2, S, nu, nv, 2, 3), optional
+            The point coefficients at p (computed when not given).
+        """
+        backend = self.backend
+        p, acc, pdot = (np.asarray(x, dtype=float) for x in (p, acc, pdot))
+        if coefficients is None:
+            coefficients = backend.coefficients(p)
+        ratio = self.damping_ratio
+        if ratio is not None:  # D = ratio M: one product
+            return backend.inertia(p, pdot, coefficients, acc + ratio * pdot)
+        out = backend.inertia(p, pdot, coefficients, acc)
+        values = backend.point_values(pdot, coefficients)
+        return out + self.integrate_jt(coefficients, values, self.densities["gamma"])
+
     def integrate_jt(self, coefficients, values: np.ndarray, weights: np.ndarray) -> np.ndarray:
         """``sum w J^T f`` over the points: a generalized vector of shape (S 3N,).
 

@@ -17,10 +17,16 @@ damp the unresolved high frequencies, ``rho_inf = 0`` the most.
 Each step solves the nonlinear equation for ``p+`` by Newton's method with the Jacobian
 ``(1 - am)/(beta dt^2) M + gamma/(beta dt) D + T``, where ``T = d(K(p) p - f(p))/dp`` is the
 exact tangent (:func:`ddbsc.dynamics.analysis.residual_tangent`). The first iteration starts
-from the state's own assembly (the equations linearised about p); every iterate is
-assembled once, which gives its residual, its Jacobian and, for the one accepted, the
-energies and the next step's start. A step is accepted when Newton's next correction is
-below ``newton_tol`` times the step's motion.
+from the state's own assembly (the equations linearised about p). With the paper's energy
+every iterate is assembled once, which gives its residual, its Jacobian and, for the one
+accepted, the energies and the next step's start. With a rest shape an iterate needs no
+matrices: its residual is exact from the point coefficients (``M a + D v + I v`` as one
+sum, :meth:`ddbsc.assembly.AssemblyPlan.inertial_force`), the rest-shape force and the
+loads, and the Jacobian takes the rest-shape tangent at the iterate with M, D and the
+loads' stiffness of the step's start; the accepted state is assembled once. (On the
+benchmark strands the iterates go as with every matrix at the iterate: 5.0 iterations a
+step against 5.05 where the strands swing fastest, at under half the cost.) A step is
+accepted when Newton's next correction is below ``newton_tol`` times the step's motion.
 
 That Jacobian leaves out the derivatives of ``M(p) a``, ``D(p) v`` and ``I(p, v) v`` (in p,
 and through ``v+`` in the velocity). Mostly this costs nothing (Newton still contracts by

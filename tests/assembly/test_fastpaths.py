@@ -14,7 +14,7 @@ from ddbsc.assembly import Assembly, AssemblyPlan
 from ddbsc.assembly.backends import numba_gauss as kernels
 from ddbsc.batched import BlockDiagonal
 from ddbsc.dynamics.constraints import ConstantRadii, FixDisks
-from ddbsc.errors import CurveError, SimulationError
+from ddbsc.errors import CurveError, ParameterError, SimulationError
 from ddbsc.geometry.validity import StateCheck
 from ddbsc.scenes.hair import hair_strands
 
@@ -150,3 +150,70 @@ def test_damping_proportional_to_varying_mass_is_found_and_gives_the_same_d(monk
     monkeypatch.setattr(assembly.plan, "_damping_ratio", lambda material, densities: None)
     direct = Assembly(AssemblyPlan(curve, proportional), curve.p).D
     assert _rel(fast, direct) < 1e-14
+
+
+# -- an Assembly without matrices (the alpha scheme's Newton iterates) ---------------------
+
+LIGHT_MATERIALS = {
+    "proportional damping": Material(mu=1.0, gamma=0.4, alpha=1.0, beta=0.2),
+    "damping of its own": Material(
+        mu=1.0, gamma=lambda u, v: 0.3 + 0.2 * u + 0.1 * v, alpha=1.0, beta=0.2
+    ),
+}
+
+
+@pytest.mark.parametrize("name", list(LIGHT_MATERIALS))
+@pytest.mark.parametrize(
+    "kernel, strands, grid",
+    [("numba", 1, None), ("numba", 5, None), ("numpy", 3, None), ("auto", 2, (31, 7))],
+    ids=["numba", "numba-direct", "numpy", "differences"],
+)
+def test_inertial_force_without_matrices_is_m_a_plus_d_v_plus_i_v(kernel, strands, grid, name):
+    """``Assembly(..., matrices=False)``: the point coefficients alone (the compiled ones
+    from the closed form, not the jets), and ``M acc + D v + I v`` from them, against the
+    products of the assembled matrices."""
+    material = LIGHT_MATERIALS[name]
+    cs = _strands(strands, 3, 7)
+    p = np.concatenate([c.p for c in cs])
+    plan = AssemblyPlan(cs[0], material, grid, strands=strands, kernel=kernel)
+    assert (plan.damping_ratio is None) == (name == "damping of its own")
+    full, light = Assembly(plan, p), Assembly(plan, p, matrices=False)
+    assert _rel(light.coefficients, full.coefficients) < 1e-14
+    rng = np.random.default_rng(5)
+    acc, v = rng.standard_normal(p.size), rng.standard_normal(p.size)
+    plain = full.M @ acc + full.D @ v + full.inertia(v)
+    assert _rel(light.inertial_force(acc, v), plain) < 1e-13
+    assert _rel(plan.inertial_force(p, acc, v), plain) < 1e-13
+    gravity = Gravity([0.3, -9.81])
+    assert _rel(gravity.generalized(cs, light, 0.0), gravity.generalized(cs, full, 0.0)) < 1e-14
+    with pytest.raises(ParameterError, match="matrices=False"):
+        light.M  # noqa: B018
+
+
+def test_alpha_with_a_rest_shape_solves_its_equations_with_every_matrix_at_the_state(
+    monkeypatch,
+):
+    """The alpha step with a rest shape evaluates its iterates without matrices and freezes
+    M, D and the loads' stiffness in the Jacobian: the state it accepts satisfies the
+    scheme's equations assembled in full at that state, to Newton's tolerance (batched and
+    sparse paths)."""
+    from ddbsc.dynamics.alpha import AlphaParameters
+
+    for dense_max in (None, 0):
+        if dense_max is not None:
+            monkeypatch.setattr(assembly.plan, "DENSE_MAX", dense_max)
+        sim = _hair_sim(3, forces=[Gravity([0.0, -9.81])], scheme="alpha", dt=0.01, rest="initial")
+        assert (sim._batched is not None) == (dense_max is None)
+        par = AlphaParameters.from_rho(sim._alpha.rho_inf)
+        red = sim._batched if sim._batched is not None else sim.reduction
+        for _ in range(25):
+            p0, v0, a0 = sim._p.copy(), sim.state.velocity.copy(), sim._a.copy()
+            state = sim.step()
+            a = par.acceleration(state.p, p0, v0, a0, sim.dt)
+            v = par.velocity(a, v0, a0, sim.dt)
+            asm = Assembly(sim.plan, state.p)
+            f = Gravity([0.0, -9.81]).generalized(state.curves, asm, state.time)
+            inertial = asm.M @ ((1 - par.alpha_m) * a + par.alpha_m * a0) + asm.D @ v
+            residual = inertial + asm.inertia(v) + asm.elastic_force - f
+            scale = np.abs(asm.M @ a).max() + np.abs(f).max()
+            assert np.abs(red.reduce_vector(residual)).max() <= 1e-6 * scale

@@ -16,8 +16,10 @@ declarations of :mod:`ddbsc.assembly.terms` and the pointwise code of
     point coefficients ``A0, A1`` that the vector integrals reuse.
 ``integrate(coefficients, values, weights) -> (S 3N,)``
     ``sum w J^T g`` over the points.
-``inertia(p, pdot, coefficients) -> (S 3N,)``
-    ``I p' = int mu J^T (J' p')``.
+``inertia(p, pdot, coefficients, acc=None) -> (S 3N,)``
+    ``I p' = int mu J^T (J' p')``, with ``acc`` plus ``M acc``: no matrix assembled.
+``coefficients(p) -> (2, S, nu, nv, 2, 3)``
+    The point coefficients alone (what an Assembly without matrices needs).
 """
 
 from __future__ import annotations
@@ -124,16 +126,33 @@ class Backend:
         sx, sy = second_variation(variation_factors(d, e), self.plan.grid.v)
         return np.stack(np.broadcast_arrays(sx, sy), axis=-1)
 
-    def inertia(self, p: np.ndarray, pdot: np.ndarray, coefficients) -> np.ndarray:
-        """``I p' = int mu J^T (J' p')``, shape (S 3N,)."""
+    def point_values(self, x: np.ndarray, coefficients) -> np.ndarray:
+        """``J x`` at every point, shape (S, nu, nv, 2), for a generalized vector x."""
+        e = self.derivatives(x, 1)  # (S, nu, 2, 3): x's jets, as J_j = A0 N_j + A1 N_j'
+        a0, a1 = coefficients
+        return np.einsum("snvrc,snc->snvr", a0, e[:, :, 0]) + np.einsum(
+            "snvrc,snc->snvr", a1, e[:, :, 1]
+        )
+
+    def inertia(self, p: np.ndarray, pdot: np.ndarray, coefficients, acc=None) -> np.ndarray:
+        """``I p' = int mu J^T (J' p')``, shape (S 3N,); with ``acc`` (S 3N,) the mass term
+        too, ``int mu J^T (J acc + J' p') = M acc + I p'`` (M not assembled)."""
         plan = self.plan
         n = 3 * self.n_disks
         p, pdot = np.asarray(p).reshape(-1, n), np.asarray(pdot).reshape(-1, n)
         parts = []
         for sl in plan.chunks():
             jdp = self.second_variation(p[sl], pdot[sl])
+            if acc is not None:
+                x = np.asarray(acc).reshape(-1, n)[sl]
+                jdp = jdp + self.point_values(x, coefficients[:, sl])
             parts.append(self.integrate(coefficients[:, sl], jdp, plan.densities["mu"]))
         return np.concatenate(parts)
+
+    def coefficients(self, p: np.ndarray) -> np.ndarray:
+        """The point coefficients ``A0, A1`` at p, shape (2, S, nu, nv, 2, 3): the same as
+        :meth:`matrices` returns (here computed by it; backends override it cheaper)."""
+        return self.matrices(p).coefficients
 
     def dense(self, cells: np.ndarray) -> tuple:
         """Per-strand dense matrices (:class:`~ddbsc.batched.BlockDiagonal`) of cell blocks

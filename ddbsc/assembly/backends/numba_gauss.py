@@ -92,6 +92,33 @@ def _jit(**options):
 
 
 @_jit()
+def _point_jacobian(dcx, dcy, r, dr, v, coef, s, point, iv):
+    """``A0, A1`` at one point into ``coef[:, s, point, iv]``: the closed form of
+    :func:`ddbsc.geometry.curve.jacobian_coefficients`, entry by entry."""
+    a = np.sqrt(dcx * dcx + dcy * dcy)
+    tx, ty = dcx / a, dcy / a
+    nx, ny = -ty, tx
+    w = v * dr / a
+    root = np.sqrt(1.0 - w * w)
+    alpha = -(v * v) * r * dr / (a * a)
+    beta = v * r / a
+    gamma = w * w / root
+    f_dr_t, f_dr_n = -(v * v) * dr / a, v * root
+    f_ddr_t, f_ddr_n = -(v * v) * r / a, -(v * v * r * w / (a * root))
+    for i in range(2):
+        t_i, n_i = (tx, nx) if i == 0 else (ty, ny)
+        coef[0, s, point, iv, i, 0] = 1.0 if i == 0 else 0.0
+        coef[0, s, point, iv, i, 1] = 1.0 if i == 1 else 0.0
+        coef[0, s, point, iv, i, 2] = f_dr_t * t_i + f_dr_n * n_i
+        coef[1, s, point, iv, i, 2] = f_ddr_t * t_i + f_ddr_n * n_i
+        for k in range(2):
+            t_k, n_k = (tx, nx) if k == 0 else (ty, ny)
+            coef[1, s, point, iv, i, k] = alpha * (n_i * n_k - t_i * t_k) + beta * (
+                gamma * (n_i * t_k) - root * (t_i * n_k)
+            )
+
+
+@_jit()
 def _accumulate(gram, row, a0, a1, a, b, w):
     """``gram += w B^T B`` (upper triangle) for the derivative (a, b) of J at one point.
 
@@ -197,6 +224,7 @@ def _fixed_congruence(orders: int, m1: int):
 _CUBIC_M1 = 4
 _cubic_mass = _fixed_congruence(2, _CUBIC_M1)
 _cubic_stiffness = _fixed_congruence(4, _CUBIC_M1)
+_cubic_rest = _fixed_congruence(3, _CUBIC_M1)  # the rest-shape terms: c'' at most
 
 
 @_jit()
@@ -407,27 +435,35 @@ def _integrate_jt(coef, fw, ders, first, out):
 
 
 @_jit()
-def _inertia_strand(s, disks, rates, coef, ders, first, v, w_mu, out):
-    """Strand s of :func:`inertia`."""
+def _inertia_strand(s, disks, rates, acc, coef, ders, first, v, w_mu, out):
+    """Strand s of :func:`inertia`; ``acc`` of shape (0, N, 3) is none."""
     nu, _, m1 = ders.shape
     d = np.zeros((2, 3))
     e = np.zeros((2, 3))
+    x = np.zeros((2, 3))
     g0 = np.empty(3)
     g1 = np.empty(3)
+    with_acc = acc.shape[0] > 0
     for point in range(nu):
         basis = ders[point]
         d[:] = 0.0
         e[:] = 0.0
+        x[:] = 0.0
         for o in range(2):
             for j in range(m1):
                 for c in range(3):
                     d[o, c] += basis[o, j] * disks[s, first[point] + j, c]
                     e[o, c] += basis[o, j] * rates[s, first[point] + j, c]
+                    if with_acc:
+                        x[o, c] += basis[o, j] * acc[s, first[point] + j, c]
         factors = variation_factors(d, e)
         g0[:] = 0.0
         g1[:] = 0.0
         for iv in range(v.size):
             sx, sy = second_variation(factors, v[iv])
+            for c in range(3):  # J acc = A0 x0 + A1 x1
+                sx += coef[0, s, point, iv, 0, c] * x[0, c] + coef[1, s, point, iv, 0, c] * x[1, c]
+                sy += coef[0, s, point, iv, 1, c] * x[0, c] + coef[1, s, point, iv, 1, c] * x[1, c]
             fx, fy = w_mu[point, iv] * sx, w_mu[point, iv] * sy
             for c in range(3):
                 g0[c] += coef[0, s, point, iv, 0, c] * fx + coef[0, s, point, iv, 1, c] * fy
@@ -435,10 +471,32 @@ def _inertia_strand(s, disks, rates, coef, ders, first, v, w_mu, out):
         _spread(out[s], g0, g1, basis, first[point], m1)
 
 
-def _inertia(disks, rates, coef, ders, first, v, w_mu, out):
+def _inertia(disks, rates, acc, coef, ders, first, v, w_mu, out):
     """Kernel body of :func:`inertia`: a loop over the strands."""
     for s in numba.prange(disks.shape[0]):
-        _inertia_strand(s, disks, rates, coef, ders, first, v, w_mu, out)
+        _inertia_strand(s, disks, rates, acc, coef, ders, first, v, w_mu, out)
+
+
+@_jit()
+def _coefficients_strand(s, disks, first, ders, v, coef):
+    """Strand s of :func:`point_jacobians`."""
+    nu, _, m1 = ders.shape
+    d = np.zeros((2, 3))
+    for point in range(nu):
+        basis = ders[point]
+        d[:] = 0.0
+        for o in range(2):
+            for j in range(m1):
+                for c in range(3):
+                    d[o, c] += basis[o, j] * disks[s, first[point] + j, c]
+        for iv in range(v.size):
+            _point_jacobian(d[1, 0], d[1, 1], d[0, 2], d[1, 2], v[iv], coef, s, point, iv)
+
+
+def _coefficients(disks, first, ders, v, coef):
+    """Kernel body of :func:`point_jacobians`: a loop over the strands."""
+    for s in numba.prange(disks.shape[0]):
+        _coefficients_strand(s, disks, first, ders, v, coef)
 
 
 @_jit()
@@ -475,7 +533,10 @@ def _rest_strand(s, disks, first, ders, rest, weights, energy, force, full):
                 for i in range(3):
                     acc += basis[i, j] * grad[3 * i + c]
                 force[s, first[point] + j, c] += acc
-        _congruence(full[s], 3 * first[point], True, hess, basis, 3, m1, z)
+        if m1 == _CUBIC_M1:
+            _cubic_rest(full[s], 3 * first[point], True, hess, basis, z)
+        else:
+            _congruence(full[s], 3 * first[point], True, hess, basis, 3, m1, z)
     energy[s] = total
 
 
@@ -504,6 +565,7 @@ if numba is not None:
     _blocks_serial, _blocks_parallel = serial_and_threaded(_blocks, **OPTIONS)
     _integrate_jt_serial, _integrate_jt_parallel = serial_and_threaded(_integrate_jt, **OPTIONS)
     _inertia_serial, _inertia_parallel = serial_and_threaded(_inertia, **OPTIONS)
+    _coefficients_serial, _coefficients_parallel = serial_and_threaded(_coefficients, **OPTIONS)
     _rest_serial, _rest_parallel = serial_and_threaded(_rest, **OPTIONS)
 
 
@@ -608,8 +670,9 @@ def integrate_jt(coef, fw, ders, first, n_disks):
     return out
 
 
-def inertia(disks, rates, coef, ders, first, v, w_mu):
-    """The inertia term ``int mu J^T (J' p')`` per strand, shape (S, N, 3).
+def inertia(disks, rates, coef, ders, first, v, w_mu, acc=None):
+    """The inertia term ``int mu J^T (J' p')`` per strand, shape (S, N, 3); with ``acc``
+    also the mass term: ``int mu J^T (J acc + J' p') = M acc + I p'``.
 
     ``J' p' = d^2/de^2 s(p + e p')`` is taken exactly with jets in the direction p'.
 
@@ -622,11 +685,32 @@ def inertia(disks, rates, coef, ders, first, v, w_mu):
     first : ndarray of int, shape (nu,)
     v : ndarray, shape (nv,)
     w_mu : ndarray, shape (nu, nv)
+    acc : ndarray, shape (S, N, 3), optional
+        An acceleration (or any generalized vector) that M multiplies.
     """
     out = np.zeros_like(disks)
-    args = (disks, rates, coef, ders, first, v, w_mu, out)
+    acc = np.zeros((0,) + disks.shape[1:]) if acc is None else np.ascontiguousarray(acc)
+    args = (disks, rates, acc, coef, ders, first, v, w_mu, out)
     _run(_inertia_serial, _inertia_parallel, disks.shape[0], *args)
     return out
+
+
+def point_jacobians(disks, first, ders, v):
+    """The point coefficients ``A0, A1`` alone (what :func:`gauss_blocks` returns beside
+    the matrices, to round-off: from the closed form, not the jets), shape
+    (2, S, nu, nv, 2, 3).
+
+    Parameters
+    ----------
+    disks : ndarray, shape (S, N, 3)
+    first : ndarray of int, shape (nu,)
+    ders : ndarray, shape (nu, 4, k + 1)
+    v : ndarray, shape (nv,)
+    """
+    coef = np.empty((2, disks.shape[0], ders.shape[0], v.size, 2, 3))
+    args = (np.ascontiguousarray(disks), first, ders, v, coef)
+    _run(_coefficients_serial, _coefficients_parallel, disks.shape[0], *args)
+    return coef
 
 
 def rest_kernel(disks, first, ders, rest, weights):
@@ -769,13 +853,19 @@ class NumbaGauss(Backend):
         fw = self.weighted(values, weights, coefficients.shape[1:-1])
         return integrate_jt(coefficients, fw, self.ders, self.plan.first, self.n_disks).ravel()
 
-    def inertia(self, p, pdot, coefficients):
+    def inertia(self, p, pdot, coefficients, acc=None):
         plan = self.plan
         shape = (plan.strands, self.n_disks, 3)
         rates = np.ascontiguousarray(np.asarray(pdot, dtype=float).reshape(shape))
         disks = np.asarray(p).reshape(shape)
+        if acc is not None:
+            acc = np.asarray(acc, dtype=float).reshape(shape)
         args = (self.ders, plan.first, plan.grid.v, self.w_mu)
-        return inertia(disks, rates, coefficients, *args).ravel()
+        return inertia(disks, rates, coefficients, *args, acc=acc).ravel()
+
+    def coefficients(self, p: np.ndarray) -> np.ndarray:
+        disks = np.asarray(p, dtype=float).reshape(self.plan.strands, self.n_disks, 3)
+        return point_jacobians(disks, self.plan.first, self.ders, self.plan.grid.v)
 
     def dense(self, cells: np.ndarray) -> tuple[BlockDiagonal, ...]:
         return tuple(

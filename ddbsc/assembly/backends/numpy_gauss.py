@@ -136,6 +136,15 @@ class NumpyGauss(Backend):
         k = self.gram(self.rows(a0, a1, plan.terms)) if plan.terms else 0 * m
         return np.stack([m, d, k]), np.stack([a0[0], a1[0]])
 
+    def coefficients(self, p: np.ndarray) -> np.ndarray:
+        n = 3 * self.n_disks
+        p = np.asarray(p).reshape(-1, n)
+        parts = []
+        for sl in self.plan.chunks():
+            a0, a1 = self.jets(p[sl])
+            parts.append(np.stack([a0[0], a1[0]]))
+        return np.concatenate(parts, axis=1)
+
     def matrices(self, p: np.ndarray, tangent: bool = False, loads=None) -> Blocks:
         n = 3 * self.n_disks
         p = np.asarray(p).reshape(-1, n)
