@@ -1041,15 +1041,15 @@ class Simulation:
                 elastic = asm.elastic_force - f + tangent @ (p - q)  # K p - f
                 inertia = asm.inertia(v)
                 residual = par.residual(mats.M, mats.D, elastic, 0.0, inertia, a, a0, v)
+                jacobian = par.jacobian(mats.M, mats.D, tangent, dt)
             else:  # exactly at the iterate, without matrices
                 at, f_at, rest = here
                 residual = at.inertial_force((1.0 - am) * a + am * a0, v) + at.elastic_force - f_at
-            if here is None:
-                jacobian = par.jacobian(mats.M, mats.D, tangent, dt)
-            else:
                 jacobian = frozen + rest
             try:
                 if exact:  # Newton stalled: the inertial terms' derivatives too (GMRES)
+                    if here is not None:  # the tangent of F - f at the iterate
+                        tangent = loads + here[2]
                     dq = self._exact_correction(red, jacobian, tangent, p, p0, v0, a0, t, residual)
                 else:
                     dq = solve(red.reduce_matrix(jacobian), -red.reduce_vector(residual))
@@ -1081,8 +1081,7 @@ class Simulation:
             self.newton_iterations += 1
             if light:
                 at = Assembly(self.plan, p, matrices=False)
-                rest = self._rest_matrix(at.rest_tangent)
-                here, tangent = (at, self._forces(at, p, t)[1], rest), loads + rest
+                here = (at, self._forces(at, p, t)[1], self._rest_matrix(at.rest_tangent))
             else:
                 q = p
                 asm, f, tangent = self._assemble_tangent(q, t)

@@ -317,7 +317,8 @@ def _job(
                     d[o, c] += basis[o, j] * disks[s, first[point] + j, c]
         factors = u_factors(d)
         g_m[:] = 0.0
-        g_k[:] = 0.0
+        if terms.shape[0] > 0:
+            g_k[:] = 0.0
         if damping:
             g_d[:] = 0.0
         if tangent:
@@ -362,13 +363,15 @@ def _job(
             _congruence(out[0, target], base, disk_major, g_m, basis, 2, m1, z)
             if damping:
                 _congruence(out[1, target], base, disk_major, g_d, basis, 2, m1, z)
-        if tangent:  # H = K + G; g_k's upper triangle before _congruence mirrors it
-            for p in range(12):
+        if tangent and terms.shape[0] > 0:  # H = K + G; g_k's upper triangle before
+            for p in range(12):  # _congruence mirrors it
                 for q in range(p, 12):
                     g_h[p, q] += g_k[p, q]
-            if terms.shape[0] > 0:
-                _congruence(out[3, target], base, disk_major, g_h, basis, 4, m1, z)
-            else:  # a load's alone: c', r and r' only (basis orders 0 and 1)
+            _congruence(out[3, target], base, disk_major, g_h, basis, 4, m1, z)
+        elif tangent:  # a load's alone: c', r and r' only (basis orders 0 and 1)
+            if m1 == _CUBIC_M1:
+                _cubic_mass(out[3, target], base, disk_major, g_h, basis, z)
+            else:
                 _congruence(out[3, target], base, disk_major, g_h, basis, 2, m1, z)
         if orders == 4 and m1 == _CUBIC_M1:
             _cubic_stiffness(out[2, target], base, disk_major, g_k, basis, z)
