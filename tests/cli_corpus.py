@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
 from dataclasses import dataclass, field
@@ -60,6 +61,9 @@ class Server:
             stderr=open(folder / "server.log", "w"),  # noqa: SIM115 - closed with the process
             text=True,
             cwd=HERE.parent,
+            # SIGINT as in a foreground shell: a test run started in the background
+            # inherits it ignored, and ddbsc keeps an ignored SIGINT ignored (by design)
+            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
         )
         ready = self.proc.stdout.readline()
         if not ready:

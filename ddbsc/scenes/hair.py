@@ -85,6 +85,8 @@ ROOT_KINDS = ("line", "arc", "box")
 def _roots_line(points: np.ndarray, count: int, jitter: np.ndarray):
     """Roots evenly spaced by arc length along a polyline (centres of ``count`` equal
     parts, moved by ``jitter`` parts), and the polyline's left normal angle there."""
+    if len(points) < 2:
+        raise ParameterError(f"strands: roots.line needs at least two points, got {len(points)}")
     seg = np.diff(points, axis=0)
     lengths = np.hypot(seg[:, 0], seg[:, 1])
     if not np.all(lengths > 0):
@@ -208,7 +210,13 @@ def grow_strands(
         origin = np.c_[cx + r * np.cos(angle), cy + r * np.sin(angle)]
         normal = angle
     else:
-        (x0, y0), (x1, y1) = np.asarray(roots["box"], dtype=float)
+        corners = np.asarray(roots["box"], dtype=float)
+        if corners.shape != (2, 2):
+            raise ParameterError(
+                f"strands: roots.box must be two corners [[x0, y0], [x1, y1]], got {len(corners)}"
+                " points"
+            )
+        (x0, y0), (x1, y1) = corners
         origin = np.c_[x0 + (x1 - x0) * (u_root[:, 0] + 0.5), y0 + (y1 - y0) * (u_root[:, 1] + 0.5)]
         order = np.argsort(origin[:, 0], kind="stable")
         origin = origin[order]

@@ -509,7 +509,8 @@ ROOTS = {
     "line": Field(
         "list",
         check=matrix(2),
-        doc="a polyline [[x, y], ...]: roots evenly spaced along it by arc length",
+        doc="a polyline [[x, y], ...] of two points or more: roots evenly spaced along it by arc "
+        "length",
     ),
     "arc": Field(
         "list",

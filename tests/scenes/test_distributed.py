@@ -227,6 +227,12 @@ def test_a_strands_table_loads_and_refuses_what_cannot_grow(tmp_path):
         load_scene("grass-field", {"strands.0.roots.box": [[0, 0], [1, 1]]})
     with pytest.raises(SceneError, match=r"strands\[0\]: region lost|strands\[0\]: .*radius"):
         load_scene("grass-field", {"strands.0.radius": 5.0, "strands.0.taper": 0.01})
+    # found by test_hostile_input's mutations (were an IndexError and a ValueError)
+    with pytest.raises(SceneError, match=r"strands\[0\]: .*roots.line needs at least two points"):
+        load_scene("grass-field", {"strands.0.roots.line": [[0, 0]]})
+    one_corner = {"strands.0.roots": {"box": [[0, 0]]}}
+    with pytest.raises(SceneError, match=r"strands\[0\]: .*roots.box must be two corners"):
+        load_scene("grass-field", one_corner)
 
 
 def test_a_scene_that_would_not_fit_is_refused_naming_the_scheduler(monkeypatch):
