@@ -126,7 +126,8 @@ def _coefficient_entries(dcx, dcy, r, dr, v):
 
     The matrix form (``docs/math.md``, "The Jacobian in closed form") written out entry by
     entry on arrays of the leading shape: the same arithmetic, but much faster than
-    broadcasting over (..., 2, 2) blocks.
+    broadcasting over (..., 2, 2) blocks. Tuples, no lists: the compiled kernels take this
+    function for one point (``numba_gauss._point_jacobian``).
     ``ds/dc' = alpha (outer(N, N) - outer(T, T)) + beta (gamma outer(N, T) - S outer(T, N))``.
     The jets of the Gauss assembly (``ddbsc.assembly.integrands.point_coefficients``) are
     the same formula with derivatives carried along; a test holds the two together.
@@ -139,16 +140,17 @@ def _coefficient_entries(dcx, dcy, r, dr, v):
     alpha = -(v**2) * r * dr / a**2
     beta = v * r / a
     gamma = w**2 / root
-    ds_dr = [(-(v**2) * dr / a) * t[i] + (v * root) * n[i] for i in range(2)]
-    ds_ddr = [(-(v**2) * r / a) * t[i] - (v**2 * r * w / (a * root)) * n[i] for i in range(2)]
-    ds_ddc = [
-        [
-            alpha * (n[i] * n[k] - t[i] * t[k])
-            + beta * (gamma * (n[i] * t[k]) - root * (t[i] * n[k]))
-            for k in range(2)
-        ]
-        for i in range(2)
-    ]
+    f_dr_t, f_dr_n = -(v**2) * dr / a, v * root
+    f_ddr_t, f_ddr_n = -(v**2) * r / a, -(v**2 * r * w / (a * root))
+    ds_dr = (f_dr_t * t[0] + f_dr_n * n[0], f_dr_t * t[1] + f_dr_n * n[1])
+    ds_ddr = (f_ddr_t * t[0] + f_ddr_n * n[0], f_ddr_t * t[1] + f_ddr_n * n[1])
+
+    def entry(i, k):
+        return alpha * (n[i] * n[k] - t[i] * t[k]) + beta * (
+            gamma * (n[i] * t[k]) - root * (t[i] * n[k])
+        )
+
+    ds_ddc = ((entry(0, 0), entry(0, 1)), (entry(1, 0), entry(1, 1)))
     return ds_dr, ds_ddr, ds_ddc
 
 

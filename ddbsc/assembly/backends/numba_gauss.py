@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from ...batched import BlockDiagonal
+from ...geometry.curve import _coefficient_entries
 from ...jit import NUMBA_CACHE, run_parallel, serial_and_threaded
 from ..integrands import (
     INDEX,
@@ -91,31 +92,21 @@ def _jit(**options):
     return numba.njit(**OPTIONS, **options)
 
 
+#: The closed form of :func:`ddbsc.geometry.curve.jacobian_coefficients`, for one point.
+_entries = _jit()(_coefficient_entries)
+
+
 @_jit()
 def _point_jacobian(dcx, dcy, r, dr, v, coef, s, point, iv):
-    """``A0, A1`` at one point into ``coef[:, s, point, iv]``: the closed form of
-    :func:`ddbsc.geometry.curve.jacobian_coefficients`, entry by entry."""
-    a = np.sqrt(dcx * dcx + dcy * dcy)
-    tx, ty = dcx / a, dcy / a
-    nx, ny = -ty, tx
-    w = v * dr / a
-    root = np.sqrt(1.0 - w * w)
-    alpha = -(v * v) * r * dr / (a * a)
-    beta = v * r / a
-    gamma = w * w / root
-    f_dr_t, f_dr_n = -(v * v) * dr / a, v * root
-    f_ddr_t, f_ddr_n = -(v * v) * r / a, -(v * v * r * w / (a * root))
+    """``A0, A1`` at one point into ``coef[:, s, point, iv]`` (closed form, no jets)."""
+    ds_dr, ds_ddr, ds_ddc = _entries(dcx, dcy, r, dr, v)
     for i in range(2):
-        t_i, n_i = (tx, nx) if i == 0 else (ty, ny)
         coef[0, s, point, iv, i, 0] = 1.0 if i == 0 else 0.0
         coef[0, s, point, iv, i, 1] = 1.0 if i == 1 else 0.0
-        coef[0, s, point, iv, i, 2] = f_dr_t * t_i + f_dr_n * n_i
-        coef[1, s, point, iv, i, 2] = f_ddr_t * t_i + f_ddr_n * n_i
-        for k in range(2):
-            t_k, n_k = (tx, nx) if k == 0 else (ty, ny)
-            coef[1, s, point, iv, i, k] = alpha * (n_i * n_k - t_i * t_k) + beta * (
-                gamma * (n_i * t_k) - root * (t_i * n_k)
-            )
+        coef[0, s, point, iv, i, 2] = ds_dr[i]
+        coef[1, s, point, iv, i, 0] = ds_ddc[i][0]
+        coef[1, s, point, iv, i, 1] = ds_ddc[i][1]
+        coef[1, s, point, iv, i, 2] = ds_ddr[i]
 
 
 @_jit()
