@@ -437,6 +437,11 @@ class SchemeStudy:
         ``curve -> (divisions, errors, omega_max / omega_1)``: alpha at rho_inf = 1 on
         finer steps, for the curves where its fitted order over ``divisions`` falls short
         of 1.8 (:func:`extended_orders`).
+    mode_errors : dict
+        ``(curve, scheme) -> [error per dt]`` of alpha on the first-mode releases
+        (:func:`mode_orders`).
+    rtol : float
+        The references' DOP853 rtol.
     """
 
     divisions: tuple
@@ -451,6 +456,8 @@ class SchemeStudy:
     energy_divisions: tuple = (80, 160, 320)
     curves: tuple = field(default=())
     extended: dict = field(default_factory=dict)
+    mode_errors: dict = field(default_factory=dict)
+    rtol: float = 1e-12
 
     def orders(self, scheme: str) -> dict:
         return {c: fit_order(1.0 / np.array(self.divisions), self.errors[(c, scheme)])
@@ -554,6 +561,22 @@ class SchemeStudy:
                 + f" (reference at T/{ks[-1]}): errors "
                 + ", ".join(fmt(e) for e in errs)
                 + f"; order between successive steps {local}, fitted {fmt(fit_order(h, errs))}.",
+                "",
+            ]
+        if self.mode_errors:
+            h = 1.0 / np.array(n)
+            mode_rows = [[c, sc, *errs, fit_order(h, errs)]
+                         for (c, sc), errs in self.mode_errors.items()]  # fmt: skip
+            fits = [row[-1] for row in mode_rows]
+            out += [
+                "**Smooth releases.** The same curves released at rest from their force-free "
+                "equilibrium displaced along the first mode by 0.15 at its largest coordinate "
+                "(as `tests/dynamics/test_alpha.py`, which asserts order 1.8): the faster modes "
+                "start nearly still. alpha's errors over the same steps, against a reference "
+                f"of the same kind (DOP853, rtol {self.rtol:g}), fit orders {fmt(min(fits))} "
+                f"to {fmt(max(fits))}:",
+                "",
+                md_table(["curve", "scheme", *[f"T/{k}" for k in n], "fitted order"], mode_rows),
                 "",
             ]
         out += [
@@ -683,6 +706,33 @@ def release_run(curve: str, scheme: str, k: int, ref: np.ndarray, finest: int):
     except SimulationError as exc:
         failure = str(exc)
     return relative_error(np.array(ps), ref[:: finest // k]), sim, failure
+
+
+@functools.cache
+def mode_reference(name: str, rtol: float, finest: int = DIVISIONS[-1]) -> np.ndarray:
+    """The reference of a first-mode release (:func:`mode_release`) over half a period."""
+    start, period = mode_release(name)
+    times = np.linspace(0.0, period / 2, finest // 2 + 1)
+    return reference_solution(start, RELEASE_MATERIAL, times, rtol)
+
+
+def mode_orders(curves, divisions, rtol) -> dict:
+    """alpha (rho_inf = 1 and 0.8) on the first-mode releases: ``(curve, scheme) -> [error
+    per dt]``, errors as :func:`order_runs` measures them."""
+    out = {}
+    finest = divisions[-1]
+    for c in curves:
+        start, period = mode_release(c)
+        ref = mode_reference(c, rtol, finest)
+        for s in (k for k in SCHEMES if k.startswith("alpha")):
+            errs = []
+            for k in divisions:
+                sim = Simulation(start, RELEASE_MATERIAL, constraints=CONSTRAINTS,
+                                 dt=period / k, **SCHEMES[s])  # fmt: skip
+                ps, failure, _ = run_positions(sim, k // 2)
+                errs.append(relative_error(ps, ref[:: finest // k]))
+            out[(c, s)] = errs
+    return out
 
 
 def order_runs(curves, schemes, divisions, rtol):
@@ -892,6 +942,8 @@ def scheme_study(
         cost=costs[0],
         cost_failures=costs[1],
         curves=tuple(curves),
+        mode_errors=mode_orders(curves, divisions, rtol),
+        rtol=rtol,
     )
 
 

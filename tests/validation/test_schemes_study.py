@@ -2,9 +2,11 @@
 and the numbers behind them.
 
 Section 15.5 (the stiff transient at dt = T/160 with alpha at rho_inf = 1, at most 3 % of
-the motion) is a known miss: alpha's Newton iteration does not converge there (step 45,
-where one end whips through and omega_max of K rises about eightfold). The test holds the
-verdict as it is, so that a fix shows here.
+the motion) is a known miss: the run goes through, 13 % of the motion off. The release
+starts every mode, the fastest at omega_max dt = 1.1, and one end later whips through at
+about 25 times omega_max: errors fall only once dt resolves that (13 % at T/160 and 12 % at
+T/320 against DOP853; adaptive substeps, ``tolerance=1e-5``, give 1.1 % at T/160). The test
+holds the verdict as it is, so that a fix shows here.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from validation import report, schemes_study
 
 KEYS = ("tangent", "schemes", "monitor")
 #: Claims that fail today, with why (see the module docstring).
-KNOWN_MISSES = {"15.5": "alpha's Newton fails on the stiff transient at T/160, rho_inf = 1"}
+KNOWN_MISSES = {"15.5": "the stiff transient is not resolved at T/160 (13 % at rho_inf = 1)"}
 #: Claims a quick run does not measure.
 NOT_RUN_QUICK = {"15.2", "16.4"}
 #: Timings on shared cores: measured, but a loaded machine moves them (the full report's
@@ -60,6 +62,10 @@ def test_scheme_numbers(quick):
         assert np.all(np.diff(errors) < 0) and errors[0] < 1e-2
     assert s.smallest_alpha_order() >= 1.8
     assert s.smallest_spread_order() >= 1.8
+    assert set(s.mode_errors) == {("thin", "alpha, rho_inf = 1"), ("thin", "alpha, rho_inf = 0.8")}
+    for errors in s.mode_errors.values():  # the first-mode releases: asymptotic too
+        assert schemes_study.fit_order(1.0 / np.array(s.divisions), errors) >= 1.8
+    assert "**Smooth releases.**" in s.to_markdown()
     tr = s.transient
     # the transient is stiff: omega_max grows (24x at its spike; sampled every 8 steps in
     # quick mode, the samples catch at least 3x of it)
