@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import signal
 import sys
 import threading
@@ -110,8 +111,27 @@ def main(argv: list[str] | None = None) -> int:
     return code
 
 
+#: Options whose value is a list of numbers that may start with a minus sign.
+NUMBER_LISTS = ("--view",)
+
+
+def _joined(argv: list[str]) -> list[str]:
+    """``--view -1,4,-2,2`` as ``--view=-1,4,-2,2``: argparse takes a value that starts with
+    ``-`` (and is not one number) for an option."""
+    out, k = [], 0
+    while k < len(argv):
+        if argv[k] in NUMBER_LISTS and k + 1 < len(argv) and re.match(r"-?[\d.]", argv[k + 1]):
+            out.append(f"{argv[k]}={argv[k + 1]}")
+            k += 2
+        else:
+            out.append(argv[k])
+            k += 1
+    return out
+
+
 def _main(argv: list[str] | None) -> int:
     parser = build_parser()
+    argv = _joined(list(sys.argv[1:] if argv is None else argv))
     try:
         args, extra = parser.parse_known_args(argv)
         if extra:  # told under the command's usage, not the top level's

@@ -37,6 +37,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--size", metavar="WxH", help="picture size in pixels, e.g. 1280x720")
     parser.add_argument(
+        "--view",
+        metavar="XMIN,XMAX,YMIN,YMAX",
+        help="the window to frame, in scene units, e.g. -1,4,-2,2 (default: everything the "
+        "run covers, with a margin)",
+    )
+    parser.add_argument(
         "--style",
         choices=("debug", "clean"),
         default="debug",
@@ -53,9 +59,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Render the folder (see :func:`ddbsc.output.render.render`); its warnings go to stderr."""
-    from ..output.render import parse_size, render
+    from ..output.render import parse_size, parse_view, render
 
     size = parse_size(args.size) if args.size is not None else None
+    view = parse_view(args.view) if args.view is not None else None
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RuntimeWarning)
         written = render(
@@ -67,6 +74,7 @@ def run(args: argparse.Namespace) -> int:
             style=args.style,
             background=args.background,
             video=args.video,
+            view=view,
         )
     for caught_warning in caught:
         warning(caught_warning.message)

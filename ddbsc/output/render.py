@@ -178,6 +178,27 @@ def parse_size(text: str) -> tuple[int, int]:
     return w, h
 
 
+def parse_view(text) -> tuple[float, float, float, float]:
+    """``"XMIN,XMAX,YMIN,YMAX"`` (or four numbers) -> the window to frame, in scene units.
+
+    Raises
+    ------
+    RenderError
+        Unless four finite numbers with ``XMIN < XMAX`` and ``YMIN < YMAX``.
+    """
+    what = f"view {text!r}"
+    try:
+        parts = text.split(",") if isinstance(text, str) else list(text)
+        x0, x1, y0, y1 = (float(x) for x in parts)
+    except (TypeError, ValueError):
+        raise RenderError(f"{what}: not XMIN,XMAX,YMIN,YMAX, e.g. -1,4,-2,2") from None
+    if not all(math.isfinite(x) for x in (x0, x1, y0, y1)):
+        raise RenderError(f"{what}: the four numbers must be finite")
+    if not (x0 < x1 and y0 < y1):
+        raise RenderError(f"{what}: XMIN must be below XMAX and YMIN below YMAX")
+    return x0, x1, y0, y1
+
+
 # -- reading a run ------------------------------------------------------------------------------
 @dataclass
 class Series:
@@ -939,6 +960,7 @@ def render(
     style: str = "debug",
     background: str | None = None,
     video: str | os.PathLike | None = None,
+    view=None,
 ) -> dict[str, list[Path]]:
     """Render an output folder of ``ddbsc run``.
 
@@ -962,6 +984,10 @@ def render(
         A colour or ``"transparent"``; default dark (debug) or white (clean).
     video : path-like, optional
         Also write a video there (``.mp4``, ``.webm`` or ``.mov``).
+    view : (xmin, xmax, ymin, ymax) or "xmin,xmax,ymin,ymax", optional
+        The window to frame, in scene units (default: every frame of every run with a
+        margin). Without ``size`` the pictures take its aspect; with one it grows about
+        its centre to the picture's aspect.
 
     Returns
     -------
@@ -973,7 +999,7 @@ def render(
     ------
     RenderError
         If the folder holds no completed frames, an option cannot be honoured (``backend``,
-        ``fps`` outside :data:`FPS_RANGE`, a size, a colour, a video format), or
+        ``fps`` outside :data:`FPS_RANGE`, a size, a colour, a video format, a view), or
         ``DIR/render`` (or a folder in it) is a symbolic link.
     FolderInUseError
         If another process is rendering the same folder.
@@ -990,16 +1016,18 @@ def render(
     look = make_style(style, background)
     if video is not None:
         check_video(Path(video), look.background is None)
+    box = None if view is None else parse_view(view)
     runs = load_output(folder)
     out = _folder(Path(folder) / "render")
     with FolderLock(out):
-        return _render(runs, out, backend, fps, speed, size, look, video)
+        return _render(runs, out, backend, fps, speed, size, look, video, box)
 
 
-def _render(runs, out: Path, backend, fps, speed, size, look, video) -> dict[str, list[Path]]:
+def _render(runs, out: Path, backend, fps, speed, size, look, video, box=None):
+    """:func:`render` of loaded runs into ``out``; ``box`` the window (None: the runs')."""
     for old in out.glob("frame_*.png"):
         old.unlink()
-    box = bounds(runs)
+    box = bounds(runs) if box is None else box
     n = max(len(r.frames) for r in runs)
     svg_width = 800.0  # pixels of a panel's SVG, unless a size is given
     if size is None:

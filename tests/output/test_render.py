@@ -209,6 +209,9 @@ def test_clean_style_size_colours_and_transparency(tmp_path):
         (["--video", "x.avi"], "must end in .mp4, .webm, .mov"),
         (["--video", "x.mp4", "--background", "transparent"], "no alpha channel"),
         (["--speed", "0"], "speed must be a number > 0"),
+        (["--view", "3,1,0,1"], "XMIN must be below XMAX"),
+        (["--view", "-1,2,3"], "not XMIN,XMAX,YMIN,YMAX"),
+        (["--view=0,1,0,nan"], "must be finite"),
     ],
 )
 def test_render_options_that_cannot_be_honoured_exit_2(tmp_path, capsys, args, message):
@@ -216,6 +219,26 @@ def test_render_options_that_cannot_be_honoured_exit_2(tmp_path, capsys, args, m
     assert cli.main(["render", str(folder), "--backend", "matplotlib", *args]) == 2
     err = capsys.readouterr().err
     assert err.startswith("ddbsc: error: ") and message in err and len(err.splitlines()) == 1
+
+
+def test_view_frames_the_window_given(tmp_path, capsys):
+    """``--view XMIN,XMAX,YMIN,YMAX``: the pictures show that window (their aspect without
+    ``--size``), a minus sign first included; the SVGs are scaled to it."""
+    folder = fake_run(tmp_path / "run")
+    # the fake strip spans x in [-0.1, 3.1]; its left part only, 2 x 1 scene units
+    assert cli.main(["render", str(folder), "--backend", "matplotlib", "-q",
+                     "--view", "-0.5,1.5,-1.0,0.0"]) == 0  # fmt: skip
+    image = iio.imread(folder / "render" / "frame_0000.png")
+    assert image.shape[1] == 2 * image.shape[0]  # the window's aspect
+    pink = np.all(np.abs(image[..., :3].astype(int) - [0xF4, 0xA6, 0xC0]) < 20, axis=-1)
+    columns = np.flatnonzero(pink.sum(axis=0) >= 3)  # not a stray pixel of the time label
+    # the strip's end cap (x = -0.1 of [-0.5, 1.5]) a fifth across; it runs off the right
+    assert abs(columns[0] / image.shape[1] - 0.2) < 0.02 and columns[-1] >= image.shape[1] - 2
+    rows = np.flatnonzero(pink.sum(axis=1) >= 3)
+    assert rows[0] < 0.1 * image.shape[0]  # its top, y = 0.1, above the window's
+    svg = (folder / "render" / "svg" / "frame_0000.svg").read_text()
+    whole = render.render(folder, backend="matplotlib")["svg"][0].read_text()
+    assert svg != whole  # the outlines scaled to the window, not to the run's bounds
 
 
 def test_curve_colours_come_from_the_scene(tmp_path):
