@@ -27,10 +27,10 @@ class Assembly:
         gravity); with ``tangent``, :attr:`H` is then the tangent of the residual
         ``K(p) p - int J^T f``, the load's own stiffness included.
     matrices : bool, default True
-        False: no matrices, only the point coefficients (and a rest shape's terms), for
-        what is computed from them: forces, :meth:`inertial_force`, and with a rest shape
-        :attr:`elastic_force` and :meth:`potential_energy`. Asking for a matrix is then
-        an error.
+        False: the point coefficients (and a rest shape's terms) only, for what is computed
+        from them (the built-in forces, :meth:`inertial_force`, and with a rest shape
+        :attr:`elastic_force` and :meth:`potential_energy`); the matrices are then
+        assembled when first asked for (a force that reads ``M``, say).
 
     Attributes
     ----------
@@ -68,36 +68,48 @@ class Assembly:
         if plan.rest is not None:
             compiled = plan.kernel != "numpy"  # the numpy backend: the numpy reference
             self._rest = plan.rest.evaluate(self.p, compiled=compiled)
-        self.blocks: tuple[BlockDiagonal, ...] | None = None
-        self.has_matrices = bool(matrices)
-        if not self.has_matrices:
+        self._blocks: tuple[BlockDiagonal, ...] | None = None
+        self._cells = self._sparse = None
+        self._loads, self._built = loads, False
+        if matrices:
+            self._build()
+        else:
             self.coefficients = plan.backend.coefficients(self.p)
-            self._cells = self._sparse = None
-            return
-        found = plan.backend.matrices(self.p, tangent=self.tangent, loads=loads)
+
+    def _build(self) -> None:
+        """Assemble the matrices (at construction, or first asked for without ``matrices``)."""
+        plan = self.plan
+        found = plan.backend.matrices(self.p, tangent=self.tangent, loads=self._loads)
+        self._built = True
         self.coefficients = found.coefficients
-        self._cells, self._sparse = found.cells, None
+        self._cells = found.cells
         if found.full is not None:
-            self.blocks = tuple(BlockDiagonal(x) for x in found.full)
+            self._blocks = tuple(BlockDiagonal(x) for x in found.full)
             if found.damping_ratio is not None:
-                M = self.blocks[0]
-                self.blocks = (M, ScaledBlockDiagonal(M, found.damping_ratio), *self.blocks[2:])
+                M = self._blocks[0]
+                self._blocks = (M, ScaledBlockDiagonal(M, found.damping_ratio), *self._blocks[2:])
         elif found.csr is not None:
             self._sparse = [plan.scatter.csr(x) for x in found.csr]
         elif plan.dense:
-            self.blocks = plan.backend.dense(found.cells)
+            self._blocks = plan.backend.dense(found.cells)
         if self._rest is not None:  # the rest-shape tangent is H (with the loads' part)
             rest = self._rest[2]
-            if self.blocks is not None:
+            if self._blocks is not None:
                 h = BlockDiagonal(rest)
-                self.blocks = (*self.blocks[:3], self.blocks[3] + h if self.tangent else h)
+                self._blocks = (*self._blocks[:3], self._blocks[3] + h if self.tangent else h)
             if self._sparse is not None:
                 h = plan.scatter.sparse_from_dense(rest)
                 self._sparse = [*self._sparse[:3], self._sparse[3] + h if self.tangent else h]
 
+    @property
+    def blocks(self) -> tuple[BlockDiagonal, ...] | None:
+        if not self._built:
+            self._build()
+        return self._blocks
+
     def _matrices(self) -> list[sp.csr_array]:
-        if not self.has_matrices:
-            raise ParameterError("this Assembly was made with matrices=False: it has none")
+        if not self._built:
+            self._build()
         if self._sparse is None:  # built when first asked for
             scatter = self.plan.scatter
             if self.blocks is not None:

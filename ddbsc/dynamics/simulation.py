@@ -1219,7 +1219,9 @@ class Simulation:
             if key == "monitor" and self._watch is not None:
                 self._watch.load(values)
             elif key == "substep" and (self.tolerance is not None or self._auto):
-                if not (0 < values[0] <= self.dt * (1 + 1e-12) and 0 < values[1] <= values[0]):
+                # the last piece of a step can exceed the proposed substep by round-off
+                within = 0 < values[1] <= values[0] * (1 + 1e-9)
+                if not (0 < values[0] <= self.dt * (1 + 1e-12) and within):
                     raise CheckpointError("checkpoint substep sizes are not within the step")
                 self._substep, self._history_dt = float(values[0]), float(values[1])
         if self._watch is not None and "monitor" not in checkpoint:

@@ -14,7 +14,7 @@ from ddbsc.assembly import Assembly, AssemblyPlan
 from ddbsc.assembly.backends import numba_gauss as kernels
 from ddbsc.batched import BlockDiagonal
 from ddbsc.dynamics.constraints import ConstantRadii, FixDisks
-from ddbsc.errors import CurveError, ParameterError, SimulationError
+from ddbsc.errors import CurveError, SimulationError
 from ddbsc.geometry.validity import StateCheck
 from ddbsc.scenes.hair import hair_strands
 
@@ -171,7 +171,7 @@ LIGHT_MATERIALS = {
 def test_inertial_force_without_matrices_is_m_a_plus_d_v_plus_i_v(kernel, strands, grid, name):
     """``Assembly(..., matrices=False)``: the point coefficients alone (the compiled ones
     from the closed form, not the jets), and ``M acc + D v + I v`` from them, against the
-    products of the assembled matrices."""
+    products of the assembled matrices; the matrices themselves when asked for."""
     material = LIGHT_MATERIALS[name]
     cs = _strands(strands, 3, 7)
     p = np.concatenate([c.p for c in cs])
@@ -186,8 +186,7 @@ def test_inertial_force_without_matrices_is_m_a_plus_d_v_plus_i_v(kernel, strand
     assert _rel(plan.inertial_force(p, acc, v), plain) < 1e-13
     gravity = Gravity([0.3, -9.81])
     assert _rel(gravity.generalized(cs, light, 0.0), gravity.generalized(cs, full, 0.0)) < 1e-14
-    with pytest.raises(ParameterError, match="matrices=False"):
-        light.M  # noqa: B018
+    assert _rel(light.M, full.M) < 1e-15 and _rel(light.D @ v, full.D @ v) < 1e-15  # on demand
 
 
 def test_alpha_with_a_rest_shape_solves_its_equations_with_every_matrix_at_the_state(
@@ -217,3 +216,26 @@ def test_alpha_with_a_rest_shape_solves_its_equations_with_every_matrix_at_the_s
             residual = inertial + asm.inertia(v) + asm.elastic_force - f
             scale = np.abs(asm.M @ a).max() + np.abs(f).max()
             assert np.abs(red.reduce_vector(residual)).max() <= 1e-6 * scale
+
+
+class _MassBodyForce:
+    """A custom force that reads a matrix: ``f = M e``, a body force per unit mass."""
+
+    def __init__(self, g):
+        self.g = np.asarray(g, dtype=float)
+
+    def generalized(self, curve, asm, t):
+        e = np.zeros((asm.plan.strands, asm.plan.n_disks, 3))
+        e[..., :2] = self.g
+        return asm.M @ e.ravel()
+
+
+def test_alpha_with_a_rest_shape_takes_custom_forces_that_read_matrices():
+    """The iterates' Assembly without matrices builds them for a force that asks (found in
+    review: a ParameterError at the first step); M e is gravity's own generalized force."""
+    runs = [
+        _hair_sim(3, forces=[force], scheme="alpha", dt=0.01, rest="initial")
+        for force in (_MassBodyForce([0.0, -9.81]), Gravity([0.0, -9.81]))
+    ]
+    custom, gravity = (np.array([s.p for s in sim.run(10)]) for sim in runs)
+    assert np.abs(custom - gravity).max() <= 1e-10 * np.abs(gravity).max()

@@ -158,6 +158,31 @@ def test_checkpoint_resume_is_the_same_run(kw):
     np.testing.assert_array_equal(second.state.p, whole.state.p)
 
 
+def test_a_checkpoint_restores_after_any_step_of_a_tolerance_run():
+    """The last piece of a step can come out a round-off longer than the proposed substep
+    (0.005000000000000001 after 0.005): restore took that for a damaged checkpoint (found
+    in review: after steps 1-4 of a run, not from step 5 on)."""
+    from ddbsc import FixDisks, Gravity
+    from ddbsc.scenes.hair import hair_strands
+
+    def make():
+        return Simulation(
+            hair_strands(2, length=1.0, disks=8, spread=0.5, radius=0.02, direction=0.0),
+            Material(mu=1.0, gamma=0.5, alpha=5.0, beta=20.0),
+            constraints=[FixDisks([0, 1], "xy"), ConstantRadii()], forces=[Gravity([0, -9.81])],
+            scheme="alpha", dt=0.02, rest="initial", tolerance=1e-4,
+        )  # fmt: skip
+
+    run, saved = make(), []
+    for _ in range(6):
+        run.step()
+        saved.append(run.checkpoint())
+    uneven = [c["substep"] for c in saved if c["substep"][1] > c["substep"][0]]
+    assert uneven, "no step ended on a piece longer than the substep: the case is gone"
+    for checkpoint in saved:
+        make().restore(checkpoint)
+
+
 @pytest.mark.parametrize(
     ("kw", "words"),
     [
