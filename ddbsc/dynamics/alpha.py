@@ -25,8 +25,9 @@ sum, :meth:`ddbsc.assembly.AssemblyPlan.inertial_force`), the rest-shape force a
 loads, and the Jacobian takes the rest-shape tangent at the iterate with M, D and the
 loads' stiffness of the step's start; the accepted state is assembled once. (On the
 benchmark strands the iterates go as with every matrix at the iterate: 5.0 iterations a
-step against 5.05 where the strands swing fastest, at under half the cost.) A step is
-accepted when Newton's next correction is below ``newton_tol`` times the step's motion.
+step against 5.05 where the strands swing fastest, and 9 ms a step of 100 strands there
+instead of 16.) A step is accepted when Newton's next correction is below ``newton_tol``
+times the step's motion.
 
 That Jacobian leaves out the derivatives of ``M(p) a``, ``D(p) v`` and ``I(p, v) v`` (in p,
 and through ``v+`` in the velocity). Mostly this costs nothing (Newton still contracts by

@@ -1008,9 +1008,9 @@ class Simulation:
         force, the loads), and the Jacobian takes the rest-shape tangent there with M, D
         and the loads' stiffness of the step's start. Newton's iterates go as with every
         matrix at the iterate (measured on the benchmark strands: the same corrections to
-        two digits, 5.0 iterations a step against 5.05, in their fast-swinging phase) at a
-        third of the cost; the state reached is assembled once, for its energies and as the
-        next step's linearisation point.
+        two digits, 5.0 iterations a step against 5.05, in their fast-swinging phase), each
+        at a third of an assembly's cost; the state reached is assembled once, for its
+        energies and as the next step's linearisation point.
         """
         s, dt, par = self.state, self.dt, self._alpha
         step, t = s.step + 1, s.time + dt

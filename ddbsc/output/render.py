@@ -32,6 +32,7 @@ import math
 import os
 import warnings
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -178,7 +179,7 @@ def parse_size(text: str) -> tuple[int, int]:
     return w, h
 
 
-def parse_view(text) -> tuple[float, float, float, float]:
+def parse_view(text: str | Sequence[float]) -> tuple[float, float, float, float]:
     """``"XMIN,XMAX,YMIN,YMAX"`` (or four numbers) -> the window to frame, in scene units.
 
     Raises
@@ -960,7 +961,7 @@ def render(
     style: str = "debug",
     background: str | None = None,
     video: str | os.PathLike | None = None,
-    view=None,
+    view: str | Sequence[float] | None = None,
 ) -> dict[str, list[Path]]:
     """Render an output folder of ``ddbsc run``.
 
