@@ -662,6 +662,12 @@ class Simulation:
                     f"omega_max dt = {fast * self.dt:.3g} (the explicit scheme is stable below "
                     f"2): use dt <= {1.0 / fast:.3g}, scheme='alpha', or dt='auto'"
                 )
+        if self._alpha is not None and self._alpha.rho_inf > 0.8:
+            # rho_inf near 1 keeps an unresolved fast mode, which can create energy
+            return (
+                f"try dt = {self.dt / 4:.3g}, rho_inf = 0.8 (it damps what dt does not "
+                "resolve), dt='auto' or a tolerance"
+            )
         return f"try dt = {self.dt / 4:.3g}, dt='auto' or a tolerance"
 
     def _check(self, p: np.ndarray, step: int, t: float) -> None:

@@ -158,6 +158,22 @@ def test_checkpoint_resume_is_the_same_run(kw):
     np.testing.assert_array_equal(second.state.p, whole.state.p)
 
 
+def test_alpha_without_dissipation_refused_for_created_energy_names_rho_inf_that_works():
+    """rho_inf = 1 keeps every mode: on rest-shape strands an unresolved fast one creates
+    13 % of the energy in play at step 208, and the refusal names rho_inf = 0.8, which runs
+    the same steps through."""
+    from ddbsc.bench import strands_simulation
+
+    undamped = strands_simulation(4, "alpha", rest="initial", rho_inf=1.0)
+    with pytest.raises(SimulationError, match=r"created energy.*rho_inf = 0\.8") as err:
+        for _ in range(300):
+            undamped.step()
+    assert 150 < err.value.step < 300  # 208 here: a whip, where round-off grows fast
+    advised = strands_simulation(4, "alpha", rest="initial", rho_inf=0.8)
+    for _ in range(300):
+        advised.step()
+
+
 def test_a_checkpoint_restores_after_any_step_of_a_tolerance_run():
     """The last piece of a step can come out a round-off longer than the proposed substep
     (0.005000000000000001 after 0.005): restore took that for a damaged checkpoint (found
