@@ -471,6 +471,17 @@ class SchemeStudy:
         fits = [fit_order(h, s) for s in self.spreads.values() if max(s) > ROUND_OFF]
         return min(fits) if fits else float("nan")
 
+    def _adaptive_sentence(self) -> str:
+        """What adaptive substeps do on the transient, where the report ran them."""
+        row = next((r for r in self.transient["rows"] if "tolerance" in r[0]), None)
+        if row is None:
+            return ""
+        return (
+            f" At the same 80 steps of T/160, adaptive substeps ({row[0]}) bring the error to "
+            f"{fmt(row[1])} of the motion in {row[5]} substeps: the fixed steps above do not "
+            "resolve the whip."
+        )
+
     def transient_error(self, label: str = LEAST_DISSIPATIVE) -> float:
         return next(r[1] for r in self.transient["rows"] if r[0] == label)
 
@@ -617,12 +628,22 @@ class SchemeStudy:
             + "); 'balance' is max |E + dissipated - work - E(0)| / E(0).",
             "",
             md_table(
-                ["run at T/160", "error / motion", "balance", "Newton per step", "failure"],
-                [[r[0], r[1], r[2], r[3], failure_step(r[4])] for r in tr["rows"]],
-            ),
+                [
+                    "run at T/160",
+                    "error / motion",
+                    "balance",
+                    "Newton per step",
+                    "substeps",
+                    "failure",
+                ],
+                [[r[0], r[1], r[2], r[3], r[5], failure_step(r[4])] for r in tr["rows"]],
+            ),  # fmt: skip
             "",
             "Issue 12 asked for at most 3 % at the least dissipative setting (the paper's "
-            "implicit scheme was measured there at 51 %)."
+            "implicit scheme was measured there at 51 %). 'substeps' counts the pieces of "
+            "steps taken in parts (adaptive substeps with a tolerance, or a step Newton could "
+            "not solve, in halves); 0: every step whole."
+            + self._adaptive_sentence()
             + (
                 f" The fine explicit run itself is {fmt(tr['fine_error'])} of the motion from "
                 "the reference."
@@ -810,7 +831,7 @@ def transient_runs(rtol, check_rtol: float | None, runs: Sequence[str], every: i
             ps, failure, balance = run_positions(sim, 80)
         steps = max(sim.state.step, 1)
         newton = sim.newton_iterations / steps if options["scheme"] == "alpha" else "-"
-        rows.append([label, relative_error(ps, ref), balance, newton, failure])
+        rows.append([label, relative_error(ps, ref), balance, newton, failure, sim.substeps])
     fine, (ts, ws), *_ = transient_fine_run(every)
     peak = int(np.argmax(ws))
     return {

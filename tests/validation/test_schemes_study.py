@@ -11,6 +11,8 @@ holds the verdict as it is, so that a fix shows here.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -128,3 +130,15 @@ def test_alpha_is_second_order_on_the_quartic_release_on_finer_steps():
     h = 1.0 / np.array(ks)
     assert schemes_study.fit_order(h, errors) >= 1.9
     assert schemes_study.fit_order(h[1:], errors[1:]) >= 1.95
+
+
+def test_adaptive_substeps_meet_the_transient_target(quick):
+    """The known miss 15.5 at a fixed T/160; with adaptive substeps (the full report's
+    tolerance row) the same 80 steps come within 3 % of the fine run, in substeps the
+    report counts and states."""
+    s = quick["schemes"][0]
+    label = "alpha, rho_inf = 1, tolerance = 1e-5"
+    (row,) = schemes_study.transient_runs(None, None, [label], 8)["rows"]
+    assert row[1] < 0.03 and row[4] is None and row[5] > 80
+    with_row = dataclasses.replace(s, transient=s.transient | {"rows": [*s.transient["rows"], row]})
+    assert f"in {row[5]} substeps" in with_row.to_markdown()
