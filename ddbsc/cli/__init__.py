@@ -120,7 +120,10 @@ def _joined(argv: list[str]) -> list[str]:
     ``-`` (and is not one number) for an option."""
     out, k = [], 0
     while k < len(argv):
-        if argv[k] in NUMBER_LISTS and k + 1 < len(argv) and re.match(r"-?[\d.]", argv[k + 1]):
+        if argv[k] == "--":  # what follows is positional
+            return out + argv[k:]
+        value = argv[k + 1] if k + 1 < len(argv) else ""
+        if argv[k] in NUMBER_LISTS and re.match(r"-?([\d.]|inf|nan)", value, re.IGNORECASE):
             out.append(f"{argv[k]}={argv[k + 1]}")
             k += 2
         else:

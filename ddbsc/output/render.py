@@ -179,6 +179,10 @@ def parse_size(text: str) -> tuple[int, int]:
     return w, h
 
 
+#: The height / width a --view may have (a picture of a line is of no use).
+VIEW_ASPECT = (1e-3, 1e3)
+
+
 def parse_view(text: str | Sequence[float]) -> tuple[float, float, float, float]:
     """``"XMIN,XMAX,YMIN,YMAX"`` (or four numbers) -> the window to frame, in scene units.
 
@@ -197,6 +201,12 @@ def parse_view(text: str | Sequence[float]) -> tuple[float, float, float, float]
         raise RenderError(f"{what}: the four numbers must be finite")
     if not (x0 < x1 and y0 < y1):
         raise RenderError(f"{what}: XMIN must be below XMAX and YMIN below YMAX")
+    width, height = x1 - x0, y1 - y0
+    if not (math.isfinite(width) and math.isfinite(height)):
+        raise RenderError(f"{what}: too large a window (its width or height overflows)")
+    if not (VIEW_ASPECT[0] <= height / width <= VIEW_ASPECT[1]):
+        low, high = VIEW_ASPECT
+        raise RenderError(f"{what}: its height / width must lie from {low:g} to {high:g}")
     return x0, x1, y0, y1
 
 
@@ -576,6 +586,15 @@ def _fit(box, w: int, h: int):
     return cx - half_w, cx + half_w, cy - half_h, cy + half_h
 
 
+def _shows(window, shape, panel, pixels: int = 4) -> bool:
+    """True if the box ``shape`` covers at least ``pixels`` of the ``panel`` (w, h) that
+    shows ``window`` (both (xmin, xmax, ymin, ymax)), in both directions."""
+    (wx0, wx1, wy0, wy1), (sx0, sx1, sy0, sy1) = window, shape
+    across = (min(wx1, sx1) - max(wx0, sx0)) / (wx1 - wx0) * panel[0]
+    up = (min(wy1, sy1) - max(wy0, sy0)) / (wy1 - wy0) * panel[1]
+    return bool(across >= pixels and up >= pixels)
+
+
 def _has_colour(image: np.ndarray, colour: str, tol: int = 40) -> bool:
     """True if some pixel of an RGB(A) image is within ``tol`` of ``colour`` (``"#rrggbb"``)."""
     rgb = np.array([int(colour[i : i + 2], 16) for i in (1, 3, 5)])
@@ -627,6 +646,11 @@ def _draw_pyvista(runs: list[Series], box, n: int, size, style: Style) -> list[n
     lift = 1e-3 * (x1 - x0)
     fills = {(i, c) for i, r in enumerate(runs) for c in range(max(1, len(r.colors)))}
     fill_colours = {style.fill(runs[i].colors, c) for i, c in fills} | {REGION}
+    # a broken OpenGL context can render nothing without raising: the first picture must
+    # show a region, where one is in the window by at least a few pixels (a --view may
+    # frame empty space)
+    expected = any(_shows((x0, x1, y0, y1), frame_bounds([r.frames[0]], 0.0), panel)
+                   for r in runs)  # fmt: skip
     images = []
     try:
         for k in range(n):
@@ -683,8 +707,7 @@ def _draw_pyvista(runs: list[Series], box, n: int, size, style: Style) -> list[n
                 plotter.camera.parallel_scale = (y1 - y0) / 2
             plotter.render()
             image = plotter.screenshot(None, transparent_background=transparent, return_img=True)
-            if k == 0 and not any(_has_colour(image, c) for c in fill_colours):
-                # a broken OpenGL context can render nothing without raising
+            if k == 0 and expected and not any(_has_colour(image, c) for c in fill_colours):
                 raise RuntimeError("pyvista rendered an empty picture")
             images.append(np.ascontiguousarray(image))
     finally:
@@ -987,8 +1010,9 @@ def render(
         Also write a video there (``.mp4``, ``.webm`` or ``.mov``).
     view : (xmin, xmax, ymin, ymax) or "xmin,xmax,ymin,ymax", optional
         The window to frame, in scene units (default: every frame of every run with a
-        margin). Without ``size`` the pictures take its aspect; with one it grows about
-        its centre to the picture's aspect.
+        margin); its height / width within :data:`VIEW_ASPECT`. It grows about its centre
+        to the pictures' aspect: ``size``'s, or without one its own (a side at least 240
+        pixels).
 
     Returns
     -------

@@ -82,11 +82,30 @@ def hair_strands(
 ROOT_KINDS = ("line", "arc", "box")
 
 
+def _root_numbers(kind: str, value) -> np.ndarray:
+    """``roots[kind]`` as finite numbers of its shape: a line's points (n >= 2, 2), an arc's
+    five numbers, a box's two corners (2, 2)."""
+    shapes = {"line": "[[x, y], ...] of two points or more", "arc": "[cx, cy, radius, from, to]",
+              "box": "two corners [[x0, y0], [x1, y1]]"}  # fmt: skip
+    try:
+        numbers = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        numbers = None
+    if kind == "arc":
+        good = numbers is not None and numbers.shape == (5,)
+    else:
+        good = numbers is not None and numbers.ndim == 2 and numbers.shape[1] == 2
+        good = good and (numbers.shape[0] == 2 if kind == "box" else numbers.shape[0] >= 2)
+    if not good:
+        raise ParameterError(f"strands: roots.{kind} must be {shapes[kind]}, got {value!r}")
+    if not np.all(np.isfinite(numbers)):
+        raise ParameterError(f"strands: roots.{kind} must be finite numbers, got {value!r}")
+    return numbers
+
+
 def _roots_line(points: np.ndarray, count: int, jitter: np.ndarray):
     """Roots evenly spaced by arc length along a polyline (centres of ``count`` equal
     parts, moved by ``jitter`` parts), and the polyline's left normal angle there."""
-    if len(points) < 2:
-        raise ParameterError(f"strands: roots.line needs at least two points, got {len(points)}")
     seg = np.diff(points, axis=0)
     lengths = np.hypot(seg[:, 0], seg[:, 1])
     if not np.all(lengths > 0):
@@ -198,11 +217,11 @@ def grow_strands(
     u_dir, u_len, u_rad, u_bend, u_curl = rng.uniform(-1.0, 1.0, (5, count))
     phase = rng.uniform(0.0, 2.0 * np.pi, count)
     kind = kinds[0]
+    spec = _root_numbers(kind, roots[kind])
     if kind == "line":
-        pts = np.asarray(roots["line"], dtype=float)
-        origin, normal = _roots_line(pts, count, 2.0 * jitter * u_root[:, 0])
+        origin, normal = _roots_line(spec, count, 2.0 * jitter * u_root[:, 0])
     elif kind == "arc":
-        cx, cy, r, a0, a1 = (float(x) for x in roots["arc"])
+        cx, cy, r, a0, a1 = spec
         if not r > 0:
             raise ParameterError(f"strands: roots.arc radius must be > 0, got {r}")
         t = (np.arange(count) + 0.5 + 2.0 * jitter * u_root[:, 0]) / count
@@ -210,13 +229,7 @@ def grow_strands(
         origin = np.c_[cx + r * np.cos(angle), cy + r * np.sin(angle)]
         normal = angle
     else:
-        corners = np.asarray(roots["box"], dtype=float)
-        if corners.shape != (2, 2):
-            raise ParameterError(
-                f"strands: roots.box must be two corners [[x0, y0], [x1, y1]], got {len(corners)}"
-                " points"
-            )
-        (x0, y0), (x1, y1) = corners
+        (x0, y0), (x1, y1) = spec
         origin = np.c_[x0 + (x1 - x0) * (u_root[:, 0] + 0.5), y0 + (y1 - y0) * (u_root[:, 1] + 0.5)]
         order = np.argsort(origin[:, 0], kind="stable")
         origin = origin[order]

@@ -347,3 +347,19 @@ def test_real_sigint_leaves_a_valid_collection(tmp_path):
             assert (out_dir / name).is_file()
     assert not list(out_dir.glob(".*.tmp"))
     assert json.loads((out_dir / "summary.json").read_text())["status"] == "interrupted"
+
+
+def test_a_number_list_after_its_option_is_joined_to_it():
+    """``--view -1,4,-2,2``: argparse would take the value for an option; ``--`` and other
+    options' values are left as they are."""
+    from ddbsc.cli import _joined
+
+    assert _joined(["render", "d", "--view", "-1,4,-2,2"]) == ["render", "d", "--view=-1,4,-2,2"]
+    assert _joined(["render", "d", "--view", "-inf,0,0,1"])[-1] == "--view=-inf,0,0,1"
+    for argv in (
+        ["render", "--", "--view", "-1,2,3,4"],
+        ["render", "d", "--view", "--quiet"],
+        ["render", "d", "--view"],
+        ["run", "s", "--set", "title=--view", "-1"],
+    ):
+        assert _joined(argv) == argv

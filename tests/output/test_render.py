@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import warnings
 
 import numpy as np
 import pytest
@@ -212,6 +213,10 @@ def test_clean_style_size_colours_and_transparency(tmp_path):
         (["--view", "3,1,0,1"], "XMIN must be below XMAX"),
         (["--view", "-1,2,3"], "not XMIN,XMAX,YMIN,YMAX"),
         (["--view=0,1,0,nan"], "must be finite"),
+        (["--view", "-inf,0,0,1"], "must be finite"),
+        (["--view=-1e308,1e308,-1,1"], "too large a window"),
+        (["--view=0,5e-324,0,1"], "height / width must lie"),
+        (["--view", "0,1000,0,0.01"], "height / width must lie"),
     ],
 )
 def test_render_options_that_cannot_be_honoured_exit_2(tmp_path, capsys, args, message):
@@ -239,6 +244,21 @@ def test_view_frames_the_window_given(tmp_path, capsys):
     svg = (folder / "render" / "svg" / "frame_0000.svg").read_text()
     whole = render.render(folder, backend="matplotlib")["svg"][0].read_text()
     assert svg != whole  # the outlines scaled to the window, not to the run's bounds
+
+
+def test_a_view_of_empty_space_is_drawn_empty_by_pyvista_without_a_fallback(tmp_path):
+    """pyvista's check against a broken OpenGL context (a first picture with no region in
+    it) must not take a window framing empty space for one (found in review: a RuntimeError,
+    and with backend auto a false fallback warning)."""
+    pytest.importorskip("pyvista")
+    folder = fake_run(tmp_path / "run", n_frames=2)
+    for view in ("100,101,100,101", "-1e12,1e12,-1e12,1e12"):  # empty; the strip sub-pixel
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            render.render(folder, backend="pyvista", view=view)
+        image = iio.imread(folder / "render" / "frame_0000.png")
+        pink = np.all(np.abs(image[..., :3].astype(int) - [0xF4, 0xA6, 0xC0]) < 20, axis=-1)
+        assert pink.sum() < 4
 
 
 def test_curve_colours_come_from_the_scene(tmp_path):

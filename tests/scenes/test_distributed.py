@@ -228,11 +228,34 @@ def test_a_strands_table_loads_and_refuses_what_cannot_grow(tmp_path):
     with pytest.raises(SceneError, match=r"strands\[0\]: region lost|strands\[0\]: .*radius"):
         load_scene("grass-field", {"strands.0.radius": 5.0, "strands.0.taper": 0.01})
     # found by test_hostile_input's mutations (were an IndexError and a ValueError)
-    with pytest.raises(SceneError, match=r"strands\[0\]: .*roots.line needs at least two points"):
+    with pytest.raises(SceneError, match=r"strands\[0\]: .*roots.line must be .* two points"):
         load_scene("grass-field", {"strands.0.roots.line": [[0, 0]]})
     one_corner = {"strands.0.roots": {"box": [[0, 0]]}}
     with pytest.raises(SceneError, match=r"strands\[0\]: .*roots.box must be two corners"):
         load_scene("grass-field", one_corner)
+
+
+@pytest.mark.parametrize(
+    ("roots", "words"),
+    [
+        ({"line": [[0, 0]]}, "roots.line must be"),
+        ({"line": [0, 0, 1, 0]}, "roots.line must be"),
+        ({"line": [[0, 0, 5], [1, 0, 5]]}, "roots.line must be"),
+        ({"line": [[np.nan, 0], [1, 0]]}, "must be finite"),
+        ({"box": [0, 0, 1, 1]}, "roots.box must be two corners"),
+        ({"box": [[0, 0], [1, np.nan]]}, "must be finite"),
+        ({"arc": [0, 0, 1, 0]}, r"roots.arc must be \[cx, cy"),
+        ({"arc": [0, 0, 0, 0, 90]}, "radius must be > 0"),
+        ({"line": "a line"}, "roots.line must be"),
+    ],
+)
+def test_grow_strands_refuses_roots_it_cannot_grow_from(roots, words):
+    """The Python API gives the ParameterError a scene file gets from its schema (found in
+    review: IndexError, ValueError, or NaN strands)."""
+    from ddbsc.errors import ParameterError
+
+    with pytest.raises(ParameterError, match=words):
+        grow_strands(3, roots=roots, length=1, radius=0.01)
 
 
 def test_a_scene_that_would_not_fit_is_refused_naming_the_scheduler(monkeypatch):
