@@ -110,6 +110,17 @@ def _point_jacobian(dcx, dcy, r, dr, v, coef, s, point, iv):
 
 
 @_jit()
+def _jets(out, basis, values, first):
+    """``out[o] = sum_j N_j^(o) values[first + j]`` for the orders o of ``out`` (o, 3): the
+    u-derivatives at a point of what the active disks carry (coordinates, a velocity)."""
+    out[:] = 0.0
+    for o in range(out.shape[0]):
+        for j in range(basis.shape[1]):
+            for c in range(3):
+                out[o, c] += basis[o, j] * values[first + j, c]
+
+
+@_jit()
 def _accumulate(gram, row, a0, a1, a, b, w):
     """``gram += w B^T B`` (upper triangle) for the derivative (a, b) of J at one point.
 
@@ -301,11 +312,7 @@ def _job(
     no_load = np.empty(0)
     for point in range(cell * per_cell, (cell + 1) * per_cell):
         basis = ders[point]
-        d[:] = 0.0
-        for o in range(4):
-            for j in range(m1):
-                for c in range(3):
-                    d[o, c] += basis[o, j] * disks[s, first[point] + j, c]
+        _jets(d, basis, disks[s], first[point])
         factors = u_factors(d)
         g_m[:] = 0.0
         if terms.shape[0] > 0:
@@ -440,16 +447,10 @@ def _inertia_strand(s, disks, rates, acc, coef, ders, first, v, w_mu, out):
     with_acc = acc.shape[0] > 0
     for point in range(nu):
         basis = ders[point]
-        d[:] = 0.0
-        e[:] = 0.0
-        x[:] = 0.0
-        for o in range(2):
-            for j in range(m1):
-                for c in range(3):
-                    d[o, c] += basis[o, j] * disks[s, first[point] + j, c]
-                    e[o, c] += basis[o, j] * rates[s, first[point] + j, c]
-                    if with_acc:
-                        x[o, c] += basis[o, j] * acc[s, first[point] + j, c]
+        _jets(d, basis, disks[s], first[point])
+        _jets(e, basis, rates[s], first[point])
+        if with_acc:
+            _jets(x, basis, acc[s], first[point])
         factors = variation_factors(d, e)
         g0[:] = 0.0
         g1[:] = 0.0
@@ -474,15 +475,10 @@ def _inertia(disks, rates, acc, coef, ders, first, v, w_mu, out):
 @_jit()
 def _coefficients_strand(s, disks, first, ders, v, coef):
     """Strand s of :func:`point_jacobians`."""
-    nu, _, m1 = ders.shape
+    nu = ders.shape[0]
     d = np.zeros((2, 3))
     for point in range(nu):
-        basis = ders[point]
-        d[:] = 0.0
-        for o in range(2):
-            for j in range(m1):
-                for c in range(3):
-                    d[o, c] += basis[o, j] * disks[s, first[point] + j, c]
+        _jets(d, ders[point], disks[s], first[point])
         for iv in range(v.size):
             _point_jacobian(d[1, 0], d[1, 1], d[0, 2], d[1, 2], v[iv], coef, s, point, iv)
 
@@ -503,11 +499,7 @@ def _rest_strand(s, disks, first, ders, rest, weights, energy, force, full):
     total = 0.0
     for point in range(nu):
         basis = ders[point]
-        d[:] = 0.0
-        for o in range(3):
-            for j in range(m1):
-                for c in range(3):
-                    d[o, c] += basis[o, j] * disks[s, first[point] + j, c]
+        _jets(d, basis, disks[s], first[point])
         total += rest_terms(
             d,
             rest[s, point, 0],
