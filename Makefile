@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint bench validate clean
+.PHONY: demo test test-numerics lint bench validate clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -21,6 +21,15 @@ lint: $(STAMP)
 
 test: lint
 	$(BIN)/python -m pytest -q
+
+# The tests whose numbers depend on summation order (golden numbers, the studies, the
+# kernels and the batched path against single strands): run them again under another
+# OPENBLAS_CORETYPE / NUMBA_CPU_NAME / NUMBA_NUM_THREADS.
+NUMERICS := tests/scenes/test_golden.py tests/validation tests/assembly \
+	tests/dynamics/test_batch.py tests/dynamics/test_alpha.py tests/dynamics/test_analysis.py
+
+test-numerics: $(STAMP)
+	$(BIN)/python -m pytest -q $(NUMERICS)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_jacobian.py

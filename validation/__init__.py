@@ -1,4 +1,4 @@
-"""Validation studies of ddbsc and the report behind ``ddbsc validate`` (issue 4).
+"""Validation studies of ddbsc and the report behind ``ddbsc validate``.
 
 Each study is a function returning a dataclass of plain numbers with ``to_markdown()`` and
 ``plot(outdir)``; :func:`validation.report.main` runs them all and writes ``report.md``, which

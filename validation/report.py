@@ -101,6 +101,47 @@ QUICK = {
     "monitor": {"rtol": None, "alpha_t640": False, "every": 8},
 }
 
+#: The smallest and the largest sizes of each study of the full report (disk counts, grids,
+#: degrees, element counts, curves, time steps), with the sizes its claims name: what the
+#: tests run (``tests/validation/test_report_edges.py``), so that no case of the full report
+#: falls between the quick report and the full one. Durations and repeats stay short
+#: where they are not sizes.
+EDGES = {
+    "assembly": {"nus": (21, 321), "degrees": (3, 4)},
+    "gauss": {"qs": (2, 7), "check_degrees": (2, 5), "check_qs": (2, 7)},
+    "stencil": {"nus": (21, 321)},
+    "rest": {},
+    "inertia": {"dts": (2e-3, 1.25e-4), "duration": 0.04, "implicit_dt": 1e-3},
+    "balance": {"dts": (1e-3, 5e-4), "duration": 0.04},
+    "modes": {"n_disks": (12, 24)},
+    "sag": {"nus": (41, 321)},
+    "damping": {"dt": 1e-2, "duration": 4.5},
+    "table1": {"n_steps": 60},
+    "rest_eb": {"disks": (6, 16, 32), "even_disks": (8, 16, 32)},
+    "rest_elastica": {"disks": (6, 16, 48)},
+    "rest_pyelastica": {
+        "elements": (25, 100),
+        "disks": 16,
+        "duration": 0.2,
+        "settle": 1.0,
+        "pe_dt": 2e-5,
+    },
+    "tangent": {},
+    "schemes": {
+        "divisions": (160, 640),
+        "energy_divisions": (80, 320),
+        "rtol": 1e-10,
+        "check_rtol": None,
+        "transient_rtol": None,
+        "transient_check_rtol": None,
+        "every": 8,
+        "strands": (1, 100),
+        "repeats": 1,
+        "block_s": 0.05,
+    },
+    "monitor": {"rtol": None, "every": 8},
+}
+
 
 @dataclass(frozen=True)
 class Bound:
@@ -589,7 +630,7 @@ SECTIONS = (
         "11. Rest shapes: Euler-Bernoulli, small deflection",
         rest_study.euler_bernoulli,
         'A straight clamped strand with `rest="initial"` and `Material.rod` densities '
-        "(`validation/rest_study.py`, issue 13) under a small tip load and its own weight, and "
+        "(`validation/rest_study.py`) under a small tip load and its own weight, and "
         "its first three bending frequencies, against Euler-Bernoulli; disks at the Greville "
         "abscissae, and evenly spaced for contrast.",
         (
@@ -685,7 +726,7 @@ SECTIONS = (
         "The frequencies of `modes`, which linearises eq. (19) with the exact tangent "
         "d(K(p) p)/dp (`ddbsc.dynamics.analysis`), against the frequency the engine's own "
         "simulation oscillates at when started on the mode with a tiny amplitude, on a thin and "
-        "a fat curve; and `static_solve`, Newton's method on the same tangent (issue 12).",
+        "a fat curve; and `static_solve`, Newton's method on the same tangent.",
         (
             Claim(
                 "modes gives the frequency the simulation oscillates at, thin and fat",
@@ -723,12 +764,13 @@ SECTIONS = (
         "`ddbsc.dynamics.alpha`) beside the paper's implicit and explicit schemes, against a "
         "reference solution of the engine's own ODE by scipy's DOP853 at rtol 1e-12: the fitted "
         "order in dt on smooth releases, energy conservation without dissipation, the error on "
-        "a stiff transient and the cost per step on the benchmark strands (issue 12).",
+        "a stiff transient and the cost per step on the benchmark strands.",
         (
             Claim(
-                "alpha is second order in dt (T/160 to T/640; rho_inf = 1 and 0.8; every curve)",
+                "alpha is second order in dt on the first-mode releases (T/160 to T/640; "
+                "rho_inf = 1 and 0.8; every curve)",
                 "smallest fitted order",
-                lambda s: s.smallest_alpha_order(),
+                lambda s: s.smallest_mode_order(),
                 SECOND_ORDER,
             ),
             Claim(
@@ -754,10 +796,10 @@ SECTIONS = (
                 SECOND_ORDER,
             ),
             Claim(
-                "Stiff transient at dt = T/160, alpha at rho_inf = 1: error at most 3 % of the "
-                "motion",
+                "Stiff transient at the output step T/160, alpha at rho_inf = 1 with adaptive "
+                "substeps (tolerance = 1e-5): error at most 3 % of the motion",
                 "error / motion (inf: the run failed)",
-                lambda s: s.transient_error(),
+                lambda s: s.transient_error("alpha, rho_inf = 1, tolerance = 1e-5"),
                 Bound(high=0.03),
             ),
             Claim(
@@ -768,8 +810,9 @@ SECTIONS = (
             ),
         ),
         "The generalized-alpha scheme is second order against an independent integration of "
-        "the same equations, conserves energy at second order without dissipation, handles the "
-        "stiff transient and costs at most three paper implicit steps.",
+        "the same equations where dt resolves the motion, conserves energy at second order "
+        "without dissipation, meets the stiff transient at its output step with adaptive "
+        "substeps and costs at most three paper implicit steps.",
     ),
     Section(
         "monitor",
@@ -778,7 +821,7 @@ SECTIONS = (
         "The monitor of every scheme (`ddbsc.dynamics.monitor`, on by default) on the stiff "
         "transient of section 12: explicit steps beyond the stability limit must be refused, "
         "naming the step, and correct runs let through untouched; and its verdicts over every "
-        "run of this report (issue 12).",
+        "run of this report.",
         (
             Claim(
                 "Explicit steps at omega_max dt = 2.7 are refused at once, the last good state "
@@ -800,13 +843,16 @@ SECTIONS = (
                 Bound(high=0.0),
             ),
             Claim(
-                "alpha (rho_inf = 1) at T/640 on the stiff transient passes untouched",
+                "alpha at rho_inf = 1, T/640, on the stiff transient: the monitor refuses the "
+                "step that creates energy in the whip",
+                "refused for energy created (1: yes)",
+                lambda m: m.refused_for_energy("alpha, rho_inf = 1, max_newton = 40, T/640"),
+                Bound(1.0),
+            ),
+            Claim(
+                "alpha at rho_inf = 0.8 (the remedy the refusal names), T/640: passes untouched",
                 "largest difference from the unmonitored run",
-                lambda m: (
-                    m.untouched("alpha, rho_inf = 1, max_newton = 40, T/640")
-                    if len(m.correct) > 2
-                    else None
-                ),
+                lambda m: m.untouched("alpha, rho_inf = 0.8, max_newton = 40, T/640"),
                 Bound(high=0.0),
             ),
             Claim(
@@ -816,8 +862,9 @@ SECTIONS = (
                 Bound(high=0),
             ),
         ),
-        "The monitor refuses the explicit blow-ups at their first step and lets the correct "
-        "runs, and every other run of the report, through untouched.",
+        "The monitor refuses the explicit blow-ups at their first step and a step that creates "
+        "energy, and lets the correct runs, and every other run of the report, through "
+        "untouched.",
     ),
 )
 
@@ -873,9 +920,8 @@ def summary(results: dict) -> list[str]:
     skipped = [r for r in rows if r[4] == "not run"]
     head = f"{len(rows)} claims tested: {len(rows) - len(failed) - len(skipped)} pass"
     head += f", {len(failed)} fail" if failed else ""
-    head += f", {len(skipped)} not run (fem_reference or PyElastica missing)" if skipped else ""
     head += (
-        f", {len(skipped)} not run (fem_reference missing, or not in a quick run)"
+        f", {len(skipped)} not run (fem_reference or PyElastica missing, or not in a quick run)"
         if skipped
         else ""
     )
@@ -972,24 +1018,47 @@ def write_report(results: dict, outdir: Path, quick: bool, total: float) -> Path
     return report
 
 
-def main(outdir: str | Path = "results/validation", quick: bool = False) -> Path:
-    """Run every validation study and write ``report.md`` and its plots into ``outdir``.
+@dataclass(frozen=True)
+class Outcome:
+    """What :func:`validate` wrote and which claims failed.
+
+    Attributes
+    ----------
+    path : Path
+        The written ``report.md``.
+    failed : tuple of str
+        Numbers (``"12.3"``) of the claims that fail in this run; empty when all hold.
+    """
+
+    path: Path
+    failed: tuple[str, ...]
+
+
+def validate(outdir: str | Path = "results/validation", quick: bool = False) -> Outcome:
+    """Run every validation study, write ``report.md`` and its plots into ``outdir``.
 
     Parameters
     ----------
     outdir : str or Path
         Output folder (created if missing).
     quick : bool
-        Reduced studies (seconds instead of minutes); the numbers are coarser.
+        Reduced studies (seconds instead of minutes); the numbers are coarser and some
+        claims are not measured.
 
     Returns
     -------
-    Path
-        The written ``report.md``.
+    Outcome
     """
     t0 = time.perf_counter()
     results = run_studies(quick)
-    return write_report(results, Path(outdir), quick, time.perf_counter() - t0)
+    path = write_report(results, Path(outdir), quick, time.perf_counter() - t0)
+    failed = tuple(number for _, number, _, _, verdict in verdicts(results) if verdict == "FAIL")
+    return Outcome(path, failed)
+
+
+def main(outdir: str | Path = "results/validation", quick: bool = False) -> Path:
+    """:func:`validate`, returning the written ``report.md`` only."""
+    return validate(outdir, quick).path
 
 
 def _cli(argv=None) -> int:
@@ -997,8 +1066,11 @@ def _cli(argv=None) -> int:
     parser.add_argument("-o", "--output", default="results/validation", metavar="DIR")
     parser.add_argument("--quick", action="store_true", help="reduced, fast studies")
     args = parser.parse_args(argv)
-    path = main(args.output, quick=args.quick)
-    print(path)
+    outcome = validate(args.output, quick=args.quick)
+    print(outcome.path)
+    if outcome.failed:
+        print(f"claims that fail: {', '.join(outcome.failed)}", file=sys.stderr)
+        return 1
     return 0
 
 

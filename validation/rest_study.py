@@ -138,8 +138,9 @@ class EulerBernoulliStudy:
             md_table(head, rows),
             "",
         ]
-        if gre and even:
-            n = even[0][1]
+        shared = sorted({r[1] for r in gre} & {r[1] for r in even})
+        if shared:  # the comparison at the fewest disks both spacings ran
+            n = shared[0]
             lines += [
                 "With disks at the Greville abscissae the parameterisation is uniform and the "
                 "static deflections are those of Euler-Bernoulli to round-off (a cubic "

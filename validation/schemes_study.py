@@ -1,4 +1,4 @@
-"""Studies of issue 12: the exact tangent stiffness, the second-order scheme
+"""Studies of the exact tangent stiffness, the second-order scheme
 (``scheme="alpha"``, generalized-alpha) and the run monitor.
 
 - :func:`tangent_study`: the frequencies of :func:`ddbsc.modes` (linearised with the exact
@@ -56,7 +56,7 @@ RELEASE_MATERIAL = Material(mu=1.0, gamma=0.0, alpha=1.0, beta=0.2)
 #: Material of the stiff transient (as ``tests/dynamics/test_monitor.py``).
 TRANSIENT_MATERIAL = Material(mu=1.0, gamma=0.0, alpha=1.0, beta=0.01)
 
-#: The fat cubic of issue 12: fixed ends, constant radii.
+#: A fat cubic (max |r'|/|c'| about 0.6): fixed ends, constant radii.
 FAT_DISKS = [[0, 0, 0.3], [1, 0.3, 0.6], [2, -0.2, 1.0], [3, 0.3, 0.6], [4, 0.0, 0.3]]
 
 #: Steps per period of the order study (dt = T / n).
@@ -68,7 +68,7 @@ RELEASE_GRAVITY = (0.0, -0.5)
 
 
 def fat_curve(radius_scale: float = 1.0) -> DiskBSpline:
-    """The fat cubic of issue 12, radii scaled by ``radius_scale`` (0.15: a thin one)."""
+    """The fat cubic, radii scaled by ``radius_scale`` (0.15: a thin one)."""
     disks = np.array(FAT_DISKS, dtype=float)
     disks[:, 2] *= radius_scale
     return DiskBSpline(disks)
@@ -295,7 +295,7 @@ class TangentStudy:
         ]
         return "\n".join(
             [
-                "The fat cubic of issue 12 (5 disks, radii 0.3 to 1.0) and a thin copy (radii "
+                "A fat cubic (5 disks, radii 0.3 to 1.0) and a thin copy (radii "
                 "times 0.15), ends fixed, radii constant, mu = 1, alpha = 1, beta = (0.3, 0.2, "
                 f"0.1), each at its force-free equilibrium (static_solve); max |r'|/|c'| there: "
                 f"{ratio}. `modes` linearises with the exact tangent d(K(p) p)/dp; 'K held' is "
@@ -322,8 +322,7 @@ class TangentStudy:
                 "Newton's method in static_solve from the drawn shapes (ends fixed, radii "
                 "constant): iterations and the relative residual |G^T (K(p) p - f)| after each; "
                 "'order' is the smallest log(e_k+1/e_k)/log(e_k/e_k-1) over the residuals "
-                "above round-off (2: quadratic). Issue 12 measured 34 iterations of the fixed-"
-                "point iteration that static_solve was before on the fat curve.",
+                "above round-off (2: quadratic).",
                 "",
                 md_table(["solve", "iterations", "residual per iteration", "order"], newton_rows),
             ]
@@ -464,7 +463,15 @@ class SchemeStudy:
                 for c in self.curves}  # fmt: skip
 
     def smallest_alpha_order(self) -> float:
+        """Smallest fitted order of alpha on the gravity releases (a printed figure: the
+        quartic's fastest mode is not resolved on these steps)."""
         return min(min(self.orders(s).values()) for s in SCHEMES if s.startswith("alpha"))
+
+    def smallest_mode_order(self) -> float:
+        """Smallest fitted order of alpha on the first-mode releases (nan if not run)."""
+        h = 1.0 / np.array(self.divisions)
+        fits = [fit_order(h, errs) for errs in self.mode_errors.values()]
+        return min(fits) if fits else float("nan")
 
     def smallest_spread_order(self) -> float:
         h = 1.0 / np.array(self.energy_divisions)
@@ -483,7 +490,8 @@ class SchemeStudy:
         )
 
     def transient_error(self, label: str = LEAST_DISSIPATIVE) -> float:
-        return next(r[1] for r in self.transient["rows"] if r[0] == label)
+        """Error / motion of the transient run ``label`` (nan if it was not run)."""
+        return next((r[1] for r in self.transient["rows"] if r[0] == label), float("nan"))
 
     @property
     def cost_ratio(self) -> float:
@@ -639,8 +647,9 @@ class SchemeStudy:
                 [[r[0], r[1], r[2], r[3], r[5], failure_step(r[4])] for r in tr["rows"]],
             ),  # fmt: skip
             "",
-            "Issue 12 asked for at most 3 % at the least dissipative setting (the paper's "
-            "implicit scheme was measured there at 51 %). 'substeps' counts the pieces of "
+            "The claim (at most 3 % of the motion at the output step T/160) is on the "
+            "adaptive-substep run; the fixed-step rows are figures, since no fixed step of "
+            "T/160 resolves the whip. 'substeps' counts the pieces of "
             "steps taken in parts (adaptive substeps with a tolerance, or a step Newton could "
             "not solve, in halves); 0: every step whole."
             + self._adaptive_sentence()
@@ -1062,9 +1071,19 @@ class MonitorStudy:
         return float(row[1]) if row[2] else float("inf")
 
     def untouched(self, label: str) -> float:
-        """Largest difference from the unmonitored run (inf if refused)."""
-        row = next(r for r in self.correct if r[0] == label)
+        """Largest difference from the unmonitored run (inf if refused, nan if not run)."""
+        row = next((r for r in self.correct if r[0] == label), None)
+        if row is None:
+            return float("nan")
         return float("inf") if row[3] else float(row[4])
+
+    def refused_for_energy(self, label: str) -> float:
+        """1 if the monitor refused run ``label`` for energy created in a step, else 0 (nan
+        if not run)."""
+        row = next((r for r in self.correct if r[0] == label), None)
+        if row is None:
+            return float("nan")
+        return float(bool(row[3]) and "energy" in row[3])
 
     @property
     def other_checks(self) -> int:
@@ -1089,8 +1108,8 @@ class MonitorStudy:
             f"{fmt(row[5])} of the motion from the reference with a balance error of "
             f"{fmt(row[6])} E(0) (the fine run: {fmt(self.correct[0][6])}). That is the "
             "monitor's documented per-step tolerance at work (5 % of the energy in play "
-            "created in one step; `ddbsc.dynamics.monitor`), not a blow-up: issue 12's "
-            "'correct run at T/640' is, on this measure, the fine run of the first row."
+            "created in one step; `ddbsc.dynamics.monitor`), not a blow-up: the correct run "
+            "is, on this measure, the fine run of the first row."
         )
 
     def to_markdown(self) -> str:
@@ -1234,14 +1253,15 @@ def monitor_study(
     cases = []
     cases.append(("explicit, T/640", {"scheme": "explicit"}, period / 640, 320))
     if alpha_t640:
-        cases.append(
-            (
-                "alpha, rho_inf = 1, max_newton = 40, T/640",
-                {"scheme": "alpha", "rho_inf": 1.0, "max_newton": 40},
-                period / 640,
-                320,
+        for rho in (1.0, 0.8):
+            cases.append(
+                (
+                    f"alpha, rho_inf = {rho:g}, max_newton = 40, T/640",
+                    {"scheme": "alpha", "rho_inf": rho, "max_newton": 40},
+                    period / 640,
+                    320,
+                )
             )
-        )
     for label, options, h, n in cases:
         stride = n // 80
         watched = simulation(dt=h, **options)

@@ -15,7 +15,7 @@ import tempfile
 from pathlib import Path
 from types import ModuleType
 
-from .common import EXIT_OK, EXIT_USAGE, error
+from .common import EXIT_FAILED, EXIT_OK, EXIT_USAGE, error
 
 HELP = "run the validation studies and write the report"
 
@@ -70,7 +70,7 @@ def _unwritable(folder: Path) -> str | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Write the report; 2 if the validation suite is not found."""
+    """Write the report; 1 if a claim of it fails, 2 if the validation suite is not found."""
     roots = suite_roots()
     root = find_suite(roots)
     if root is None:
@@ -89,6 +89,16 @@ def run(args: argparse.Namespace) -> int:
     except ImportError as err:
         error(f"cannot import the validation suite of {root}: {err}")
         return EXIT_USAGE
+    if hasattr(report, "validate"):
+        outcome = report.validate(args.output, quick=args.quick)
+        print(f"wrote {outcome.path}")
+        if outcome.failed:
+            error(
+                f"{len(outcome.failed)} claims of the report fail ({', '.join(outcome.failed)}): "
+                f"see their rows in {outcome.path}"
+            )
+            return EXIT_FAILED
+        return EXIT_OK
     result = report.main(args.output, quick=True) if args.quick else report.main(args.output)
     if isinstance(result, int):
         return result

@@ -246,6 +246,24 @@ def test_validate_calls_the_report(capsys, monkeypatch, tmp_path):
     assert code == 0 and calls[-1] == (str(tmp_path), True)
 
 
+def test_validate_exits_1_when_a_claim_fails(capsys, monkeypatch, tmp_path):
+    """The report is written either way; a failing claim is named, and the exit code is 1."""
+    from validation.report import Outcome
+
+    fake = types.ModuleType("validation.report")
+    fake.__spec__ = importlib.machinery.ModuleSpec("validation.report", None)
+    fake.main = lambda *a, **k: pytest.fail("validate() is preferred to main()")
+    outcomes = iter([Outcome(tmp_path / "report.md", ("12.3", "15.5")), Outcome(tmp_path, ())])
+    fake.validate = lambda outdir, quick=False: next(outcomes)
+    monkeypatch.setitem(sys.modules, "validation.report", fake)
+    code, out, err = run(capsys, "validate", "-o", str(tmp_path))
+    assert code == 1 and out == f"wrote {tmp_path / 'report.md'}\n"
+    assert err.startswith("ddbsc: error: 2 claims of the report fail (12.3, 15.5)")
+    assert len(err.strip().splitlines()) == 1
+    code, _, err = run(capsys, "validate", "-o", str(tmp_path))
+    assert code == 0 and err == ""
+
+
 def test_render_of_a_missing_folder_exits_2(capsys, tmp_path):
     code, _, err = run(capsys, "render", str(tmp_path / "nothing"))
     assert code == 2 and "no such folder" in err

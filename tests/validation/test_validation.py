@@ -31,8 +31,8 @@ from validation.common import (
     relative_error,
 )
 
-#: Claims of the quick report that fail today, and why (issue 12; see
-#: tests/validation/test_schemes_study.py, which also holds the quick run's timing claim loosely).
+#: Claims of the quick report that fail, and why (see tests/validation/test_schemes_study.py,
+#: which also holds the quick run's timing claim loosely).
 KNOWN_MISSES = test_schemes_study.KNOWN_MISSES
 NOT_RUN_QUICK = test_schemes_study.NOT_RUN_QUICK | test_schemes_study.TIMINGS
 
@@ -373,7 +373,8 @@ def test_report_claims_hold_and_open_the_report(quick, tmp_path):
         assert f"| {number} | {claim.text} | {claim.quantity} | {fmt(value)} |" in summary
     passed = sum(v == "pass" for *_, v in rows)
     failed = {number for _, number, _, _, v in rows if v == "FAIL"}
-    assert f"{len(rows)} claims tested: {passed} pass, {len(failed)} fail" in summary
+    head = f"{len(rows)} claims tested: {passed} pass"
+    assert head + (f", {len(failed)} fail" if failed else "") in summary
     sections = {number.split(".")[0] for number in failed}
     assert text.count("**Verdict: pass**") == len(report.SECTIONS) - len(sections)
     # The default Gauss rule is spelled out once, in section 2.

@@ -136,9 +136,9 @@ class Differences(Backend):
         lam = np.zeros_like(s_nodes)
         for term in plan.terms:
             du, dv = self.operator(term.a, "u"), self.operator(term.b, "v")
-            ds = np.einsum("ik,skjc,lj->silc", du, s_nodes, dv)
+            ds = np.einsum("ik,skjc,lj->silc", du, s_nodes, dv, optimize=True)
             w = plan.densities[term.density][None, :, :, None]
-            lam += np.einsum("ik,silc,lj->skjc", du, w * ds, dv)
+            lam += np.einsum("ik,silc,lj->skjc", du, w * ds, dv, optimize=True)
         if loads is not None:
             lam -= np.broadcast_to(loads, lam.shape)
         # d A_k[:, c] / d q for q = (c'x, c'y, r, r') at the nodes, by complex steps
