@@ -804,7 +804,7 @@ SECTIONS = (
             ),
             Claim(
                 "An alpha step costs at most 3 times the paper's implicit step (benchmark strands)",
-                "largest ratio of the medians",
+                "largest ratio of the fastest blocks",
                 lambda s: s.cost_ratio,
                 Bound(high=3.0),
             ),

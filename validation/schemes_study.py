@@ -19,7 +19,6 @@ process (the report's sections and the tests share them).
 from __future__ import annotations
 
 import functools
-import statistics
 import time
 from collections.abc import Sequence
 from contextlib import contextmanager
@@ -663,8 +662,10 @@ class SchemeStudy:
             "**Cost per step** on the benchmark strands (`ddbsc.bench.strands_simulation`: "
             "8 cubic disks per strand, clamped at the root, gravity, dt = 0.008, one batch). "
             + self.cost_sentence()
-            + " The timings are medians of interleaved blocks after 20 warm-up steps (2 shared "
-            "cores), with alpha's average Newton iterations per step over the timed steps "
+            + " The timings are the fastest of interleaved blocks after 20 warm-up steps (2 "
+            "shared cores: the fastest block is the one the machine's other load moved least; "
+            "the blocks interleave so that every run sees the same load), with alpha's "
+            "average Newton iterations per step over the timed steps "
             "(its default rho_inf = 0.8).",
             "",
             md_table(
@@ -871,7 +872,7 @@ def step_costs(strands: Sequence[int], repeats: int, block_s: float, warmup: int
 
     Returns ``(rows, failures)``: rows ``[strands, implicit ms, implicit with rest ms,
     alpha with rest ms, alpha / implicit, alpha / implicit with rest, alpha Newton per step]``
-    (medians of interleaved blocks), failures ``strands -> message`` of alpha on the
+    (the fastest of interleaved blocks), failures ``strands -> message`` of alpha on the
     benchmark scene itself (the paper's energy, no rest shape)."""
     rows, failures = [], {}
     for n in strands:
@@ -901,7 +902,7 @@ def step_costs(strands: Sequence[int], repeats: int, block_s: float, warmup: int
                     sim.step()
                 times[k].append((time.perf_counter() - t0) / steps[k])
             alpha_steps += steps["alpha, rest"]
-        ms = {k: 1e3 * statistics.median(v) for k, v in times.items()}
+        ms = {k: 1e3 * min(v) for k, v in times.items()}
         iterations = (alpha.newton_iterations - newton_before) / alpha_steps
         a = ms["alpha, rest"]
         rows.append(
