@@ -846,13 +846,13 @@ SECTIONS = (
                 "alpha at rho_inf = 1, T/640, on the stiff transient: the monitor refuses the "
                 "step that creates energy in the whip",
                 "refused for energy created (1: yes)",
-                lambda m: m.refused_for_energy("alpha, rho_inf = 1, max_newton = 40, T/640"),
+                lambda m: m.refused_for_energy("alpha, rho_inf = 1, T/640"),
                 Bound(1.0),
             ),
             Claim(
                 "alpha at rho_inf = 0.8 (the remedy the refusal names), T/640: passes untouched",
                 "largest difference from the unmonitored run",
-                lambda m: m.untouched("alpha, rho_inf = 0.8, max_newton = 40, T/640"),
+                lambda m: m.untouched("alpha, rho_inf = 0.8, T/640"),
                 Bound(high=0.0),
             ),
             Claim(

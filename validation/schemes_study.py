@@ -1257,8 +1257,8 @@ def monitor_study(
         for rho in (1.0, 0.8):
             cases.append(
                 (
-                    f"alpha, rho_inf = {rho:g}, max_newton = 40, T/640",
-                    {"scheme": "alpha", "rho_inf": rho, "max_newton": 40},
+                    f"alpha, rho_inf = {rho:g}, T/640",
+                    {"scheme": "alpha", "rho_inf": rho},
                     period / 640,
                     320,
                 )
