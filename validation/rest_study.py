@@ -415,7 +415,10 @@ class ElasticaStudy:
             "rod far out of shape under these loads (at P L^2 / EI = 10 the linear step "
             "makes an edge of the control polygon five times as long), so it raises the load in "
             "steps of its own: each step's tangent predictor may stretch no edge by more than "
-            "a quarter, its corrector must contract; it converges in "
+            "a quarter, its corrector must contract, and the tangent carries the stretch "
+            "term's axial force linearised along the last step (a mixed Newton step: the "
+            "axial force of a trial shape that has turned is a spurious stretch); it "
+            "converges in "
             f"{min(self.iterations.values())} to {max(self.iterations.values())} Newton "
             "iterations in all, over every disk count and load.",
         ]

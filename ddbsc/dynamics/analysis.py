@@ -107,6 +107,15 @@ def static_solve(
     converges quadratically near the solution. It stops when the update is below ``tol``
     relative to the size of the curve.
 
+    With a rest shape the stretch term's axial force is carried as an unknown of its own
+    (the mixed integration-point Newton method, :class:`_AxialForce`): after a step the
+    tangent's geometric part takes the axial force linearised along that step, not the one
+    of the trial shape, where a stiff rod that has turned is stretched to second order in
+    the turn. The residual and the solution are unchanged; on a clamped cantilever with
+    EA L^2 / EI = 1e6 under tip loads and its own weight up to P L^2 / EI = q L^3 / EI =
+    10, 4 to 48 disks, degrees 2 to 4, every case converges in at most 26 iterations
+    (``tests/dynamics/test_static_grid.py``).
+
     When Newton from the start does not converge (a large deflection from the rest shape,
     where the first step would stretch a stiff rod far out of shape), the load is raised
     in steps: the solve follows ``H(p, lam) = R(p) - (1 - lam) R(p0)`` from the start
@@ -115,7 +124,8 @@ def static_solve(
     last equilibrium, is the tangent predictor; it may change no control-polygon edge's
     length by more than :data:`STRETCH_LIMIT`; its corrector must contract (each update at
     most :data:`CONTRACTION` of the last) and converge in :data:`CORRECTOR_STEPS` steps,
-    else the load step is shortened; it is lengthened after a quick convergence. The
+    else the load step is shortened (to a fraction of the step tried); it is lengthened
+    after a quick convergence. The
     first load step is the whole load: a problem Newton solves from the start is solved
     as before. ``iterations`` counts every Newton step, those of shortened load steps too.
 
@@ -142,9 +152,19 @@ def static_solve(
     p = red.expand(red.project(curve.p))
     scale = max(np.ptp(curve.disks[:, :2], axis=0).max(), curve.disks[:, 2].max())
 
-    def linearise(q):
+    axial = None if plan.rest is None else _AxialForce(plan)
+
+    def linearise(q, force=None):
+        """Residual and factored tangent at q; with ``force``, the stretch term's axial
+        force in the tangent's geometric part (see :class:`_AxialForce`)."""
         lin = residual_tangent(plan, q, forces, curve, t)
-        return lin, red.reduce_vector(lin.residual), _Factor(red.reduce_matrix(lin.tangent))
+        tangent = lin.tangent
+        if force is not None:
+            extra = axial.tangent_change(q, force)
+            tangent = (
+                tangent + extra.toarray() if isinstance(tangent, np.ndarray) else tangent + extra
+            )
+        return lin, red.reduce_vector(lin.residual), _Factor(red.reduce_matrix(tangent))
 
     def stretch(a, b):
         """Largest relative change of a control-polygon edge's length from a to b."""
@@ -170,7 +190,7 @@ def static_solve(
                 pulled = stretch(p, trial)
             problem = validity.problem(trial)
             if problem is None:  # a step that lowers the residual is always taken
-                found = linearise(trial)
+                found = linearise(trial, None if axial is None else axial.extrapolate(p, dp))
                 lower = np.linalg.norm(found[1] - (1.0 - target) * r0) <= (1 - 1e-4) * (
                     np.linalg.norm(rhs)
                 )
@@ -209,16 +229,69 @@ def static_solve(
             lam, base_p, base = target, p, (lin, rq, factor)
             grow = 0.8 * (STRETCH_LIMIT / max(pulled, 1e-300)) ** 0.5
             dlam *= float(np.clip(grow, 0.5, 4.0)) * (0.5 if k >= 5 else 1.0)
-        elif k == 0 and failed.startswith("the step stretches"):
-            dlam *= float(np.clip(0.8 * (STRETCH_LIMIT / pulled) ** 0.5, 0.05, 0.5))
+        elif k == 0 and failed.startswith("the step stretches"):  # shorter than tried
+            dlam = (target - lam) * float(np.clip(0.8 * (STRETCH_LIMIT / pulled) ** 0.5, 0.05, 0.5))
         else:
-            dlam *= 0.5
+            dlam = 0.5 * (target - lam)
         if dlam < 1e-6:
             raise SimulationError(
                 f"static solve, iteration {iteration}: no step along Newton's direction "
                 f"keeps the curve valid and lowers the residual (last: {failed}); try a "
                 "smaller load, more rigidity, or ConstantRadii()"
             )
+
+
+class _AxialForce:
+    """The axial force of a rest-shape energy's stretch term, carried through Newton steps.
+
+    The stretch term ``w/2 (a - a0)^2`` (``a = |c'|`` at a u-point, ``w`` its weighted
+    density ``alpha11``) has the Hessian ``w T T^T + n (I - T T^T) / a`` in ``c'``, with
+    the axial force ``n = w (a - a0)``. A Newton step that turns a nearly inextensible rod
+    stretches it to second order in the turn, and ``w (a - a0)`` at the trial shape is then
+    a large force that the rod does not carry at the solution; in the geometric part
+    ``n (I - T T^T) / a`` of the next tangent it stiffens or softens the bending directions
+    by that much. The mixed integration-point Newton method (Magisano, Leonetti and
+    Garcea, Int. J. Numer. Meth. Eng. 109, 2017) treats ``n`` at each u-point as an unknown
+    of its own, eliminated point by point: the next tangent takes ``n`` linearised along the
+    step, ``w (a - a0 + T . dc')`` at the last shape, instead. The residual, and so the
+    solution, are those of the energy; only the path of the iteration changes, and it
+    still converges quadratically (it is Newton's method on the mixed equations).
+    """
+
+    def __init__(self, plan: AssemblyPlan):
+        self.plan = plan
+        self.weight = plan.rest.weights[0]  # (nu,), the stretch term's density
+        self.rest_speed = plan.rest.values[0, :, 0]
+        self.b1 = plan.ders[:, 1]  # (nu, k + 1), the basis' u-derivatives
+        k1 = plan.degree + 1
+        disks = plan.first[:, None] + np.arange(k1)  # (nu, k + 1)
+        index = 3 * disks[:, :, None] + np.arange(2)  # x, y of each active disk
+        shape = (disks.shape[0], k1, 2, k1, 2)
+        self.rows = np.broadcast_to(index[:, :, :, None, None], shape).ravel()
+        self.cols = np.broadcast_to(index[:, None, None], shape).ravel()
+
+    def _speed(self, p: np.ndarray) -> np.ndarray:
+        """``c'`` at the u-points, shape (nu, 2)."""
+        return self.plan.backend.derivatives(p, 1)[0, :, 1, :2]
+
+    def extrapolate(self, p: np.ndarray, dp: np.ndarray) -> np.ndarray:
+        """The axial force at the u-points linearised at ``p`` along the step ``dp``."""
+        d = self._speed(p)
+        a = np.hypot(d[:, 0], d[:, 1])
+        along = np.einsum("ij,ij->i", d, self._speed(dp)) / a
+        return self.weight * (a - self.rest_speed + along)
+
+    def tangent_change(self, p: np.ndarray, force: np.ndarray) -> sp.csr_array:
+        """What the tangent at ``p`` gains (3N, 3N) when the axial force is ``force``
+        instead of ``w (a - a0)``: ``sum B^T (force - n) (I - T T^T) / a B``."""
+        d = self._speed(p)
+        a = np.hypot(d[:, 0], d[:, 1])
+        t = d / a[:, None]
+        g = (force - self.weight * (a - self.rest_speed)) / a
+        proj = np.eye(2) - t[:, :, None] * t[:, None, :]  # (nu, 2, 2)
+        local = np.einsum("i,ij,iJ,icD->ijcJD", g, self.b1, self.b1, proj)
+        n = 3 * self.plan.n_disks
+        return sp.csr_array(sp.coo_array((local.ravel(), (self.rows, self.cols)), shape=(n, n)))
 
 
 class _Factor:
