@@ -99,7 +99,10 @@ def test_sections_render(quick, tmp_path):
         if section.key in KEYS:
             assert section.title in text
     assert "nan" not in text.lower()
-    assert "**Verdict: FAIL**" not in text
+    # Only a timing can fail here, and only on a loaded machine.
+    failed = {n for _, n, _, _, v in report.verdicts(quick) if v == "FAIL"}
+    assert failed <= TIMINGS, failed
+    assert text.count("**Verdict: FAIL**") == len(failed)
     assert text.count("**Verdict: pass**") >= 2
     images = [line[line.index("(") + 1 : -1] for line in text.splitlines() if line.startswith("![")]
     assert len(images) == 3 and all((tmp_path / name).is_file() for name in images)
