@@ -30,9 +30,9 @@ from .grids import (
     GaussGrid,
     Grid,
     _check_grid_knots,
+    as_grid,
     heuristic_grid,
 )
-from .grids import resolve_grid as _resolve_given
 from .plan import AssemblyPlan
 
 
@@ -390,7 +390,7 @@ def resolve_grid(curve: DiskBSpline, grid, material=None, kernel: str = "auto") 
     knots is refused."""
     if grid is None:
         grid = default_grid(curve, material=material, kernel=kernel)
-    return _resolve_given(curve, grid)
+    return as_grid(curve, grid)
 
 
 def assemble(curve: DiskBSpline, material: Material, grid=None) -> Assembly:

@@ -264,9 +264,10 @@ def finite_difference_grid(curve: DiskBSpline) -> DifferenceGrid:
     return Grid.knot_aligned(curve.knots, per_span, DEFAULT_NV)
 
 
-def resolve_grid(curve: DiskBSpline, grid) -> Grid:
+def as_grid(curve: DiskBSpline, grid) -> Grid:
     """``grid`` as a :class:`Grid` for ``curve``: None is the heuristic rule
-    (:func:`heuristic_grid`; the checked default is :func:`ddbsc.assembly.default_grid`), a
+    (:func:`heuristic_grid`; what the engine means by None is
+    :func:`ddbsc.assembly.defaults.resolve_grid`, the checked default), a
     pair ``(nu, nv)`` the paper's uniform grid; a Grid built for other knots is refused."""
     if grid is None:
         grid = heuristic_grid(curve)[0]

@@ -7,14 +7,13 @@ import numpy as np
 from ..errors import ParameterError
 from ..geometry.bspline import basis_derivatives
 from ..geometry.curve import DiskBSpline
+from ..limits import DENSE_MAX
 from ..material import DENSITIES, Material
 from .backends import Backend, make_backend
-from .grids import GaussGrid, resolve_grid
+from .grids import GaussGrid, as_grid
 from .scatter import Scatter
 from .terms import STIFFNESS
 
-#: Most coordinates a strand may have for its matrices to be kept as dense blocks too.
-DENSE_MAX = 96
 KERNELS = ("auto", "numba", "numpy")
 
 
@@ -86,7 +85,7 @@ class AssemblyPlan:
 
         if kernel == "numba" and not AVAILABLE:
             raise ParameterError("kernel='numba' needs numba: pip install numba")
-        self.grid = grid = resolve_grid(curve, grid)  # None: the heuristic rule
+        self.grid = grid = as_grid(curve, grid)  # None: the heuristic rule
         self.degree = k = curve.degree
         self.knots = curve.knots
         self.n_disks = n = curve.n_disks

@@ -107,7 +107,7 @@ def jacobian_coefficients(dc, r, dr, v):
     A0, A1 : ndarray, shape (..., 2, 3)
         Column ``k`` multiplies coordinate ``k`` (x, y, r) of a disk.
     """
-    ds_dr, ds_ddr, ds_ddc = _coefficient_entries(dc[..., 0], dc[..., 1], r, dr, v)
+    ds_dr, ds_ddr, ds_ddc = coefficient_entries(dc[..., 0], dc[..., 1], r, dr, v)
     shape = np.broadcast_shapes(*(x.shape for x in ds_dr + ds_ddr + ds_ddc[0] + ds_ddc[1]))
     dtype = np.result_type(*ds_dr, *ds_ddr, *ds_ddc[0], *ds_ddc[1])
     a0 = np.zeros(shape + (2, 3), dtype=dtype)
@@ -121,7 +121,7 @@ def jacobian_coefficients(dc, r, dr, v):
     return a0, a1
 
 
-def _coefficient_entries(dcx, dcy, r, dr, v):
+def coefficient_entries(dcx, dcy, r, dr, v):
     """Entries of ``ds/dr``, ``ds/dr'`` (2 each) and ``ds/dc'`` (2 x 2), as separate arrays.
 
     The matrix form (``docs/math.md``, "The Jacobian in closed form") written out entry by
@@ -410,7 +410,7 @@ class DiskBSpline:
             dx = dx + rows[1, j] * local[j][0]
             dy = dy + rows[1, j] * local[j][1]
             dr = dr + rows[1, j] * local[j][2]
-        ds_dr, ds_ddr, ds_ddc = _coefficient_entries(dx, dy, r, dr, v.ravel())
+        ds_dr, ds_ddr, ds_ddc = coefficient_entries(dx, dy, r, dr, v.ravel())
         dtype = np.result_type(rows, *ds_dr, *ds_ddr)
         out = np.empty((2, p + 1, 3, first.size), dtype=dtype)
         for j in range(p + 1):

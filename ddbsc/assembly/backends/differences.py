@@ -18,7 +18,7 @@ import numpy as np
 from ...geometry.curve import jacobian_coefficients
 from ..grids import difference_matrix, difference_stencil
 from ..terms import DAMPING, MASS
-from . import Backend, Blocks
+from .base import Backend, Blocks
 
 
 class Differences(Backend):

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from ...batched import BlockDiagonal
-from ...geometry.curve import _coefficient_entries
+from ...geometry.curve import coefficient_entries
 from ...jit import NUMBA_CACHE, run_parallel, serial_and_threaded
 from ..integrands import (
     INDEX,
@@ -36,7 +36,7 @@ from ..integrands import (
     u_factors,
     variation_factors,
 )
-from . import Backend, Blocks
+from .base import Backend, Blocks
 
 try:
     if os.environ.get("DDBSC_KERNEL", "").lower() == "numpy":
@@ -93,7 +93,7 @@ def _jit(**options):
 
 
 #: The closed form of :func:`ddbsc.geometry.curve.jacobian_coefficients`, for one point.
-_entries = _jit()(_coefficient_entries)
+_entries = _jit()(coefficient_entries)
 
 
 @_jit()
@@ -290,7 +290,7 @@ def _job(
     # writes them (measured 1.3 ms a step of 1000 strands as np.zeros before the kernel).
     n_cells = ders.shape[0] // per_cell
     target = s if disk_major else s * n_cells + cell
-    write_d = damping or ratio == ratio  # a nan ratio: D left to the caller
+    write_d = damping or not np.isnan(ratio)  # a nan ratio: D left to the caller
     if cell == 0 or not disk_major:
         for k in range(out.shape[0]):
             if k != 1 or write_d:

@@ -6,7 +6,7 @@ import numpy as np
 
 from ..integrands import COMB, INDEX, derivative_row, point_coefficients, u_factors
 from ..terms import DAMPING, MASS
-from . import Backend, Blocks
+from .base import Backend, Blocks
 
 
 class NumpyGauss(Backend):
