@@ -6,12 +6,12 @@ matrix products and LU solves, costs a fraction of the general sparse path (whos
 overhead dominates at this size). :class:`BlockDiagonal` supports what the integrators
 use (``+``, ``-``, scalar ``*``, ``@`` on stacked vectors, the constraint reduction
 ``G^T A G``, a solve), and ``.tocsr()`` gives the sparse matrix;
-:class:`BatchedReduction` is :class:`ddbsc.dynamics.constraints.Reduction` on such blocks.
+:class:`BatchedReduction` is :class:`ddbsc.dynamics.constraints.Reduction` on such blocks
+(both satisfy :class:`ddbsc.reduction.ReductionProtocol`).
 """
 
 from __future__ import annotations
 
-import copy
 import math
 
 import numpy as np
@@ -19,6 +19,7 @@ import scipy.sparse as sp
 
 from .errors import SimulationError
 from .jit import NUMBA_CACHE, run_parallel, serial_and_threaded
+from .reduction import ReductionProtocol
 
 try:
     import numba
@@ -383,7 +384,7 @@ def _first_singular(blocks: np.ndarray) -> int:
     return 0
 
 
-class BatchedReduction:
+class BatchedReduction(ReductionProtocol):
     """``p = G q + q0`` with one dense ``G_s`` (n, f) per strand, all of the same size.
 
     The methods used by the time steppers, with the meaning of
@@ -399,17 +400,6 @@ class BatchedReduction:
         #: alone, the same in every strand): products with G are then gathers and
         #: scatters, the same numbers (a product by 1 and sums of zeros are exact).
         self._free = _selection(G)
-
-    def at(self, t: float) -> BatchedReduction:
-        """This reduction with the driven coordinates' values at time t (see
-        :meth:`ddbsc.dynamics.constraints.Reduction.at`)."""
-        if not self.driven:
-            return self
-        out = copy.copy(self)
-        out.q0 = self.q0.copy()
-        for cols, values in self.driven:
-            out.q0[cols] = values(t)
-        return out
 
     @classmethod
     def from_parts(cls, parts) -> BatchedReduction | None:

@@ -39,7 +39,8 @@ MEMORY_PER_DISK = 30_000
 #: strands of 8 disks (``benchmarks/bench_scale.py``).
 MEMORY_PER_DENSE_ENTRY = 56
 MEMORY_PER_DENSE_DISK = 2_000
-#: Most coordinates of a strand on the dense path (``ddbsc.assembly.plan.DENSE_MAX``).
+#: Most coordinates a strand may have for its matrices to be kept as dense blocks too
+#: (the dense path of :class:`ddbsc.assembly.AssemblyPlan`).
 DENSE_MAX = 96
 MEMORY_PER_GRID_POINT = 1_500
 MEMORY_PER_EXPORT_POINT = 400

@@ -38,10 +38,7 @@ from numbers import Integral, Real
 import numpy as np
 
 from ..assembly import Assembly
-from ..errors import ParameterError
-from ..geometry.curve import DiskBSpline
-from ..scenes.registry import scene_type
-from ..scenes.schema import (
+from ..declarations import (
     PROFILE,
     PROFILE_FIELD,
     Field,
@@ -51,7 +48,10 @@ from ..scenes.schema import (
     numbers,
     one_of,
     positive,
+    scene_type,
 )
+from ..errors import ParameterError
+from ..geometry.curve import DiskBSpline
 
 Profile = Callable[[float], float]
 
@@ -320,7 +320,7 @@ def sum_of(*profiles: Profile) -> Profile:
 
 def _built(spec: dict) -> Profile:
     """The profile of a validated profile table (the parts of ``product`` and ``sum``)."""
-    from ..scenes.registry import lookup
+    from ..declarations import lookup
 
     return lookup("profile", spec["type"]).build(spec)
 

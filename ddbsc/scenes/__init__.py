@@ -67,29 +67,7 @@ True
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
-if TYPE_CHECKING:
-    from .loader import Body, Run, Scene, builtin_scenes, load_scene, scene_path
-    from .runner import run_scene
+from .loader import Body, Run, Scene, builtin_scenes, load_scene, scene_path
+from .runner import run_scene
 
 __all__ = ["Body", "Run", "Scene", "builtin_scenes", "load_scene", "run_scene", "scene_path"]
-
-
-def __getattr__(name: str):
-    # The loader and the runner are imported when first asked for: the engine modules
-    # import this package's registry and schema to declare their scene types, and the loader
-    # imports the engine.
-    if name == "run_scene":
-        from .runner import run_scene
-
-        return run_scene
-    if name in __all__:
-        from . import loader
-
-        return getattr(loader, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))

@@ -20,10 +20,6 @@ from pathlib import Path
 import numpy as np
 
 from .. import limits
-
-# The engine modules that declare the built-in scene types (see .registry).
-from ..dynamics import constraints as _constraints  # noqa: F401
-from ..dynamics import forces as _forces  # noqa: F401
 from ..errors import DDBSCError, SceneError
 from ..geometry.curve import DiskBSpline
 from ..material import Material

@@ -3,27 +3,41 @@
 A table is a dict ``key -> Field``. A field says which TOML types it accepts, whether it is
 required, its default, and an optional ``check`` returning an error text (or ``None``), with
 its doc and unit for the scene reference. Tables told apart by a ``type`` key are
-:class:`Union` s of the types registered for their kind in :mod:`ddbsc.scenes.registry`
+:class:`~ddbsc.declarations.Union` s of the types registered for their kind in
+:mod:`ddbsc.declarations`
 (forces, constraints, time profiles), each declared next to its engine class. Every error
 names the key path, e.g. ``curves[1].forces[0].profile.frequency``.
 
-Only the standard library is imported here: the engine modules use these fields and checks
-to declare their scene types.
+The fields, checks and unions the engine declares its types with are
+:mod:`ddbsc.declarations`'; they are imported here, where the schema uses them.
 """
 
 from __future__ import annotations
 
 import json
-import math
 import re
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
-from . import registry
+from ..declarations import (
+    CONSTRAINT,
+    FORCE,
+    PROFILE,
+    Check,
+    Field,
+    Union,
+    described,
+    is_finite,
+    is_number,
+    matrix,
+    nonnegative,
+    numbers,
+    one_of,
+    positive,
+    show,
+)
+from . import registry  # noqa: F401 - imports the engine, which registers its types
 from .gridspec import SPELLINGS, grid_problem
-
-Check = Callable[[Any], str | None]
 
 
 class SchemaError(Exception):
@@ -35,177 +49,16 @@ class SchemaError(Exception):
         self.message = message
 
 
-@dataclass(frozen=True)
-class Field:
-    """One key of a table.
-
-    Parameters
-    ----------
-    kind : str
-        ``"number"``, ``"int"``, ``"str"``, ``"bool"``, ``"list"``, ``"table"``, ``"tables"``
-        (array of tables), ``"density"`` (number or ``{along_u, u}`` table), ``"grid"`` (an
-        array ``[nu, nv]`` or a grid spelling, :mod:`ddbsc.scenes.gridspec`) or ``"any"``.
-    required : bool
-    default : object
-    check : callable, optional
-        ``check(value) -> message or None`` after the type check.
-    table : dict or Union, optional
-        Schema of a ``"table"`` value or of each entry of ``"tables"``.
-    doc : str
-        What the key means, for the scene reference.
-    count : int
-        For ``"density"``: also accept a list of ``count`` densities (``alpha``, ``beta``).
-    unit : str
-        Its unit where it has one (``"s"``, ``"Hz"``, ``"rad"``); lengths, masses and forces
-        are in the scene's own units.
-    hint : str
-        What the message of a missing required key says to give (default: the accepted
-        type, e.g. ``a number``).
-    """
-
-    kind: str
-    required: bool = False
-    default: Any = None
-    check: Check | None = None
-    table: dict | Union | None = None
-    doc: str = ""
-    count: int = 1
-    unit: str = ""
-    hint: str = ""
-
-
-@dataclass(frozen=True)
-class Union:
-    """Tables told apart by their ``type`` key: one per type of ``kind`` in the registry.
-
-    ``variants[type]`` is each registered type's schema, in registration order.
-    """
-
-    kind: str
-
-    @property
-    def variants(self) -> dict[str, dict]:
-        return {name: dict(entry.fields) for name, entry in registry.types(self.kind).items()}
-
-
-# -- checks -------------------------------------------------------------------------------
-def _is_number(x) -> bool:
-    return isinstance(x, int | float) and not isinstance(x, bool)
-
-
-def _finite(x) -> bool:
-    try:
-        return math.isfinite(float(x))
-    except OverflowError:  # a TOML integer beyond the float range
-        return False
-
-
-def _show(x) -> str:
-    text = repr(x)
-    return text if len(text) <= 40 else text[:37] + "..."
-
-
-def described(check: Check, text: str, **json_schema) -> Check:
-    """Attach what ``check`` accepts, for the scene reference and the JSON Schema.
-
-    ``check.text`` is a short phrase (``"> 0"``), ``check.json_schema`` the JSON Schema
-    keywords it implies (``{"exclusiveMinimum": 0}``). Returns ``check``.
-    """
-    check.text = text
-    check.json_schema = json_schema
-    return check
-
-
-def positive(x) -> str | None:
-    return None if _finite(x) and x > 0 else f"must be > 0, got {_show(x)}"
-
-
-def nonnegative(x) -> str | None:
-    return None if _finite(x) and x >= 0 else f"must be >= 0, got {_show(x)}"
-
-
-def finite(x) -> str | None:
-    return None if _finite(x) else f"must be finite, got {_show(x)}"
-
-
-described(positive, "> 0", exclusiveMinimum=0)
-described(nonnegative, ">= 0", minimum=0)
-described(finite, "finite")
-
-
-def one_of(*choices: str) -> Check:
-    def check(x):
-        return (
-            None if x in choices else f"must be one of {', '.join(map(repr, choices))}, got {x!r}"
-        )
-
-    return described(check, "one of " + ", ".join(f"`{c}`" for c in choices), enum=list(choices))
-
-
-def numbers(length: int | None = None, min_length: int = 1, each: Check | None = None) -> Check:
-    """Check a list of numbers (optionally of fixed length, each passing ``each``)."""
-
-    def check(x):
-        if not all(_is_number(a) for a in x):
-            return f"must be a list of numbers, got {x!r}"
-        if length is not None and len(x) != length:
-            return f"must have {length} numbers, got {len(x)}"
-        if len(x) < min_length:
-            return f"must have at least {min_length} numbers, got {len(x)}"
-        for i, a in enumerate(x):
-            msg = (each or finite)(a)
-            if msg:
-                return f"entry {i} {msg}"
-        return None
-
-    count = f"{length}" if length is not None else f"{min_length} or more"
-    items = {"type": "number"} | getattr(each, "json_schema", {})
-    sizes = {"minItems": length or min_length} | ({"maxItems": length} if length else {})
-    sign = f", each {each.text}" if each is not None and hasattr(each, "text") else ""
-    return described(check, f"{count} numbers{sign}", items=items, **sizes)
-
-
-def matrix(columns: int | None = None) -> Check:
-    """Check a non-empty list of equal-length lists of finite numbers."""
-
-    def check(x):
-        if not x or not all(isinstance(row, list) for row in x):
-            return "must be a non-empty list of rows (lists of numbers)"
-        width = columns if columns is not None else len(x[0])
-        for i, row in enumerate(x):
-            msg = numbers(width)(row)
-            if msg:
-                return f"row {i} {msg}"
-        return None
-
-    row = {"type": "array", "items": {"type": "number"}, "minItems": 1}
-    if columns is not None:
-        row |= {"minItems": columns, "maxItems": columns}
-    text = f"rows of {columns} numbers" if columns is not None else "rows of equal length"
-    return described(check, text, items=row, minItems=1)
-
-
-def all_checks(*checks: Check) -> Check:
-    def check(x):
-        for c in checks:
-            msg = c(x)
-            if msg:
-                return msg
-        return None
-
-    return check
-
-
 # -- validation -----------------------------------------------------------------------------
 _TYPES: dict[str, Callable[[Any], bool]] = {
-    "number": _is_number,
+    "number": is_number,
     "int": lambda x: isinstance(x, int) and not isinstance(x, bool),
     "str": lambda x: isinstance(x, str),
     "bool": lambda x: isinstance(x, bool),
     "list": lambda x: isinstance(x, list),
     "table": lambda x: isinstance(x, dict),
     "tables": lambda x: isinstance(x, list) and all(isinstance(a, dict) for a in x),
-    "density": lambda x: _is_number(x) or isinstance(x, dict),
+    "density": lambda x: is_number(x) or isinstance(x, dict),
     "grid": lambda x: isinstance(x, list | str),
     "any": lambda x: True,
 }
@@ -278,11 +131,11 @@ def validate_value(value, spec: Field, where: str):
         return [validate_value(x, Field("density"), join(where, i)) for i, x in enumerate(value)]
     if not _TYPES[spec.kind](value):
         raise SchemaError(
-            where, f"must be {_NAMES[spec.kind]}, got {_toml_type(value)} {_show(value)}"
+            where, f"must be {_NAMES[spec.kind]}, got {_toml_type(value)} {show(value)}"
         )
     if spec.kind == "number" or (spec.kind == "density" and not isinstance(value, dict)):
-        if not _finite(value):
-            raise SchemaError(where, f"must be a finite number, got {_show(value)}")
+        if not is_finite(value):
+            raise SchemaError(where, f"must be a finite number, got {show(value)}")
         value = float(value)
     if spec.kind == "density" and not isinstance(value, dict) and nonnegative(value):
         raise SchemaError(where, f"density {nonnegative(value)}")
@@ -382,28 +235,6 @@ def _export_grid(x):
     return None
 
 
-def coordinate_letters(x) -> str | None:
-    """Check a string of distinct coordinate letters ``x``, ``y``, ``r``."""
-    return (
-        None
-        if x and set(x) <= set("xyr") and len(set(x)) == len(x)
-        else (f"must be a non-empty combination of the letters x, y, r, got {x!r}")
-    )
-
-
-def disk_indices(x) -> str | None:
-    """Check a non-empty list of integers (their range is checked against the curve)."""
-    if not x or not all(isinstance(a, int) and not isinstance(a, bool) for a in x):
-        return f"must be a non-empty list of disk indices, got {x!r}"
-    return None
-
-
-described(
-    coordinate_letters, "letters of `x`, `y`, `r`, each once", pattern="^(?!.*(.).*\\1)[xyr]+$"
-)
-described(
-    disk_indices, "disk indices (negative: from the end)", items={"type": "integer"}, minItems=1
-)
 _COUNTS = r"\s*[0-9]+\s*,\s*[0-9]+"
 _GRID_PATTERN = rf"^\s*(gauss|aligned|(uniform\s*:)?{_COUNTS}|(gauss|aligned)\s*:{_COUNTS})\s*$"
 described(
@@ -415,23 +246,6 @@ described(
     ],
 )
 
-
-#: The time profiles ``scale(t)`` of forces (``ddbsc.dynamics.forces`` registers them).
-PROFILE = Union("profile")
-
-
-#: The ``profile`` key of every force type.
-PROFILE_FIELD = Field(
-    "table",
-    table=PROFILE,
-    doc="time profile scale(t) multiplying the force (default: 1 at every time)",
-)
-
-#: The force types (``ddbsc.dynamics.forces`` registers them).
-FORCE = Union("force")
-
-#: The constraint types (``ddbsc.dynamics.constraints`` registers them).
-CONSTRAINT = Union("constraint")
 
 MATERIAL = {
     "mu": Field("density", doc="mass density (default 1)"),
@@ -484,13 +298,13 @@ CURVE = {
 
 
 def _direction(x) -> str | None:
-    if x == "normal" or (_is_number(x) and _finite(x)):
+    if x == "normal" or (is_number(x) and is_finite(x)):
         return None
-    return f'must be an angle in degrees or "normal", got {_show(x)}'
+    return f'must be an angle in degrees or "normal", got {show(x)}'
 
 
 def _spread(x) -> str | None:
-    return None if _finite(x) and 0 <= x < 1 else f"must lie in [0, 1), got {_show(x)}"
+    return None if is_finite(x) and 0 <= x < 1 else f"must lie in [0, 1), got {show(x)}"
 
 
 def _whole(minimum: int) -> Check:
@@ -549,7 +363,7 @@ STRANDS = {
         "number",
         default=1.0,
         check=described(
-            lambda x: None if 0 < x <= 1 else f"must lie in (0, 1], got {_show(x)}",
+            lambda x: None if 0 < x <= 1 else f"must lie in (0, 1], got {show(x)}",
             "in (0, 1]",
             exclusiveMinimum=0,
             maximum=1,
@@ -629,7 +443,7 @@ SCENE = {
                 "number",
                 default=0.8,
                 check=lambda x: (
-                    None if _finite(x) and 0 <= x <= 1 else f"must lie in [0, 1], got {_show(x)}"
+                    None if is_finite(x) and 0 <= x <= 1 else f"must lie in [0, 1], got {show(x)}"
                 ),
                 doc="scheme alpha: spectral radius at infinite step size (1: no numerical "
                 "dissipation; smaller: the unresolved high frequencies are damped)",
@@ -735,3 +549,27 @@ SCENE = {
     "forces": Field("tables", table=FORCE, doc="applied to every curve"),
     "sweep": Field("table", doc='key path -> list of values, e.g. "material.alpha" = [40, 80]'),
 }
+
+
+#: Its own names and the declarations' that the scenes read from here.
+__all__ = [
+    "CONSTRAINT",
+    "CURVE",
+    "DENSITY_TABLE",
+    "FORCE",
+    "MATERIAL",
+    "MAX_DEPTH",
+    "MAX_GRID",
+    "PROFILE",
+    "ROOTS",
+    "SCENE",
+    "STRANDS",
+    "Field",
+    "SchemaError",
+    "Union",
+    "join",
+    "numbers",
+    "quote",
+    "validate",
+    "validate_value",
+]

@@ -39,20 +39,29 @@ def _imports(tree: ast.AST):
     return (node for node in ast.walk(tree) if isinstance(node, ast.Import | ast.ImportFrom))
 
 
+def _package(name: str) -> list[str]:
+    """The package module ``name`` belongs to (itself for a package's ``__init__``)."""
+    return name.split(".") if MODULES[name].name == "__init__.py" else name.split(".")[:-1]
+
+
+def _source(node: ast.ImportFrom, package: list[str]) -> str:
+    """The module a ``from ... import`` statement of a module in ``package`` reads."""
+    if not node.level:
+        return node.module or ""
+    base = package[: len(package) - node.level + 1]
+    return ".".join(base + ([node.module] if node.module else []))
+
+
 def imported(name: str) -> set[str]:
     """The modules (of ddbsc or not) that module ``name`` imports anywhere in its code."""
     path = MODULES[name]
-    package = name.split(".") if path.name == "__init__.py" else name.split(".")[:-1]
+    package = _package(name)
     out = set()
     for node in _imports(ast.parse(path.read_text(), str(path))):
         if isinstance(node, ast.Import):
             out.update(alias.name for alias in node.names)
             continue
-        if node.level:
-            base = package[: len(package) - node.level + 1]
-            target = ".".join(base + ([node.module] if node.module else []))
-        else:
-            target = node.module
+        target = _source(node, package)
         for alias in node.names:
             sub = f"{target}.{alias.name}"
             out.add(sub if sub in MODULES else target)
@@ -152,3 +161,109 @@ def test_every_module_imports_first():
     )
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == ""
+
+
+# -- layers ----------------------------------------------------------------------------------
+#: The order of dependence of docs/architecture.md: a module imports only from its own layer
+#: and the ones before it. Layer 0 is the top-level modules every folder may use; the
+#: libraries behind the commands (distributed, sweep, bench) sit between output and cli.
+LAYERS = (
+    ("ddbsc.errors", "ddbsc.limits", "ddbsc.material", "ddbsc.batched", "ddbsc.jit",
+     "ddbsc.reduction", "ddbsc.declarations"),
+    ("ddbsc.geometry",),
+    ("ddbsc.assembly",),
+    ("ddbsc.dynamics",),
+    ("ddbsc.scenes",),
+    ("ddbsc.output",),
+    ("ddbsc.distributed", "ddbsc.sweep", "ddbsc.bench"),
+    ("ddbsc.cli", "ddbsc.__main__"),
+)  # fmt: skip
+
+#: Imports across layers that the layer test accepts, each with its reason: the module, the
+#: module it imports and why. Function-level imports count like the others.
+LAYER_EXCEPTIONS = {
+    # State's notebook display (to_meshio, to_pyvista, _repr_png_): the meshes are output's
+    ("ddbsc.dynamics.simulation", "ddbsc.output.notebook"),
+    # the runner hands frames, energies and checkpoints to the output writer
+    ("ddbsc.scenes.runner", "ddbsc.output.export"),
+    ("ddbsc.scenes.runner", "ddbsc.output.folder"),
+    ("ddbsc.scenes.runner", "ddbsc.output.energies"),
+    ("ddbsc.scenes.runner", "ddbsc.output.meshes"),
+    ("ddbsc.scenes.runner", "ddbsc.output.writer"),
+    # the output an estimate counts depends on a scene's grid spelling
+    ("ddbsc.limits", "ddbsc.scenes.gridspec"),
+}
+
+
+def layer(name: str) -> int | None:
+    """The layer of module ``name`` (None for the package ``ddbsc`` itself: the public API
+    gathers every layer)."""
+    for i, prefixes in enumerate(LAYERS):
+        if any(name == p or name.startswith(f"{p}.") for p in prefixes):
+            return i
+    return None
+
+
+def test_every_module_has_a_layer():
+    assert [m for m in MODULES if m != "ddbsc" and layer(m) is None] == []
+
+
+def test_layers_import_only_from_the_ones_before():
+    """Every import of a ddbsc module, at the top or inside a function: from its own layer
+    or an earlier one."""
+    wrong = sorted(
+        f"{name} (layer {layer(name)}) imports {target} (layer {layer(target)})"
+        for name in MODULES
+        if layer(name) is not None
+        for target in imported(name) & MODULES.keys()
+        if target != "ddbsc"
+        and layer(target) > layer(name)
+        and (name, target) not in LAYER_EXCEPTIONS
+    )
+    assert wrong == []
+
+
+def package_graph() -> dict[str, set[str]]:
+    """:func:`graph` with a package's own imports of its submodules and a submodule's
+    imports from its package's ``__init__`` (``from . import X``): the cycles a package and
+    its modules can make (the root ``ddbsc``, which gathers the public API, left out)."""
+    edges = {name: set(imported(name) & MODULES.keys()) - {"ddbsc"} for name in MODULES}
+    return {name: targets for name, targets in edges.items() if name != "ddbsc"}
+
+
+def test_no_import_cycle_through_a_package():
+    assert cycles(package_graph()) == []
+
+
+#: Private names imported from another package that the test accepts (module, name).
+PRIVATE_EXCEPTIONS = {
+    ("ddbsc.distributed", "ddbsc.scenes.runner._clean"),
+    ("ddbsc.distributed", "ddbsc.scenes.runner._colors"),
+}
+
+
+def private_imports(name: str) -> set[str]:
+    """``module.name`` of every private name (``_x``) that module ``name`` imports from a
+    module of another package of ddbsc."""
+    path = MODULES[name]
+    package = _package(name)
+    out = set()
+    for node in _imports(ast.parse(path.read_text(), str(path))):
+        target = _source(node, package) if isinstance(node, ast.ImportFrom) else ""
+        if target not in MODULES:
+            continue
+        for alias in node.names:
+            private = alias.name.startswith("_") and not alias.name.startswith("__")
+            if private and _package(target) != package:
+                out.add(f"{target}.{alias.name}")
+    return out
+
+
+def test_no_private_name_from_another_package():
+    wrong = sorted(
+        f"{name} imports {what}"
+        for name in MODULES
+        for what in private_imports(name)
+        if (name, what) not in PRIVATE_EXCEPTIONS
+    )
+    assert wrong == []
