@@ -38,7 +38,8 @@ solution of the failing steps, the fast Newton contracts by 0.36 (dt = T/320; mo
 ``max_newton``. A step whose correction shrinks by less than ``EXACT_CONTRACTION`` (from
 the third iteration on) therefore takes its remaining corrections on the whole Jacobian:
 those terms as directional differences of the residual (one assembly each), by GMRES
-preconditioned with the fast Jacobian (``Simulation._exact_correction``); the fast path is
+preconditioned with the fast Jacobian
+(``ddbsc.dynamics.schemes.alpha.GeneralizedAlpha.exact_correction``); the fast path is
 unchanged where Newton converges. A step Newton cannot solve at all (at dt = T/160 the
 solution lies outside Newton's reach even with the whole Jacobian: 25 iterations without
 converging, 26 with a backtracking line search) is taken again in halves (as with

@@ -11,7 +11,6 @@ from functools import cached_property
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from ..assembly import (
     GRID_MAX_POINTS,
@@ -30,9 +29,11 @@ from ..material import Material
 from .alpha import AlphaParameters
 from .constraints import Constraint, reduce, reduce_like, stack
 from .forces import StrandCurves, load_tangent, total_force
-from .integrators import INERTIA, MASS, SCHEMES, Matrices, linear_system, solve, velocity_estimate
+from .integrators import INERTIA, MASS, SCHEMES, Matrices, solve, velocity_estimate
 from .monitor import Monitor, Watch
 from .rest import rest_curves
+from .schemes import scheme_for
+from .schemes.alpha import NewtonFailure, driven_rates
 
 HINT = "try a smaller dt, the implicit scheme, or ConstantRadii()"
 
@@ -47,21 +48,6 @@ _STEP_STATE = (
     "_p", "_p_prev", "_p_prev2", "_a", "_q", "_asm", "_f", "_tangent", "_prev_matrices",
     "_reaction", "state", "newton_iterations", "dt", "_history_dt",
 )  # fmt: skip
-
-#: alpha: a Newton correction larger than this fraction of the last one (from the third
-#: iteration on) switches the step's remaining corrections to the whole Jacobian. At 0.1
-#: the swinging benchmark strands (100, rest shape, steps 100-200) switched often and took
-#: 35 ms a step; at 0.5, 18 ms, with the same 4.2 iterations a step: there the fast
-#: Jacobian still converges, and the stiff transient's whip still gets through.
-EXACT_CONTRACTION = 0.5
-#: The relative size of the directional differences of the whole Jacobian.
-EXACT_STEP = 1e-7
-#: GMRES of the whole Jacobian: relative residual and largest Krylov space.
-EXACT_RTOL, EXACT_KRYLOV = 1e-6, 40
-
-
-class _NewtonFailure(SimulationError):
-    """An alpha step Newton's method did not solve (a plain step is retried in halves)."""
 
 
 @dataclass(frozen=True)
@@ -200,16 +186,6 @@ def _per_strand(items, n: int, what: str) -> tuple[tuple, ...]:
     if len(items) != n:
         raise ParameterError(f"{what}: {len(items)} lists given for {n} strands")
     return tuple(tuple(x) for x in items)
-
-
-def _driven_rates(driven, t: float, v: np.ndarray, a: np.ndarray | None = None) -> None:
-    """Set the velocity (and acceleration) of driven coordinates to their path's at time t,
-    in place. The Newmark relations would otherwise turn the prescribed positions into
-    accelerations that ring without decay at ``rho_inf = 1``."""
-    for cols, values in driven:
-        v[cols] = values(t, 1)
-        if a is not None:
-            a[cols] = values(t, 2)
 
 
 def _force_masks(forces: tuple[tuple, ...]):
@@ -451,9 +427,13 @@ class Simulation:
             curves[0], material, grid, strands=n, kernel=kernel, rest=self.rest
         )
         # Dense per-strand blocks when the strands are short and reduce alike.
-        self._batched = None
-        if self.plan.dense:
-            self._batched = BatchedReduction.from_parts(self.reduction.parts)
+        batched = BatchedReduction.from_parts(self.reduction.parts) if self.plan.dense else None
+        #: The reduction the steps solve with (a :class:`~ddbsc.reduction.ReductionProtocol`):
+        #: dense per-strand blocks where the strands batch, else :attr:`reduction` itself.
+        self.step_reduction = self.reduction if batched is None else batched
+        self._dense = batched is not None
+        #: The scheme that takes a step (:mod:`ddbsc.dynamics.schemes`).
+        self._scheme = scheme_for(scheme, self.rest is not None)
         self._degree, self._knots = curves[0].degree, curves[0].knots
         p0 = np.concatenate([k.p for k in curves])
         p = self.reduction.at(float(t0)).expand(self.reduction.project(p0))  # paths at t0
@@ -513,7 +493,7 @@ class Simulation:
                     rows = np.repeat(mask, 3 * n)[:, None]
                     dense = rows * part.matrix if dense is None else dense + rows * part.matrix
         asm, f = self._forces(Assembly(self.plan, p, tangent=True, loads=field), p, t)
-        if self._batched is not None:
+        if self._dense:
             tangent = asm.blocks[3]
             if dense is not None:
                 blocks = dense.reshape(strands, 3 * n, strands, 3 * n)
@@ -545,7 +525,7 @@ class Simulation:
         driven_a = np.zeros_like(p)
         if red.driven:  # driven coordinates start at their path's velocity and acceleration
             v = v.copy()
-            _driven_rates(red.driven, t0, v, driven_a)
+            driven_rates(red.driven, t0, v, driven_a)
         if self.scheme in ("explicit", "alpha"):
             elastic = self._asm.K @ p if self.rest is None else self._asm.elastic_force
             rhs = self._f - elastic - self._asm.D @ v - self._asm.inertia(v)
@@ -590,12 +570,12 @@ class Simulation:
         """M, D, K and f for the paper's schemes; with a rest shape, K is the tangent of the
         elastic force at the assembly's coordinates and f carries the rest of the force
         (``f - F(p) + T p``), so that ``f - K p = f - F(p)`` there."""
-        if self._batched is not None:
+        if self._dense:
             m, d, k = asm.blocks[:3]
         else:
             m, d, k = asm.M, asm.D, asm.K
         if self.rest is not None:  # the tangent; sparse, as m is, where strands do not batch
-            k = asm.stiffness() if self._batched is not None else asm.H
+            k = asm.stiffness() if self._dense else asm.H
             f = f - asm.elastic_force + k @ asm.p
         return Matrices(m, d, k, f)
 
@@ -619,7 +599,7 @@ class Simulation:
 
         asm, f = self._forces(Assembly(self.plan, p), p, t)
         mats = self._matrices(asm, f)
-        red = self._batched if self._batched is not None else self.reduction
+        red = self.step_reduction
         K, M = red.reduce_matrix(mats.K), red.reduce_matrix(mats.M)
         if isinstance(K, BlockDiagonal):
             pairs = zip(K.blocks, M.blocks, strict=True)
@@ -691,7 +671,7 @@ class Simulation:
             saved = self._save()
             try:
                 return self._step_monitored()
-            except _NewtonFailure:  # beyond Newton at this dt: the step in halves
+            except NewtonFailure:  # beyond Newton at this dt: the step in halves
                 self._load(saved)
                 self._substep = self.dt / 2
                 return self._step_refined()
@@ -712,7 +692,7 @@ class Simulation:
 
     def _step_once(self) -> State:
         try:
-            return self._step()
+            return self._scheme.step(self)
         except (OverflowError, FloatingPointError, ZeroDivisionError) as exc:
             s = self.state
             raise self._fail(s.step + 1, s.time + self.dt, f"arithmetic overflow ({exc})") from None
@@ -787,7 +767,7 @@ class Simulation:
             d = self.dt**2 * abs(beta - 1.0 / 6.0) * (self._a - saved["_a"])
         else:  # the third difference of the positions: the scheme's own truncation
             d = self._p - 3 * self._p_prev + 3 * self._p_prev2 - saved["_p_prev2"]
-        red = self._batched if self._batched is not None else self.reduction
+        red = self.step_reduction
         for cols, _ in red.driven:  # prescribed: their motion is the path's, not an error
             d[cols] = 0.0
         return float(np.abs(d).max()) / self.extent
@@ -803,42 +783,12 @@ class Simulation:
             a = (p - 2 * self._p_prev + self._p_prev2) / old**2
             self._p_prev = p - h * v + 0.5 * h**2 * a
             self._p_prev2 = p - 2 * h * v + 2 * h**2 * a
-            red = self._batched if self._batched is not None else self.reduction
+            red = self.step_reduction
             t = self.state.time
             for cols, values in red.driven:
                 self._p_prev[cols], self._p_prev2[cols] = values(t - h), values(t - 2 * h)
             self._prev_matrices = None  # M(t - dt) of mass="extrapolate": not at t - h
         self.dt = self._history_dt = h
-
-    def _step(self) -> State:
-        if self._alpha is not None:
-            return self._step_alpha()
-        if self.rest is not None and self.scheme == "implicit":
-            return self._step_implicit_rest()
-        s, dt, red = self.state, self.dt, self.reduction
-        p, p_prev = self._p, self._p_prev
-        step, t = s.step + 1, s.time + dt
-        now = self._matrices_at_next()
-        if self.inertia == "paper":
-            paper = self._asm.mass_projection(self.plan.region_points(p_prev))
-            inertia_force = None
-        else:
-            paper = None
-            v = velocity_estimate(self.scheme, self.inertia, p, p_prev, self._p_prev2, dt)
-            inertia_force = self._asm.inertia(v)
-        A, b = linear_system(self.scheme, dt, now, p, p_prev, inertia_force, paper)
-        if self._batched is not None:
-            red = self._batched
-        red = red.at(t)  # driven coordinates at the new time
-        try:
-            q = solve(*red.reduce_system(A, b))
-        except SimulationError as exc:  # a singular system
-            raise SimulationError(
-                f"simulation failed at step {step} (t = {t:.6g}): {exc}", step=step, time=t
-            ) from None
-        p_new = red.expand(q)
-        scale = 4.0 * dt**2 if self.scheme == "implicit" else dt**2
-        return self._finish_step(step, t, p_new, now, lambda: (A @ p_new - b) / scale)
 
     def _finish_step(
         self, step: int, t: float, p_new: np.ndarray, now: Matrices, reaction=None
@@ -882,7 +832,7 @@ class Simulation:
         a tenth of its energy in a step); the alpha scheme balances at t+ with the
         trapezoid of the last two forces over ``dp``.
         """
-        driven = (self._batched if self._batched is not None else self.reduction).driven
+        driven = (self.step_reduction).driven
         if not driven or reaction is None:
             return 0.0
         force = reaction()
@@ -892,228 +842,12 @@ class Simulation:
             dp = 0.5 * (dp + self._p - self._p_prev)  # (p+ - p-) / 2
         return sum(inner(force[cols], dp[cols]) for cols, _ in driven)
 
-    def _step_implicit_rest(self) -> State:
-        """The paper's implicit scheme (eq. 22) with a rest shape: ``K p+`` becomes the
-        elastic force ``F(p+)``, solved by Newton's method on its exact tangent (M, D, the
-        loads and the inertia term stay at t, as in the paper's scheme)."""
-        s, dt = self.state, self.dt
-        red = self._batched if self._batched is not None else self.reduction
-        p, p_prev = self._p, self._p_prev
-        step, t = s.step + 1, s.time + dt
-        red = red.at(t)  # driven coordinates at the new time
-        now = self._matrices_at_next()
-        v = velocity_estimate(self.scheme, self.inertia, p, p_prev, self._p_prev2, dt)
-        inertia_force = self._asm.inertia(v)
-        paper = None
-        if self.inertia == "paper":
-            paper, inertia_force = self._asm.mass_projection(self.plan.region_points(p_prev)), None
-        f = self._f  # the loads at t
-        force, tangent = self._asm.elastic_force, now.K  # at the iterate, starting from p
-        iterate, previous = p, np.inf
-        scale = max(float(np.abs(p).max()), 1e-300)
-        for iteration in range(self.max_newton + 1):
-            k_now = Matrices(now.M, now.D, tangent, f - force + tangent @ iterate)
-            A, b = linear_system(self.scheme, dt, k_now, p, p_prev, inertia_force, paper)
-            try:
-                q = solve(*red.reduce_system(A, b))
-            except SimulationError as exc:
-                raise SimulationError(
-                    f"simulation failed at step {step} (t = {t:.6g}): {exc}", step=step, time=t
-                ) from None
-            new = red.expand(q)
-            size = float(np.abs(new - iterate).max())
-            motion = max(float(np.abs(new - p).max()), 1e-14 * scale)
-            left = size * min(1.0, size / previous) if previous > 0 else size
-            previous, iterate = size, new
-            # the first solve has no previous correction to estimate what is left from
-            if iteration > 0 and (left <= self.newton_tol * motion or size <= 1e-10 * scale):
-                break
-            if iteration == self.max_newton:
-                raise self._fail(
-                    step, t, f"Newton's method did not converge in {self.max_newton} iterations"
-                )
-            self._check(iterate, step, t)
-            self.newton_iterations += 1
-            _, force, blocks = self.plan.rest.evaluate(iterate)
-            tangent = self._rest_matrix(blocks)
-        return self._finish_step(step, t, iterate, now, lambda: (A @ iterate - b) / (4 * dt**2))
-
     def _rest_matrix(self, blocks: np.ndarray):
         """Per-strand blocks (S, 3N, 3N) of a rest-shape tangent as the matrices here are
         kept: a BlockDiagonal on the batched path, else sparse."""
-        if self._batched is not None:
+        if self._dense:
             return BlockDiagonal(blocks)
         return self.plan.scatter.sparse_from_dense(blocks)
-
-    def _inertial_force(self, p, p0, v0, a0, t, red) -> np.ndarray:
-        """``M(p) ((1 - am) a+ + am a) + D(p) v+ + I(p, v+) v+`` of the alpha step at ``p``
-        (``a+, v+`` from p by Newmark): the part of the residual whose derivative the fast
-        Jacobian keeps only as ``(1 - am)/(beta dt^2) M + gamma/(beta dt) D``."""
-        par, dt = self._alpha, self.dt
-        a = par.acceleration(p, p0, v0, a0, dt)
-        v = par.velocity(a, v0, a0, dt)
-        _driven_rates(red.driven, t, v, a)
-        am = par.alpha_m
-        return self.plan.inertial_force(p, (1 - am) * a + am * a0, v)
-
-    def _exact_correction(self, red, jacobian, tangent, p, p0, v0, a0, t, residual):
-        """Newton's correction on the whole derivative of the alpha residual (reduced).
-
-        ``J w = T w + (h(p + e w) - h(p)) / e``, ``h`` the inertial part
-        (:meth:`_inertial_force`): the derivatives of ``M(p) a``,
-        ``D(p) v`` and ``I(p, v) v`` in p and, through ``v+``, in the velocity, as
-        directional differences (one assembly each), solved by GMRES preconditioned with
-        the fast Jacobian (``jacobian``). Used only where Newton stalls.
-        """
-        reduced = red.reduce_matrix(jacobian)
-        if isinstance(reduced, BlockDiagonal):
-            precondition = reduced.solve
-        else:
-            precondition = spla.splu(sp.csc_matrix(reduced)).solve
-        size = reduced.shape[0]
-        p_size = max(float(np.abs(p).max()), 1.0)
-        inertial = self._inertial_force(p, p0, v0, a0, t, red)
-
-        def apply(x):
-            w = red.expand_velocity(np.asarray(x).ravel())
-            norm = float(np.abs(w).max())
-            if norm == 0.0:
-                return np.zeros(size)
-            e = EXACT_STEP * p_size / norm
-            dh = (self._inertial_force(p + e * w, p0, v0, a0, t, red) - inertial) / e
-            return red.reduce_vector(tangent @ w + dh)
-
-        op = spla.LinearOperator((size, size), matvec=apply, dtype=float)
-        pre = spla.LinearOperator((size, size), matvec=precondition, dtype=float)
-        b = -red.reduce_vector(residual)
-        dq, _ = spla.gmres(
-            op,
-            b,
-            x0=precondition(b),
-            M=pre,
-            rtol=EXACT_RTOL,
-            atol=0.0,
-            restart=EXACT_KRYLOV,
-            maxiter=1,
-        )
-        return dq
-
-    def _step_alpha(self) -> State:
-        """One generalized-alpha step (see :mod:`ddbsc.dynamics.alpha`).
-
-        ``self._asm`` is assembled at the linearisation point ``self._q`` (the last Newton
-        iterate of the previous step, next to its accepted state ``self._p``, or with a rest
-        shape that state itself): the first iteration solves the equations linearised there.
-
-        The paper's energy: every later iterate is assembled once; a correction below
-        ``newton_tol`` of the step's motion is applied without assembling again (its
-        linearisation error is second order in the correction).
-
-        With a rest shape the iterates need no matrices: the residual is evaluated exactly
-        at each from the point coefficients (:meth:`Assembly.inertial_force`, the rest-shape
-        force, the loads), and the Jacobian takes the rest-shape tangent there with M, D
-        and the loads' stiffness of the step's start. Newton's iterates go as with every
-        matrix at the iterate (measured on the benchmark strands: the same corrections to
-        two digits, 5.0 iterations a step against 5.05, in their fast-swinging phase), each
-        at a third of an assembly's cost; the state reached is assembled once, for its
-        energies and as the next step's linearisation point.
-        """
-        s, dt, par = self.state, self.dt, self._alpha
-        step, t = s.step + 1, s.time + dt
-        red = self._batched if self._batched is not None else self.reduction
-        p0, v0, a0 = self._p, s.velocity, self._a
-        q, asm, tangent = self._q, self._asm, self._tangent
-        _, f = self._forces(asm, q, t)  # the loads at t+, at the linearisation point
-        mats = self._matrices(asm, f)
-        light = self.plan.rest is not None
-        if light:  # the loads' stiffness (the tangent's part besides the rest shape's)
-            loads = tangent - self._rest_matrix(asm.rest_tangent)
-            frozen = par.jacobian(mats.M, mats.D, loads, dt)  # the Jacobian but the rest's
-        # Predictor: constant velocity. The acceleration of an unbalanced start holds the
-        # stiff modes' full force; extrapolating with it overshoots far. (The first
-        # iterate is the linear model's solution, whatever the predictor.)
-        p = p0 + dt * v0
-        for cols, values in red.driven:  # driven coordinates where the path has them
-            p[cols] = values(t)
-        scale = max(float(np.abs(p0).max()), 1e-300)
-        previous, exact = np.inf, False
-        here = None  # at an iterate: its Assembly without matrices, loads, rest tangent
-        am = par.alpha_m
-        for iteration in range(self.max_newton + 1):
-            a = par.acceleration(p, p0, v0, a0, dt)
-            v = par.velocity(a, v0, a0, dt)
-            _driven_rates(red.driven, t, v, a)
-            if here is None:  # the equations linearised at q
-                elastic = asm.elastic_force - f + tangent @ (p - q)  # K p - f
-                inertia = asm.inertia(v)
-                residual = par.residual(mats.M, mats.D, elastic, 0.0, inertia, a, a0, v)
-                jacobian = par.jacobian(mats.M, mats.D, tangent, dt)
-            else:  # exactly at the iterate, without matrices
-                at, f_at, rest = here
-                residual = at.inertial_force((1.0 - am) * a + am * a0, v) + at.elastic_force - f_at
-                jacobian = frozen + rest
-            try:
-                if exact:  # Newton stalled: the inertial terms' derivatives too (GMRES)
-                    if here is not None:  # the tangent of F - f at the iterate
-                        tangent = loads + here[2]
-                    dq = self._exact_correction(red, jacobian, tangent, p, p0, v0, a0, t, residual)
-                else:
-                    dq = solve(red.reduce_matrix(jacobian), -red.reduce_vector(residual))
-            except SimulationError as exc:
-                raise SimulationError(
-                    f"simulation failed at step {step} (t = {t:.6g}): {exc}", step=step, time=t
-                ) from None
-            dp = red.expand_velocity(dq)
-            p = p + dp
-            motion = max(float(np.abs(p - p0).max()), 1e-14 * scale)
-            size = float(np.abs(dp).max())
-            # the error left after this correction, from the contraction seen so far
-            left = size * min(1.0, size / previous) if previous > 0 else size
-            # a slow contraction: the left-out derivatives of M, D and I matter (a fast
-            # whip); from here on this step's corrections include them
-            exact = exact or (iteration >= 2 and size > EXACT_CONTRACTION * previous)
-            previous = size
-            if iteration > 0 and (left <= self.newton_tol * motion or size <= 1e-10 * scale):
-                break
-            if iteration == self.max_newton:
-                error = self._fail(
-                    step,
-                    t,
-                    f"Newton's method did not converge in {self.max_newton} iterations (last "
-                    f"correction {size:.3g}, {size / motion:.2g} of the step's motion)",
-                )
-                raise _NewtonFailure(str(error), step=step, time=t)
-            self._check(p, step, t)
-            self.newton_iterations += 1
-            if light:
-                at = Assembly(self.plan, p, matrices=False)
-                here = (at, self._forces(at, p, t)[1], self._rest_matrix(at.rest_tangent))
-            else:
-                q = p
-                asm, f, tangent = self._assemble_tangent(q, t)
-                mats = self._matrices(asm, f)
-        self._check(p, step, t)
-        a = par.acceleration(p, p0, v0, a0, dt)
-        v = par.velocity(a, v0, a0, dt)
-        _driven_rates(red.driven, t, v, a)
-        if light:  # the state reached: its energies, and the next linearisation point
-            q = p
-            asm, f, tangent = self._assemble_tangent(q, t)
-            mats = self._matrices(asm, f)
-        d = p - q  # the last correction: energies from the quadratic model about q
-        force_q = asm.elastic_force
-        potential = asm.potential_energy() + inner(force_q, d) + 0.5 * inner(d, tangent @ d)
-        energies = asm.kinetic_energy(v), potential
-        if not (math.isfinite(energies[0]) and math.isfinite(energies[1])):
-            raise self._fail(step, t, "non-finite energy")
-        f_old = self._f
-        dp = p - p0
-        dissipated = s.dissipated + inner(dp, mats.D @ dp) / dt
-        work = s.work + 0.5 * inner(f_old + f, dp) + self._driving_work(lambda: residual, dp)
-        self._asm, self._f, self._tangent, self._q = asm, f, tangent, q
-        self._p_prev2, self._p_prev, self._p, self._a = self._p_prev, p0, p, a
-        self.state = self._make_state(step, t, p, v, dissipated, work, energies)
-        return self.state
 
     def grid_error(self) -> float:
         """Estimated relative error of K on this simulation's Gauss grid at the current

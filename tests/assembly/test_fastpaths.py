@@ -53,7 +53,7 @@ def test_non_finite_right_hand_side_is_reported_as_non_finite_not_singular():
     # The force profile becomes infinite after two steps: a non-finite state, not a
     # singular matrix. DENSE_MAX = 0 (sparse path) says "non-finite coordinate x of disk 2".
     sim = _hair_sim(2, forces=[Gravity([0.0, -9.81], scale=lambda t: np.inf if t > 0.015 else 1)])
-    assert sim._batched is not None
+    assert sim._dense
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         with pytest.raises(SimulationError, match="non-finite coordinate"):
@@ -115,7 +115,7 @@ def test_direct_path_full_matrices_equal_the_numpy_kernels(degree, disks, unifor
 
 def test_singular_batched_step_is_a_simulation_error_with_a_plain_message():
     sim = _hair_sim(3, material=Material(mu=0.0, gamma=0.0, alpha=0.0))
-    assert sim._batched is not None
+    assert sim._dense
     with pytest.raises(SimulationError, match=r"step 1 .*singular \(block 0 of 3\)") as err:
         sim.step()
     assert err.value.__cause__ is None and "LinAlgError" not in str(err.value)
@@ -126,7 +126,7 @@ def test_batched_and_sparse_paths_agree_with_extrapolated_mass_and_paper_inertia
         sim = _hair_sim(5, forces=[Gravity([0.0, -9.81])], mass="extrapolate")
         a = np.array([s.p for s in sim.run(6)])
         sim = _hair_sim(5, forces=[Gravity([0.0, -9.81])], inertia="paper")
-        return a, np.array([s.p for s in sim.run(6)]), sim._batched is not None
+        return a, np.array([s.p for s in sim.run(6)]), sim._dense
 
     fast_x, fast_p, batched = run()
     monkeypatch.setattr(assembly.plan, "DENSE_MAX", 0)
@@ -202,9 +202,9 @@ def test_alpha_with_a_rest_shape_solves_its_equations_with_every_matrix_at_the_s
         if dense_max is not None:
             monkeypatch.setattr(assembly.plan, "DENSE_MAX", dense_max)
         sim = _hair_sim(3, forces=[Gravity([0.0, -9.81])], scheme="alpha", dt=0.01, rest="initial")
-        assert (sim._batched is not None) == (dense_max is None)
+        assert (sim._dense) == (dense_max is None)
         par = AlphaParameters.from_rho(sim._alpha.rho_inf)
-        red = sim._batched if sim._batched is not None else sim.reduction
+        red = sim.step_reduction
         for _ in range(25):
             p0, v0, a0 = sim._p.copy(), sim.state.velocity.copy(), sim._a.copy()
             state = sim.step()

@@ -168,7 +168,9 @@ def test_compiled_lu_solves_as_lapack_does(strands):
     assert np.all(error <= 1e-14 * conds * size)
     sim = strands_simulation(40)
     list(sim.run(3))
-    a, rhs = sim._batched.reduce_system(sim._asm.blocks[0] * 4.0 + sim._asm.blocks[2], sim.state.p)
+    a, rhs = sim.step_reduction.reduce_system(
+        sim._asm.blocks[0] * 4.0 + sim._asm.blocks[2], sim.state.p
+    )
     np.testing.assert_allclose(a.solve(rhs), a._solve_lapack(rhs), rtol=1e-12, atol=0)
 
 
@@ -210,7 +212,7 @@ def test_strands_with_different_constraint_sizes_fall_back_to_sparse():
         constraints=[[FixEnds()], [FixDisks([0], "xy")]],
         forces=[Gravity([0.0, -1.0])],
     )
-    assert sim._batched is None
+    assert not sim._dense
     sim.step()
 
 

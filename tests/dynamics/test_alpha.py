@@ -27,6 +27,7 @@ from ddbsc import (
 )
 from ddbsc.assembly import Assembly, AssemblyPlan, default_grid
 from ddbsc.dynamics.constraints import reduce
+from ddbsc.dynamics.schemes import GeneralizedAlpha
 
 MATERIAL = Material(mu=1.0, gamma=0.0, alpha=1.0, beta=0.2)
 CONSTRAINTS = (FixEnds(), ConstantRadii())
@@ -173,19 +174,19 @@ def test_whole_jacobian_correction_is_newtons_on_central_differences(rho_inf):
     sim = transient(rho_inf=rho_inf)
     for _ in sim.run(40):
         pass
-    red, dt = sim._batched if sim._batched is not None else sim.reduction, sim.dt
+    red, dt = sim.step_reduction, sim.dt
     p0, v0, a0, t = sim._p, sim.state.velocity, sim._a, sim.state.time + dt
 
     def residual(p):
         asm, f, _ = sim._assemble_tangent(p, t)
-        return sim._inertial_force(p, p0, v0, a0, t, red) + asm.elastic_force - f
+        return sim._scheme.inertial_force(sim, p, p0, v0, a0, t, red) + asm.elastic_force - f
 
     p = p0 + dt * v0
     asm, f, tangent = sim._assemble_tangent(p, t)
     mats = sim._matrices(asm, f)
     jacobian = sim._alpha.jacobian(mats.M, mats.D, tangent, dt)
     r = residual(p)
-    dq = sim._exact_correction(red, jacobian, tangent, p, p0, v0, a0, t, r)
+    dq = sim._scheme.exact_correction(sim, red, jacobian, tangent, p, p0, v0, a0, t, r)
     h, basis = 1e-6, np.eye(dq.size)
     directions = [red.expand_velocity(e) for e in basis]
     columns = [red.reduce_vector(residual(p + h * g) - residual(p - h * g)) / (2 * h)
@@ -229,13 +230,13 @@ def test_newton_gets_through_the_whip_of_the_stiff_transient(rho_inf, divisions)
 def test_smooth_release_keeps_the_fast_path(monkeypatch):
     """Where Newton contracts quickly, no step takes the whole Jacobian or substeps."""
     calls = []
-    original = Simulation._exact_correction
+    original = GeneralizedAlpha.exact_correction
 
-    def counted(self, *args):
-        calls.append(self.state.step)
-        return original(self, *args)
+    def counted(self, sim, *args):
+        calls.append(sim.state.step)
+        return original(self, sim, *args)
 
-    monkeypatch.setattr(Simulation, "_exact_correction", counted)
+    monkeypatch.setattr(GeneralizedAlpha, "exact_correction", counted)
     start, period = release("fat")
     sim = Simulation(start, MATERIAL, constraints=CONSTRAINTS, scheme="alpha", dt=period / 160)
     for _ in sim.run(80):

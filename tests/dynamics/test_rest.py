@@ -271,7 +271,7 @@ def test_strands_that_do_not_batch_step_with_their_rest_shapes():
     ] * 2
     common = {"forces": [Gravity([0.0, -9.81])], "dt": 0.008, "rest": "initial"}
     sim = Simulation(curves, material, constraints=fixes, **common)
-    assert sim._batched is None and sim.plan.dense
+    assert not sim._dense and sim.plan.dense
     last = list(sim.run(3))[-1]
     for i, curve in enumerate(curves):
         alone = Simulation(curve, material, constraints=fixes[i], grid=sim.plan.grid, **common)
