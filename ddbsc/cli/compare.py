@@ -9,16 +9,13 @@ checkout, where ``validation/`` and ``fem_reference/`` sit beside ``ddbsc/``.
 from __future__ import annotations
 
 import argparse
-import importlib
 import logging
-import sys
 import time
 from pathlib import Path
-from types import ModuleType
 
 from ..errors import DDBSCError
+from .checkout import find_suite, load_suite_module, suite_roots
 from .common import EXIT_OK, EXIT_USAGE, error
-from .validate import find_suite, suite_roots
 
 HELP = "compare the paper's finite differences with quadrature on a scene's curves"
 
@@ -61,23 +58,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--quick", action="store_true", help="no refinement ladders and no timing (seconds)"
     )
-
-
-def load_suite_module(root: Path, name: str) -> ModuleType:
-    """Import ``validation.<name>`` of the checkout ``root`` (put first on ``sys.path``).
-
-    Raises
-    ------
-    ImportError
-        If it cannot be imported, or another package named ``validation`` came first.
-    """
-    if str(root) not in sys.path:
-        sys.path.insert(0, str(root))
-    module = importlib.import_module(f"validation.{name}")
-    origin = getattr(module, "__file__", None)
-    if origin is not None and Path(origin).resolve().parent != (root / "validation").resolve():
-        raise ImportError(f"validation.{name} was imported from {origin}, not from {root}")
-    return module
 
 
 def _frame_steps(steps: int, frames: int) -> list[int]:

@@ -1,20 +1,16 @@
 """``ddbsc validate``: run the validation studies and write their report.
 
-The studies are the repository's ``validation/`` folder, a tool of the source checkout that
-is not installed with the package. The command looks for it beside the ``ddbsc`` package it
-runs (an editable install or a checkout on ``sys.path``), then in the current folder, and
-imports ``validation.report`` from there.
+The studies are the repository's ``validation/`` folder, found and imported by
+:mod:`ddbsc.cli.checkout`.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
-import sys
 import tempfile
 from pathlib import Path
-from types import ModuleType
 
+from .checkout import find_suite, load_suite_module, suite_roots
 from .common import EXIT_FAILED, EXIT_OK, EXIT_USAGE, error
 
 HELP = "run the validation studies and write the report"
@@ -24,36 +20,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The report's folder and ``--quick``."""
     parser.add_argument("-o", "--output", metavar="DIR", default="results/validation")
     parser.add_argument("--quick", action="store_true", help="reduced studies (seconds)")
-
-
-def suite_roots() -> list[Path]:
-    """Folders that may hold ``validation/``: the one holding this ``ddbsc``, then the cwd."""
-    return [Path(__file__).resolve().parents[2], Path.cwd()]
-
-
-def find_suite(roots: list[Path]) -> Path | None:
-    """The first of ``roots`` with a ``validation/report.py``, or None."""
-    for root in roots:
-        if (root / "validation" / "report.py").is_file():
-            return root
-    return None
-
-
-def load_report(root: Path) -> ModuleType:
-    """Import ``validation.report`` of the checkout ``root`` (put first on ``sys.path``).
-
-    Raises
-    ------
-    ImportError
-        If it cannot be imported, or another package named ``validation`` came first.
-    """
-    if str(root) not in sys.path:
-        sys.path.insert(0, str(root))
-    report = importlib.import_module("validation.report")
-    origin = getattr(report, "__file__", None)
-    if origin is not None and Path(origin).resolve().parent != (root / "validation").resolve():
-        raise ImportError(f"validation.report was imported from {origin}, not from {root}")
-    return report
 
 
 def _unwritable(folder: Path) -> str | None:
@@ -85,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
         error(f"cannot create the output folder {args.output}: {problem}")
         return EXIT_USAGE
     try:
-        report = load_report(root)
+        report = load_suite_module(root, "report")
     except ImportError as err:
         error(f"cannot import the validation suite of {root}: {err}")
         return EXIT_USAGE
