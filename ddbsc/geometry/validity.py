@@ -36,7 +36,7 @@ MARGIN = 1e-10
 #: Halvings of a span whose coefficients are not all clearly positive before the strand
 #: goes to the full check: a strand that bends fast within a span has Bernstein
 #: coefficients of ``|c'|^2`` far below its values, and the full check costs about 0.3 ms.
-MAX_DEPTH = 6
+MAX_HALVINGS = 6
 
 
 def _margins(disks, first, dbasis, binv, flagged):
@@ -50,8 +50,8 @@ def _margins(disks, first, dbasis, binv, flagged):
     n_strands, n_disks, _ = disks.shape
     spans, nodes, m1 = dbasis.shape
     g = np.empty(nodes)
-    stack = np.empty((MAX_DEPTH + 2, nodes))
-    depths = np.empty(MAX_DEPTH + 2, dtype=np.int64)
+    stack = np.empty((MAX_HALVINGS + 2, nodes))
+    depths = np.empty(MAX_HALVINGS + 2, dtype=np.int64)
     count = 0
     for s in range(n_strands):
         lo_x = hi_x = disks[s, 0, 0]
@@ -92,7 +92,7 @@ def _margins(disks, first, dbasis, binv, flagged):
 def _above(stack, depths, bound) -> bool:
     """Whether the polynomial with Bernstein coefficients ``stack[0]`` stays above
     ``bound`` on its interval, proved by its coefficients, or by those of its halves (de
-    Casteljau) where not, down to :data:`MAX_DEPTH` halvings. False where a piece end is
+    Casteljau) where not, down to :data:`MAX_HALVINGS` halvings. False where a piece end is
     not above (the value itself is not) or the pieces do not tell."""
     nodes = stack.shape[1]
     top = 0
@@ -107,7 +107,7 @@ def _above(stack, depths, bound) -> bool:
             continue
         if not (stack[piece, 0] > bound and stack[piece, nodes - 1] > bound):
             return False
-        if depth == MAX_DEPTH:
+        if depth == MAX_HALVINGS:
             return False
         # halve in place: the left half goes to piece, the right one to piece + 1
         right = piece + 1

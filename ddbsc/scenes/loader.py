@@ -339,16 +339,18 @@ def load_scene(
 
 #: Deepest nesting of tables and arrays a scene may have (the schema needs 5); deeper ones
 #: would exhaust the recursion of the copies and checks below.
-MAX_DEPTH = 32
+MAX_SCENE_NESTING = 32
 
 
 def _check_depth(doc, label: str) -> None:
-    """Refuse a document nested deeper than :data:`MAX_DEPTH` (iteratively: no recursion)."""
+    """Refuse a document nested deeper than :data:`MAX_SCENE_NESTING` (iteratively)."""
     todo = [(doc, 1)]
     while todo:
         node, depth = todo.pop()
-        if depth > MAX_DEPTH:
-            raise SceneError(f"{label}: tables or arrays nested more than {MAX_DEPTH} levels deep")
+        if depth > MAX_SCENE_NESTING:
+            raise SceneError(
+                f"{label}: tables or arrays nested more than {MAX_SCENE_NESTING} levels deep"
+            )
         children = node.values() if isinstance(node, dict) else node
         todo.extend((c, depth + 1) for c in children if isinstance(c, dict | list))
 

@@ -185,17 +185,6 @@ def matrix(columns: int | None = None) -> Check:
     return described(check, text, items=row, minItems=1)
 
 
-def all_checks(*checks: Check) -> Check:
-    def check(x):
-        for c in checks:
-            msg = c(x)
-            if msg:
-                return msg
-        return None
-
-    return check
-
-
 # -- validation -----------------------------------------------------------------------------
 _TYPES: dict[str, Callable[[Any], bool]] = {
     "number": _is_number,
@@ -301,7 +290,7 @@ def validate_value(value, spec: Field, where: str):
 
 
 #: Deepest nesting of tables and arrays inside a typed table (profiles of profiles).
-MAX_DEPTH = 16
+MAX_TABLE_NESTING = 16
 
 
 def _depth(doc) -> int:
@@ -311,7 +300,7 @@ def _depth(doc) -> int:
         node, level = stack.pop()
         if isinstance(node, dict | list):
             deepest = max(deepest, level + 1)
-            if deepest > MAX_DEPTH:
+            if deepest > MAX_TABLE_NESTING:
                 break
             stack.extend(
                 (x, level + 1) for x in (node.values() if isinstance(node, dict) else node)
@@ -320,8 +309,8 @@ def _depth(doc) -> int:
 
 
 def _validate_union(doc: dict, union: Union, path: str) -> dict:
-    if _depth(doc) > MAX_DEPTH:
-        raise SchemaError(path, f"nested more than {MAX_DEPTH} tables and arrays deep")
+    if _depth(doc) > MAX_TABLE_NESTING:
+        raise SchemaError(path, f"nested more than {MAX_TABLE_NESTING} tables and arrays deep")
     kind = doc.get("type")
     variants = union.variants
     if kind is not None and not isinstance(kind, str):
