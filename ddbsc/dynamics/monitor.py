@@ -32,12 +32,23 @@ does not judge the balance of the run and refuses a step only where it creates h
 energy in play. Beyond the stability limit the energy multiplies every step (by 6 at
 ``omega_max dt = 2.2``, by 26 at 2.7), so the first or second unstable step trips the
 check. With ``dt="auto"`` a step that trips is taken again in halves instead.
+
+Observers: ``Monitor(on_check=f)`` calls ``f(state, problem)`` after every check of a run
+made with that monitor, and :func:`observe` installs such a callback for every run inside a
+``with`` block (runs a function makes internally included), without changing their monitors:
+``problem`` is the refusal's message, or None for a state that passed. The callbacks only
+watch: what they return is ignored, and the run goes on (or stops) as it would without them.
+:func:`observe` is scoped by :mod:`contextvars` (per thread and per asyncio task): runs in
+other threads are not observed unless their context is copied.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -57,17 +68,24 @@ class Monitor:
         Largest rise of the balance in one step, relative to the energy in play.
     growth : float, default 1e4
         Largest ``max |p - p(0)|`` relative to the initial curves' extent.
+    on_check : callable, optional
+        ``on_check(state, problem)`` after every check (see :func:`observe`); not compared.
     """
 
     balance: float = 0.2
     per_step: float = 0.05
     growth: float = 1e4
+    on_check: Callable[[object, str | None], object] | None = field(
+        default=None, compare=False, repr=False
+    )
 
     def __post_init__(self):
         for name in ("balance", "per_step", "growth"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and value > 0 and not math.isnan(value)):
                 raise ParameterError(f"Monitor: {name} must be a number > 0, got {value!r}")
+        if self.on_check is not None and not callable(self.on_check):
+            raise ParameterError(f"Monitor: on_check must be callable, got {self.on_check!r}")
 
     @classmethod
     def from_option(cls, option, inertia: str = "consistent") -> Monitor | None:
@@ -90,6 +108,29 @@ class Monitor:
 #: half the energy in play (an unstable step multiplies the energy several times).
 LITERAL_INERTIA = Monitor(balance=math.inf, per_step=0.5)
 
+_OBSERVERS: ContextVar[tuple[Callable, ...]] = ContextVar("ddbsc_monitor_observers", default=())
+
+
+@contextmanager
+def observe(on_check: Callable[[object, str | None], object]) -> Iterator[None]:
+    """Call ``on_check(state, problem)`` after every check of the run monitor inside the
+    ``with`` block, in every run with a monitor (``problem``: the refusal's message, or
+    None). Blocks nest: each observer installed sees every check.
+
+    Examples
+    --------
+    >>> refused = []
+    >>> with observe(lambda state, problem: problem and refused.append(problem)):
+    ...     pass  # runs here report their checks
+    """
+    if not callable(on_check):
+        raise ParameterError(f"observe: on_check must be callable, got {on_check!r}")
+    token = _OBSERVERS.set((*_OBSERVERS.get(), on_check))
+    try:
+        yield
+    finally:
+        _OBSERVERS.reset(token)
+
 
 class Watch:
     """The monitor's running quantities for one run (E(0), the energy in play, the last
@@ -109,7 +150,16 @@ class Watch:
 
     def problem(self, state) -> str | None:
         """What is wrong with ``state`` after the last accepted one, or None (then it is
-        accepted: the running quantities move on)."""
+        accepted: the running quantities move on). The observers (``Monitor.on_check``,
+        :func:`observe`) are told the verdict."""
+        problem = self._check(state)
+        if self.monitor.on_check is not None:
+            self.monitor.on_check(state, problem)
+        for on_check in _OBSERVERS.get():
+            on_check(state, problem)
+        return problem
+
+    def _check(self, state) -> str | None:
         m = self.monitor
         balance = self._balance(state)
         in_play = max(self.in_play, float(state.energy), abs(float(state.work)),
@@ -146,4 +196,4 @@ class Watch:
         self.e0, self.in_play, self.last = (float(x) for x in values)
 
 
-__all__ = ["LITERAL_INERTIA", "Monitor", "Watch"]
+__all__ = ["LITERAL_INERTIA", "Monitor", "Watch", "observe"]
