@@ -8,26 +8,31 @@ on the numbers. The derivations behind the studies are in ``docs/math.md``.
 
 Studies
 -------
-- :func:`~validation.assembly_study.engine_vs_reference`: the finite-difference (paper's)
+- :func:`~validation.studies.assembly.engine_vs_reference`: the finite-difference (paper's)
   M, D, K, force, U against :mod:`fem_reference` over refinements of the uniform and the
   knot-aligned grid, fitted orders, error at the FD default (``finite_difference_grid``).
-- :func:`~validation.gauss_study.gauss_rules`: the Gauss rules of the default grid against
+- :func:`~validation.studies.gauss.gauss_rules`: the Gauss rules of the default grid against
   the fine :mod:`fem_reference` assembly, beside the FD default; the same rule against
   :mod:`fem_reference` (implementation check); the measured rate in the number of points.
-- :func:`~validation.assembly_study.misprinted_stencil`: eq. (21)'s printed mixed stencil.
-- :func:`~validation.dynamics_study.rest_state_sign`: the sign of ``G^T M q0`` in eq. (23).
-- :func:`~validation.dynamics_study.inertia_energy`: the inertia term, energy against dt.
-- :func:`~validation.dynamics_study.energy_balance`: ``T + U + dissipated - work``.
-- :func:`~validation.physics_study.mode_frequencies`, :func:`~validation.physics_study.string_sag`,
-  :func:`~validation.physics_study.modal_damping`: textbook physics.
-- :func:`~validation.experiments.table1`: Experiments 1 and 2 of the paper's Table 1.
+- :func:`~validation.studies.stencil.misprinted_stencil`: eq. (21)'s printed mixed stencil.
+- :func:`~validation.studies.rest.rest_state_sign`: the sign of ``G^T M q0`` in eq. (23).
+- :func:`~validation.studies.inertia.inertia_energy`: the inertia term, energy against dt.
+- :func:`~validation.studies.balance.energy_balance`: ``T + U + dissipated - work``.
+- :func:`~validation.studies.modes.mode_frequencies`, :func:`~validation.studies.sag.string_sag`,
+  :func:`~validation.studies.damping.modal_damping`: textbook physics.
+- :func:`~validation.studies.table1.table1`: Experiments 1 and 2 of the paper's Table 1.
 """
 
-from .assembly_study import engine_vs_reference, misprinted_stencil
-from .dynamics_study import energy_balance, inertia_energy, rest_state_sign
-from .experiments import table1
-from .gauss_study import gauss_rules
-from .physics_study import modal_damping, mode_frequencies, string_sag
+from .studies.assembly import engine_vs_reference
+from .studies.balance import energy_balance
+from .studies.damping import modal_damping
+from .studies.gauss import gauss_rules
+from .studies.inertia import inertia_energy
+from .studies.modes import mode_frequencies
+from .studies.rest import rest_state_sign
+from .studies.sag import string_sag
+from .studies.stencil import misprinted_stencil
+from .studies.table1 import table1
 
 __all__ = [
     "energy_balance",

@@ -1,21 +1,21 @@
 """The paper's finite differences against quadrature on any curve (``ddbsc compare``).
 
-The studies of :mod:`validation.assembly_study` and :mod:`validation.gauss_study` measure the
+The studies of :mod:`validation.studies.assembly` and :mod:`validation.studies.gauss` measure the
 engine's integrations on the report's own curves; this module does the same for a curve and
 a material that a user gives (the curves of a scene), with the same functions, so that on one
 of the report's curves it gives the report's numbers:
 
 - errors of M, D, K, the force vector of the test load
-  :func:`validation.assembly_study.force_field` (f) and U = 1/2 p^T K p against the fine
-  :mod:`fem_reference` assembly of :class:`validation.gauss_study.FineReference` (the
-  reference of the Gauss study), by :func:`validation.gauss_study.engine_errors`, on the
+  :func:`validation.references.force_field` (f) and U = 1/2 p^T K p against the fine
+  :mod:`fem_reference` assembly of :class:`validation.studies.gauss.FineReference` (the
+  reference of the Gauss study), by :func:`validation.studies.gauss.engine_errors`, on the
   paper's uniform grid, the knot-aligned grid (``finite_difference_grid``, the FD default)
   and the Gauss default (``default_grid``), with the cost of one assembly (best of five,
-  :func:`validation.gauss_study.best_time`);
+  :func:`validation.studies.gauss.best_time`);
 - the fitted order over a refinement ladder of each finite-difference kind
-  (:func:`validation.assembly_study.study_grids`, :func:`validation.common.fit_order`) and
+  (:func:`validation.studies.assembly.study_grids`, :func:`validation.common.fit_order`) and
   the geometric rate of the Gauss rules ``q = nv = 2 .. 7``
-  (:func:`validation.gauss_study.geometric_rate`);
+  (:func:`validation.studies.gauss.geometric_rate`);
 - where in (u, v) the finite-difference integrand is wrong: the pointwise error of the
   stiffness energy density ``1/2 sum_t rho_t |D_t s|^2`` (D_t s by the engine's stencils
   against the exact derivatives of s), drawn on the region.
@@ -39,15 +39,15 @@ from ddbsc.assembly import (
 )
 from ddbsc.scenes.gridspec import describe
 
-from .assembly_study import KINDS, NU_LADDER, n_spans, relative_du, study_grids
-from .common import fit_order, fmt, grid_label, md_table
-from .gauss_study import (
+from .common import NU_LADDER, fit_order, fmt, grid_label, md_table, n_spans
+from .references import sampled_envelope_ratio
+from .studies.assembly import KINDS, relative_du, study_grids
+from .studies.gauss import (
     QS,
     REFERENCE_REFINE,
     FineReference,
     best_time,
     engine_errors,
-    envelope_ratio,
     geometric_rate,
 )
 
@@ -132,7 +132,7 @@ class CurveComparison:
     name : str
     n_disks, degree, spans : int
     envelope : float
-        ``max |r'| / |c'|`` (:func:`validation.gauss_study.envelope_ratio`).
+        ``max |r'| / |c'|`` (:func:`validation.references.sampled_envelope_ratio`).
     reference : str
     grids : list of GridResult
         The paper's uniform grid, the knot-aligned FD default, the Gauss default (and the
@@ -378,7 +378,7 @@ def compare_curve(
         n_disks=curve.n_disks,
         degree=curve.degree,
         spans=n_spans(curve),
-        envelope=envelope_ratio(curve),
+        envelope=sampled_envelope_ratio(curve),
         reference=ref.name,
         grids=results,
     )

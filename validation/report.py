@@ -27,16 +27,25 @@ from pathlib import Path
 
 import numpy as np
 
-from . import (
-    assembly_study,
-    dynamics_study,
-    experiments,
-    gauss_study,
-    physics_study,
-    rest_study,
-    schemes_study,
+from .common import TALLY, fit_order, fmt, md_table
+from .studies import (
+    assembly,
+    balance,
+    damping,
+    gauss,
+    inertia,
+    modes,
+    monitor,
+    rest,
+    rest_eb,
+    rest_elastica,
+    rest_pyelastica,
+    sag,
+    schemes,
+    stencil,
+    table1,
+    tangent,
 )
-from .common import fit_order, fmt, md_table
 
 #: Study parameters of the full report and of the quick one (tests, smoke runs).
 FULL = {
@@ -89,7 +98,7 @@ QUICK = {
         "transient_rtol": None,
         "transient_check_rtol": None,
         "transient": (
-            schemes_study.LEAST_DISSIPATIVE,
+            schemes.LEAST_DISSIPATIVE,
             "alpha, rho_inf = 0.8 (default)",
             "explicit (paper)",
         ),
@@ -287,7 +296,7 @@ SECTIONS = (
     Section(
         "assembly",
         "1. Finite-difference assembly (the paper's scheme) against the exact-integrand reference",
-        assembly_study.engine_vs_reference,
+        assembly.engine_vs_reference,
         "The engine's finite-difference M, D, K, distributed-force vector and potential energy "
         "(section 6.1 of the paper; `grid=(nu, nv)` or `Grid.knot_aligned`) against "
         "`fem_reference`, an independent scikit-fem quadrature of the exact derivatives of J, "
@@ -344,7 +353,7 @@ SECTIONS = (
     Section(
         "gauss",
         "2. Gauss assembly (the default grid) against the exact-integrand reference",
-        gauss_study.gauss_rules,
+        gauss.gauss_rules,
         "The engine's default grid (Gauss points in every knot span, derivatives of J exact; "
         '`docs/math.md`, "Gauss points with exact derivatives") against a fine `fem_reference` '
         "assembly on five curves, beside the FD default of section 1 on the same curves; then "
@@ -396,7 +405,7 @@ SECTIONS = (
     Section(
         "stencil",
         "3. The printed mixed-derivative stencil of eq. (21) (erratum 1)",
-        assembly_study.misprinted_stencil,
+        stencil.misprinted_stencil,
         "K with the mixed-derivative stencil of eq. (21) as printed, and with the central "
         "stencil ddbsc uses, against `fem_reference` over five refinements of the uniform grid "
         '(`docs/math.md`, "Erratum 1").',
@@ -432,7 +441,7 @@ SECTIONS = (
     Section(
         "rest",
         "4. The sign of G^T M q0 in eq. (23) (erratum 2)",
-        dynamics_study.rest_state_sign,
+        rest.rest_state_sign,
         "A body put at rest, stepped by every engine scheme and by eq. (23) as printed and with "
         'its sign corrected: does it stay at rest? (`docs/math.md`, "Erratum 2").',
         (
@@ -462,7 +471,7 @@ SECTIONS = (
     Section(
         "inertia",
         "5. The inertia term (erratum 3) and the implicit scheme's dissipation",
-        dynamics_study.inertia_energy,
+        inertia.inertia_energy,
         "Conservation of T + U without damping or force, with the paper's literal inertia term "
         "and with the consistent I p' that ddbsc uses, as dt is refined (explicit scheme), and "
         'whether the implicit scheme dissipates at every step (`docs/math.md`, "Erratum 3").',
@@ -500,7 +509,7 @@ SECTIONS = (
     Section(
         "balance",
         "6. Energy balance of each integrator",
-        dynamics_study.energy_balance,
+        balance.energy_balance,
         "The balance T + U + dissipated - work, which the continuous equations keep constant, "
         "for each scheme and inertia form with damping and a load, at two time steps.",
         (
@@ -529,7 +538,7 @@ SECTIONS = (
     Section(
         "modes",
         "7. Vibration frequencies of a string, a beam and both",
-        physics_study.mode_frequencies,
+        modes.mode_frequencies,
         "The lowest transverse frequencies of a thin straight curve, from the engine's K and M "
         "and from the exact-quadrature ones of `fem_reference`, against the closed form "
         '(`docs/math.md`, "String and beam frequencies").',
@@ -554,7 +563,7 @@ SECTIONS = (
     Section(
         "sag",
         "8. Static sag of a string",
-        physics_study.string_sag,
+        sag.string_sag,
         "The static shape of a thin string under a uniform load against the parabola "
         '(`docs/math.md`, "Sag of a string").',
         (
@@ -583,7 +592,7 @@ SECTIONS = (
     Section(
         "damping",
         "9. Modal damping",
-        physics_study.modal_damping,
+        damping.modal_damping,
         "The damping ratio of the first string mode, measured from a simulated free decay, "
         'against gamma / (2 mu omega_1) (`docs/math.md`, "Modal damping").',
         (
@@ -599,7 +608,7 @@ SECTIONS = (
     Section(
         "table1",
         "10. Table 1: Experiments 1 and 2",
-        experiments.table1,
+        table1.table1,
         "The two experiments of the paper's Table 1, free radii and `ConstantRadii`, on a curve "
         'of our own (`docs/math.md`, "Free radii contract" and "Erratum 4").',
         (
@@ -628,9 +637,9 @@ SECTIONS = (
     Section(
         "rest_eb",
         "11. Rest shapes: Euler-Bernoulli, small deflection",
-        rest_study.euler_bernoulli,
+        rest_eb.euler_bernoulli,
         'A straight clamped strand with `rest="initial"` and `Material.rod` densities '
-        "(`validation/rest_study.py`) under a small tip load and its own weight, and "
+        "(`validation/studies/rest_eb.py`) under a small tip load and its own weight, and "
         "its first three bending frequencies, against Euler-Bernoulli; disks at the Greville "
         "abscissae, and evenly spaced for contrast.",
         (
@@ -661,7 +670,7 @@ SECTIONS = (
     Section(
         "rest_elastica",
         "12. Rest shapes: the elastica, large deflection",
-        rest_study.elastica,
+        rest_elastica.elastica,
         "The same cantilever under a dead vertical tip load, P L^2 / EI = 1, 3 and 10 (the tip "
         "turns 82 degrees), solved by `static_solve`, against the elastica solved by "
         "`scipy.integrate.solve_bvp`; the tip error as the disks are refined.",
@@ -691,7 +700,7 @@ SECTIONS = (
     Section(
         "rest_pyelastica",
         "13. Rest shapes against PyElastica",
-        rest_study.pyelastica_comparison,
+        rest_pyelastica.pyelastica_comparison,
         "A thin, nearly inextensible rod clamped at one end, released from horizontal under "
         'gravity: ddbsc (`rest="initial"`, `Material.rod`) beside PyElastica\'s Cosserat rod '
         "(a code nobody here wrote), both beside the gravity elastica for the settled shape.",
@@ -722,7 +731,7 @@ SECTIONS = (
     Section(
         "tangent",
         "14. The exact tangent: modes against the engine's own oscillation, Newton statics",
-        schemes_study.tangent_study,
+        tangent.tangent_study,
         "The frequencies of `modes`, which linearises eq. (19) with the exact tangent "
         "d(K(p) p)/dp (`ddbsc.dynamics.analysis`), against the frequency the engine's own "
         "simulation oscillates at when started on the mode with a tiny amplitude, on a thin and "
@@ -759,7 +768,7 @@ SECTIONS = (
     Section(
         "schemes",
         "15. The second-order implicit scheme (generalized-alpha) against a reference",
-        schemes_study.scheme_study,
+        schemes.scheme_study,
         '`Simulation(scheme="alpha")` (generalized-alpha, Newton on the exact tangent; '
         "`ddbsc.dynamics.alpha`) beside the paper's implicit and explicit schemes, against a "
         "reference solution of the engine's own ODE by scipy's DOP853 at rtol 1e-12: the fitted "
@@ -817,7 +826,7 @@ SECTIONS = (
     Section(
         "monitor",
         "16. The run monitor",
-        schemes_study.monitor_study,
+        monitor.monitor_study,
         "The monitor of every scheme (`ddbsc.dynamics.monitor`, on by default) on the stiff "
         "transient of section 12: explicit steps beyond the stability limit must be refused, "
         "naming the step, and correct runs let through untouched; and its verdicts over every "
@@ -873,12 +882,12 @@ def run_studies(quick: bool = False, only: tuple[str, ...] | None = None) -> dic
     """Run the studies; returns ``{key: (result, seconds)}``."""
     params = QUICK if quick else FULL
     out = {}
-    schemes_study.TALLY.reset()
+    TALLY.reset()
     for section in SECTIONS:
         if only is not None and section.key not in only:
             continue
         t0 = time.perf_counter()
-        with schemes_study.TALLY.section(section.key):  # the monitor's verdicts (section 13)
+        with TALLY.section(section.key):  # the monitor's verdicts (section 13)
             result = section.run(**params[section.key])
         out[section.key] = (result, time.perf_counter() - t0)
     return out

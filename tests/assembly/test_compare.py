@@ -13,7 +13,7 @@ from ddbsc.assembly import Grid, finite_difference_grid
 from ddbsc.cli import compare as compare_command
 from validation.common import fat_curve, full_material
 from validation.compare import energy_density, paper_grid
-from validation.gauss_study import CURVES, QS, FineReference, _run_curve
+from validation.studies.gauss import CURVES, QS, FineReference, _run_curve
 
 MATERIAL = """
 [material]

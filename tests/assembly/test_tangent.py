@@ -97,13 +97,14 @@ from ddbsc import (  # noqa: E402
     Material,
     NormalLoad,
     PointForce,
-    Simulation,
     modes,
     static_solve,
 )
 from ddbsc.assembly import Assembly, AssemblyPlan, Grid  # noqa: E402
 from ddbsc.dynamics.analysis import residual_tangent  # noqa: E402
 from ddbsc.dynamics.constraints import reduce  # noqa: E402
+from validation.common import release_fat_curve  # noqa: E402
+from validation.references import simulated_frequency  # noqa: E402
 
 MATERIAL = Material(mu=1.0, gamma=0.3, alpha=(1.0, 0.8), beta=(0.5, 0.3, 0.2))
 GRIDS = {
@@ -112,13 +113,6 @@ GRIDS = {
     "uniform FD": lambda c: ((31, 9), "auto"),
     "aligned FD": lambda c: (Grid.knot_aligned(c.knots, 6, 7), "auto"),
 }
-
-
-def fat_curve(scale: float = 1.0) -> DiskBSpline:
-    """A fat cubic (max |r'|/|c'| about 0.31 as drawn, 0.42 at its equilibrium)."""
-    disks = np.array([[0, 0, 0.3], [1, 0.3, 0.6], [2, -0.2, 1.0], [3, 0.3, 0.6], [4, 0.0, 0.3]])
-    disks[:, 2] *= scale
-    return DiskBSpline(disks)
 
 
 def central_jacobian(f, p, h=1e-6):
@@ -173,7 +167,7 @@ def test_residual_tangent_includes_the_load_stiffness(force, kernel, stiff):
     """d(K(p) p - f(p))/dp for loads that depend on the shape (through J, or a turning N);
     also without stiffness terms (as with a rest shape), where the kernel takes the load's
     own Hessian."""
-    curve = fat_curve(0.5)
+    curve = release_fat_curve(0.5)
     material = MATERIAL if stiff else Material(mu=1.0, gamma=0.3)
     plan = AssemblyPlan(curve, material, kernel=kernel)
     lin = residual_tangent(plan, curve.p, [force], curve, 0.0)
@@ -184,7 +178,7 @@ def test_residual_tangent_includes_the_load_stiffness(force, kernel, stiff):
 
 
 def test_static_solve_is_newton_and_converges_quadratically():
-    curve, cons = fat_curve(), [FixEnds(), ConstantRadii()]
+    curve, cons = release_fat_curve(), [FixEnds(), ConstantRadii()]
     material = Material(mu=1.0, alpha=1.0, beta=(0.3, 0.2, 0.1))
     eq = static_solve(curve, material, constraints=cons)
     assert eq.iterations <= 8 and eq.residual < 1e-12
@@ -199,33 +193,16 @@ def test_static_solve_is_newton_and_converges_quadratically():
     assert np.abs(free).max() < 1e-10 * np.abs(lin.force).max()
 
 
-def measured_frequency(curve, material, constraints, per_period=400, periods=5):
-    """The frequency of the engine's own simulation started on the first mode (tiny
-    amplitude, explicit scheme, no damping), from the zero crossings of its modal coordinate."""
-    m = modes(curve, material, constraints=constraints, count=1)
-    omega, phi = m.frequencies[0], m.shapes[:, 0]
-    dt = 2 * np.pi / omega / per_period
-    start = curve.with_p(curve.p + 1e-6 * phi / np.abs(phi).max())
-    sim = Simulation(start, material, constraints=constraints, scheme="explicit", dt=dt)
-    mass = Assembly(
-        AssemblyPlan(curve, material, default_grid(curve, material=material)), curve.p
-    ).M
-    states = list(sim.run(per_period * periods))
-    q = np.array([phi @ (mass @ (s.p - curve.p)) for s in states])
-    t = np.array([s.time for s in states])
-    i = np.flatnonzero(np.sign(q[:-1]) != np.sign(q[1:]))
-    zeros = t[i] - q[i] * (t[i + 1] - t[i]) / (q[i + 1] - q[i])
-    return omega, np.pi / np.mean(np.diff(zeros))
-
-
 @pytest.mark.parametrize("scale", [0.15, 1.0], ids=["thin", "fat"])
 def test_modes_are_the_frequencies_the_simulation_oscillates_at(scale):
     """About the force-free equilibrium of a curve with fixed ends and constant radii; the
     explicit scheme's own error at dt = T/400 is (omega dt)^2/24 = 1e-5."""
     cons = [FixEnds(), ConstantRadii()]
     material = Material(mu=1.0, alpha=1.0, beta=(0.3, 0.2, 0.1))
-    eq = static_solve(fat_curve(scale), material, constraints=cons)
-    omega, simulated = measured_frequency(eq.curve, material, cons)
+    eq = static_solve(release_fat_curve(scale), material, constraints=cons)
+    m = modes(eq.curve, material, constraints=cons, count=1)
+    omega = m.frequencies[0]
+    simulated = simulated_frequency(eq.curve, material, m.shapes[:, 0], omega, 400, 5, cons)
     assert abs(simulated - omega) / omega < 1e-4
     old = modes(eq.curve, material, constraints=cons, count=1, tangent=False).frequencies[0]
     if scale == 1.0:  # holding K at the shape is measurably wrong on a fat curve
@@ -233,7 +210,7 @@ def test_modes_are_the_frequencies_the_simulation_oscillates_at(scale):
 
 
 def test_modes_of_a_follower_load_solve_the_general_eigenproblem():
-    curve, cons = fat_curve(0.5), [FixEnds(), ConstantRadii()]
+    curve, cons = release_fat_curve(0.5), [FixEnds(), ConstantRadii()]
     material = Material(mu=1.0, alpha=1.0, beta=(0.3, 0.2, 0.1))
     m = modes(curve, material, constraints=cons, forces=[NormalLoad([0.5])], count=3)
     assert m.growth is not None and m.frequencies.shape == (3,)
@@ -245,4 +222,4 @@ def test_modes_refuses_a_bad_count(count):
     from ddbsc.errors import ParameterError
 
     with pytest.raises(ParameterError, match="count"):
-        modes(fat_curve(), MATERIAL, count=count)
+        modes(release_fat_curve(), MATERIAL, count=count)

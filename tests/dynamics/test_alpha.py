@@ -1,7 +1,8 @@
 """The second-order implicit scheme (generalized-alpha, ``scheme="alpha"``).
 
 Held against a reference solution of the engine's own ODE, eq. (19), computed by
-``scipy.integrate.solve_ivp`` (DOP853, rtol 1e-12): an integrator that shares nothing with
+``scipy.integrate.solve_ivp`` (DOP853, rtol 1e-12;
+:func:`validation.references.reference_solution`): an integrator that shares nothing with
 the scheme but the right-hand side (M, D, K, f and the inertia term of the assembly).
 """
 
@@ -11,7 +12,6 @@ import functools
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
 
 from ddbsc import (
     ConstantRadii,
@@ -25,52 +25,23 @@ from ddbsc import (
     modes,
     static_solve,
 )
-from ddbsc.assembly import Assembly, AssemblyPlan, default_grid
-from ddbsc.dynamics.constraints import reduce
+from validation.common import release_curves
+from validation.references import reference_solution
 
 MATERIAL = Material(mu=1.0, gamma=0.0, alpha=1.0, beta=0.2)
 CONSTRAINTS = (FixEnds(), ConstantRadii())
-
-
-def curves() -> dict[str, DiskBSpline]:
-    x6, x7 = np.linspace(0, 3, 6), np.linspace(0, 3, 7)
-    fat = [[0, 0, 0.3], [1, 0.3, 0.6], [2, -0.2, 1.0], [3, 0.3, 0.6], [4, 0.0, 0.3]]
-    return {
-        "thin": DiskBSpline(np.c_[x6, 0.05 * np.sin(x6), np.full(6, 0.05)]),
-        "fat": DiskBSpline(fat),
-        "quartic": DiskBSpline(np.c_[x7, 0.1 * np.sin(x7), 0.08 + 0.02 * np.cos(x7)], 4),
-    }
 
 
 @functools.cache
 def release(name: str):
     """A smooth release: the force-free equilibrium displaced along its first mode by 5 %
     of the length, at rest; and the first mode's period T."""
-    curve = curves()[name]
+    curve = release_curves()[name]
     equilibrium = static_solve(curve, MATERIAL, constraints=CONSTRAINTS).curve
     m = modes(equilibrium, MATERIAL, constraints=CONSTRAINTS, count=1)
     phi = m.shapes[:, 0]
     start = equilibrium.with_p(equilibrium.p + 0.15 * phi / np.abs(phi).max())
     return start, 2 * np.pi / m.frequencies[0]
-
-
-def reference(curve, times) -> np.ndarray:
-    """Positions (len(times), 3N) by solve_ivp on M q'' = G^T (f - K p - D p' - I p')."""
-    grid = default_grid(curve, material=MATERIAL)  # the simulation's
-    red, plan = reduce(CONSTRAINTS, curve), AssemblyPlan(curve, MATERIAL, grid)
-
-    def rhs(t, y):
-        q, qdot = np.split(y, 2)
-        p, v = red.expand(q), red.expand_velocity(qdot)
-        asm = Assembly(plan, p)
-        force = -(asm.K @ p) - asm.D @ v - asm.inertia(v)
-        mass = red.reduce_matrix(asm.M).toarray()
-        return np.concatenate([qdot, np.linalg.solve(mass, red.reduce_vector(force))])
-
-    y0 = np.concatenate([red.project(curve.p), np.zeros(red.free)])
-    sol = solve_ivp(rhs, (0, times[-1]), y0, "DOP853", times, rtol=1e-12, atol=1e-13)
-    assert sol.success
-    return np.array([red.expand(q) for q in np.split(sol.y, 2)[0].T])
 
 
 @pytest.mark.slow
@@ -79,7 +50,8 @@ def reference(curve, times) -> np.ndarray:
 def test_alpha_is_second_order_against_a_tight_reference(name, rho_inf):
     start, period = release(name)
     divisions = (160, 320, 640)
-    want = reference(start, np.linspace(0, period / 2, divisions[-1] // 2 + 1))
+    times = np.linspace(0, period / 2, divisions[-1] // 2 + 1)
+    want = reference_solution(start, MATERIAL, times, constraints=CONSTRAINTS)
     motion = np.abs(want - want[0]).max()
     errors = []
     for n in divisions:
@@ -148,7 +120,7 @@ def test_alpha_resumes_from_a_checkpoint_exactly():
 )
 def test_alpha_refuses_bad_options(kwargs):
     with pytest.raises(ParameterError):
-        Simulation(curves()["thin"], MATERIAL, scheme="alpha", **kwargs)
+        Simulation(release_curves()["thin"], MATERIAL, scheme="alpha", **kwargs)
 
 
 # -- the stiff transient: a whip Newton on the fast Jacobian cannot follow ----------------------

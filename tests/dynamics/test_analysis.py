@@ -142,7 +142,8 @@ def test_static_solve_bends_the_elastica_from_the_straight_rod(load):
     """A clamped, nearly inextensible rod (EA L^2 / EI = 1e6) under a dead tip load
     P L^2 / EI = 10 (the tip turns 82 degrees), from the straight rod: Newton's first step
     would stretch it fivefold, so the solve raises the load in steps of its own."""
-    from validation.rest_study import clamp, elastica_reference, straight_strand
+    from validation.common import clamp, straight_strand
+    from validation.references import elastica_reference
 
     strand = straight_strand(16, 1.0, 0.005)
     material = Material.rod(strand, mass=1.0, stretching=1e6, bending=1.0)

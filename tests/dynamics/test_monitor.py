@@ -237,7 +237,7 @@ def test_literal_inertia_gets_its_own_default_monitor():
 
     assert simulation(inertia="paper")._monitor == LITERAL_INERTIA
     assert simulation(inertia="paper", monitor=Monitor())._monitor == Monitor()
-    from validation.dynamics_study import energy_history
+    from validation.common import energy_history
 
     run = energy_history("explicit", "paper", "free", 2e-3, 0.15)
     assert run["failure"] is None

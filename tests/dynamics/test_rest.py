@@ -30,7 +30,7 @@ from ddbsc import (
     static_solve,
 )
 from ddbsc.assembly import Assembly, AssemblyPlan, Grid
-from ddbsc.geometry.bspline import clamped_uniform_knots
+from validation.references import greville
 
 MATERIAL = Material(mu=1.0, gamma=0.0, alpha=(2.0, 0.7), beta=(0.5, 0.3, 0.0))
 BACKENDS = {
@@ -207,11 +207,6 @@ def test_alpha_without_dissipation_conserves_energy_at_second_order():
         spreads.append(np.ptp(energy) / energy[0])
     order = np.polyfit(np.log([4e-3, 2e-3, 1e-3]), np.log(spreads), 1)[0]
     assert order >= 1.8, spreads
-
-
-def greville(n: int, degree: int = 3) -> np.ndarray:
-    t = clamped_uniform_knots(n, degree)
-    return np.array([t[i + 1 : i + degree + 1].mean() for i in range(n)])
 
 
 @pytest.mark.parametrize("radius", [0.005, 0.1], ids=["thin", "a tenth of the length"])

@@ -2,7 +2,7 @@
 (EA L^2 / EI = 1e6) under a dead tip load P L^2 / EI and its own weight q L^3 / EI of 1, 3
 and 10, from 4 to 48 disks, degrees 2 to 4, Greville and evenly spaced disks. Every case
 converges with the default tolerance and iterations, and its tip approaches the
-inextensible elastica (``validation.rest_study.elastica_reference``) as disks are added."""
+inextensible elastica (``validation.references.elastica_reference``) as disks are added."""
 
 from __future__ import annotations
 
@@ -17,7 +17,8 @@ from ddbsc.assembly.defaults import resolve_grid
 from ddbsc.dynamics.analysis import _AxialForce
 from ddbsc.dynamics.rest import rest_curves
 from ddbsc.geometry.bspline import clamped_uniform_knots
-from validation.rest_study import clamp, elastica_reference
+from validation.common import clamp
+from validation.references import elastica_reference
 
 LOADS = (1.0, 3.0, 10.0)
 GRID = [

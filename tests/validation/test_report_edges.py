@@ -22,9 +22,7 @@ def test_edges_cover_the_full_report():
 
     assert set(report.EDGES) == {s.key for s in report.SECTIONS}
     for section in report.SECTIONS:
-        defaults = {
-            k: v.default for k, v in inspect.signature(section.run).parameters.items()
-        }
+        defaults = {k: v.default for k, v in inspect.signature(section.run).parameters.items()}
         full = defaults | report.FULL[section.key]
         for name, value in report.EDGES[section.key].items():
             default = full[name]
@@ -39,7 +37,7 @@ def test_edges_cover_the_full_report():
 @pytest.mark.parametrize("key", [s.key for s in report.SECTIONS])
 def test_section_at_its_edges(key):
     section = next(s for s in report.SECTIONS if s.key == key)
-    with report.schemes_study.TALLY.section(key):
+    with report.TALLY.section(key):
         result = section.run(**report.EDGES[key])
     failed = []
     for i, claim in enumerate(section.claims, start=1):

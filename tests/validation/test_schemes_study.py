@@ -16,7 +16,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from validation import report, schemes_study
+from ddbsc import SimulationError
+from validation import common, references, report
+from validation.studies import schemes
 
 KEYS = ("tangent", "schemes", "monitor")
 #: Claims that fail, with why (none).
@@ -67,7 +69,7 @@ def test_scheme_numbers(quick):
     assert s.smallest_spread_order() >= 1.8
     assert set(s.mode_errors) == {("thin", "alpha, rho_inf = 1"), ("thin", "alpha, rho_inf = 0.8")}
     for errors in s.mode_errors.values():  # the first-mode releases: asymptotic too
-        assert schemes_study.fit_order(1.0 / np.array(s.divisions), errors) >= 1.8
+        assert common.fit_order(1.0 / np.array(s.divisions), errors) >= 1.8
     assert "**Smooth releases.**" in s.to_markdown()
     tr = s.transient
     # the transient is stiff: omega_max grows (24x at its spike; sampled every 8 steps in
@@ -76,7 +78,7 @@ def test_scheme_numbers(quick):
     rows = {r[0]: r for r in tr["rows"]}
     # past the whip's old Newton failure (step 45): it completes, or the monitor stops it
     # (which depends on the grid and round-off: the whip amplifies differences)
-    least = rows[schemes_study.LEAST_DISSIPATIVE][4]
+    least = rows[schemes.LEAST_DISSIPATIVE][4]
     assert least is None or ("created energy" in least and "Newton" not in least)
     assert "created energy" in rows["explicit (paper)"][4]  # refused, deliberately
     assert rows["alpha, rho_inf = 0.8 (default)"][4] is None
@@ -108,15 +110,15 @@ def test_sections_render(quick, tmp_path):
 def test_tally_counts_refusals_and_deliberate_runs():
     from ddbsc import Simulation
 
-    tally = schemes_study.MonitorTally()
-    omega_max = schemes_study.transient_setup()[1]
+    tally = common.MonitorTally()
+    omega_max = common.transient_setup()[1]
     with tally.section("x"):
-        sim = Simulation(schemes_study.transient_curve(), schemes_study.TRANSIENT_MATERIAL,
-                         constraints=schemes_study.CONSTRAINTS, scheme="explicit",
+        sim = Simulation(common.transient_curve(), common.TRANSIENT_MATERIAL,
+                         constraints=references.CONSTRAINTS, scheme="explicit",
                          dt=3.0 / omega_max)  # fmt: skip
-        with tally.deliberate(), pytest.raises(schemes_study.SimulationError):
+        with tally.deliberate(), pytest.raises(SimulationError):
             sim.step()
-        with pytest.raises(schemes_study.SimulationError):
+        with pytest.raises(SimulationError):
             sim.step()
     assert tally.counts["x"] == [2, 1, 1] and tally.refusals[0][0] == "x"
     assert tally.others("y") == (2, 1)
@@ -126,11 +128,11 @@ def test_alpha_is_second_order_on_the_quartic_release_on_finer_steps():
     """The quartic release's fitted order over T/160..T/640 falls short (omega_max / omega_1
     = 33: omega_max dt = 1.3 at T/160); on T/640..T/2560 alpha is second order against the
     DOP853 reference."""
-    ((ks, errors, ratio),) = schemes_study.extended_orders(["quartic"], 1e-12).values()
+    ((ks, errors, ratio),) = schemes.extended_orders(["quartic"], 1e-12).values()
     assert ratio > 20
     h = 1.0 / np.array(ks)
-    assert schemes_study.fit_order(h, errors) >= 1.9
-    assert schemes_study.fit_order(h[1:], errors[1:]) >= 1.95
+    assert common.fit_order(h, errors) >= 1.9
+    assert common.fit_order(h[1:], errors[1:]) >= 1.95
 
 
 def test_adaptive_substeps_meet_the_transient_target(quick):
@@ -139,8 +141,8 @@ def test_adaptive_substeps_meet_the_transient_target(quick):
     report counts and states, and claim 15.5 holds."""
     s = quick["schemes"][0]
     label = "alpha, rho_inf = 1, tolerance = 1e-5"
-    assert s.transient_error(schemes_study.LEAST_DISSIPATIVE) > 0.03
-    (row,) = schemes_study.transient_runs(None, None, [label], 8)["rows"]
+    assert s.transient_error(schemes.LEAST_DISSIPATIVE) > 0.03
+    (row,) = schemes.transient_runs(None, None, [label], 8)["rows"]
     assert row[1] < 0.03 and row[4] is None and row[5] > 80
     with_row = dataclasses.replace(s, transient=s.transient | {"rows": [*s.transient["rows"], row]})
     assert f"in {row[5]} substeps" in with_row.to_markdown()

@@ -19,9 +19,9 @@ from ddbsc.assembly import (
     envelope_ratio,
     finite_difference_grid,
 )
-from validation import assembly_study, gauss_study, report
-from validation.assembly_study import force_field, mixed_derivative, term_material
+from validation import report
 from validation.common import (
+    TERMS,
     bent_curve,
     fat_curve,
     fit_order,
@@ -29,7 +29,11 @@ from validation.common import (
     full_material,
     md_table,
     relative_error,
+    term_material,
 )
+from validation.references import Reference, force_field, sampled_envelope_ratio
+from validation.studies import assembly, gauss
+from validation.studies.stencil import mixed_derivative
 
 #: Claims of the quick report that fail, and why (see tests/validation/test_schemes_study.py,
 #: which also holds the quick run's timing claim loosely).
@@ -100,16 +104,16 @@ def test_stiffness_terms_converge():
     # Fine grids, one term at a time. On the uniform grid every term but the cubic beta11
     # term is second order; beta11 of a cubic curve is limited to about first order by N'''
     # jumping at the knots. On the knot-aligned grid every term is second order.
-    ref = assembly_study.Reference()
+    ref = Reference()
     nus = (81, 161, 321)
     for degree in (3, 4):
         curve = bent_curve(degree)
-        grids = {k: assembly_study.study_grids(curve, nus, k) for k in assembly_study.KINDS}
-        for term in assembly_study.TERMS:
+        grids = {k: assembly.study_grids(curve, nus, k) for k in assembly.KINDS}
+        for term in TERMS:
             m = term_material(term)
             k_ref = ref.matrices(curve, m)["K"]
             for kind, gs in grids.items():
-                h = [assembly_study.relative_du(curve, g) for g in gs]
+                h = [assembly.relative_du(curve, g) for g in gs]
                 errs = [relative_error(assemble(curve, m, grid=g).K, k_ref) for g in gs]
                 order = fit_order(h, errs)
                 if degree == 3 and term == "beta11" and kind == "uniform":
@@ -129,7 +133,7 @@ def test_same_rule_check_on_other_degrees_and_the_fat_curve():
     m = full_material()
     for curve in (bent_curve(2), bent_curve(5), fat_curve()):
         for q in (3, 5):
-            assert gauss_study.same_rule_difference(curve, m, q, fem) <= 1e-12
+            assert gauss.same_rule_difference(curve, m, q, fem) <= 1e-12
 
 
 def test_gauss_errors_fall_with_the_number_of_points(quick):
@@ -137,7 +141,7 @@ def test_gauss_errors_fall_with_the_number_of_points(quick):
     for r in g.runs.values():
         for key in ("M", "K", "f"):
             e = np.array(r.errors[key])
-            e = e[e > gauss_study.RATE_FLOOR]
+            e = e[e > gauss.RATE_FLOOR]
             assert np.all(np.diff(np.log(e)) < 0), (r.name, key, r.errors[key])
             assert r.rates[key] > 2.0, (r.name, key, r.rates[key])
     # Faster than any fixed power: the log-log slope grows from the first pair to the last.
@@ -167,9 +171,9 @@ K_MARGINS = {
 
 def test_gauss_default_against_the_fd_default(quick):
     g = result(quick, "gauss")
-    assert set(g.runs) == set(gauss_study.CURVES) == set(DEFAULT_RULES)
+    assert set(g.runs) == set(gauss.CURVES) == set(DEFAULT_RULES)
     for name, r in g.runs.items():
-        grid = default_grid(gauss_study.CURVES[name][0]())
+        grid = default_grid(gauss.CURVES[name][0]())
         nu, nv = grid.shape
         assert (r.default_q, r.default_nv) == (nu // r.spans, nv) == DEFAULT_RULES[name]
         assert r.default["label"] == f"{nu} x {nv} Gauss"
@@ -203,24 +207,24 @@ def test_gauss_default_against_the_fd_default(quick):
         assert stroke.default["errors"][key] * 1000 < stroke.fd["errors"][key], key
     # The texts follow the rule: no "4 x 4 default", the defaults named per curve.
     text = g.to_markdown()
-    assert "4 x 4 default" not in text and gauss_study.rule_text() in text
+    assert "4 x 4 default" not in text and gauss.rule_text() in text
     assert "**default 10 per span x nv 4**" in text and "**4 (default)**" in text
 
 
 def test_gauss_study_curves_and_reference():
     # Reference accuracy and the one-direction refinements on the bent curve, directly.
     fem = pytest.importorskip("fem_reference")
-    ref = gauss_study.FineReference()
+    ref = gauss.FineReference()
     assert "fem_reference" in ref.name
     curve, m = bent_curve(3), full_material()
     target = ref.assemble(curve, m)
     assert ref.self_error(curve, m) < 1e-12
-    fine = fem.assemble(curve, m, refine=gauss_study.REFERENCE_REFINE + 1)
+    fine = fem.assemble(curve, m, refine=gauss.REFERENCE_REFINE + 1)
     assert relative_error(target["K"], fine.K) < 1e-12
     assert relative_error(target["f"], fem.distributed_force(curve, force_field)) < 1e-12
 
     def k_error(grid):
-        return gauss_study.engine_errors(curve, m, grid, target)["K"]
+        return gauss.engine_errors(curve, m, grid, target)["K"]
 
     # At 4 x 4 its error is the u-direction's: more points in v alone change nothing.
     e44, e48, e84 = (k_error(Grid.gauss(curve.knots, *qv)) for qv in ((4, 4), (4, 8), (8, 4)))
@@ -236,16 +240,16 @@ def test_gauss_study_curves_and_reference():
     # The fat curve: the study's envelope ratio is fem_reference's, and default_grid's (on the
     # FD nodes) is close enough to pick nv = 8.
     fat = fat_curve()
-    assert gauss_study.envelope_ratio(fat) == pytest.approx(fem.envelope_ratio(fat), rel=1e-6)
+    assert sampled_envelope_ratio(fat) == pytest.approx(fem.envelope_ratio(fat), rel=1e-6)
     assert envelope_ratio(fat) == pytest.approx(fem.envelope_ratio(fat), rel=1e-3)
     assert default_grid(fat, tolerance=None).shape == (21, 8)  # the heuristic rule
 
 
 def test_geometric_rate_and_local_orders():
     q = np.arange(2, 8)
-    assert gauss_study.geometric_rate(q, 3.0 * 10.0**-q) == pytest.approx(10.0)
-    assert np.allclose(gauss_study.local_orders(q, 2.0 * q**-3.0), 3.0)
-    assert np.isnan(gauss_study.geometric_rate(q[:2], [1e-3, 1e-4]))
+    assert gauss.geometric_rate(q, 3.0 * 10.0**-q) == pytest.approx(10.0)
+    assert np.allclose(gauss.local_orders(q, 2.0 * q**-3.0), 3.0)
+    assert np.isnan(gauss.geometric_rate(q[:2], [1e-3, 1e-4]))
 
 
 # -- 3. erratum 1 ------------------------------------------------------------------------------
@@ -345,10 +349,10 @@ def test_report_renders(quick, tmp_path):
 
 def test_fine_grid_stand_in_reference():
     # Without fem_reference the study falls back to a fine engine grid and still runs.
-    a = assembly_study.engine_vs_reference(nus=(21, 41), degrees=(), use_fem=False)
+    a = assembly.engine_vs_reference(nus=(21, 41), degrees=(), use_fem=False)
     assert "fine grid" in a.reference and not a.reference_self
     assert 1.8 < a.uniform.orders["M"] < 2.2 and 1.8 < a.aligned.orders["M"] < 2.2
-    g = gauss_study.gauss_rules(curves=("bent cubic",), qs=(2, 3, 4), use_fem=False)
+    g = gauss.gauss_rules(curves=("bent cubic",), qs=(2, 3, 4), use_fem=False)
     assert "self-convergence" in g.reference and not g.check
     assert np.all(np.diff(g.runs["bent cubic"].errors["K"]) < 0)
     assert "Implementation check not run" in g.to_markdown()
@@ -378,7 +382,7 @@ def test_report_claims_hold_and_open_the_report(quick, tmp_path):
     sections = {number.split(".")[0] for number in failed}
     assert text.count("**Verdict: pass**") == len(report.SECTIONS) - len(sections)
     # The default Gauss rule is spelled out once, in section 2.
-    assert text.count(gauss_study.rule_text()) == 1
+    assert text.count(gauss.rule_text()) == 1
     assert "shared/notes" not in text
 
 
