@@ -162,8 +162,8 @@ def simulation_numbers(out: dict) -> None:
 
 
 SCENES = {"experiment-1": 10, "experiment-2": 10, "bow": 8, "hair": 10, "helical-band": 5}
-#: Scenes recorded from a file of the tests: ``hair`` became a [[strands]] scene with a rest
-#: shape (issue 17); the paper's seven hand-drawn strands are recorded as they were.
+#: Scenes recorded from a file of the tests: the paper's seven hand-drawn strands of ``hair``
+#: (the built-in ``hair`` is a [[strands]] scene with a rest shape).
 SOURCES = {"hair": Path(__file__).parent / "data" / "hair-fig8.toml"}
 
 

@@ -744,7 +744,8 @@ SECTIONS = (
                 Bound(high=1e-4),
             ),
             Claim(
-                "With K held at the shape (the old modes) the fat curve's frequencies are off",
+                "With K held at the shape (modes with tangent=False) the fat curve's frequencies "
+                "are off",
                 "largest relative difference, fat",
                 lambda t: t.held_error("fat") if "fat" in t.ratios else None,
                 Bound(5e-3),

@@ -6,8 +6,8 @@ address-space bound (:data:`cli_corpus.MEMORY`), and must end with exit code 0, 
 or 143, at most one error line, no traceback, and nothing written beside its folder
 (:func:`cli_corpus.assert_promise`).
 
-- :data:`REGRESSIONS`: every example of issue 16 ("Reliability, round two") that ended
-  otherwise, by class, each with what it did before;
+- :data:`REGRESSIONS`: hostile command lines, by class, each with the wrong outcome it
+  must not have;
 - the generated cases: command lines drawn over every command's options (hostile numbers,
   folders that are files, links, missing or damaged run folders, key paths...), not only
   scene files. ``DDBSC_FUZZ_SCALE=N`` multiplies their number.
@@ -140,8 +140,8 @@ def with_link(run_folder, name: str):
     return setup
 
 
-# -- every example of issue 16, by class --------------------------------------------------
-#: id -> (argv, setup or None, expected exit code, what it did before)
+# -- hostile command lines, by class ------------------------------------------------------
+#: id -> (argv, setup or None, expected exit code, the wrong outcome it must not have)
 REGRESSIONS = {
     # 2. output escapes its folder
     "scene-name-absolute": (

@@ -128,7 +128,7 @@ TRANSIENT_MATERIAL = Material(mu=1.0, gamma=0.0, alpha=1.0, beta=0.01)
 
 
 def transient(**kw) -> Simulation:
-    """The stiff transient of issue 12 (validation report, the second-order scheme), at rest
+    """The stiff transient of the validation report (the second-order scheme), at rest
     from 10 cubic disks on [0, 3]; ``dt`` a fraction of the first period at the start."""
     x = np.linspace(0.0, 3.0, 10)
     curve = DiskBSpline(np.c_[x, 0.5 * np.sin(np.pi * x / 3.0), np.full(10, 0.05)])

@@ -1,9 +1,9 @@
 """Hostile calls of the Python API raise a :class:`ddbsc.DDBSCError` subclass, nothing else.
 
-:data:`CALLS` holds the calls of issue 16 that raised another exception (or, for
-``evaluate(0.5, v=7)``, returned a point outside the region), each with the error it must
-raise now and what it did before, and a few more of the same classes (the last open one,
-``static_solve(max_iter=0)``, now raises ParameterError).
+:data:`CALLS` holds hostile calls that must raise a :class:`ddbsc.DDBSCError` (and, for
+``evaluate(0.5, v=7)``, not return a point outside the region), each with the error it must
+raise and the wrong outcome it must not have, and a few more of the same classes
+(``static_solve(max_iter=0)`` raises ParameterError).
 """
 
 from __future__ import annotations

@@ -259,3 +259,27 @@ def test_a_stricter_monitor_is_used():
     with pytest.raises(SimulationError, match="monitor per_step 1e-06"):
         for _ in sim.run(5):
             pass
+
+
+def test_observers_see_every_check_in_their_block():
+    """``observe`` sees every check of every run inside its block, nested blocks each see
+    them, nothing is seen after the block; ``Monitor(on_check=...)`` sees its own runs'."""
+    from ddbsc.dynamics.monitor import observe
+
+    curve = DiskBSpline([[0, 0, 0.1], [1, 0.2, 0.1], [2, 0, 0.1], [3, 0.1, 0.1]])
+    material = Material(mu=1.0, gamma=0.1, alpha=1.0, beta=0.1)
+    outer, inner, own = [], [], []
+    with observe(lambda state, problem: outer.append(problem)):
+        sim = Simulation(curve, material, dt=0.01)
+        list(sim.run(3))
+        with observe(lambda state, problem: inner.append(problem)):
+            list(sim.run(2))
+    list(sim.run(2))
+    assert outer == [None] * 5 and inner == [None] * 2
+    mine = Simulation(
+        curve, material, dt=0.01, monitor=Monitor(on_check=lambda s, p: own.append(s.step))
+    )
+    list(mine.run(3))
+    assert own == [1, 2, 3]
+    with pytest.raises(ParameterError):
+        Monitor(on_check=3)

@@ -97,7 +97,7 @@ def assert_identical(reference: Path, out: Path) -> None:
 
 # -- concurrent runs ---------------------------------------------------------------------
 def test_a_second_run_into_a_held_folder_is_refused_naming_the_holder(scene, tmp_path):
-    """Two runs into one folder used to mix their frames (or kill the first run)."""
+    """Two runs into one folder must not mix their frames (or kill the first run)."""
     out = tmp_path / "D"
     first = start("run", scene, "-o", out, "-q")
     wait_for_frames(first, out, 3)
@@ -411,8 +411,8 @@ def test_a_zip_bomb_is_refused_before_it_is_read(interrupted, tmp_path, capsys):
 
 # -- numba without a writable cache --------------------------------------------------------
 def test_numba_without_a_writable_package_folder_or_home(tmp_path):
-    """numba refused to compile ("cannot cache function ... no locator available", a
-    RuntimeError as the engine was imported) where neither the package folder nor HOME could
+    """numba must compile (not fail with "cannot cache function ... no locator available", a
+    RuntimeError as the engine is imported) where neither the package folder nor HOME could
     be written (an installed ddbsc run by a user without a home). The kernels are decorated
     as the engine is imported: importing it, and compiling one cached function, shows the
     private cache folder at work without compiling every kernel (about 30 s)."""

@@ -1,4 +1,4 @@
-"""One scene in chunks of strands (issue 17): in this process, on a LocalCluster of two
+"""One scene in chunks of strands: in this process, on a LocalCluster of two
 workers, with a failing chunk, resumed per chunk; [[strands]] tables; the memory limit."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The rest-shape scenes (issue 13, item 4): curled-tail, drooping-palm and turning-head.
+"""The rest-shape scenes: curled-tail, drooping-palm and turning-head.
 
 Each is a built-in scene with ``[simulation] rest = "initial"`` and rod densities (written by
 ``tools/generate_rest_scenes.py``). The tests run each one, shortened where the whole run is

@@ -315,7 +315,7 @@ disks = [[0, 3, 0.05], [1, 3, 0.05], [2, 3, 0.05], [3, 3, 0.05]]
 
 def test_region_lost_while_stepping_is_a_simulation_failure(tmp_path, monkeypatch):
     """A CurveError out of a step (the region lost) must end the run like any simulation
-    failure. (Frames are no longer rebuilt as checked curves: the step's StateCheck accepts
+    failure. (Frames are not rebuilt as checked curves: the step's StateCheck accepts
     exactly what DiskBSpline accepts.)"""
     import json
 

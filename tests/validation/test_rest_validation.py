@@ -1,4 +1,4 @@
-"""Issue 13's "How well", reduced: a rest-shape rod against Euler-Bernoulli, the elastica and
+"""How well rest shapes hold, reduced: a rest-shape rod against Euler-Bernoulli, the elastica and
 PyElastica (the full studies are sections 11-13 of ``ddbsc validate``)."""
 
 from __future__ import annotations
