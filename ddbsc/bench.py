@@ -247,7 +247,7 @@ def pyelastica_cantilevers(
     clamped by ``OneEndFixedBC`` (node 0 and the first director), loaded by
     ``GravityForces`` and damped by ``AnalyticalLinearDamper(**damping)`` (default
     ``damping_constant=0.1``, the benchmark's). Used by :func:`pyelastica_strands` and the
-    validation's comparison with PyElastica (``validation/rest_study.py``).
+    validation's comparison with PyElastica (``validation/studies/rest_pyelastica.py``).
 
     Parameters
     ----------

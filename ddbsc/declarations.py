@@ -189,17 +189,6 @@ def matrix(columns: int | None = None) -> Check:
     return described(check, text, items=row, minItems=1)
 
 
-def all_checks(*checks: Check) -> Check:
-    def check(x):
-        for c in checks:
-            msg = c(x)
-            if msg:
-                return msg
-        return None
-
-    return check
-
-
 def coordinate_letters(x) -> str | None:
     """Check a string of distinct coordinate letters ``x``, ``y``, ``r``."""
     return (
@@ -390,7 +379,6 @@ __all__ = [
     "Field",
     "SceneType",
     "Union",
-    "all_checks",
     "coordinate_letters",
     "described",
     "disk_indices",

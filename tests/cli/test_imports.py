@@ -35,8 +35,27 @@ def modules() -> dict[str, Path]:
 MODULES = modules()
 
 
+def _type_checking_only(tree: ast.AST) -> set[int]:
+    """``id`` of the import nodes under ``if TYPE_CHECKING:`` (never run: no dependence)."""
+    out = set()
+    for node in ast.walk(tree):
+        test = getattr(node, "test", None)
+        if isinstance(node, ast.If) and (
+            (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING")
+            or (isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
+        ):
+            out.update(id(n) for stmt in node.body for n in ast.walk(stmt))
+    return out
+
+
 def _imports(tree: ast.AST):
-    return (node for node in ast.walk(tree) if isinstance(node, ast.Import | ast.ImportFrom))
+    """Every import statement that runs, at the top or inside a function."""
+    skip = _type_checking_only(tree)
+    return (
+        node
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Import | ast.ImportFrom) and id(node) not in skip
+    )
 
 
 def _package(name: str) -> list[str]:

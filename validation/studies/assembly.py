@@ -1,10 +1,12 @@
-"""Studies of the finite-difference assembly (the paper's scheme, section 6.1): the engine's
-finite-difference grids against the quadrature reference, and the paper's misprinted
-mixed-derivative stencil (``docs/math.md``, "Erratum 1").
+"""Section "assembly": the finite-difference assembly (the paper's scheme, section 6.1)
+against the exact-integrand reference.
 
-The engine's default grid is the Gauss rule of :func:`ddbsc.assembly.default_grid`, studied in
-:mod:`validation.gauss_study`; here the finite-difference grids are asked for explicitly
-(``grid=(nu, nv)``, :meth:`Grid.knot_aligned`, :func:`finite_difference_grid`)."""
+The engine's finite-difference grids (``grid=(nu, nv)``, :meth:`Grid.knot_aligned`,
+:func:`finite_difference_grid`) over refinement ladders of the uniform and the knot-aligned
+grid, against :class:`validation.references.Reference`, with fitted orders per matrix and per
+stiffness term. The engine's default grid, the Gauss rule of
+:func:`ddbsc.assembly.default_grid`, is :mod:`validation.studies.gauss`.
+"""
 
 from __future__ import annotations
 
@@ -15,113 +17,36 @@ from pathlib import Path
 
 import numpy as np
 
-from ddbsc import DiskBSpline, Material, assemble
+from ddbsc import DiskBSpline, assemble
 from ddbsc.assembly import (
     DEFAULT_NV,
     MIN_INTERVALS,
     NODES_PER_SPAN,
     Grid,
-    difference_matrix,
     finite_difference_grid,
 )
 
-from .common import (
+from ..common import (
+    NU_LADDER,
+    TERMS,
     bent_curve,
-    fem_reference_module,
     fit_order,
     fmt,
     full_material,
     grid_label,
+    ladder,
     loglog,
     md_table,
+    n_spans,
     relative_error,
+    term_material,
 )
-
-#: u-nodes of the refinement ladder; ``nv = (nu - 1) // 4 + 1`` so both spacings halve.
-NU_LADDER = (21, 41, 81, 161, 321)
-#: Grid of the stand-in reference when :mod:`fem_reference` is not importable.
-FALLBACK_GRID = (641, 161)
-
-TERMS = ("alpha11", "alpha22", "beta11", "beta12", "beta22")
-
-
-def ladder(nus: Sequence[int]) -> list[tuple[int, int]]:
-    """Grids ``(nu, nv)`` with ``nv - 1 = (nu - 1) / 4`` (at least 5 nodes)."""
-    return [(int(nu), max(5, (int(nu) - 1) // 4 + 1)) for nu in nus]
-
-
-def term_material(name: str) -> Material:
-    """A material with the single stiffness density ``name`` equal to 1."""
-    alpha = tuple(1.0 if name == n else 0.0 for n in TERMS[:2])
-    beta = tuple(1.0 if name == n else 0.0 for n in TERMS[2:])
-    return Material(mu=0.0, alpha=alpha, beta=beta)
-
-
-def force_field(u, v, t=0.0):
-    """The non-uniform test load ``f(u, v)`` of the force-vector comparison, shape (..., 2)."""
-    u, v = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float))
-    return np.stack([np.cos(2.0 * u) + 0.3 * v, -1.0 + 0.5 * np.sin(3.0 * u) * v], axis=-1)
-
-
-class Reference:
-    """The target of the comparison: :mod:`fem_reference` at its defaults, or a fine engine grid.
-
-    Attributes
-    ----------
-    name : str
-        Human-readable description of the reference used.
-    exact : bool
-        True when :mod:`fem_reference` (exact-integrand quadrature) is used.
-    """
-
-    def __init__(self, use_fem: bool = True):
-        self.fem = fem_reference_module(use_fem)
-        self.exact = self.fem is not None
-        if self.exact:
-            self.name = (
-                f"fem_reference (scikit-fem Gauss order {self.fem.DEFAULT_ORDER}, "
-                f"refine {self.fem.DEFAULT_REFINE}, exact derivatives of J)"
-            )
-        else:
-            self.name = (
-                f"engine on the fine grid {FALLBACK_GRID} (fem_reference not used or not "
-                "importable)"
-            )
-
-    def matrices(self, curve: DiskBSpline, material: Material) -> dict:
-        """``{"M", "D", "K"}`` of the reference."""
-        if self.exact:
-            a = self.fem.assemble(curve, material)
-        else:
-            a = assemble(curve, material, grid=FALLBACK_GRID)
-        return {"M": a.M, "D": a.D, "K": a.K}
-
-    def force(self, curve: DiskBSpline) -> np.ndarray:
-        if self.exact:
-            return self.fem.distributed_force(curve, lambda u, v: force_field(u, v))
-        return assemble(curve, Material(), grid=FALLBACK_GRID).distributed_force(force_field)
-
-    def energy(self, curve: DiskBSpline, material: Material) -> float:
-        if self.exact:
-            return float(self.fem.energy(curve, material))
-        return assemble(curve, material, grid=FALLBACK_GRID).potential_energy()
-
-    def self_error(self, curve: DiskBSpline, material: Material) -> dict[str, float]:
-        """Reference at its defaults against (order + 4, refine + 1): its own accuracy."""
-        if not self.exact:
-            return {}
-        return self.fem.convergence(curve, material)
-
+from ..references import Reference, force_field
 
 # -- engine against the reference ---------------------------------------------------------------
 #: The two kinds of finite-difference grid of the study: the paper's (``grid=(nu, nv)``) and
 #: the knot-aligned kind of :func:`finite_difference_grid`.
 KINDS = ("uniform", "knot-aligned")
-
-
-def n_spans(curve: DiskBSpline) -> int:
-    """Number of nonempty knot spans of ``curve``."""
-    return int(np.unique(curve.knots).size - 1)
 
 
 def per_span_ladder(curve: DiskBSpline, nus: Sequence[int]) -> list[int]:
@@ -276,7 +201,7 @@ class AssemblyConvergence:
     fd_default : dict
         ``{"grid": (nu, nv), "label": str, "h": float, "per_span": int, "errors": {key: err}}``
         at ``finite_difference_grid(curve)`` (the FD default; the engine's default grid is
-        the Gauss rule, :mod:`validation.gauss_study`).
+        the Gauss rule, :mod:`validation.studies.gauss`).
     reference : str
     reference_self : dict of str to float
         The reference's own change under refinement (``fem_reference.convergence``).
@@ -537,187 +462,4 @@ def engine_vs_reference(
         reference=ref.name,
         reference_self=ref.self_error(curve, material),
         spans=n_spans(curve),
-    )
-
-
-# -- the misprinted mixed stencil ----------------------------------------------------------------
-def jacobian_on_grid(curve: DiskBSpline, grid: tuple[int, int]):
-    """Dense J at the nodes of a uniform grid.
-
-    Returns
-    -------
-    J : ndarray, shape (nu, nv, 2, 3N)
-    du, dv : float
-    weights : ndarray, shape (nu, nv)
-        Trapezoid weights, as in the engine.
-    """
-    nu, nv = grid
-    u = np.linspace(*curve.domain, nu)
-    v = np.linspace(-1.0, 1.0, nv)
-    uu, vv = np.meshgrid(u, v, indexing="ij")
-    du, dv = u[1] - u[0], v[1] - v[0]
-    wu, wv = np.full(nu, du), np.full(nv, dv)
-    wu[[0, -1]] *= 0.5
-    wv[[0, -1]] *= 0.5
-    return curve.jacobian(uu, vv), du, dv, np.outer(wu, wv)
-
-
-def mixed_derivative(jac: np.ndarray, du: float, dv: float, stencil: str = "central"):
-    """``J_uv`` at every node, shape like ``jac`` (nu, nv, 2, m).
-
-    Boundary nodes (first/last row or column) use the engine's tensor product of
-    second-order one-sided first differences in both cases; interior nodes use
-
-    - ``"central"``: ``(J(u+,v+) - J(u+,v-) - J(u-,v+) + J(u-,v-)) / (4 du dv)``;
-    - ``"paper"``: eq. (21) as printed,
-      ``(J(u+du,v+dv) - J(u-du,v) - J(u,v+dv) + J(u,v-dv)) / (4 du dv)``.
-    """
-    nu, nv = jac.shape[:2]
-    d_u, d_v = difference_matrix(nu, du, 1), difference_matrix(nv, dv, 1)
-    out = np.tensordot(d_u, jac, axes=(1, 0))  # difference along u
-    out = np.moveaxis(np.tensordot(d_v, out, axes=(1, 1)), 0, 1)  # then along v
-    if stencil == "paper":
-        out[1:-1, 1:-1] = (jac[2:, 2:] - jac[:-2, 1:-1] - jac[1:-1, 2:] + jac[1:-1, :-2]) / (
-            4.0 * du * dv
-        )
-    elif stencil != "central":
-        raise ValueError(f"stencil must be 'central' or 'paper', got {stencil!r}")
-    return out
-
-
-def beta12_term(curve: DiskBSpline, grid, beta12: float = 1.0, stencil: str = "central"):
-    """Dense ``sum_nodes w beta12 J_uv^T J_uv`` with the chosen stencil, shape (3N, 3N)."""
-    jac, du, dv, w = jacobian_on_grid(curve, grid)
-    juv = mixed_derivative(jac, du, dv, stencil)
-    x = (juv * np.sqrt(beta12 * w)[:, :, None, None]).reshape(-1, juv.shape[-1])
-    return x.T @ x
-
-
-@dataclass
-class StencilStudy:
-    """The paper's mixed stencil against the correct one, both against the reference.
-
-    Attributes
-    ----------
-    grids, h : as in :class:`AssemblyConvergence`
-    term : dict of str to list of float
-        Relative error of the beta12 term alone, keys ``"central"``, ``"paper"``.
-    full_k : dict of str to list of float
-        Relative error of the whole K (test material) with that beta12 term.
-    orders : dict of str to float
-        Fitted slopes of the full-K errors (negative: divergence).
-    engine_check : float
-        Largest relative difference between the dense central beta12 term and the
-        engine's (same stencil, independent code path).
-    reference : str
-    """
-
-    grids: list
-    h: list
-    term: dict
-    full_k: dict
-    orders: dict
-    engine_check: float
-    reference: str
-
-    def to_markdown(self) -> str:
-        rows = [
-            [
-                f"{nu} x {nv}",
-                self.full_k["paper"][i],
-                self.full_k["central"][i],
-                self.term["paper"][i],
-                self.term["central"][i],
-            ]
-            for i, (nu, nv) in enumerate(self.grids)
-        ]
-        rows.append(
-            [
-                "fitted order",
-                self.orders["paper"],
-                self.orders["central"],
-                fit_order(self.h, self.term["paper"]),
-                fit_order(self.h, self.term["central"]),
-            ]
-        )
-        return "\n".join(
-            [
-                "The beta12 term assembled densely from `curve.jacobian` at the grid nodes "
-                "with the stencil of eq. (21) as printed, and with the central one (both use "
-                "the engine's one-sided differences on the boundary rows/columns and trapezoid "
-                "weights); "
-                f"reference: {self.reference}. Same curve and material as above.",
-                "",
-                md_table(
-                    [
-                        "grid",
-                        "K, printed stencil",
-                        "K, central stencil",
-                        "beta12 term, printed",
-                        "beta12 term, central",
-                    ],
-                    rows,
-                ),
-                "",
-                "Check: the dense central beta12 term equals the engine's to "
-                f"{fmt(self.engine_check)} (relative).",
-                "",
-                "The printed stencil approximates (2 du J_u - dv J_v) / (4 du dv) + J_uv / 4, "
-                "not J_uv: its beta12 term grows like h^-2. With the central stencil the beta12 "
-                "term converges at second order; the whole K converges more slowly only "
-                "because, on this uniform grid, its cubic beta11 term is first order (section "
-                "1).",
-            ]
-        )
-
-    def plot(self, outdir: Path) -> list[Path]:
-        return [
-            loglog(
-                Path(outdir) / "mixed_stencil.png",
-                {
-                    "K, printed stencil (eq. 21)": (self.h, self.full_k["paper"]),
-                    "K, central stencil": (self.h, self.full_k["central"]),
-                },
-                "h = du (relative)",
-                "relative error of K",
-                "Mixed derivative: printed vs central stencil",
-                slopes=(-2, 2),
-            )
-        ]
-
-
-def misprinted_stencil(nus: Sequence[int] = NU_LADDER, use_fem: bool = True) -> StencilStudy:
-    """Assemble K with the printed and the central mixed stencil; errors against the reference.
-
-    Returns
-    -------
-    StencilStudy
-    """
-    ref = Reference(use_fem)
-    curve, material = bent_curve(3), full_material()
-    grids = ladder(nus)
-    h = [1.0 / (nu - 1) for nu, _ in grids]
-    k_ref = ref.matrices(curve, material)["K"]
-    t_ref = ref.matrices(curve, term_material("beta12"))["K"]
-    b12 = float(material.beta12)
-    term = {"central": [], "paper": []}
-    full = {"central": [], "paper": []}
-    check = 0.0
-    for g in grids:
-        k_engine = assemble(curve, material, grid=g).K.toarray()
-        central = beta12_term(curve, g, 1.0, "central")
-        paper = beta12_term(curve, g, 1.0, "paper")
-        engine_term = assemble(curve, term_material("beta12"), grid=g).K.toarray()
-        check = max(check, relative_error(central, engine_term))
-        for name, t in (("central", central), ("paper", paper)):
-            term[name].append(relative_error(t, t_ref))
-            full[name].append(relative_error(k_engine - b12 * engine_term + b12 * t, k_ref))
-    return StencilStudy(
-        grids=grids,
-        h=h,
-        term=term,
-        full_k=full,
-        orders={k: fit_order(h, v) for k, v in full.items()},
-        engine_check=check,
-        reference=ref.name,
     )

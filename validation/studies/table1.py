@@ -1,4 +1,4 @@
-"""Table 1 of the paper, Experiments 1 (free radii) and 2 (constant radii).
+"""Section "table1": Table 1 of the paper, Experiments 1 (free radii) and 2 (constant radii).
 
 The paper does not give the curve of Figure 2; :data:`TABLE1_DISKS` is a horizontal
 7-disk cubic stroke in pixel-like units. The load ``f = [0, -1e5, 0]`` of Table 1 is read as
@@ -28,15 +28,21 @@ from ddbsc import (
 )
 from ddbsc.assembly import default_grid
 
-from .common import fmt, grid_label, lines, md_table
+from ..common import fmt, grid_label, lines, md_table
 
 #: Control disks of the Table 1 runs: x from 0 to 600, y = 0, radii 20-40.
 TABLE1_DISKS = np.column_stack(
     [np.linspace(0.0, 600.0, 7), np.zeros(7), [20.0, 30.0, 40.0, 40.0, 40.0, 30.0, 20.0]]
 )
+
+
 #: Table 1: mu, gamma, alpha, beta.
 TABLE1_MATERIAL = Material(mu=30.0, gamma=10.0, alpha=40.0, beta=10.0)
+
+
 TABLE1_DT = 0.008
+
+
 TABLE1_LOAD = (0.0, -1e5)
 
 

@@ -1,4 +1,5 @@
-"""Study of the Gauss assembly, the engine's default grid (``ddbsc.assembly.default_grid``).
+"""Section "gauss": the Gauss assembly, the engine's default grid
+(``ddbsc.assembly.default_grid``).
 
 ``Grid.gauss(knots, q, nv)`` puts ``q`` Gauss-Legendre points in every knot span along u and
 ``nv`` across ``v in [-1, 1]``, and takes the derivatives of J exactly (second-order jets; see
@@ -40,28 +41,34 @@ from ddbsc.assembly import (
     finite_difference_grid,
 )
 
-from .assembly_study import force_field, n_spans
-from .common import (
+from ..common import (
     bent_curve,
     dense,
     fat_curve,
-    fem_reference_module,
     fmt,
     full_material,
     grid_label,
     md_table,
+    n_spans,
     relative_error,
     semilogy,
 )
+from ..references import fem_reference_module, force_field, sampled_envelope_ratio
 
 #: Gauss points per knot span (and across v) of the study.
 QS = (2, 3, 4, 5, 6, 7)
+
+
 #: ``refine`` of the fine reference (``fem_reference.assemble(..., refine=4, v_elements=None)``,
 #: Gauss order 16, v-elements graded towards the envelope).
 REFERENCE_REFINE = 4
+
+
 #: Errors below this are not used in the fitted rates (the reference's own accuracy is checked
 #: separately and is about 1e-15; this leaves a margin).
 RATE_FLOOR = 1e-13
+
+
 #: Matrices and vector compared.
 KEYS = ("M", "D", "K", "f")
 
@@ -93,18 +100,10 @@ CURVES = {
     "experiment-1 stroke": (experiment1_curve, "the curve of the `experiment-1` scene"),
     "bench strand": (bench_strand, "one strand of `ddbsc bench strands`"),
 }
+
+
 #: Curve degrees of the implementation check (bent disks), plus the fat cubic.
 CHECK_DEGREES = (2, 3, 4, 5)
-
-
-def envelope_ratio(curve: DiskBSpline, samples: int = 65) -> float:
-    """``max |r'(u)| / |c'(u)|`` sampled in every knot span (the envelope needs it below 1)."""
-    breaks = np.unique(curve.knots)
-    t = np.linspace(0.0, 1.0, samples)
-    u = np.clip((breaks[:-1, None] + np.diff(breaks)[:, None] * t).ravel(), *curve.domain)
-    dc = np.asarray(curve.skeleton(u, 1))
-    dr = np.asarray(curve.radius(u, 1))
-    return float(np.max(np.abs(dr) / np.hypot(dc[:, 0], dc[:, 1])))
 
 
 def rule_text() -> str:
@@ -509,7 +508,7 @@ class GaussStudy:
         out = [
             f"Reference: {self.reference}. Material: `{self.material}` (all seven densities "
             "distinct and nonzero) on every curve. Errors are relative: Frobenius for M, D, K, "
-            "2-norm for the force vector of the non-uniform load `assembly_study.force_field`. "
+            "2-norm for the force vector of the non-uniform load `validation.references.force_field`. "
             "The Gauss grid `Grid.gauss(knots, q, nv)` has q points per knot span along u and nv "
             "across v; the default (`default_grid`) has "
             + rule_text()
@@ -629,7 +628,7 @@ def _run_curve(name: str, ref: FineReference, qs: Sequence[int], material: Mater
         degree=curve.degree,
         spans=spans,
         n_disks=curve.n_disks,
-        envelope=envelope_ratio(curve),
+        envelope=sampled_envelope_ratio(curve),
         qs=list(qs),
         points=[spans * q * q for q in qs],
         errors=errors,
