@@ -101,8 +101,13 @@ def test_a_second_run_into_a_held_folder_is_refused_naming_the_holder(scene, tmp
     out = tmp_path / "D"
     first = start("run", scene, "-o", out, "-q")
     wait_for_frames(first, out, 3)
-    second = start("run", "hair", "-o", out, "--steps", "30", "--every", "1", "-q")
-    _, err = second.communicate(timeout=120)
+    # stopped, the first run holds the folder for as long as the second takes to start
+    first.send_signal(signal.SIGSTOP)
+    try:
+        second = start("run", "hair", "-o", out, "--steps", "30", "--every", "1", "-q")
+        _, err = second.communicate(timeout=120)
+    finally:
+        first.send_signal(signal.SIGCONT)
     assert second.returncode == 2, err
     assert err.count("\n") == 1 and err.startswith("ddbsc: error: ")
     assert f"in use by process {first.pid}" in err and "scene.toml" in err
@@ -250,14 +255,31 @@ def test_double_ctrl_c_still_leaves_a_true_summary(scene, tmp_path):
         assert count - 1 <= len(data["frame_steps"]) <= count
 
 
-@pytest.mark.parametrize("delay", [0.3, 0.6, 1.2])
-def test_ctrl_c_during_start_up(delay, tmp_path):
+def wait_for_library(proc, marker: str) -> None:
+    """Return once a file whose path holds ``marker`` is mapped into ``proc``."""
+    deadline = time.monotonic() + 120  # a guard against a hang only
+    while True:
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < deadline, f"{marker} was never loaded"
+        try:
+            with open(f"/proc/{proc.pid}/maps") as fh:
+                if marker in fh.read():
+                    return
+        except FileNotFoundError:  # the process has just ended: poll() says how
+            pass
+        time.sleep(0.001)
+
+
+@pytest.mark.skipif(not Path("/proc/self/maps").exists(), reason="no /proc/PID/maps here")
+@pytest.mark.parametrize("library", ["numpy", "scipy", "llvmlite"])
+def test_ctrl_c_during_start_up(library, tmp_path):
     """Ctrl-C while numpy, scipy and numba load: one line, exit 130, no traceback.
 
-    (In the first tenth of a second or so the interpreter itself is still starting: its
-    site imports are out of ddbsc's reach.)"""
+    The signal comes as the library's first file is mapped into the process (the command
+    loads them after setting its handlers; the interpreter's own start-up, site imports
+    included, is out of ddbsc's reach)."""
     proc = start("run", "experiment-1", "-o", tmp_path / "out", "-q", "--steps", "5000")
-    time.sleep(delay)
+    wait_for_library(proc, f"/{library}/")
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode in (130, -signal.SIGINT), err
@@ -271,14 +293,16 @@ def test_sweep_interrupted_leaves_an_index_that_render_reads(tmp_path):
     # a short variant, then one long enough to be still running when Ctrl-C comes
     sets = "simulation.steps=300,100000"
     proc = start("sweep", path, "--set", sets, "--workers", "1", "-o", out)
-    deadline = time.monotonic() + 120
-    first = out / "steps=300" / "summary.json"
-    while not first.exists() or json.loads(first.read_text())["status"] != "completed":
-        assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
-        time.sleep(0.1)
-    time.sleep(1.5)  # the index is rewritten at most every second
+    # the sweep reports a variant once it has recorded it (the index written after Ctrl-C
+    # holds the variants recorded so far)
+    lines = []
+    while not any(line.startswith("  done    steps=300 ") for line in lines):
+        line = proc.stderr.readline()
+        assert line, (proc.wait(), "".join(lines))
+        lines.append(line)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
+    err = "".join(lines) + err
     assert proc.returncode == 130, err
     assert "Traceback" not in err and not [x for x in err.splitlines() if "rror" in x], err
     runs = json.loads((out / "sweep.json").read_text())["runs"]
@@ -308,7 +332,13 @@ def interrupted(tmp_path_factory):
     return path, folder
 
 
-def resume_with(interrupted, tmp_path, capsys, change, *extra) -> tuple[int, str]:
+def files(folder: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
+
+
+def resume_with(interrupted, tmp_path, capsys, change, *extra) -> tuple[int, str, bool]:
+    """Resume a copy of the interrupted run with its checkpoint changed: the exit code,
+    stderr, and whether the folder was left as it was."""
     path, folder = interrupted
     out = tmp_path / "out"
     shutil.copytree(folder / "out", out)
@@ -316,9 +346,10 @@ def resume_with(interrupted, tmp_path, capsys, change, *extra) -> tuple[int, str
     change(contents, final_state(folder / "other-dt"))
     with open(out / CHECKPOINT, "wb") as fh:
         np.savez(fh, **contents)
+    before = files(out)
     capsys.readouterr()
     code = cli.main(["run", str(path), "-q", "--resume", str(out), *extra])
-    return code, capsys.readouterr().err
+    return code, capsys.readouterr().err, files(out) == before
 
 
 def _edit_p(contents, other):
@@ -352,17 +383,17 @@ def _extra_entry(contents, other):
     ids=["edited-p", "arrays-of-another-dt", "shortened-frames", "batches=1e8"],
 )
 def test_a_tampered_checkpoint_is_refused(change, interrupted, tmp_path, capsys):
-    """Each was resumed with exit 0 and a wrong final state (off by 18 to 4e9), or hung."""
-    start_time = time.perf_counter()
-    code, err = resume_with(interrupted, tmp_path, capsys, change)
+    """Each was resumed with exit 0 and a wrong final state (off by 18 to 4e9), or hung.
+    The refusal comes before any step: the folder is left as it was."""
+    code, err, untouched = resume_with(interrupted, tmp_path, capsys, change)
     assert code == 2 and err.count("\n") == 1, err
     assert "digest does not match" in err, err
-    assert time.perf_counter() - start_time < 10
+    assert untouched
 
 
 def test_an_unknown_entry_is_not_read(interrupted, tmp_path, capsys):
     """Entries a checkpoint does not have are not loaded (nor covered by the digest)."""
-    code, err = resume_with(interrupted, tmp_path, capsys, _extra_entry)
+    code, err, _ = resume_with(interrupted, tmp_path, capsys, _extra_entry)
     assert code == 0, err
 
 
@@ -397,16 +428,16 @@ def test_a_zip_bomb_is_refused_before_it_is_read(interrupted, tmp_path, capsys):
             for _ in range(n // 1_000_000):
                 fh.write(zeros)
     assert bomb.stat().st_size < 100_000
+    before = files(out)
     capsys.readouterr()
     tracemalloc.start()
-    t0 = time.perf_counter()
     code = cli.main(["run", str(path), "-q", "--resume", str(out)])
-    seconds = time.perf_counter() - t0
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     err = capsys.readouterr().err
     assert code == 2 and "declares" in err, err
-    assert peak < 5e6 and seconds < 10, (peak, seconds)
+    assert peak < 5e6, peak
+    assert files(out) == before
 
 
 # -- numba without a writable cache --------------------------------------------------------
