@@ -5,7 +5,6 @@ and the writer process."""
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -459,16 +458,25 @@ def test_a_killed_run_takes_its_writer_along(tmp_path):
         cwd=ROOT,
         stderr=subprocess.PIPE,
     )
-    deadline = time.monotonic() + 60
+    psutil = pytest.importorskip("psutil")
+    deadline = time.monotonic() + 120  # guards against a hang only
     while len(list(tmp_path.glob("frame_*_disks.vtu"))) < 5:
         assert proc.poll() is None and time.monotonic() < deadline
         time.sleep(0.01)
+    writers = psutil.Process(proc.pid).children(recursive=True)
+    assert writers, "no writer process"
     proc.send_signal(signal.SIGKILL)
     proc.communicate()
-    time.sleep(0.3)
-    before = sorted(os.listdir(tmp_path))
-    time.sleep(0.5)
-    assert sorted(os.listdir(tmp_path)) == before  # nobody writes on
+
+    def gone(p) -> bool:  # a zombie writes nothing, whoever reaps it
+        try:
+            return p.status() == psutil.STATUS_ZOMBIE
+        except psutil.NoSuchProcess:
+            return True
+
+    while not all(gone(p) for p in writers):  # nobody writes on
+        assert time.monotonic() < deadline, "the writer outlived its run"
+        time.sleep(0.01)
 
 
 def test_outline_and_skeleton_sampling_follow_the_region_grid():
