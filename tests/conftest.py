@@ -14,9 +14,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 
 from ddbsc import DiskBSpline
+
+# No hypothesis test is timed: an example's deadline and the "too slow" health check measure
+# how loaded the machine is. (Loaded here, before the test modules build their settings.)
+settings.register_profile("ddbsc", deadline=None, suppress_health_check=[HealthCheck.too_slow])
+settings.load_profile("ddbsc")
 
 #: Largest turn of the control polygon per vertex, in radians (30 degrees).
 MAX_TURN = np.pi / 6

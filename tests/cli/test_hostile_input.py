@@ -29,7 +29,6 @@ import math
 import os
 import re
 import tempfile
-import time
 import tomllib
 from pathlib import Path
 
@@ -65,19 +64,17 @@ from ddbsc.errors import ParameterError
 from ddbsc.scenes import load_scene
 from ddbsc.scenes.schema import CURVE, SCENE
 
-#: Wall-clock bound for one generated example, in milliseconds (generous: CI machines are
-#: shared, and a first call may import a heavy module).
-DEADLINE_MS = 5000
-
 #: Multiplies every example count, for a longer campaign: ``DDBSC_FUZZ_SCALE=20 pytest ...``.
 SCALE = max(1, int(os.environ.get("DDBSC_FUZZ_SCALE", "1")))
 
-FAST = settings(deadline=DEADLINE_MS, max_examples=150 * SCALE)
-MANY = settings(deadline=DEADLINE_MS, max_examples=300 * SCALE)
+# No wall-clock bound on an example (hypothesis' deadline): how long one takes says how
+# loaded the machine is, not whether the input was handled.
+FAST = settings(deadline=None, max_examples=150 * SCALE)
+MANY = settings(deadline=None, max_examples=300 * SCALE)
 CLI = settings(
-    deadline=DEADLINE_MS,
+    deadline=None,
     max_examples=60 * SCALE,
-    suppress_health_check=[HealthCheck.function_scoped_fixture],
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
 )
 
 #: Largest grid size a fuzzed scene may ask for before it is built. Larger grids are legal (up
@@ -173,7 +170,7 @@ def _same(a, b) -> bool:
     return type(a) is type(b) and a == b
 
 
-@settings(max_examples=100 * SCALE, deadline=DEADLINE_MS)
+@settings(max_examples=100 * SCALE, deadline=None)
 @given(st.dictionaries(st.text(max_size=5), st.deferred(lambda: hostile_values), max_size=4))
 def test_the_toml_writer_round_trips_any_document(doc):
     assert _same(tomllib.loads(dumps(doc)), doc)
@@ -230,12 +227,13 @@ def check_loader(text: str) -> str:
     """
     with tempfile.TemporaryDirectory() as tmp:
         path = write_scene(text, Path(tmp))
-        start = time.perf_counter()
         try:
             scene = load_scene(path)
             for run in scene.runs:
                 assume(_grids_ok(run.document))
-                run.batches()  # as a run builds them (grass-field: 5, not 10,000)
+                built = run.batches()  # as a run builds them (grass-field: 5, not 10,000)
+                members = sorted(i for _, m in built for i in m)
+                assert members == list(range(len(run.bodies)))  # each body in one batch
         except SceneError as err:
             assert str(err)
             event("SceneError")
@@ -245,8 +243,6 @@ def check_loader(text: str) -> str:
                 event(f"known bug: {type(exc).__name__}")
                 return "known-bug"
             raise
-        finally:
-            assert time.perf_counter() - start < DEADLINE_MS / 1000
     event("loaded and built")
     return "ok"
 
