@@ -39,6 +39,8 @@ class Outcome:
     maxrss_mb: float
     timed_out: bool
     root: Path = field(repr=False)
+    #: Top-level packages the command imported (the server had not).
+    imported: list[str] = field(default_factory=list)
 
     def describe(self) -> str:
         return (
@@ -81,9 +83,11 @@ class Server:
         unset: tuple[str, ...] = (),
         timeout: float = TIMEOUT_S,
         memory: int = MEMORY,
-        signal_after: tuple[float, int] | None = None,
+        signal_when: tuple[str, int] | None = None,
     ) -> Outcome:
-        """Run ``ddbsc argv`` in a fresh folder ``ROOT/work`` (``setup(work)`` prepares it)."""
+        """Run ``ddbsc argv`` in a fresh folder ``ROOT/work`` (``setup(work)`` prepares it).
+
+        ``signal_when=(PATH, SIGNUM)`` sends SIGNUM once ``work/PATH`` exists."""
         self.count += 1
         root = self.folder / f"case{self.count:04d}"
         work = root / "work"
@@ -95,15 +99,18 @@ class Server:
             "cwd": str(work),
             "stdout": str(root / "stdout"),
             "stderr": str(root / "stderr"),
+            "imported": str(self.folder / f"case{self.count:04d}.imported.json"),
             "timeout": timeout,
             "memory": memory,
             "env": env or {},
             "unset": list(unset),
-            "signal": list(signal_after) if signal_after else None,
+            "signal": list(signal_when) if signal_when else None,
         }
         self.proc.stdin.write(json.dumps(request) + "\n")
         self.proc.stdin.flush()
         answer = json.loads(self.proc.stdout.readline())
+        imported = Path(request["imported"])
+        answer["imported"] = json.loads(imported.read_text()) if imported.exists() else []
         with open(self.folder / "cases.jsonl", "a") as log:  # for a campaign's figures
             log.write(json.dumps({"argv": request["argv"]} | answer) + "\n")
         return Outcome(
@@ -115,6 +122,7 @@ class Server:
             maxrss_mb=answer["maxrss_kb"] / 1024,
             timed_out=answer["timed_out"],
             root=root,
+            imported=answer["imported"],
         )
 
     def close(self) -> None:

@@ -13,10 +13,12 @@ request it forks a child that, like the ``ddbsc`` console script, calls
 
 The answer holds the exit code (or the signal), the seconds taken and the child's peak
 resident memory (``wait4``). Forking a warmed process makes a case cost what the command
-costs, not an interpreter start (about 1.5 s here).
+costs, not an interpreter start (about 1.5 s here): the child writes the top-level packages
+it had to import to the request's ``imported`` file.
 
-Request: ``{"argv": [...], "cwd": DIR, "stdout": FILE, "stderr": FILE, "timeout": S,
-"memory": BYTES, "env": {...}, "signal": [DELAY_S, SIGNUM] or null}``.
+Request: ``{"argv": [...], "cwd": DIR, "stdout": FILE, "stderr": FILE, "imported": FILE,
+"timeout": S, "memory": BYTES, "env": {...}, "signal": [PATH, SIGNUM] or null}``: with
+``signal``, SIGNUM is sent to the child once PATH (relative to DIR) exists.
 """
 
 from __future__ import annotations
@@ -47,6 +49,7 @@ def warm_up(folder: str) -> None:
 def child(request: dict) -> None:
     """The forked child: bounds, redirections, then the command (never returns)."""
     code = 1
+    loaded = set(sys.modules)
     try:
         os.chdir(request["cwd"])
         memory = int(request["memory"])
@@ -73,6 +76,9 @@ def child(request: dict) -> None:
         try:
             sys.stdout.flush()
             sys.stderr.flush()
+            imported = {name.partition(".")[0] for name in set(sys.modules) - loaded}
+            with open(request["imported"], "w") as fh:
+                json.dump(sorted(imported), fh)
         finally:
             os._exit(code if isinstance(code, int) else 1)
 
@@ -90,7 +96,7 @@ def serve_one(request: dict) -> dict:
         if done:
             break
         now = time.monotonic()
-        if pending and now - start >= pending[0]:
+        if pending and os.path.exists(os.path.join(request["cwd"], pending[0])):
             os.kill(pid, pending[1])
             pending = None
         if now > deadline:

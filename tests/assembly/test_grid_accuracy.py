@@ -14,7 +14,6 @@ raises the rule (about eight); a batch checks at most two of its strands.
 from __future__ import annotations
 
 import json
-import time
 import warnings
 
 import numpy as np
@@ -25,6 +24,7 @@ from ddbsc.assembly import (
     GRID_TOLERANCE,
     Grid,
     default_grid,
+    defaults,
     envelope_ratio,
     grid_accuracy,
     span_turning,
@@ -131,34 +131,53 @@ def test_a_warning_names_the_error_reached_and_the_ratio_where_the_cap_stops_it(
     assert grid.accuracy.error_v > grid.accuracy.error_u
 
 
-def test_a_batch_checks_its_most_demanding_strands_only_and_cheaply():
+def count_assemblies(monkeypatch) -> list:
+    """The plans the accuracy check assembles K of, from now on."""
+    plans = []
+    real = defaults.Assembly
+
+    def counting(plan, *args, **kwargs):
+        plans.append(plan)
+        return real(plan, *args, **kwargs)
+
+    monkeypatch.setattr(defaults, "Assembly", counting)
+    return plans
+
+
+def test_a_batch_checks_its_most_demanding_strands_only_and_cheaply(monkeypatch):
     x = np.arange(8.0)
     strands = [
         DiskBSpline(np.column_stack([x, 0.1 * k * x**1.2, 0.05 + 0.01 * (k % 3) * x]))
         for k in range(40)
     ]
     ratios = [envelope_ratio(c) for c in strands]
-    default_grid(strands[:2])  # the kernels loaded
-    start = time.perf_counter()
+    plans = count_assemblies(monkeypatch)
     grid = default_grid(strands)
-    seconds = time.perf_counter() - start
     turning = int(np.argmax([span_turning(c) for c in strands]))
     assert set(grid.accuracy.strands) == {int(np.argmax(ratios)), turning}  # widest, most turning
     assert 1 <= len(grid.accuracy.strands) <= 2
     assert grid.accuracy.ratio == max(ratios) and grid.accuracy.met
-    assert grid.accuracy.seconds < 0.5 and seconds < 2.0  # measured: about 0.02 s, 0.1 s
+    # the 40 strands cost what the batch of the checked ones alone does: the same
+    # assemblies (measured: 9), each of one strand
+    assembled = len(plans)
+    plans.clear()
+    alone = default_grid([strands[i] for i in grid.accuracy.strands])
+    assert alone.rule == grid.rule and len(plans) == assembled <= 12
+    assert all(plan.strands == 1 for plan in plans)
     # the strand that was not checked is within the tolerance too
     assert grid_accuracy(strands[20], grid) <= 10 * GRID_TOLERANCE
 
 
-def test_the_check_costs_a_few_assemblies():
+def test_the_check_costs_a_few_assemblies(monkeypatch):
     curve = CURVES["thin"]
-    quiet_default(curve)  # the kernels loaded
-    met, raised = [], []
-    for _ in range(3):
-        met.append(quiet_default(curve, tolerance=1e-4).accuracy.seconds)
-        raised.append(quiet_default(curve).accuracy.seconds)
-    assert min(met) < 0.05 and min(raised) < 0.2  # measured: 4-5 ms, 12-18 ms
+    plans = count_assemblies(monkeypatch)
+    met = quiet_default(curve, tolerance=1e-4)
+    assert met.rule == met.accuracy.heuristic and len(plans) == 2  # the rule and its double
+    plans.clear()
+    raised = quiet_default(curve)
+    assert raised.rule != raised.accuracy.heuristic and len(plans) <= 8  # measured: 7
+    assert all(plan.strands == 1 for plan in plans)
+    assert met.accuracy.seconds >= 0 and raised.accuracy.seconds >= 0
 
 
 def test_the_simulation_exposes_the_accuracy_and_estimates_it_again():

@@ -21,7 +21,6 @@ from __future__ import annotations
 import json
 import os
 import signal
-import time
 from pathlib import Path
 
 import numpy as np
@@ -281,12 +280,19 @@ def test_regressions(case, server, run_folder):
         setup = edit_summary(run_folder, summary_without("kinetic"))
     escape = Path("/tmp/ddbsc-escape-test")
     before = escape.exists()
-    outcome = server.run(argv, setup=setup)
+    prepared = {}
+
+    def prepare(work: Path) -> None:
+        if setup is not None:
+            setup(work)
+        prepared.update(tree(work))
+
+    outcome = server.run(argv, setup=prepare)
     assert_promise(outcome)
     assert outcome.code == expected, outcome.describe()
     assert escape.exists() == before
-    if expected == 2 and case != "warnings-before-the-error":
-        assert outcome.seconds < 15, outcome.describe()  # refused before the work, not after
+    if expected == 2:  # refused before the work, not after: nothing was written
+        assert tree(outcome.root / "work") == prepared, outcome.describe()
     if case == "warnings-before-the-error":
         assert "Warning" not in outcome.err, outcome.err
     if case.startswith("scene-name") or case == "nul-in-scene-name":
@@ -508,7 +514,7 @@ def test_cases_are_bounded(server):
     slow = server.run(
         ["run", "hair", "-q", "-o", "out", "--steps", "100000", "--every", "1000"], timeout=1.0
     )
-    assert slow.timed_out and slow.seconds < 5
+    assert slow.timed_out and slow.code == -signal.SIGKILL and slow.seconds >= 1.0
     hungry = server.run(
         ["run", "scene.toml", "-q", "-o", "out", "--steps", "1"],
         setup=scene(TINY.replace("steps = 4", "steps = 4\ngrid = [4001, 201]")),
@@ -524,7 +530,8 @@ def test_sigterm_and_sigint_in_a_case(server):
     """SIGTERM ends like Ctrl-C with 143, SIGINT with 130; both keep a true summary."""
     argv = ["run", "hair", "-q", "-o", "out", "--steps", "20000", "--every", "100"]
     for signum, code in ((signal.SIGTERM, 143), (signal.SIGINT, 130)):
-        outcome = server.run(argv, signal_after=(1.5, signum))
+        # once the second frame is written, the first is in the collections
+        outcome = server.run(argv, signal_when=("out/frame_0001_region.vtu", signum))
         assert_promise(outcome, {code})
         summary = json.loads((outcome.root / "work" / "out" / "summary.json").read_text())
         assert summary["status"] == "interrupted", summary["status"]
@@ -557,10 +564,11 @@ def test_every_builtin_scene_is_within_the_limits():
         load_scene(name)
 
 
-def test_timing_of_the_corpus(server):
-    """The harness costs what the command costs: a refused input takes well under a second."""
-    start = time.perf_counter()
-    outcome = server.run(["run", "no-such-scene"])
-    assert_promise(outcome, {2})
-    assert time.perf_counter() - start < 5
+def test_the_corpus_pays_no_start_up(server):
+    """The harness costs what the command costs: a case runs in a fork of the warmed server,
+    and imports neither the engine nor its libraries again."""
+    outcome = server.run(["run", "experiment-1", "-q", "-o", "out", "--steps", "1"])
+    assert_promise(outcome, {0})
+    heavy = {"ddbsc", "numpy", "scipy", "numba", "llvmlite", "meshio"}
+    assert not heavy & set(outcome.imported), outcome.imported
     assert np.isfinite(outcome.seconds)
