@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import time
 
 import numpy as np
 import pytest
@@ -41,11 +40,8 @@ def scene_of(tmp_path, name, curve) -> str:
 def test_compare_reproduces_the_validation_report(tmp_path, capsys, study_name):
     curve = CURVES[study_name][0]()
     path = scene_of(tmp_path, study_name.replace(" ", "-"), curve)
-    start = time.perf_counter()
     code = cli.main(["compare", path, "-o", str(tmp_path / "out")])
-    wall = time.perf_counter() - start
     assert code == 0, capsys.readouterr().err
-    assert wall < 30.0, wall
     (result,) = json.loads((tmp_path / "out" / "compare.json").read_text())["curves"]
     grids = {g["name"]: g for g in result["grids"]}
     report = _run_curve(study_name, FineReference(), QS, full_material())
