@@ -291,8 +291,9 @@ def test_regressions(case, server, run_folder):
     assert_promise(outcome)
     assert outcome.code == expected, outcome.describe()
     assert escape.exists() == before
-    if expected == 2:  # refused before the work, not after: nothing was written
-        assert tree(outcome.root / "work") == prepared, outcome.describe()
+    if expected == 2:  # refused before the work, not after: nothing written but a lock
+        after = {k: v for k, v in tree(outcome.root / "work").items() if ".ddbsc.lock" not in k}
+        assert after == prepared, outcome.describe()
     if case == "warnings-before-the-error":
         assert "Warning" not in outcome.err, outcome.err
     if case.startswith("scene-name") or case == "nul-in-scene-name":
