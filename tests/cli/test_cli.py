@@ -321,7 +321,10 @@ def test_real_sigint_leaves_a_valid_collection(tmp_path):
     import time
 
     out_dir = tmp_path / "out"
+    # 3000 steps: still running when the signal comes after three frames, however slow the
+    # machine running the test is
     cmd = [sys.executable, "-m", "ddbsc", "run", "hair", "-o", str(out_dir), "--every", "1"]
+    cmd += ["--steps", "3000"]
     # A suite run in a background job without job control inherits an ignored SIGINT, which
     # Python (and ddbsc) then leave ignored: give the child the default handling.
     proc = subprocess.Popen(
@@ -330,11 +333,10 @@ def test_real_sigint_leaves_a_valid_collection(tmp_path):
         text=True,
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        pvd = out_dir / "region.pvd"
-        if pvd.is_file() and len(read_pvd(pvd)) >= 3:
-            break
+    deadline = time.monotonic() + 120  # guards against a hang only
+    pvd = out_dir / "region.pvd"
+    while not (pvd.is_file() and len(read_pvd(pvd)) >= 3):
+        assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
         time.sleep(0.05)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
