@@ -508,7 +508,8 @@ class GaussStudy:
         out = [
             f"Reference: {self.reference}. Material: `{self.material}` (all seven densities "
             "distinct and nonzero) on every curve. Errors are relative: Frobenius for M, D, K, "
-            "2-norm for the force vector of the non-uniform load `validation.references.force_field`. "
+            "2-norm for the force vector of the non-uniform load "
+            "`validation.references.force_field`. "
             "The Gauss grid `Grid.gauss(knots, q, nv)` has q points per knot span along u and nv "
             "across v; the default (`default_grid`) has "
             + rule_text()
