@@ -98,9 +98,9 @@ def main(argv: list[str] | None = None) -> int:
     argv : list of str, optional
         Arguments without the program name; default ``sys.argv[1:]``.
     """
-    with _signals(), warnings.catch_warnings(record=True) as caught:
+    with _signals() as signals, warnings.catch_warnings(record=True) as caught:
         try:
-            code = _main(argv)
+            code = _main(argv, signals)
         except KeyboardInterrupt as err:  # e.g. while the engine was still being imported
             terminated = isinstance(err, Terminated)
             print("\nterminated" if terminated else "\ninterrupted", file=sys.stderr)
@@ -132,7 +132,22 @@ def _joined(argv: list[str]) -> list[str]:
     return out
 
 
-def _main(argv: list[str] | None) -> int:
+def _load_engine(signals: _signals | None) -> None:
+    """Import the numerical libraries (numpy, scipy, numba) under the signal handlers, then
+    raise an interrupt that came while they loaded and was lost in them (:meth:`_signals.check`)."""
+    try:
+        import scipy  # noqa: F401  (numba imports scipy inside a try that swallows errors)
+
+        from .. import jit  # noqa: F401  (numba)
+    except ImportError:  # an interrupt turned into an import error is an interrupt
+        if signals is not None:
+            signals.check()
+        raise
+    if signals is not None:
+        signals.check()
+
+
+def _main(argv: list[str] | None, signals: _signals | None = None) -> int:
     parser = build_parser()
     argv = _joined(list(sys.argv[1:] if argv is None else argv))
     try:
@@ -143,6 +158,7 @@ def _main(argv: list[str] | None) -> int:
         return int(exc.code or 0)
     configure_logging(log_level(args))
     try:
+        _load_engine(signals)
         return commands()[args.command].run(args)
     except DDBSCError as err:  # SceneError included: bad input, one line
         error(str(err))
@@ -187,9 +203,22 @@ class _signals:
             if self.fired:
                 return
             self.fired = True
+            self.pending = kind
             raise kind()
 
         return handle
+
+    def check(self) -> None:
+        """Raise again an interrupt that library code swallowed.
+
+        The handler raises in whatever Python code runs when the signal comes; during an
+        import that can be a callback of a C extension's initialisation, and C code that
+        clears the error it sees there (a failed attribute lookup with a fallback) drops
+        the interrupt without a trace. Called once the engine's libraries are loaded.
+        """
+        kind, self.pending = getattr(self, "pending", None), None
+        if kind is not None:
+            raise kind()
 
     def __exit__(self, *exc):
         for sig, handler in self.previous.items():

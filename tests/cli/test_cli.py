@@ -383,3 +383,20 @@ def test_a_number_list_after_its_option_is_joined_to_it():
         ["run", "s", "--set", "title=--view", "-1"],
     ):
         assert _joined(argv) == argv
+
+
+def test_an_interrupt_swallowed_by_library_code_is_raised_again():
+    """C code that clears the error it sees (during an import) can drop the interrupt the
+    handler raised; the command raises it again once the engine's libraries are loaded."""
+    import os
+    import signal
+
+    with cli._signals() as signals:
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+        except KeyboardInterrupt:
+            pass  # what a library that swallows errors does
+        os.kill(os.getpid(), signal.SIGINT)  # a second signal is dropped, as documented
+        with pytest.raises(KeyboardInterrupt):
+            signals.check()
+        signals.check()  # raised once only
