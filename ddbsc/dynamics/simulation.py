@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import numbers
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -22,32 +21,23 @@ from ..assembly import (
     held_radius_grid,
 )
 from ..batched import BatchedReduction, BlockDiagonal, inner
-from ..errors import CheckpointError, ConstraintError, ParameterError, SimulationError
+from ..errors import ConstraintError, ParameterError, SimulationError
 from ..geometry.curve import DiskBSpline
 from ..geometry.validity import StateCheck
 from ..material import Material
 from .alpha import AlphaParameters
+from .checkpoint import checkpoint_of, restore
 from .constraints import Constraint, reduce, reduce_like, stack
 from .forces import StrandCurves, load_tangent, total_force
 from .integrators import INERTIA, MASS, SCHEMES, Matrices, solve, velocity_estimate
 from .monitor import Monitor, Watch
 from .rest import rest_curves
 from .schemes import scheme_for
-from .schemes.alpha import NewtonFailure, driven_rates
-
-HINT = "try a smaller dt, the implicit scheme, or ConstantRadii()"
+from .schemes.alpha import driven_rates
+from .substeps import HINT, advance, automatic_dt
 
 #: Largest time step: beyond it dt**2 overflows (no simulation has a use for it).
 MAX_DT = 1e150
-
-#: ``dt="auto"`` and ``tolerance``: the finest substep is the step / 2**MAX_HALVINGS.
-MAX_HALVINGS = 6
-
-#: What one substep of a refined step changes; saved before it, put back if it is rejected.
-_STEP_STATE = (
-    "_p", "_p_prev", "_p_prev2", "_a", "_q", "_asm", "_f", "_tangent", "_prev_matrices",
-    "_reaction", "state", "newton_iterations", "dt", "_history_dt",
-)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -452,7 +442,7 @@ class Simulation:
             raise ParameterError(f"velocity must be {p.size} finite numbers, got shape {v.shape}")
         v = self.reduction.expand_velocity(self.reduction.project_velocity(v))
         if self._auto:
-            self.dt = self._automatic_dt(p, float(t0))
+            self.dt = automatic_dt(self, p, float(t0))
         self._start(p, v, float(t0))
         self.substeps = self.rejected = 0
         self._substep = self.dt  # the substep size a refined run continues with
@@ -591,65 +581,6 @@ class Simulation:
             f"simulation failed at step {step} (t = {t:.6g}): {what}; {hint}", step=step, time=t
         )
 
-    def _omega_range(self, p: np.ndarray, t: float) -> tuple[float | None, float]:
-        """The slowest positive and the fastest angular frequency of the scheme's
-        linearisation at ``p``: the generalized eigenvalues of the reduced stiffness and
-        mass (the paper's K, or the tangent with a rest shape)."""
-        import scipy.linalg as sla
-
-        asm, f = self._forces(Assembly(self.plan, p), p, t)
-        mats = self._matrices(asm, f)
-        red = self.step_reduction
-        K, M = red.reduce_matrix(mats.K), red.reduce_matrix(mats.M)
-        if isinstance(K, BlockDiagonal):
-            pairs = zip(K.blocks, M.blocks, strict=True)
-        else:
-            if K.shape[0] > 3000:  # the extremes only
-                from scipy.sparse.linalg import eigsh
-
-                top = eigsh(sp.csc_array(K), k=1, M=sp.csc_array(M), which="LA")[0]
-                return None, float(np.sqrt(max(top[0], 0.0)))
-            pairs = [(K.toarray(), M.toarray())]
-        lam = np.concatenate([sla.eigvals(k, m).real for k, m in pairs])
-        top = float(lam.max())
-        positive = lam[lam > 1e-12 * top] if top > 0 else lam[:0]
-        slow = float(np.sqrt(positive.min())) if positive.size else None
-        return slow, float(np.sqrt(max(top, 0.0)))
-
-    def _automatic_dt(self, p: np.ndarray, t: float) -> float:
-        """The step of ``dt="auto"`` (see the class docstring)."""
-        slow, fast = self._omega_range(p, t)
-        if self.scheme == "explicit":
-            if fast <= 0:
-                raise ParameterError("dt='auto': the system has no stiffness to bound the step")
-            return 1.0 / fast  # half the stability limit 2 / omega_max
-        if slow is None:
-            raise ParameterError(
-                "dt='auto': no mode with a positive frequency to resolve (the system has no "
-                "stiffness): give dt"
-            )
-        return 2 * np.pi / slow / 100.0
-
-    def _advice(self) -> str:
-        """What to do about a step the monitor rejected."""
-        if self.scheme == "explicit":
-            try:
-                fast = self._omega_range(self._p, self.state.time)[1]
-            except (ArithmeticError, ValueError, np.linalg.LinAlgError, SimulationError):
-                fast = 0.0
-            if fast > 0:
-                return (
-                    f"omega_max dt = {fast * self.dt:.3g} (the explicit scheme is stable below "
-                    f"2): use dt <= {1.0 / fast:.3g}, scheme='alpha', or dt='auto'"
-                )
-        if self._alpha is not None and self._alpha.rho_inf > 0.8:
-            # rho_inf near 1 keeps an unresolved fast mode, which can create energy
-            return (
-                f"try dt = {self.dt / 4:.3g}, rho_inf = 0.8 (it damps what dt does not "
-                "resolve), dt='auto' or a tolerance"
-            )
-        return f"try dt = {self.dt / 4:.3g}, dt='auto' or a tolerance"
-
     def _check(self, p: np.ndarray, step: int, t: float) -> None:
         problem = self.validity.problem(p)
         if problem is not None:
@@ -665,130 +596,7 @@ class Simulation:
             If the new state is not finite, a radius reaches zero, the region is lost, the
             system is singular or the arithmetic overflows; the state stays the last good one.
         """
-        if self.tolerance is None and not self._auto:
-            if self._alpha is None:
-                return self._step_monitored()
-            saved = self._save()
-            try:
-                return self._step_monitored()
-            except NewtonFailure:  # beyond Newton at this dt: the step in halves
-                self._load(saved)
-                self._substep = self.dt / 2
-                return self._step_refined()
-        return self._step_refined()
-
-    def _save(self) -> dict:
-        saved = {k: getattr(self, k, None) for k in _STEP_STATE}
-        if self._watch is not None:
-            saved["_watch"] = self._watch.state()
-        return saved
-
-    def _load(self, saved: dict) -> None:
-        for k, v in saved.items():
-            if k == "_watch":
-                self._watch.load(v)
-            else:
-                setattr(self, k, v)
-
-    def _step_once(self) -> State:
-        try:
-            return self._scheme.step(self)
-        except (OverflowError, FloatingPointError, ZeroDivisionError) as exc:
-            s = self.state
-            raise self._fail(s.step + 1, s.time + self.dt, f"arithmetic overflow ({exc})") from None
-
-    def _step_monitored(self, advise: bool = True) -> State:
-        """One step checked by the monitor. ``advise``: name a stable dt in the error (an
-        eigenvalue problem; not for a substep that will be retried anyway)."""
-        if self._watch is None:
-            return self._step_once()
-        saved = self._save()
-        state = self._step_once()
-        problem = self._watch.problem(state)
-        if problem is not None:
-            self._load(saved)
-            raise self._fail(state.step, state.time, problem, self._advice() if advise else HINT)
-        return state
-
-    def _step_refined(self) -> State:
-        """One step of ``dt`` in substeps (``tolerance``, ``dt="auto"``; class docstring)."""
-        nominal, start = self.dt, self._save()
-        step, t = self.state.step + 1, self.state.time + nominal
-        finest = nominal / 2**MAX_HALVINGS
-        limit = np.inf if self.tolerance is None else self.tolerance
-        done, h, streak = 0.0, min(self._substep, nominal), 0
-        try:
-            while True:
-                # h is the proposed substep; the last piece may be shorter (not proposed on)
-                piece = nominal - done if nominal - done < h * (1 + 1e-9) else h
-                self._resize(piece)
-                saved = self._save()
-                try:
-                    self._step_monitored(advise=piece <= finest * (1 + 1e-9))  # the last try
-                    failed, error = False, self._local_error(saved)
-                except SimulationError:
-                    if piece <= finest * (1 + 1e-9):
-                        raise
-                    failed, error = True, np.inf
-                if failed or (error > limit and piece > finest * (1 + 1e-9)):
-                    self._load(saved)
-                    self.rejected += 1
-                    h, streak = piece / 2, 0
-                    continue
-                self.substeps += 1
-                streak += 1
-                done += piece
-                # the local error goes as h^3: doubling costs 8x; after a few calm substeps
-                # only (a step the monitor refused would be refused again at once)
-                if error < limit / 8 and streak >= 4:
-                    h, streak = min(2 * h, nominal), 0
-                if done >= nominal * (1 - 1e-12):
-                    break
-        except SimulationError as exc:
-            self._load(start)
-            detail = str(exc).split("): ", 1)[-1]
-            raise SimulationError(
-                f"simulation failed at step {step} (t = {t:.6g}) in substeps down to dt/"
-                f"{2**MAX_HALVINGS}: {detail}",
-                step=step,
-                time=t,
-            ) from None
-        self._substep, self.dt = h, nominal
-        self.state = dataclasses.replace(self.state, step=step, time=t)
-        return self.state
-
-    def _local_error(self, saved: dict) -> float:
-        """The local error estimate of the substep just taken, relative to the extent (0
-        without a tolerance)."""
-        if self.tolerance is None:
-            return 0.0
-        if self._alpha is not None:
-            beta = self._alpha.beta
-            d = self.dt**2 * abs(beta - 1.0 / 6.0) * (self._a - saved["_a"])
-        else:  # the third difference of the positions: the scheme's own truncation
-            d = self._p - 3 * self._p_prev + 3 * self._p_prev2 - saved["_p_prev2"]
-        red = self.step_reduction
-        for cols, _ in red.driven:  # prescribed: their motion is the path's, not an error
-            d[cols] = 0.0
-        return float(np.abs(d).max()) / self.extent
-
-    def _resize(self, h: float) -> None:
-        """Make ``h`` the step: the paper's schemes rebuild their history ``p(t - h)``,
-        ``p(t - 2 h)`` from the state's velocity and acceleration (alpha keeps p, v, a)."""
-        if h == self._history_dt:
-            self.dt = h
-            return
-        if self._alpha is None:
-            old, p, v = self._history_dt, self._p, self.state.velocity
-            a = (p - 2 * self._p_prev + self._p_prev2) / old**2
-            self._p_prev = p - h * v + 0.5 * h**2 * a
-            self._p_prev2 = p - 2 * h * v + 2 * h**2 * a
-            red = self.step_reduction
-            t = self.state.time
-            for cols, values in red.driven:
-                self._p_prev[cols], self._p_prev2[cols] = values(t - h), values(t - 2 * h)
-            self._prev_matrices = None  # M(t - dt) of mass="extrapolate": not at t - h
-        self.dt = self._history_dt = h
+        return advance(self)
 
     def _finish_step(
         self, step: int, t: float, p_new: np.ndarray, now: Matrices, reaction=None
@@ -875,24 +683,7 @@ class Simulation:
         the same scene; matrices are re-assembled from the saved coordinates, which is
         deterministic, so a resumed run equals an uninterrupted one to round-off.
         """
-        s = self.state
-        out = {
-            "p": self._p.copy(),
-            "p_prev": self._p_prev.copy(),
-            "p_prev2": self._p_prev2.copy(),
-            "velocity": s.velocity.copy(),
-            "scalars": np.array([s.step, s.time, s.dissipated, s.work], dtype=float),
-        }
-        if self._alpha is not None:
-            out["acceleration"] = self._a.copy()
-            out["linearisation"] = self._q.copy()
-            if self.reduction.driven:
-                out["reaction"] = self._reaction.copy()
-        if self._watch is not None:
-            out["monitor"] = self._watch.state()
-        if self.tolerance is not None or self._auto:
-            out["substep"] = np.array([self._substep, self._history_dt])
-        return out
+        return checkpoint_of(self)
 
     def restore(self, checkpoint) -> State:
         """Continue from a :meth:`checkpoint`; returns the restored state.
@@ -903,70 +694,7 @@ class Simulation:
             If ``checkpoint`` is not a checkpoint of a simulation of this size, or holds
             non-finite values, a negative or fractional step, or an impossible curve.
         """
-        try:
-            p, p_prev, p_prev2, v = (
-                np.array(checkpoint[k], dtype=float) for k in ("p", "p_prev", "p_prev2", "velocity")
-            )
-            scalars = np.asarray(checkpoint["scalars"], dtype=float)
-            if scalars.shape != (4,):
-                raise ValueError(f"scalars have shape {scalars.shape}, expected (4,)")
-            step, t, dissipated, work = scalars
-        except (KeyError, TypeError, ValueError) as exc:
-            raise CheckpointError(f"not a ddbsc checkpoint: {exc}") from None
-        if any(a.shape != self._p.shape for a in (p, p_prev, p_prev2, v)):
-            raise CheckpointError(
-                f"checkpoint is for {p.size // 3} disks, this simulation has {self._p.size // 3}"
-            )
-        if not all(np.all(np.isfinite(a)) for a in (p, p_prev, p_prev2, v, scalars)):
-            raise CheckpointError("checkpoint holds non-finite values")
-        if step < 0 or not float(step).is_integer():
-            raise CheckpointError(f"checkpoint step must be a whole number >= 0, got {step}")
-        problem = self.validity.problem(p)
-        if problem is not None:
-            raise CheckpointError(f"checkpoint holds an impossible curve: {problem}")
-        q = p
-        if self._alpha is not None:
-            try:
-                keys = ("acceleration", "linearisation")
-                keys += ("reaction",) * bool(self.reduction.driven)
-                a, q, *reaction = (np.array(checkpoint[k], dtype=float) for k in keys)
-            except (KeyError, TypeError, ValueError) as exc:
-                raise CheckpointError(f"not a checkpoint of the alpha scheme: {exc}") from None
-            arrays = (a, q, *reaction)
-            if any(x.shape != self._p.shape or not np.all(np.isfinite(x)) for x in arrays):
-                raise CheckpointError(
-                    "checkpoint acceleration, linearisation point or reaction has the wrong "
-                    "shape or is not finite"
-                )
-            if reaction:
-                self._reaction = reaction[0]
-            problem = self.validity.problem(q)
-            if problem is not None:
-                raise CheckpointError(f"checkpoint holds an impossible curve: {problem}")
-            self._a = a
-        if self.mass == "extrapolate":
-            self._asm, f_prev = self._assemble(p_prev, t - self.dt)
-            self._prev_matrices = self._matrices(self._asm, f_prev)
-        self._asm, self._f = self._assemble(q, t)
-        self._q, self._p, self._p_prev, self._p_prev2 = q, p, p_prev, p_prev2
-        self.state = self._make_state(int(step), float(t), p, v, float(dissipated), float(work))
-        for key, size in (("monitor", 3), ("substep", 2)):
-            if key not in checkpoint:
-                continue
-            values = np.asarray(checkpoint[key], dtype=float)
-            if values.shape != (size,) or not np.all(np.isfinite(values)):
-                raise CheckpointError(f"checkpoint {key} must be {size} finite numbers")
-            if key == "monitor" and self._watch is not None:
-                self._watch.load(values)
-            elif key == "substep" and (self.tolerance is not None or self._auto):
-                # the last piece of a step can exceed the proposed substep by round-off
-                within = 0 < values[1] <= values[0] * (1 + 1e-9)
-                if not (0 < values[0] <= self.dt * (1 + 1e-12) and within):
-                    raise CheckpointError("checkpoint substep sizes are not within the step")
-                self._substep, self._history_dt = float(values[0]), float(values[1])
-        if self._watch is not None and "monitor" not in checkpoint:
-            self._watch = self._new_watch(self._p)
-        return self.state
+        return restore(self, checkpoint)
 
     def run(
         self, n_steps: int, callback: Callable[[State], object] | None = None
