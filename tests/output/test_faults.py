@@ -217,7 +217,8 @@ def test_signals_at_random_moments(scene, tmp_path, reference):
         # -SIGINT/-SIGTERM: the signal came before the interpreter could handle it
         assert proc.returncode in (0, -signum, 130, 143, -9), what
         assert "Traceback" not in err, what
-        assert sorted(p.name for p in cwd.iterdir()) in (["scene.toml"], ["out", "scene.toml"])
+        left = sorted(p.name for p in cwd.iterdir())
+        assert left in (["scene.toml"], ["out", "scene.toml"]), (what, left)
         out = cwd / "out"
         if (out / "region.pvd").exists():
             assert_complete(out)
