@@ -189,12 +189,16 @@ class Claim:
         ``measure(result) -> float or None``; None when the claim could not be measured in
         this run (e.g. without :mod:`fem_reference`).
     bound : Bound
+    timing : bool
+        A wall-clock measurement on a shared machine, whose load moves it: its verdict is
+        reported, but does not count in :func:`validate`'s failures (a warning instead).
     """
 
     text: str
     quantity: str
     measure: Callable
     bound: Bound
+    timing: bool = False
 
     def evaluate(self, result) -> tuple[float | None, str]:
         """``(value, verdict)``, the verdict ``"pass"``, ``"FAIL"`` or ``"not run"``."""
@@ -817,6 +821,7 @@ SECTIONS = (
                 "largest ratio of the fastest blocks",
                 lambda s: s.cost_ratio,
                 Bound(high=3.0),
+                timing=True,
             ),
         ),
         "The generalized-alpha scheme is second order against an independent integration of "
@@ -930,6 +935,8 @@ def summary(results: dict) -> list[str]:
     skipped = [r for r in rows if r[4] == "not run"]
     head = f"{len(rows)} claims tested: {len(rows) - len(failed) - len(skipped)} pass"
     head += f", {len(failed)} fail" if failed else ""
+    slow = [r for r in failed if r[2].timing]
+    head += f" ({len(slow)} of them timings, which the machine's load moves)" if slow else ""
     head += (
         f", {len(skipped)} not run (fem_reference or PyElastica missing, or not in a quick run)"
         if skipped
@@ -1038,10 +1045,13 @@ class Outcome:
         The written ``report.md``.
     failed : tuple of str
         Numbers (``"12.3"``) of the claims that fail in this run; empty when all hold.
+    slow : tuple of str
+        Numbers of the timing claims (:attr:`Claim.timing`) that fail in this run.
     """
 
     path: Path
     failed: tuple[str, ...]
+    slow: tuple[str, ...] = ()
 
 
 def validate(outdir: str | Path = "results/validation", quick: bool = False) -> Outcome:
@@ -1062,8 +1072,9 @@ def validate(outdir: str | Path = "results/validation", quick: bool = False) -> 
     t0 = time.perf_counter()
     results = run_studies(quick)
     path = write_report(results, Path(outdir), quick, time.perf_counter() - t0)
-    failed = tuple(number for _, number, _, _, verdict in verdicts(results) if verdict == "FAIL")
-    return Outcome(path, failed)
+    rows = [(n, claim) for _, n, claim, _, verdict in verdicts(results) if verdict == "FAIL"]
+    failed = tuple(number for number, claim in rows if not claim.timing)
+    return Outcome(path, failed, tuple(number for number, claim in rows if claim.timing))
 
 
 def main(outdir: str | Path = "results/validation", quick: bool = False) -> Path:
@@ -1078,6 +1089,8 @@ def _cli(argv=None) -> int:
     args = parser.parse_args(argv)
     outcome = validate(args.output, quick=args.quick)
     print(outcome.path)
+    if outcome.slow:
+        print(f"timings that fail (machine load?): {', '.join(outcome.slow)}", file=sys.stderr)
     if outcome.failed:
         print(f"claims that fail: {', '.join(outcome.failed)}", file=sys.stderr)
         return 1

@@ -11,7 +11,7 @@ import tempfile
 from pathlib import Path
 
 from .checkout import find_suite, load_suite_module, suite_roots
-from .common import EXIT_FAILED, EXIT_OK, EXIT_USAGE, error
+from .common import EXIT_FAILED, EXIT_OK, EXIT_USAGE, error, warning
 
 HELP = "run the validation studies and write the report"
 
@@ -58,6 +58,11 @@ def run(args: argparse.Namespace) -> int:
     if hasattr(report, "validate"):
         outcome = report.validate(args.output, quick=args.quick)
         print(f"wrote {outcome.path}")
+        for number in getattr(outcome, "slow", ()):
+            warning(
+                f"timing claim {number} of the report fails: a wall-clock ratio on this "
+                "machine, which its other load moves (not counted as a failure)"
+            )
         if outcome.failed:
             error(
                 f"{len(outcome.failed)} claims of the report fail ({', '.join(outcome.failed)}): "

@@ -253,7 +253,13 @@ def test_validate_exits_1_when_a_claim_fails(capsys, monkeypatch, tmp_path):
     fake = types.ModuleType("validation.report")
     fake.__spec__ = importlib.machinery.ModuleSpec("validation.report", None)
     fake.main = lambda *a, **k: pytest.fail("validate() is preferred to main()")
-    outcomes = iter([Outcome(tmp_path / "report.md", ("12.3", "15.5")), Outcome(tmp_path, ())])
+    outcomes = iter(
+        [
+            Outcome(tmp_path / "report.md", ("12.3", "15.5")),
+            Outcome(tmp_path, ()),
+            Outcome(tmp_path, (), slow=("15.6",)),
+        ]
+    )
     fake.validate = lambda outdir, quick=False: next(outcomes)
     monkeypatch.setitem(sys.modules, "validation.report", fake)
     code, out, err = run(capsys, "validate", "-o", str(tmp_path))
@@ -262,6 +268,8 @@ def test_validate_exits_1_when_a_claim_fails(capsys, monkeypatch, tmp_path):
     assert len(err.strip().splitlines()) == 1
     code, _, err = run(capsys, "validate", "-o", str(tmp_path))
     assert code == 0 and err == ""
+    code, _, err = run(capsys, "validate", "-o", str(tmp_path))  # a timing: a warning only
+    assert code == 0 and err.startswith("ddbsc: warning: timing claim 15.6 of the report fails")
 
 
 def test_render_of_a_missing_folder_exits_2(capsys, tmp_path):
