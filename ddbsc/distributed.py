@@ -39,16 +39,16 @@ import math
 import time
 from collections.abc import Callable
 from pathlib import Path
-from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
 from .errors import CheckpointError, DDBSCError, SceneError
+from .output.layout import CHECKPOINT, CHUNKS, ENERGIES, chunk_dir, clean_chunked, frame_files
+from .output.reader import listed_frames as chunk_frames
+from .output.reader import read_folder_totals, read_summary
 
 log = logging.getLogger(__name__)
 
-PIECES = "pieces"
-INDEX = "chunks.json"
 INDEX_FORMAT = 1
 #: Default chunk: strands of one task (about 0.1 s a step for 8-disk strands here).
 DEFAULT_CHUNK = 2048
@@ -100,11 +100,6 @@ def partition(run, chunk: int) -> list[list[int]]:
     return out
 
 
-def chunk_dir(index: int) -> str:
-    """The folder of chunk ``index`` inside the output folder."""
-    return f"{PIECES}/chunk-{index:04d}"
-
-
 # -- one task -------------------------------------------------------------------------------
 def run_chunk(
     source: str,
@@ -151,31 +146,13 @@ def run_chunk(
     return record
 
 
-def _read_summary(folder: Path) -> dict | None:
-    try:
-        summary = json.loads((folder / "summary.json").read_text())
-    except (OSError, ValueError):
-        return None
-    return summary if isinstance(summary, dict) else None
-
-
-def _read_totals(folder: Path) -> dict | None:
-    """The summed columns of a chunk's ``energies.csv`` (None if it has none)."""
-    from .output.energies import FILE, read_totals
-
-    try:
-        return read_totals(folder / FILE)
-    except (OSError, ValueError):
-        return None
-
-
 def steps_done(folder: Path) -> int:
     """The last step a chunk's folder has recorded: its summary's ``final`` step, or the
     last row of its ``energies.csv`` (0 for neither)."""
-    final = (_read_summary(folder) or {}).get("final")
+    final = (read_summary(folder) or {}).get("final")
     if isinstance(final, dict) and isinstance(final.get("step"), int):
         return final["step"]
-    totals = _read_totals(folder)
+    totals = read_folder_totals(folder)
     return int(totals["step"][-1]) if totals is not None and len(totals["step"]) else 0
 
 
@@ -268,7 +245,7 @@ def run_chunks(
 
 
 def _scene_digest(run, chunk: int) -> str:
-    from .scenes.runner import scene_hash
+    from .output.checkpoint import scene_hash
 
     return f"{scene_hash(run)}:{chunk}"
 
@@ -276,28 +253,24 @@ def _scene_digest(run, chunk: int) -> str:
 def _run_chunks(
     scene, run, outdir, source, overrides, chunk, scheduler, n_workers, resume, client, report
 ):
-    from .scenes.runner import CHECKPOINT, _clean
-
     start = time.perf_counter()
     chunks = partition(run, chunk)
     digest = _scene_digest(run, chunk)
     if resume:
         try:
-            index = json.loads((outdir / INDEX).read_text())
+            index = json.loads((outdir / CHUNKS).read_text())
         except (OSError, ValueError):
             raise CheckpointError(
-                f"{outdir}: no readable {INDEX}: not the output folder of a run in chunks "
+                f"{outdir}: no readable {CHUNKS}: not the output folder of a run in chunks "
                 "(resume it without --chunk and --scheduler)"
             ) from None
         if index.get("digest") != digest or [c.get("members") for c in index["chunks"]] != chunks:
             raise CheckpointError(
-                f"{outdir / INDEX}: written for another scene, other options or another "
+                f"{outdir / CHUNKS}: written for another scene, other options or another "
                 "--chunk; resume with the same scene, options and --chunk"
             )
     else:
-        _clean(outdir)
-        for name in _owned_collections(outdir):
-            name.unlink(missing_ok=True)
+        clean_chunked(outdir)
     names = [b.name for b in run.bodies]
     records = [
         {
@@ -313,7 +286,7 @@ def _run_chunks(
     todo = []
     for rec in records:
         folder = outdir / rec["dir"]
-        done = _read_summary(folder) if resume else None
+        done = read_summary(folder) if resume else None
         if done and done.get("status") == "completed":
             rec["status"] = "completed"
             continue
@@ -359,12 +332,12 @@ def _run_chunks(
 
 
 def _on_dask(todo, args, scheduler, n_workers, client, threads, finished) -> None:
-    from .sweep import _client
+    from .sweep import dask_client
 
     own = client is None
     cluster = None
     if own:
-        client, cluster = _client(scheduler, max(1, n_workers), True)
+        client, cluster = dask_client(scheduler, max(1, n_workers), True)
     try:
         from dask.distributed import as_completed
 
@@ -393,25 +366,12 @@ def _on_dask(todo, args, scheduler, n_workers, client, threads, finished) -> Non
                 cluster.close()
 
 
-def _owned_collections(outdir: Path):
-    from .output.energies import FILE as ENERGIES_FILE
-    from .output.export import COLLECTION, SERIES
-
-    for path in outdir.glob("frame_*_*.vtm"):
-        if path.stem.rsplit("_", 1)[-1] in SERIES:
-            yield path
-    for series in SERIES:
-        yield outdir / f"{series}.pvd"
-    yield outdir / COLLECTION
-    yield outdir / ENERGIES_FILE
-
-
 def write_index(outdir: Path, scene, digest: str, chunk: int, records: list[dict]) -> None:
     """Write ``chunks.json``: the chunks, their curves, folders and status."""
     from .output.export import write_json
 
     write_json(
-        outdir / INDEX,
+        outdir / CHUNKS,
         {
             "format": INDEX_FORMAT,
             "scene": scene.name,
@@ -423,35 +383,6 @@ def write_index(outdir: Path, scene, digest: str, chunk: int, records: list[dict
     )
 
 
-def chunk_frames(folder: Path) -> list[dict]:
-    """The completed frames of a chunk's folder, as its ``.pvd`` collections list them
-    (frame ``k`` is complete once every series lists it), with their steps from its
-    ``energies.csv``."""
-    from .output.export import SERIES, read_pvd
-
-    lists = {}
-    for series in SERIES:
-        try:
-            lists[series] = read_pvd(folder / f"{series}.pvd")
-        except (OSError, ValueError, SyntaxError):  # none yet (ParseError is a SyntaxError)
-            return []
-    count = min(len(v) for v in lists.values())
-    totals = _read_totals(folder)
-    steps = {}
-    if totals is not None:
-        pairs = zip(totals["frame"], totals["step"], strict=True)
-        steps = {int(f): int(k) for f, k in pairs if f >= 0}
-    return [
-        {
-            "index": k,
-            "step": steps.get(k),
-            "time": lists["region"][k][0],
-            "files": {series: lists[series][k][1] for series in SERIES},
-        }
-        for k in range(count)
-    ]
-
-
 def write_collections(outdir: Path, records: list[dict]) -> list[dict]:
     """Write every frame of every series as a ``.vtm`` over the chunks' pieces, and the
     collections of them (``{series}.pvd`` and ``run.pvd``); return the frame records.
@@ -459,8 +390,8 @@ def write_collections(outdir: Path, records: list[dict]) -> list[dict]:
     Frame k lists the chunks that wrote frame k (a failed chunk stops early); a frame no
     chunk wrote is not listed.
     """
-    from .output.export import SERIES, write_text
     from .output.export import write_collections as write_pvds
+    from .output.export import write_multiblock
 
     pieces = [(rec, chunk_frames(outdir / rec["dir"])) for rec in records]
     count = max((len(frames) for _, frames in pieces), default=0)
@@ -470,21 +401,13 @@ def write_collections(outdir: Path, records: list[dict]) -> list[dict]:
         if not having:
             continue
         first = having[0][1]
-        files = {}
-        for series in SERIES:
-            name = f"frame_{k:04d}_{series}.vtm"
-            blocks = "\n".join(
-                f"    <DataSet index={quoteattr(str(i))} name={quoteattr(Path(rec['dir']).name)} "
-                f"file={quoteattr(rec['dir'] + '/' + frame['files'][series])}/>"
-                for i, (rec, frame) in enumerate(having)
-            )
-            write_text(
-                outdir / name,
-                '<?xml version="1.0"?>\n'
-                '<VTKFile type="vtkMultiBlockDataSet" version="1.0" byte_order="LittleEndian">\n'
-                f"  <vtkMultiBlockDataSet>\n{blocks}\n  </vtkMultiBlockDataSet>\n</VTKFile>\n",
-            )
-            files[series] = name
+        files = frame_files(k, ".vtm")
+        for series, name in files.items():
+            blocks = [
+                (Path(rec["dir"]).name, rec["dir"] + "/" + frame["files"][series])
+                for rec, frame in having
+            ]
+            write_multiblock(outdir / name, blocks)
         frames.append({"index": k, "step": first["step"], "time": first["time"], "files": files})
     write_pvds(outdir, frames)
     return frames
@@ -497,10 +420,10 @@ def sum_energies(outdir: Path, records: list[dict], frames: list[dict]) -> dict:
     The per-curve columns stay in each chunk's own ``energies.csv``. ``frame`` marks the
     steps of the frames listed in the collections.
     """
-    from .output.energies import FILE, TOTALS, format_row
+    from .output.energies import TOTALS, format_row
     from .output.export import atomic_write
 
-    tables = [_read_totals(outdir / rec["dir"]) for rec in records]
+    tables = [read_folder_totals(outdir / rec["dir"]) for rec in records]
     common = min((0 if t is None else len(t["step"]) for t in tables), default=0)
     out = {"step": np.zeros(0, np.int64), "time": np.zeros(0), "frame": np.zeros(0, np.int64)}
     out |= {key: np.zeros(0) for key in TOTALS}
@@ -528,20 +451,20 @@ def sum_energies(outdir: Path, records: list[dict], frames: list[dict]) -> dict:
                     )
                 )
 
-    atomic_write(outdir / FILE, write)
+    atomic_write(outdir / ENERGIES, write)
     return out
 
 
 def _finish(outdir, scene, run, digest, chunk, records, start) -> dict:
     """Write the collections, the index, ``energies.csv`` and the summary over the chunks."""
-    from .output.energies import FILE as ENERGIES_FILE
-    from .output.export import COLLECTION, SERIES, write_json
-    from .scenes.runner import SUMMARY_FORMAT, _colors
+    from .output.export import write_json
+    from .output.layout import SUMMARY
+    from .output.summary import FINAL_ENERGIES, frames_entry, summary_document
 
     frames = write_collections(outdir, records)
     write_index(outdir, scene, digest, chunk, records)
     energies = sum_energies(outdir, records, frames)
-    summaries = [_read_summary(outdir / rec["dir"]) or {} for rec in records]
+    summaries = [read_summary(outdir / rec["dir"]) or {} for rec in records]
     failed = [r for r in records if r["status"] not in ("completed", "pending")]
     status = "completed"
     if any(r["status"] == "interrupted" for r in records):
@@ -554,54 +477,26 @@ def _finish(outdir, scene, run, digest, chunk, records, start) -> dict:
     )
     final = {}
     if len(energies["step"]):
-        keys = ("kinetic", "potential", "dissipated", "work", "total")
         final = {"step": int(energies["step"][-1]), "time": float(energies["time"][-1])}
-        final |= {key: float(energies[key][-1]) for key in keys}
+        final |= {key: float(energies[key][-1]) for key in FINAL_ENERGIES}
     steps = [s.get("timings", {}).get("steps_s") or 0.0 for s in summaries]
-    summary = {
-        "format": SUMMARY_FORMAT,
-        "scene": scene.name,
-        "description": scene.description,
-        "source": str(scene.source),
-        "status": status,
-        "message": message,
-        "chunk": chunk,
-        "chunks": [
-            {k: r.get(k) for k in ("index", "dir", "status", "error", "wall_s")}
-            | {"curves": len(r["curves"]), "steps_done": steps_done(outdir / r["dir"])}
-            for r in records
-        ],
-        "parameters": {
-            "dt": run.dt,
-            "steps": run.steps,
-            "every": run.every,
-            "scheme": run.scheme,
-            "inertia": run.inertia,
-            "mass": run.mass,
-        },
-        "curves": [b.name for b in run.bodies],
-        "colors": _colors(run),
-        "files": {
-            "energies": ENERGIES_FILE,
-            "collection": COLLECTION,
-            "series": {s: f"{s}.pvd" for s in SERIES},
-            "chunks": INDEX,
-        },
-        "energy_note": "sums over all chunks (the steps every chunk has); total = kinetic + "
-        "potential; every step in energies.csv (per curve: each chunk's energies.csv)",
-        "final": final,
-        "frames": {
-            "count": len(frames),
-            "every": run.every,
-            "last_step": frames[-1]["step"] if frames else None,
-            "last_time": frames[-1]["time"] if frames else None,
-        },
-        "timings": {
-            "wall_s": time.perf_counter() - start,
-            "chunk_steps_s": steps,
-        },
-    }
-    write_json(outdir / "summary.json", summary)
+    chunks = [
+        {k: r.get(k) for k in ("index", "dir", "status", "error", "wall_s")}
+        | {"curves": len(r["curves"]), "steps_done": steps_done(outdir / r["dir"])}
+        for r in records
+    ]
+    last = (frames[-1]["step"], frames[-1]["time"]) if frames else None
+    summary = summary_document(
+        scene,
+        run,
+        status=status,
+        message=message,
+        chunks=(chunk, chunks),
+        final=final,
+        frames=frames_entry(run.every, len(frames), last),
+        timings={"wall_s": time.perf_counter() - start, "chunk_steps_s": steps},
+    )
+    write_json(outdir / SUMMARY, summary)
     return summary
 
 

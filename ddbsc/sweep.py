@@ -38,6 +38,7 @@ import numpy as np
 from . import limits
 from .errors import DDBSCError, SceneError
 from .output.folder import FolderLock, safe_component
+from .output.layout import SUMMARY, SWEEP, run_label
 
 #: Columns of the comparison table after the swept parameters.
 COLUMNS = (
@@ -124,12 +125,6 @@ def parse_sets(items: list[str], single: bool = False) -> dict[str, list]:
     return out
 
 
-def _fmt(value) -> str:
-    if isinstance(value, float) and value.is_integer():
-        return str(int(value))
-    return str(value)
-
-
 def variants(sets: dict[str, list]) -> list[tuple[str, dict]]:
     """Every combination of the swept values as ``(label, {key: value})``, in order.
 
@@ -152,8 +147,8 @@ def iter_variants(sets: dict[str, list]) -> Iterator[tuple[str, dict]]:
     names = [k if last.count(s) > 1 else s for k, s in zip(keys, last, strict=True)]
     seen = set()
     for combo in itertools.product(*(sets[k] for k in keys)):
-        text = ",".join(f"{n}={_fmt(v)}" for n, v in zip(names, combo, strict=True)) or "base"
-        label = safe_component(re.sub(r"[^A-Za-z0-9_.,=+-]", "_", text), "base")
+        text = run_label(zip(names, combo, strict=True)) or "base"
+        label = safe_component(text, "base")
         base, i = label, 1
         while label in seen:  # values that differ only in unsafe characters
             i += 1
@@ -217,9 +212,9 @@ def _disks(folder: Path, which: int):
     """Centres (n, 2) and radii (n,) of the disks in frame ``which`` of a run folder."""
     import meshio
 
-    from .output.export import read_pvd
+    from .output.reader import read_collection
 
-    entries = read_pvd(folder / "disks.pvd")
+    entries = read_collection(folder, "disks")
     mesh = meshio.read(folder / entries[which][1], file_format="vtu")
     radii = np.asarray(mesh.point_data["radius"], dtype=float)  # one vertex per disk
     return mesh.points[:, :2], radii, len(radii)
@@ -269,7 +264,7 @@ def run_variant(source: str, label: str, values: dict, outdir: str, base: dict |
         record["error"] = (
             str(err) if isinstance(err, DDBSCError) else f"{type(err).__name__}: {err}"
         )
-        summary_path = out / "summary.json"
+        summary_path = out / SUMMARY
         if summary_path.is_file():  # a failed simulation wrote what it had
             import json
 
@@ -290,7 +285,15 @@ def run_variant(source: str, label: str, values: dict, outdir: str, base: dict |
 
 
 # -- the sweep ------------------------------------------------------------------------------
-def _client(scheduler: str | None, n_workers: int, processes: bool):
+def dask_client(scheduler: str | None, n_workers: int, processes: bool):
+    """A Dask client of the scheduler at ``scheduler``, or of a new ``LocalCluster`` of
+    ``n_workers`` single-threaded workers; returns (client, cluster or None).
+
+    Raises
+    ------
+    DDBSCError
+        If dask.distributed is missing or the scheduler cannot be reached.
+    """
     try:
         from dask.distributed import Client, LocalCluster
     except ImportError:
@@ -385,7 +388,7 @@ def _sweep(source, sets, outdir, scheduler, n_workers, processes, base, client, 
     own = client is None
     cluster = None
     if own:
-        client, cluster = _client(scheduler, n_workers, processes)
+        client, cluster = dask_client(scheduler, n_workers, processes)
     try:
         from dask.distributed import as_completed
 
@@ -449,7 +452,7 @@ def write_index(source, sets: dict[str, list], todo, records: dict[str, dict], o
     ]
     done = [records[label] for label, _ in todo if label in records]
     write_json(
-        outdir / "sweep.json",
+        outdir / SWEEP,
         {"scene": str(source), "keys": list(sets), "runs": runs, "records": done},
     )
 
@@ -480,7 +483,7 @@ def write_outputs(source, sets: dict[str, list], records: list[dict], outdir: Pa
     from .output.export import write_json, write_text
 
     header, rows = table(sets, records)
-    paths = {"json": outdir / "sweep.json", "csv": outdir / "sweep.csv", "md": outdir / "sweep.md"}
+    paths = {"json": outdir / SWEEP, "csv": outdir / "sweep.csv", "md": outdir / "sweep.md"}
     write_json(
         paths["json"],
         {
@@ -534,14 +537,16 @@ def final_frames(records: list[dict], outdir: Path, path: Path, columns: int = 4
         import matplotlib.pyplot as plt
     except ImportError:
         return None
-    from .output.export import SERIES, atomic_write, read_pvd
-    from .output.render import BACKGROUND, draw_frame, read_frame
+    from .output.export import atomic_write
+    from .output.layout import SERIES
+    from .output.reader import read_collection, read_frame
+    from .output.render import BACKGROUND, draw_frame
 
     panels = []
     for r in records:
         folder = outdir / r["dir"]
         try:
-            last = {s: read_pvd(folder / f"{s}.pvd")[-1] for s in SERIES}
+            last = {s: read_collection(folder, s)[-1] for s in SERIES}
             frame = {s: read_frame(folder / f) for s, (_, f) in last.items()}
         except Exception:  # no frame written: no panel
             continue

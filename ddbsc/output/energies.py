@@ -29,8 +29,9 @@ from pathlib import Path
 import numpy as np
 
 from .fields import Sampler, coefficient_array, coefficients, integrate
+from .layout import ENERGIES
 
-FILE = "energies.csv"
+FILE = ENERGIES
 #: The sums over all curves, in column order after ``step, time, frame``.
 TOTALS = ("kinetic", "potential", "dissipated", "work", "total", "tension", "rigidity")
 #: The per-curve quantities, in column order for each curve.

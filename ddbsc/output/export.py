@@ -22,8 +22,9 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from .fields import region_velocity
-from .meshes import OUTLINE_SAMPLES, REGION_GRID, SERIES, SKELETON_SAMPLES
-from .vtk import VTUFormat
+from .layout import COLLECTION, SERIES, frame_files, series_collection
+from .meshes import OUTLINE_SAMPLES, REGION_GRID, SKELETON_SAMPLES
+from .vtk import VTUFormat, multiblock
 
 __all__ = [
     "COLLECTION",
@@ -43,6 +44,7 @@ __all__ = [
     "svg_outline",
     "write_json",
     "write_mesh",
+    "write_multiblock",
     "write_collections",
     "write_pvd",
     "write_text",
@@ -186,6 +188,12 @@ def read_pvd(path: str | os.PathLike) -> list[tuple[float, str]]:
     return [(float(d.get("timestep")), d.get("file")) for d in root.iter("DataSet")]
 
 
+def write_multiblock(path: str | os.PathLike, blocks: Sequence[tuple[str, str]]) -> Path:
+    """Atomically write a ``.vtm`` multiblock of other files: (name, file) per block, the
+    files relative to its folder (:func:`ddbsc.output.vtk.multiblock`)."""
+    return write_text(path, multiblock(blocks))
+
+
 # -- geometry as meshes -----------------------------------------------------------------------
 def _geometry(curves, materials=None, grid=REGION_GRID):
     from .meshes import FrameGeometry
@@ -249,15 +257,6 @@ def disks_frame(curves, velocities=None):
 
 
 # -- time series ----------------------------------------------------------------------------
-#: The collection of every series, as parts of each time step.
-COLLECTION = "run.pvd"
-
-
-def frame_files(index: int) -> dict[str, str]:
-    """File names of frame ``index``, by series."""
-    return {series: f"frame_{index:04d}_{series}.vtu" for series in SERIES}
-
-
 def write_collections(outdir: Path, frames: Sequence[dict]) -> None:
     """Write ``{series}.pvd`` and ``run.pvd`` listing ``frames`` (records with time, files).
 
@@ -267,7 +266,8 @@ def write_collections(outdir: Path, frames: Sequence[dict]) -> None:
     entries = [(f["time"], f["files"][s], k) for f in frames for k, s in enumerate(SERIES)]
     write_pvd(outdir / COLLECTION, entries)
     for series in (*SERIES[1:], SERIES[0]):
-        write_pvd(outdir / f"{series}.pvd", [(f["time"], f["files"][series]) for f in frames])
+        entries = [(f["time"], f["files"][series]) for f in frames]
+        write_pvd(outdir / series_collection(series), entries)
 
 
 class FrameWriter:

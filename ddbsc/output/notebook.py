@@ -109,12 +109,12 @@ class RunFolder:
 
     Raises
     ------
-    ddbsc.output.render.RenderError
+    ddbsc.output.render.RenderError (:mod:`ddbsc.output.reader`)
         If the folder is not a readable run folder.
     """
 
     def __init__(self, path: str | os.PathLike):
-        from .render import load_run
+        from .reader import load_run
 
         self.path = Path(path)
         self._run = load_run(self.path)

@@ -214,3 +214,28 @@ class VTUFormat:
             bytes(b) if isinstance(b, bytes) else memoryview(b).tobytes()
             for b in self.buffers(piece)
         )
+
+
+def multiblock(blocks) -> str:
+    """The text of a ``.vtm`` file: a ``vtkMultiBlockDataSet`` of other VTK files.
+
+    Parameters
+    ----------
+    blocks : sequence of (str, str)
+        Name and file (relative to the ``.vtm``'s folder) of each block, in order; block
+        ``i`` gets index ``i``.
+
+    Returns
+    -------
+    str
+        The XML (written atomically by :func:`ddbsc.output.export.write_multiblock`).
+    """
+    lines = "\n".join(
+        f"    <DataSet index={quoteattr(str(i))} name={quoteattr(name)} file={quoteattr(file)}/>"
+        for i, (name, file) in enumerate(blocks)
+    )
+    return (
+        '<?xml version="1.0"?>\n'
+        '<VTKFile type="vtkMultiBlockDataSet" version="1.0" byte_order="LittleEndian">\n'
+        f"  <vtkMultiBlockDataSet>\n{lines}\n  </vtkMultiBlockDataSet>\n</VTKFile>\n"
+    )

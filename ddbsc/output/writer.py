@@ -27,7 +27,6 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import os
-import re
 import signal
 import sys
 import threading
@@ -38,11 +37,14 @@ from pathlib import Path
 
 import numpy as np
 
+from .checkpoint import write_checkpoint
 from .energies import FILE as ENERGIES_FILE
 from .energies import CurveEnergies, columns, format_row
-from .export import FrameWriter, atomic_write, write_json
+from .export import FrameWriter, write_json
 from .fields import warm_kernels
+from .layout import SUMMARY
 from .meshes import FrameGeometry
+from .summary import with_frames
 
 #: Frames handed to a writer process and not yet written, at most: then the stepping waits.
 MAX_PENDING = 8
@@ -165,12 +167,7 @@ class RunWriter:
         """Write a checkpoint (``np.savez`` of ``arrays``) after the rows and frames so far."""
         start = time.perf_counter()
         self._csv.flush()
-
-        def write(tmp):
-            with open(tmp, "wb") as fh:
-                np.savez(fh, **arrays)
-
-        atomic_write(path, write)
+        write_checkpoint(path, arrays)
         self.busy += time.perf_counter() - start
 
     def summary(self, data: dict) -> None:
@@ -187,11 +184,9 @@ class RunWriter:
             last_time=last and last["time"],
         )
         if data.get("status") == "interrupted":  # "interrupted after 3 frames", "terminated ..."
-            data["message"] = re.sub(
-                r"after \d+ frames", f"after {len(self.frames)} frames", data.get("message", "")
-            )
+            data["message"] = with_frames(data.get("message", ""), len(self.frames))
         data["timings"] = dict(data.get("timings", {}), writer_busy_s=self.busy)
-        write_json(self.outdir / "summary.json", data)
+        write_json(self.outdir / SUMMARY, data)
 
     def close(self) -> float:
         """Write the collections, close ``energies.csv``; returns the writer's busy seconds."""

@@ -27,6 +27,7 @@ from ..dynamics import forces as _forces  # noqa: F401
 from ..errors import DDBSCError, SceneError
 from ..geometry.curve import DiskBSpline
 from ..material import Material
+from ..output.layout import run_label
 from .gridspec import GridSpec, parse_grid
 from .schema import SCENE, SchemaError, join, quote, validate
 
@@ -476,14 +477,7 @@ def _distinct_labels(runs: list) -> None:
 
 
 def _run_label(values: dict) -> str:
-    text = ",".join(f"{k.split('.')[-1]}={_fmt(v)}" for k, v in values.items())
-    return re.sub(r"[^A-Za-z0-9_.,=+-]", "_", text)
-
-
-def _fmt(value) -> str:
-    if isinstance(value, float) and value.is_integer():
-        return str(int(value))
-    return str(value)
+    return run_label((k.split(".")[-1], v) for k, v in values.items())
 
 
 def _build_body(doc: dict, spec: dict, path: str, label: str, where: str) -> Body:

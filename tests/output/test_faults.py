@@ -27,7 +27,7 @@ from test_resume import SCENE, assert_complete, final_state, frames_listed
 
 from ddbsc import cli
 from ddbsc.output.folder import FolderLock
-from ddbsc.scenes.runner import CHECKPOINT
+from ddbsc.output.layout import CHECKPOINT
 
 ROOT = Path(__file__).resolve().parents[2]
 SCALE = max(1, int(os.environ.get("DDBSC_FUZZ_SCALE", "1")))

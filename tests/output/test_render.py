@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from ddbsc import DiskBSpline, cli
-from ddbsc.output import render
+from ddbsc.output import reader, render
 from ddbsc.output.export import FrameWriter, write_json
+from ddbsc.output.render import draw
 
 pytest.importorskip("matplotlib")
 iio = pytest.importorskip("imageio.v3")
@@ -301,7 +302,7 @@ def test_frames_read_by_vtk_are_what_meshio_reads(tmp_path):
     files = sorted(tmp_path.glob("frame_0000_*.vtu"))
     assert len(files) == 4
     for path in files:
-        fast, plain = render._read_with_vtk(path), meshio.read(path)
+        fast, plain = reader._read_with_vtk(path), meshio.read(path)
         assert fast is not None, path.name
         np.testing.assert_array_equal(fast.points, plain.points)
         assert [c.type for c in fast.cells] == [c.type for c in plain.cells], path.name
@@ -316,14 +317,14 @@ def test_frames_read_by_vtk_are_what_meshio_reads(tmp_path):
                                               np.concatenate([np.ravel(v) for v in y[key]])
                                               if data == "cell_data" else y[key])  # fmt: skip
     (tmp_path / "broken.vtu").write_text("<VTKFile")
-    assert render._read_with_vtk(tmp_path / "broken.vtu") is None  # meshio names the fault
+    assert reader._read_with_vtk(tmp_path / "broken.vtu") is None  # meshio names the fault
 
 
 def test_points_grouped_by_curve_as_one_mask_per_curve_would():
     rng = np.random.default_rng(3)
     curve = rng.integers(0, 7, 500)
     points = rng.random((500, 2))
-    grouped = render._by_curve(points, curve)
+    grouped = draw._by_curve(points, curve)
     assert [c for c, _ in grouped] == sorted(set(curve.tolist()))
     for c, pts in grouped:
         np.testing.assert_array_equal(pts, points[curve == c])

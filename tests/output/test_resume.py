@@ -19,8 +19,8 @@ from ddbsc import cli
 from ddbsc.errors import CheckpointError
 from ddbsc.output.energies import read_energies
 from ddbsc.output.export import SERIES, read_pvd
+from ddbsc.output.layout import CHECKPOINT
 from ddbsc.scenes import load_scene, run_scene
-from ddbsc.scenes.runner import CHECKPOINT
 
 ROOT = Path(__file__).resolve().parents[2]
 
