@@ -1,15 +1,8 @@
 """Run a loaded scene: step every body in lockstep, write frames, energies and a summary.
 
-Output of one run (``outdir``)::
-
-    frame_0000_region.vtu ... frame_0000_disks.vtu   one file per series and saved frame
-    run.pvd                                          ParaView collection of every series
-    region.pvd outline.pvd skeleton.pvd disks.pvd    ParaView collections, one per series
-    energies.csv                                     energies, one row per step
-    summary.json                                     parameters, final energies, timings
-    checkpoint.npz                                   state at the last saved frame (resume)
-
-(:mod:`ddbsc.output.layout` names them, :mod:`ddbsc.output.meshes` describes the meshes
+Output of one run (``outdir``): frames of each series, their ParaView collections,
+``energies.csv``, ``summary.json`` and ``checkpoint.npz`` (:mod:`ddbsc.output.layout` names
+them and lists the folder, :mod:`ddbsc.output.meshes` describes the meshes
 and their fields, :mod:`ddbsc.output.energies` the columns of ``energies.csv``,
 :mod:`ddbsc.output.checkpoint` the checkpoint, :mod:`ddbsc.output.summary` the summary.)
 :class:`RunSession` steps the run and hands its output over; the files are written by
