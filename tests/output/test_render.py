@@ -79,7 +79,7 @@ def test_fallback_to_matplotlib_with_a_warning(tmp_path, monkeypatch):
     def no_opengl(*args, **kwargs):
         raise RuntimeError("no OpenGL context")
 
-    monkeypatch.setattr(render, "_draw_pyvista", no_opengl)
+    monkeypatch.setattr(render, "draw_pyvista", no_opengl)
     folder = fake_run(tmp_path)
     with pytest.warns(RuntimeWarning, match="matplotlib instead"):
         render.render(folder)
@@ -87,7 +87,7 @@ def test_fallback_to_matplotlib_with_a_warning(tmp_path, monkeypatch):
 
 
 def test_render_command_reports_the_fallback(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(render, "_draw_pyvista", lambda *a: (_ for _ in ()).throw(OSError("no GL")))
+    monkeypatch.setattr(render, "draw_pyvista", lambda *a: (_ for _ in ()).throw(OSError("no GL")))
     assert cli.main(["render", str(fake_run(tmp_path))]) == 0
     err = capsys.readouterr().err
     assert err.startswith("ddbsc: warning: pyvista cannot render here (OSError: no GL)")

@@ -147,13 +147,13 @@ def test_simulation_failure_is_reported_with_its_parameters(client, scene, tmp_p
 
 
 def test_cli_sweep_exit_codes(monkeypatch, capsys, scene, tmp_path):
-    real = sweep._client
+    real = sweep.dask_client
 
     def local_threads(scheduler, n_workers, processes):  # keep the test quick
         assert scheduler is None and n_workers == 2
         return real(None, n_workers, False)
 
-    monkeypatch.setattr(sweep, "_client", local_threads)
+    monkeypatch.setattr(sweep, "dask_client", local_threads)
     out = tmp_path / "cli"
     code = cli.main(["sweep", scene, "--set", "material.alpha=1,3", "-o", str(out), "--steps", "2"])
     assert code == 0, capsys.readouterr().err
@@ -169,7 +169,7 @@ def test_cli_sweep_exit_codes(monkeypatch, capsys, scene, tmp_path):
 
 def test_default_local_cluster_of_two_worker_processes(scene, tmp_path):
     """The default of ``ddbsc sweep``: two single-threaded worker processes."""
-    client, cluster = sweep._client(None, 2, True)
+    client, cluster = sweep.dask_client(None, 2, True)
     try:
         client.wait_for_workers(2)
         workers = client.scheduler_info()["workers"].values()
