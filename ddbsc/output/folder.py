@@ -21,10 +21,7 @@ import sys
 from pathlib import Path
 
 from ..errors import DDBSCError
-
-#: The lock file and the file naming its holder, in every folder a run writes.
-LOCK = ".ddbsc.lock"
-HOLDER = ".ddbsc.holder.json"
+from .layout import HOLDER, LOCK, is_temporary
 
 #: Longest name :func:`safe_component` returns (file systems allow 255 bytes).
 MAX_NAME = 100
@@ -53,16 +50,6 @@ def safe_component(name: object, fallback: str = "run") -> str:
 def is_safe_component(name: object) -> bool:
     """True if ``name`` is a string that :func:`safe_component` leaves as it is."""
     return isinstance(name, str) and bool(name) and safe_component(name) == name
-
-
-def is_temporary(name: str, owned: re.Pattern) -> bool:
-    """True for a temporary file of ``atomic_write`` whose final name matches ``owned``.
-
-    ``atomic_write(path)`` writes ``.{path.name}.{random}.tmp`` (``tempfile.mkstemp``'s 8
-    random characters); an editor's ``.notes.txt.swp`` or a user's ``.x.tmp`` do not match.
-    """
-    match = re.fullmatch(r"\.(.+)\.[a-z0-9_]{8}\.tmp", name)
-    return bool(match) and bool(owned.fullmatch(match.group(1)))
 
 
 def _holder(folder: Path) -> str:

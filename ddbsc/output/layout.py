@@ -24,9 +24,12 @@ import re
 from collections.abc import Iterable
 from pathlib import Path
 
-from .folder import HOLDER, is_temporary
-from .meshes import SERIES
-
+#: The series of a frame: one mesh each (:class:`ddbsc.output.meshes.FrameGeometry`).
+SERIES = ("region", "outline", "skeleton", "disks")
+#: The lock file and the file naming its holder, in every folder a run writes
+#: (:class:`ddbsc.output.folder.FolderLock`).
+LOCK = ".ddbsc.lock"
+HOLDER = ".ddbsc.holder.json"
 #: The summary of a run (or of a run in chunks).
 SUMMARY = "summary.json"
 #: The chunks of a run in chunks: their curves, folders and status.
@@ -95,6 +98,16 @@ def run_label(pairs: Iterable[tuple[str, object]]) -> str:
     return re.sub(r"[^A-Za-z0-9_.,=+-]", "_", text)
 
 
+def is_temporary(name: str, owned: re.Pattern) -> bool:
+    """True for a temporary file of ``atomic_write`` whose final name matches ``owned``.
+
+    ``atomic_write(path)`` writes ``.{path.name}.{random}.tmp`` (``tempfile.mkstemp``'s 8
+    random characters); an editor's ``.notes.txt.swp`` or a user's ``.x.tmp`` do not match.
+    """
+    match = re.fullmatch(r"\.(.+)\.[a-z0-9_]{8}\.tmp", name)
+    return bool(match) and bool(owned.fullmatch(match.group(1)))
+
+
 def clean(outdir: Path, keep: int = 0) -> None:
     """Remove frames (from index ``keep`` on) and collections of an earlier run in the folder.
 
@@ -135,6 +148,8 @@ __all__ = [
     "COLLECTION",
     "ENERGIES",
     "FRAME_FILE",
+    "HOLDER",
+    "LOCK",
     "OWNED",
     "PIECES",
     "RENDER",
@@ -146,6 +161,7 @@ __all__ = [
     "clean",
     "clean_chunked",
     "frame_files",
+    "is_temporary",
     "picture_file",
     "run_label",
     "series_collection",

@@ -36,10 +36,8 @@ import numpy as np
 
 from ..geometry.curve import DiskBSpline, region_point
 from .fields import ENERGIES, Sampler, coefficient_array, coefficients, tensor_fields
+from .layout import SERIES  # noqa: F401 - the meshes of a frame, named where the files are
 from .vtk import LINE, QUAD, TRIANGLE, VERTEX, Piece
-
-#: The meshes of a frame, in order.
-SERIES = ("region", "outline", "skeleton", "disks")
 
 #: Default resolution: region grid (nu, nv), outline samples per side and points per end
 #: cap, skeleton samples.
