@@ -14,8 +14,8 @@ class DDBSCError(Exception):
 class ParameterError(DDBSCError, ValueError):
     """A bad argument to the Python API: a time step, scheme, grid, force vector or count.
 
-    The message names the argument and the value given. Being a ``ValueError`` too, it is
-    still caught by code written for the plain ``ValueError`` raised before.
+    The message names the argument and the value given. It is a ``ValueError`` too, so
+    code that catches ``ValueError`` catches it.
     """
 
 

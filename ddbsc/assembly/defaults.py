@@ -73,7 +73,7 @@ def default_grid(
     Measured (``tests/test_grid_accuracy.py``): relative errors of K against
     ``Grid.gauss(knots, 48, 64)``, in ``validation.common.full_material``, on the curves of
     ``validation.common`` (the first three) and the release curves of
-    ``validation.schemes_study`` (the issue-12 thin, fat and quartic):
+    ``validation.schemes_study`` (thin, fat and quartic):
 
     ===========================  =======  ==========  =========  ===========  =========
     curve                        r'/c'    heuristic   its error  default      its error

@@ -63,7 +63,7 @@ def commands() -> dict[str, ModuleType]:
 
 
 def __getattr__(name: str):
-    if name == "COMMANDS":  # the mapping of before, for code that reads it
+    if name == "COMMANDS":  # every command module at once, for code that reads the mapping
         return commands()
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
