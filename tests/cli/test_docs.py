@@ -26,7 +26,8 @@ MODULES = [
     "ddbsc.geometry.curve",
     "ddbsc.material",
     "ddbsc.assembly",
-    "ddbsc.dynamics.constraints",
+    "ddbsc.dynamics.constraints.path",
+    "ddbsc.dynamics.constraints.reduction",
     "ddbsc.dynamics.simulation",
     "ddbsc.scenes",
 ]

@@ -209,6 +209,11 @@ LAYER_EXCEPTIONS = {
     ("ddbsc.scenes.runner", "ddbsc.output.energies"),
     ("ddbsc.scenes.runner", "ddbsc.output.meshes"),
     ("ddbsc.scenes.runner", "ddbsc.output.writer"),
+    ("ddbsc.scenes.runner", "ddbsc.output.layout"),
+    ("ddbsc.scenes.runner", "ddbsc.output.summary"),
+    ("ddbsc.scenes.runner", "ddbsc.output.checkpoint"),
+    # a run's name in its folder is spelled by the run folder's owner
+    ("ddbsc.scenes.loader", "ddbsc.output.layout"),
     # the output an estimate counts depends on a scene's grid spelling
     ("ddbsc.limits", "ddbsc.scenes.gridspec"),
 }
