@@ -274,22 +274,18 @@ def test_validation_builds_no_engine_object(tmp_path):
     assert {kind: list(registry.types(kind)) for kind in registry.KINDS} == BUILTIN
 
 
-def test_the_engine_imports_without_the_scene_loader():
-    """forces and constraints declare their types through the registry and the schema alone
-    (standard library only), not the loader, builders or runner."""
+def test_the_engine_imports_nothing_of_scenes():
+    """forces and constraints declare their scene types through ``ddbsc.declarations``
+    (standard library only): importing them imports no module of ``ddbsc.scenes``."""
     code = (
         "import json, sys, ddbsc.dynamics.forces, ddbsc.dynamics.constraints\n"
         "print(json.dumps(sorted(m for m in sys.modules if m.startswith('ddbsc.scenes'))))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert json.loads(out.stdout) == [
-        "ddbsc.scenes",
-        "ddbsc.scenes.gridspec",
-        "ddbsc.scenes.registry",
-        "ddbsc.scenes.schema",
-    ]
+    assert json.loads(out.stdout) == []
     from test_imports import imported
 
-    for name in ("ddbsc.scenes.registry", "ddbsc.scenes.schema", "ddbsc.scenes.gridspec"):
-        outside = {m for m in imported(name) if m.split(".")[0] not in sys.stdlib_module_names}
-        assert outside <= {"ddbsc.scenes.registry", "ddbsc.scenes.gridspec"}, (name, outside)
+    outside = {
+        m for m in imported("ddbsc.declarations") if m.split(".")[0] not in sys.stdlib_module_names
+    }
+    assert outside == set()
