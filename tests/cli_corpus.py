@@ -23,7 +23,7 @@ HERE = Path(__file__).resolve().parent
 TIMEOUT_S = 60.0
 MEMORY = 4 * 1024**3
 
-#: The exit codes a command may end with (README, "When things go wrong").
+#: The exit codes a command may end with (docs/troubleshooting.md).
 EXIT_CODES = {0, 1, 2, 130, 143}
 
 

@@ -260,10 +260,7 @@ def test_no_import_cycle_through_a_package():
 
 
 #: Private names imported from another package that the test accepts (module, name).
-PRIVATE_EXCEPTIONS = {
-    ("ddbsc.distributed", "ddbsc.scenes.runner._clean"),
-    ("ddbsc.distributed", "ddbsc.scenes.runner._colors"),
-}
+PRIVATE_EXCEPTIONS: set[tuple[str, str]] = set()
 
 
 def private_imports(name: str) -> set[str]:

@@ -11,9 +11,10 @@ Every backend answers the same few questions, and takes what it integrates from 
 declarations of :mod:`ddbsc.assembly.terms` and the pointwise code of
 :mod:`ddbsc.assembly.integrands`:
 
-``matrices(p) -> Blocks``
+``matrices(p, tangent=False, loads=None) -> Blocks``
     M, D and K at coordinates p, as dense blocks per cell (or per strand), with the
-    point coefficients ``A0, A1`` that the vector integrals reuse.
+    point coefficients ``A0, A1`` that the vector integrals reuse; with ``tangent`` also
+    the exact tangent ``H`` (``loads``: a load's share of it, per point).
 ``integrate(coefficients, values, weights) -> (S 3N,)``
     ``sum w J^T g`` over the points.
 ``inertia(p, pdot, coefficients, acc=None) -> (S 3N,)``

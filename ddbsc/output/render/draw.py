@@ -22,11 +22,11 @@ _RING = np.linspace(0.0, 2 * np.pi, 49)
 def disk_circles(mesh) -> list[np.ndarray]:
     """The control circles of a frame's disks mesh as closed polylines (49, 2) each.
 
-    Reads the disks as vertices with a ``radius`` (and, for folders written before them,
-    as the line loops of the circles).
+    Reads the disks as vertices with a ``radius``, or as the line loops of the circles
+    (the disks series of the 0.1 run-folder format).
     """
     pts = mesh.points[:, :2]
-    if "vertex" not in {c.type for c in mesh.cells}:  # line loops of the old format
+    if "vertex" not in {c.type for c in mesh.cells}:  # the circles as line loops
         segs = mesh.points[mesh.cells[0].data][:, :, :2]
         return list(segs)
     ring = np.stack([np.cos(_RING), np.sin(_RING)], -1)
