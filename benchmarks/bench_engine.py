@@ -5,7 +5,7 @@ Prints medians over ``REPEATS`` runs of
 1. ``assemble`` (M, D, K) of an N-disk cubic curve on an 81 x 21 grid, N = 10, 50, 200,
    against a dense reference that builds the full analytic J at every node and forms
    the same sums with BLAS (``dense_assembly`` below; it agrees with the fast path to
-   ~1e-15). Target of issue 3: at N = 50 the fast assembly is >= 20x faster.
+   ~1e-15). Requirement: at N = 50 the fast assembly is >= 20x faster.
 2. One implicit ``Simulation.step`` (FixEnds, gravity, default grid) for N = 10, 50, 200,
    with ``t(200) / t(50)``, beside the same step on the paper's finite-difference grid
    (``finite_difference_grid``), timed interleaved. ConstantRadii too: free radii contract

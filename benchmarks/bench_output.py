@@ -11,7 +11,7 @@ times in turn
 
 and prints medians over the repeats of the time of a step, of a frame in the stepping loop
 (hand-off to the writer, or the whole writing inline), of the writer process's own work per
-frame, and of the wall time of the run. The target of issue 15: a frame costs the stepping
+frame, and of the wall time of the run. The requirement: a frame costs the stepping
 loop at most a quarter of a step.
 
 Run with ``.venv/bin/python benchmarks/bench_output.py [--steps N] [--every K] [--repeats R]``.

@@ -1,4 +1,4 @@
-"""Scale (issue 17): steps/s and memory against the number of strands, PyElastica beside,
+"""Scale: steps/s and memory against the number of strands, PyElastica beside,
 and one scene on a two-worker Dask LocalCluster against one process (a script).
 
 1. ``ddbsc bench strands --strands N --json`` in a fresh subprocess for each N (1000,

@@ -1,4 +1,4 @@
-"""Batched strands against the targets of issue 6, and PyElastica beside them (a script).
+"""Batched strands against their speed requirements, and PyElastica beside them (a script).
 
 For 1, 10, 100 and 1000 strands it runs ``ddbsc bench strands --strands N --json`` in a
 fresh subprocess each (so that the peak memory is that of one size) and prints steps/s,
@@ -7,7 +7,7 @@ one strand (constant if the cost grows linearly). PyElastica runs in the subproc
 1 and 100 strands when it is installed (``pip install "ddbsc[bench]"``); its figures come
 from the same run.
 
-Targets (issue 6; the scene is described in :mod:`ddbsc.bench`):
+Requirements (the scene is described in :mod:`ddbsc.bench`):
 
 * 100 strands at real time or faster: >= 125 steps/s at dt = 0.008;
 * one strand at >= 50x real time: <= 160 us per step;

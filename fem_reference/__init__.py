@@ -1,4 +1,4 @@
-"""Independent scikit-fem quadrature of the D-DBSC energy functional (issue 4).
+"""Independent scikit-fem quadrature of the D-DBSC energy functional.
 
 This package re-derives the mass, damping and stiffness matrices of the paper,
 
