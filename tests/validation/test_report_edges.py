@@ -37,8 +37,13 @@ def test_edges_cover_the_full_report():
 @pytest.mark.parametrize("key", [s.key for s in report.SECTIONS])
 def test_section_at_its_edges(key):
     section = next(s for s in report.SECTIONS if s.key == key)
+    report.TALLY.reset()  # each section alone: no counts of the tests before it
     with report.TALLY.section(key):
         result = section.run(**report.EDGES[key])
+    refused = report.TALLY.refusals
+    report.TALLY.reset()
+    if key != "monitor":  # the monitor's own refusals are what its claims judge
+        assert not refused, refused  # the monitor lets every other run through
     failed = []
     for i, claim in enumerate(section.claims, start=1):
         number = f"{section.number}.{i}"

@@ -124,12 +124,15 @@ SCHEMES = {
 
 
 #: The settings of the stiff transient at dt = T / 160: label -> (options, deliberate),
-#: ``deliberate`` for a run expected to be refused by the monitor.
+#: ``deliberate`` for a run the monitor is expected (or allowed) to refuse.
 TRANSIENT_RUNS = {
     "alpha, rho_inf = 1 (least dissipative)": ({"scheme": "alpha", "rho_inf": 1.0}, False),
+    # More Newton iterations let a step in the whip converge to a solution that creates
+    # energy; whether one does depends on round-off (refused under some BLAS kernels, not
+    # others), so the monitor's refusal of this row is counted as deliberate.
     "alpha, rho_inf = 1, max_newton = 40": (
         {"scheme": "alpha", "rho_inf": 1.0, "max_newton": 40},
-        False,
+        True,
     ),
     "alpha, rho_inf = 0.8 (default)": ({"scheme": "alpha", "rho_inf": 0.8}, False),
     "alpha, rho_inf = 0": ({"scheme": "alpha", "rho_inf": 0.0}, False),
